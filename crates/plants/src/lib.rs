@@ -1,0 +1,26 @@
+//! # playsafe-plants
+//!
+//! The nonlinear plants of playsafe and everything that is specific to one plant
+//! (DESIGN.md §3):
+//!
+//! * [`model`]: the plant models `dx/dt = f(x) + g(x) u`, `y = h(x)` behind the [`Plant`] trait
+//!   (rigid object, paper eqs. (8)–(11); point mass; planar quadrotor, eqs. (32)–(34));
+//! * [`transform`]: each plant's exact transform to its linear core (feedback linearization
+//!   `F = R(θ) w`; the quadrotor's flat maps `Ξ`, `Υ` with the dynamic extension `(u1, u1')`);
+//! * [`sim`]: fixed-step RK4 simulation, open loop or driven through a transform;
+//! * [`scenario`] and [`geometry`]: scenario files (Init, Goal, Unsafe, input bound, `h`,
+//!   `T_max`) and the convex output-space sets they are made of.
+//!
+//! The linear core itself (`A`, `B`, `c`, `C`, exact discretisation, nominal trajectories)
+//! lives in the `playsafe-flat` crate, which depends on this one.
+
+pub mod geometry;
+pub mod model;
+pub mod scenario;
+pub mod sim;
+pub mod transform;
+
+pub use geometry::{ConvexPolygon, Point, Region};
+pub use model::{Plant, PlantModel, PointMass, Quadrotor2d, RigidObject};
+pub use scenario::{InitDomain, InitSet, InputBound, Scenario, ScenarioError};
+pub use transform::{CoreTransform, TransformError};
