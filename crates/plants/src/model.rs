@@ -1,7 +1,7 @@
 //! The nonlinear plant models `dx/dt = f(x) + g(x) u`, `y = h(x)` (DESIGN.md §1, §3).
 
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 /// A control-affine plant `dx/dt = f(x) + g(x) u`, `y = h(x)` (DESIGN.md §1).
 pub trait Plant: Send + Sync {
@@ -50,8 +50,7 @@ impl AxisDrift {
 
 /// Point mass: the rigid object's linear core used directly as the plant.
 /// `x = (X, Ẋ, Y, Ẏ)`, `u = ω = w`, `y = (X, Y)` (DESIGN.md §3).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct PointMass {
     /// Constant force field term of each axis (see [`AxisDrift`]).
     pub bias: f64,
@@ -109,8 +108,7 @@ impl Plant for PointMass {
 
 /// Rigid object pushed by two off-centre thrusters, paper eqs. (8)–(11).
 /// `x = (X, Ẋ, Y, Ẏ, θ, θ̇)`, `u = F = (F1, F2)`, `y = (X, Y)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct RigidObject {
     /// Lever arm of thruster 1 (paper `a`).
     pub a: f64,
@@ -191,8 +189,7 @@ impl Plant for RigidObject {
 
 /// Planar quadrotor in a constant wind, paper eqs. (32)–(34).
 /// `x = (X, Y, θ, Ẋ, Ẏ, θ̇)`, `u = (u1, u2)` (thrust, angular acceleration), `y = (X, Y)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Quadrotor2d {
     /// Mass `m`.
     pub mass: f64,
@@ -247,8 +244,8 @@ impl Plant for Quadrotor2d {
 }
 
 /// A plant with its parameters, as named in a scenario's `[plant]` table (DESIGN.md §3).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum PlantModel {
     /// See [`PointMass`].
     PointMass(PointMass),
@@ -268,42 +265,6 @@ impl PlantModel {
             PlantModel::Quadrotor2d(p) => p,
         }
     }
-
-    /// Parameter names and values, for validation and display.
-    pub fn parameters(&self) -> Vec<(&'static str, f64)> {
-        match self {
-            PlantModel::PointMass(p) => drift_params(&p.axis_drift()),
-            PlantModel::RigidObject(p) => {
-                let mut v = vec![("a", p.a), ("b", p.b), ("inertia", p.inertia)];
-                v.extend(drift_params(&p.axis_drift()));
-                v
-            }
-            PlantModel::Quadrotor2d(p) => vec![
-                ("mass", p.mass),
-                ("gravity", p.gravity),
-                ("drag", p.drag),
-                ("wind[0]", p.wind[0]),
-                ("wind[1]", p.wind[1]),
-            ],
-        }
-    }
-
-    /// Parameters that must be strictly positive for the model to make sense.
-    pub fn positive_parameters(&self) -> &'static [&'static str] {
-        match self {
-            PlantModel::PointMass(_) => &[],
-            PlantModel::RigidObject(_) => &["inertia"],
-            PlantModel::Quadrotor2d(_) => &["mass", "gravity"],
-        }
-    }
-}
-
-fn drift_params(d: &AxisDrift) -> Vec<(&'static str, f64)> {
-    vec![
-        ("bias", d.bias),
-        ("stiffness", d.stiffness),
-        ("damping", d.damping),
-    ]
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@ use nalgebra::DVector;
 use serde::Deserialize;
 
 use crate::geometry::{ConvexPolygon, Point, Region};
-use crate::model::PlantModel;
+use crate::model::{PlantModel, PointMass, Quadrotor2d, RigidObject};
 use crate::transform::CoreTransform;
 
 /// A scenario file could not be read or is not a valid scenario.
@@ -237,7 +237,7 @@ struct RawScenario {
     description: String,
     h: f64,
     t_max: f64,
-    plant: PlantModel,
+    plant: toml::Table,
     init: RawInit,
     goal: RawRegion,
     #[serde(default, rename = "unsafe")]
@@ -532,19 +532,8 @@ impl Scenario {
         if h > t_max {
             return Err(cx.err("h", h, format!("must not exceed t_max = {t_max}")));
         }
-        for (name, v) in raw.plant.parameters() {
-            cx.finite(&format!("plant.{name}"), v)?;
-        }
-        for name in raw.plant.positive_parameters() {
-            let v = raw
-                .plant
-                .parameters()
-                .into_iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, v)| v);
-            cx.positive(&format!("plant.{name}"), v.unwrap_or(f64::NAN))?;
-        }
-        let plant = raw.plant.plant();
+        let model = Self::plant(&cx, &raw.plant)?;
+        let plant = model.plant();
         if plant.output_dim() != 2 {
             return Err(cx.err(
                 "plant.kind",
@@ -552,7 +541,7 @@ impl Scenario {
                 "playsafe's sets live in a 2-D output space",
             ));
         }
-        let init = Self::init(&cx, &raw.init, &raw.plant)?;
+        let init = Self::init(&cx, &raw.init, &model)?;
         let goal = cx.region("goal", &raw.goal)?;
         let unsafe_sets = raw
             .unsafe_sets
@@ -576,13 +565,88 @@ impl Scenario {
             description: raw.description.trim().to_string(),
             file: None,
             source_text: text.to_string(),
-            plant: raw.plant,
+            plant: model,
             h,
             t_max,
             init,
             goal,
             unsafe_sets,
             input,
+        })
+    }
+
+    fn plant(cx: &Ctx, table: &toml::Table) -> Result<PlantModel, ScenarioError> {
+        let kind = match table.get("kind") {
+            Some(toml::Value::String(k)) => k.as_str(),
+            Some(other) => return Err(cx.err("plant.kind", other, "must be a string")),
+            None => return Err(cx.err("plant.kind", "(missing)", "name the plant kind")),
+        };
+        let params: &[&str] = match kind {
+            "point-mass" => &["bias", "stiffness", "damping"],
+            "rigid-object" => &["a", "b", "inertia", "bias", "stiffness", "damping"],
+            "quadrotor-2d" => &["mass", "gravity", "drag", "wind"],
+            other => {
+                return Err(cx.err(
+                    "plant.kind",
+                    other,
+                    "unknown plant; known: \"point-mass\", \"rigid-object\", \"quadrotor-2d\"",
+                ))
+            }
+        };
+        for key in table.keys() {
+            if key != "kind" && !params.contains(&key.as_str()) {
+                return Err(cx.err(
+                    format!("plant.{key}"),
+                    &table[key],
+                    format!(
+                        "unknown parameter; the {kind} plant has ({})",
+                        params.join(", ")
+                    ),
+                ));
+            }
+        }
+        let number = |key: &str, v: Option<&toml::Value>| -> Result<f64, ScenarioError> {
+            let v = match v {
+                Some(toml::Value::Float(f)) => *f,
+                Some(toml::Value::Integer(i)) => *i as f64,
+                Some(other) => return Err(cx.err(key, other, "must be a number")),
+                None => return Err(cx.err(key, "(missing)", format!("the {kind} plant needs it"))),
+            };
+            cx.finite(key, v)
+        };
+        let num = |name: &str| number(&format!("plant.{name}"), table.get(name));
+        let positive = |name: &str| cx.positive(&format!("plant.{name}"), num(name)?);
+        Ok(match kind {
+            "point-mass" => PlantModel::PointMass(PointMass {
+                bias: num("bias")?,
+                stiffness: num("stiffness")?,
+                damping: num("damping")?,
+            }),
+            "rigid-object" => PlantModel::RigidObject(RigidObject {
+                a: num("a")?,
+                b: num("b")?,
+                inertia: positive("inertia")?,
+                bias: num("bias")?,
+                stiffness: num("stiffness")?,
+                damping: num("damping")?,
+            }),
+            _ => {
+                let wind = match table.get("wind") {
+                    Some(toml::Value::Array(a)) if a.len() == 2 => [
+                        number("plant.wind[0]", a.first())?,
+                        number("plant.wind[1]", a.get(1))?,
+                    ],
+                    other => {
+                        return Err(cx.err("plant.wind", other, "must be [w_X, w_Y]"));
+                    }
+                };
+                PlantModel::Quadrotor2d(Quadrotor2d {
+                    mass: positive("mass")?,
+                    gravity: positive("gravity")?,
+                    drag: num("drag")?,
+                    wind,
+                })
+            }
         })
     }
 
