@@ -286,7 +286,14 @@ impl CoreTransform for Quadrotor2d {
         let e = [-s, c];
         let de = [-c, -s];
         let a = [u1 / self.mass * e[0], u1 / self.mass * e[1]];
-        self.check_thrust(a)?;
+        // The thrust is the controller state u1 itself: it must be positive, not only |u1|.
+        if !(u1 > self.singular_thrust()) {
+            return Err(TransformError::ThrustSingular {
+                thrust: u1,
+                limit: self.singular_thrust(),
+                accel: a,
+            });
+        }
         let da = [
             du1 / self.mass * e[0] + u1 / self.mass * x[5] * de[0],
             du1 / self.mass * e[1] + u1 / self.mass * x[5] * de[1],

@@ -1,0 +1,20 @@
+//! # playsafe-flat
+//!
+//! The linear core `dq/dt = A q + c + B ω`, `y = C q` that every playsafe plant is transformed
+//! into (DESIGN.md §2):
+//!
+//! * [`LinearCore`]: `(A, B, c, C)` per plant and chains of integrators of any order;
+//! * [`Zoh`]: exact zero-order-hold discretisation `Φ(h)`, `Γ(h)` by one matrix exponential of
+//!   the augmented matrix;
+//! * [`Nominal`]: a nominal trajectory `(q*_k, ω*_k)` with its one-step defects.
+//!
+//! The plant-side maps (`x ↦ q`, `F = R(θ) w`, the quadrotor's `Ξ`, `Υ`) are in
+//! `playsafe-plants`; the tests in `tests/exactness.rs` prove that the two agree.
+
+pub mod core;
+pub mod nominal;
+pub mod zoh;
+
+pub use crate::core::LinearCore;
+pub use nominal::{Nominal, NominalError};
+pub use zoh::Zoh;
