@@ -31,6 +31,9 @@ fn inputs(h: f64, steps: usize, scale: f64) -> Vec<DVector<f64>> {
         .collect()
 }
 
+/// A plant state `x` with its controller's extension state `z`.
+type PlantAndExtension = (DVector<f64>, DVector<f64>);
+
 /// Drives the nonlinear plant of `name` from `x0`, `z0` and returns the largest deviation of
 /// `q = T(x, z)` from the exact linear-core solution at the grid points, and the run itself.
 fn run(
@@ -38,7 +41,7 @@ fn run(
     x0: DVector<f64>,
     z0: DVector<f64>,
     scale: f64,
-) -> (f64, Vec<DVector<f64>>, Vec<(DVector<f64>, DVector<f64>)>) {
+) -> (f64, Vec<DVector<f64>>, Vec<PlantAndExtension>) {
     let s = scenario(name);
     let core = LinearCore::for_plant(&s.plant);
     let h = s.h;

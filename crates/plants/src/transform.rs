@@ -40,6 +40,9 @@ pub enum TransformError {
         /// The length required.
         expected: usize,
     },
+    /// The core input is not a function of the plant input alone (dynamic extension).
+    #[error("the {0} needs the thrust's second derivative to define ω: give core inputs ω instead of plant inputs")]
+    NotStatic(&'static str),
     /// The plant state is not a function of `q` (zero dynamics).
     #[error(
         "the {0} has zero dynamics: its full state is not determined by the linear-core state q"
@@ -67,6 +70,15 @@ pub trait CoreTransform: Send + Sync {
         z: &DVector<f64>,
         omega: &DVector<f64>,
     ) -> Result<(DVector<f64>, DVector<f64>), TransformError>;
+    /// The core input `ω` that a plant input `u` realises at `(x, z)`, for static transforms
+    /// (rigid object: `w = R(θ) F`; point mass: `ω = u`). The quadrotor's `ω = η''''` depends
+    /// on `u1''`, which a plant input does not define: it returns [`TransformError::NotStatic`].
+    fn core_input(
+        &self,
+        x: &DVector<f64>,
+        z: &DVector<f64>,
+        u: &DVector<f64>,
+    ) -> Result<DVector<f64>, TransformError>;
     /// The plant and controller state `(x, z)` with `T(x, z) = q` (for flat plants, `Ξ(q)`).
     fn plant_state(&self, q: &DVector<f64>)
         -> Result<(DVector<f64>, DVector<f64>), TransformError>;
@@ -124,6 +136,16 @@ impl CoreTransform for PointMass {
         check_len("omega", omega, 2)?;
         Ok((omega.clone(), empty()))
     }
+    fn core_input(
+        &self,
+        x: &DVector<f64>,
+        _z: &DVector<f64>,
+        u: &DVector<f64>,
+    ) -> Result<DVector<f64>, TransformError> {
+        check_len("x", x, 4)?;
+        check_len("u", u, 2)?;
+        Ok(u.clone())
+    }
     fn plant_state(
         &self,
         q: &DVector<f64>,
@@ -163,6 +185,17 @@ impl CoreTransform for RigidObject {
             r[1][0] * omega[0] + r[1][1] * omega[1],
         ]);
         Ok((f, empty()))
+    }
+    /// `w = R(θ) F`, paper eq. (15).
+    fn core_input(
+        &self,
+        x: &DVector<f64>,
+        z: &DVector<f64>,
+        u: &DVector<f64>,
+    ) -> Result<DVector<f64>, TransformError> {
+        check_len("u", u, 2)?;
+        // R(θ) is its own inverse, so the same map takes F to w.
+        Ok(self.plant_input(x, z, u)?.0)
     }
     fn plant_state(
         &self,
@@ -321,6 +354,14 @@ impl CoreTransform for Quadrotor2d {
         let q = self.core_state(x, z)?;
         let (u, dd_u1) = self.upsilon(&q, omega)?;
         Ok((u, DVector::from_vec(vec![z[1], dd_u1])))
+    }
+    fn core_input(
+        &self,
+        _x: &DVector<f64>,
+        _z: &DVector<f64>,
+        _u: &DVector<f64>,
+    ) -> Result<DVector<f64>, TransformError> {
+        Err(TransformError::NotStatic("planar quadrotor"))
     }
     fn plant_state(
         &self,

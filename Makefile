@@ -1,0 +1,39 @@
+# The two commands of the README's quick start. Both install the system packages first
+# (scripts/install-deps.sh: libopenblas-dev and libgfortran, via apt-get, only if missing).
+
+CARGO ?= cargo
+PLAYSAFE := target/release/playsafe
+
+.PHONY: demo test deps lint datasets
+
+deps:
+	@bash scripts/install-deps.sh
+
+## The main job on the shipped data: every scenario, and every shipped dataset.
+demo: deps
+	$(CARGO) build --release --locked -p playsafe-cli
+	$(PLAYSAFE) scenario list
+	@for s in $$($(PLAYSAFE) scenario list | cut -d' ' -f1); do echo; $(PLAYSAFE) scenario show $$s; done
+	@echo
+	$(PLAYSAFE) dataset info --episodes datasets
+
+## All tests of the workspace.
+test: deps
+	$(CARGO) test --workspace --locked
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
+
+## Regenerates the shipped example datasets from their input files (byte-identical output).
+datasets:
+	$(CARGO) build --release --locked -p playsafe-cli
+	$(PLAYSAFE) simulate --scenario rigid-object --input-kind core --name steer.py --force \
+	  --input datasets/rigid-object/external/inputs/steer-below.csv \
+	  --out datasets/rigid-object/external/steer-below.mcap
+	$(PLAYSAFE) simulate --scenario point-mass --input-kind plant --name steer.py --force \
+	  --input datasets/point-mass/external/inputs/steer-below.csv \
+	  --out datasets/point-mass/external/steer-below.mcap
+	$(PLAYSAFE) simulate --scenario quadrotor-2d --input-kind core --name steer.py --force \
+	  --input datasets/quadrotor-2d/external/inputs/steer-below.csv \
+	  --out datasets/quadrotor-2d/external/steer-below.mcap

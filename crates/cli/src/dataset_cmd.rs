@@ -1,0 +1,249 @@
+//! `playsafe dataset info` and the file side of `playsafe simulate`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, Context};
+use playsafe_dataset::{read_file_with, DatasetWriter, FileMeta, ReadOptions, SourceKind};
+use playsafe_plants::Scenario;
+
+use crate::simulate::{read_inputs, simulate};
+use crate::{Failure, SimulateArgs};
+
+/// Expands folders into the `*.mcap` files below them (sorted), keeping files as given.
+fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Failure> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found = Vec::new();
+            let mut stack = vec![p.clone()];
+            while let Some(dir) = stack.pop() {
+                let entries = std::fs::read_dir(&dir)
+                    .with_context(|| format!("{}: cannot list", dir.display()))?;
+                for e in entries.flatten() {
+                    let path = e.path();
+                    if path.is_dir() {
+                        stack.push(path);
+                    } else if path.extension().is_some_and(|x| x == "mcap") {
+                        found.push(path);
+                    }
+                }
+            }
+            if found.is_empty() {
+                return Err(Failure::Input(anyhow!(
+                    "{}: no .mcap files in this folder",
+                    p.display()
+                )));
+            }
+            found.sort();
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+fn fmt_range(v: &mut [f64], unit: &str) -> String {
+    if v.is_empty() {
+        return "-".into();
+    }
+    v.sort_by(f64::total_cmp);
+    let med = v[v.len() / 2];
+    format!(
+        "min {:.2}{unit}, median {:.2}{unit}, max {:.2}{unit}",
+        v[0],
+        med,
+        v[v.len() - 1]
+    )
+}
+
+/// `playsafe dataset info FILE…`: prints a summary per file; a file that cannot be read is
+/// reported and makes the exit code 2 after the others are printed.
+pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(), Failure> {
+    let files = expand(paths)?;
+    let mut bad = 0usize;
+    for (i, path) in files.iter().enumerate() {
+        if i > 0 {
+            println!();
+        }
+        let ds = match read_file_with(path, &ReadOptions { recover }) {
+            Ok(ds) => ds,
+            Err(e) => {
+                eprintln!("playsafe: error: {e}");
+                bad += 1;
+                continue;
+            }
+        };
+        println!("file       {}", path.display());
+        println!(
+            "scenario   {}   (written by {} {})",
+            ds.meta.scenario_name, ds.meta.program, ds.meta.version
+        );
+        let total_steps: u64 = ds.episodes.iter().map(|e| e.steps()).sum();
+        println!(
+            "episodes   {} ({} steps in all)",
+            ds.episodes.len(),
+            total_steps
+        );
+        let mut sources: BTreeMap<String, usize> = BTreeMap::new();
+        let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
+        let mut durations = Vec::new();
+        let mut steps_h = BTreeMap::new();
+        for e in &ds.episodes {
+            *sources
+                .entry(format!("{} ({})", e.start.source, e.start.source_name))
+                .or_default() += 1;
+            *outcomes.entry(e.end.outcome.to_string()).or_default() += 1;
+            durations.push(e.steps() as f64 * e.start.h);
+            steps_h.insert(e.start.h.to_bits(), e.start.h);
+        }
+        let join = |m: &BTreeMap<String, usize>| {
+            m.iter()
+                .map(|(k, v)| format!("{v} {k}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        println!("sources    {}", join(&sources));
+        println!("outcomes   {}", join(&outcomes));
+        println!("durations  {}", fmt_range(&mut durations, " s"));
+        let hs: Vec<String> = steps_h.values().map(|h| format!("{h} s")).collect();
+        println!("step h     {}", hs.join(", "));
+        for w in &ds.warnings {
+            println!("warning    {w}");
+        }
+        if list_episodes {
+            println!(
+                "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>9}  start offset",
+                "episode", "source", "name", "outcome", "steps", "duration"
+            );
+            for e in &ds.episodes {
+                let offset = e
+                    .start
+                    .init_offset
+                    .as_ref()
+                    .map(|d| format!("{d:?}"))
+                    .unwrap_or_else(|| "-".into());
+                println!(
+                    "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>8.2}s  {offset}",
+                    e.id(),
+                    e.start.source.to_string(),
+                    e.start.source_name,
+                    e.end.outcome.to_string(),
+                    e.steps(),
+                    e.steps() as f64 * e.start.h
+                );
+            }
+        }
+    }
+    if bad > 0 {
+        return Err(Failure::Input(anyhow!(
+            "{bad} of {} file(s) could not be read",
+            files.len()
+        )));
+    }
+    Ok(())
+}
+
+/// `playsafe simulate`: runs every input file as one episode and writes them to `--out`.
+pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> {
+    let scenario = Scenario::resolve(&args.scenario, datasets)?;
+    let source = match SourceKind::from_name(&args.source) {
+        Some(k @ (SourceKind::External | SourceKind::Planner)) => k,
+        Some(k) => {
+            return Err(Failure::Input(anyhow!(
+                "--source {k}: simulated runs are not {k} data; use `external` or `planner`"
+            )))
+        }
+        None => {
+            return Err(Failure::Input(anyhow!(
+                "--source {}: unknown source kind; use `external` or `planner`",
+                args.source
+            )))
+        }
+    };
+    if !(args.rk4_step > 0.0 && args.rk4_step <= scenario.h) {
+        return Err(Failure::Input(anyhow!(
+            "--rk4-step {} must be positive and at most h = {}",
+            args.rk4_step,
+            scenario.h
+        )));
+    }
+    if args.out.exists() && !args.force {
+        return Err(Failure::Input(anyhow!(
+            "{}: exists; pass --force to overwrite it",
+            args.out.display()
+        )));
+    }
+    let d = args.from.clone().unwrap_or_else(|| scenario.init.center());
+    let m = scenario.plant.plant().input_dim();
+    // Run everything first, so that bad input never leaves a half-written file.
+    let mut runs = Vec::new();
+    for (id, path) in args.inputs.iter().enumerate() {
+        let inputs = read_inputs(path, m, scenario.h)?;
+        let run = simulate(
+            &scenario,
+            id as u64,
+            &d,
+            &inputs,
+            args.input_kind,
+            args.rk4_step,
+            source,
+            &args.name,
+            &path.display().to_string(),
+        )
+        .with_context(|| format!("{}", path.display()))?;
+        runs.push((path, run));
+    }
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("{}: cannot create folder", parent.display()))?;
+    }
+    let meta = FileMeta {
+        scenario_name: scenario.name.clone(),
+        scenario_toml: scenario.source_text.clone(),
+        program: "playsafe".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+    };
+    let mut writer = DatasetWriter::create(&args.out, &meta)?;
+    let mut failures = Vec::new();
+    for (path, run) in &runs {
+        writer.write_episode(&run.episode)?;
+        let e = &run.episode;
+        println!(
+            "episode {}: {} -> {} after {} steps ({:.2} s)",
+            e.id(),
+            path.display(),
+            e.end.outcome,
+            e.steps(),
+            e.steps() as f64 * scenario.h
+        );
+        let worst = e
+            .samples
+            .iter()
+            .filter_map(|s| s.u.as_ref().map(|u| (s.k, scenario.input.margin(u))))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match worst {
+            Some((k, margin)) if margin < 0.0 => println!(
+                "  warning: the input bound is exceeded, by {:.4} at step {k} (t = {:.2} s)",
+                -margin,
+                k as f64 * scenario.h
+            ),
+            Some((k, margin)) => println!("  smallest input margin {margin:.4} (step {k})"),
+            None => {}
+        }
+        if let Some(f) = &run.failure {
+            failures.push(format!(
+                "{}: stopped at t = {:.3} s: {f}",
+                path.display(),
+                e.steps() as f64 * scenario.h
+            ));
+        }
+    }
+    writer.finish()?;
+    println!("wrote {} episode(s) to {}", runs.len(), args.out.display());
+    if !failures.is_empty() {
+        return Err(Failure::Reported(anyhow!("{}", failures.join("\n"))));
+    }
+    Ok(())
+}

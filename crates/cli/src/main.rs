@@ -1,0 +1,177 @@
+//! `playsafe`: from demonstrated trajectories to a certified controller (see README.md).
+//!
+//! Exit codes: 0 success, 1 a reported failure (e.g. a run that left the transform's domain),
+//! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
+
+mod dataset_cmd;
+mod scenario_cmd;
+mod simulate;
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Turns demonstrated trajectories of a nonlinear plant into a feedback controller with a
+/// safety certificate that an independent checker re-verifies exactly.
+#[derive(Parser)]
+#[command(name = "playsafe", version, about, long_about = None)]
+struct Cli {
+    /// Folder holding `<scenario>/scenario.toml` and the shipped datasets.
+    /// Defaults to $PLAYSAFE_DATASETS, else ./datasets, else the repository's datasets/.
+    #[arg(long, global = true, value_name = "DIR")]
+    datasets: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Inspect scenarios: the plant, Init, Goal, Unsafe, input bound, h and T_max.
+    Scenario {
+        #[command(subcommand)]
+        command: ScenarioCommand,
+    },
+    /// Inspect trajectory datasets (MCAP files, crates/dataset/FORMAT.md).
+    Dataset {
+        #[command(subcommand)]
+        command: DatasetCommand,
+    },
+    /// Run the nonlinear plant open loop from an input sequence and record it as a dataset.
+    ///
+    /// The input CSV has a header row and one row per step h (m numbers), or rows
+    /// `duration,v1,...,vm` holding the input for `duration` seconds. The run stops at the
+    /// first sample in Goal, on entering Unsafe, at T_max, or when the inputs run out.
+    Simulate(SimulateArgs),
+}
+
+#[derive(Subcommand)]
+enum ScenarioCommand {
+    /// Print one scenario in full, with its linear core (A, B, c, C).
+    Show {
+        /// A scenario name (e.g. rigid-object) or a path to a scenario.toml.
+        scenario: String,
+    },
+    /// List the scenarios in the datasets folder.
+    List,
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// Summarise dataset files: episodes, sources, outcomes, durations.
+    Info {
+        /// MCAP files, or folders searched recursively for *.mcap.
+        #[arg(required = true, value_name = "FILE")]
+        files: Vec<PathBuf>,
+        /// List every episode, not only the summary.
+        #[arg(long)]
+        episodes: bool,
+        /// Read damaged or truncated files up to the damage, keeping complete episodes.
+        #[arg(long)]
+        recover: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct SimulateArgs {
+    /// Scenario name or path to a scenario.toml.
+    #[arg(long)]
+    scenario: String,
+    /// Input CSV file(s); each becomes one episode.
+    #[arg(long = "input", required = true, value_name = "FILE.csv")]
+    inputs: Vec<PathBuf>,
+    /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// What the CSV holds: plant inputs u, or linear-core inputs ω (driven through the
+    /// exact transform; required for the quadrotor).
+    #[arg(long, value_enum, default_value = "plant")]
+    input_kind: simulate::InputKind,
+    /// Initial offset d in the scenario's Init coordinates, e.g. `--from=-0.05,0.1`
+    /// (default: the centre of Init).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    from: Option<Vec<f64>>,
+    /// Source kind recorded in the dataset: `external` (inputs from outside playsafe) or
+    /// `planner` (inputs produced by a planner). Simulated data is never `human`.
+    #[arg(long, default_value = "external")]
+    source: String,
+    /// Source name recorded with each episode.
+    #[arg(long, default_value = "playsafe simulate")]
+    name: String,
+    /// Largest RK4 step (s); each nominal step h is split evenly.
+    #[arg(long, default_value_t = 1e-3)]
+    rk4_step: f64,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    force: bool,
+}
+
+/// How a command failed.
+pub enum Failure {
+    /// Bad usage or unreadable/invalid input: exit code 2.
+    Input(anyhow::Error),
+    /// The command ran and reports a negative result: exit code 1.
+    Reported(anyhow::Error),
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Input(e)
+    }
+}
+
+impl From<playsafe_plants::ScenarioError> for Failure {
+    fn from(e: playsafe_plants::ScenarioError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+impl From<playsafe_dataset::DatasetError> for Failure {
+    fn from(e: playsafe_dataset::DatasetError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+fn datasets_dir(flag: Option<PathBuf>) -> PathBuf {
+    if let Some(dir) = flag {
+        return dir;
+    }
+    if let Some(dir) = std::env::var_os("PLAYSAFE_DATASETS") {
+        return PathBuf::from(dir);
+    }
+    let local = Path::new("datasets");
+    if local.join("rigid-object").is_dir() {
+        return local.to_path_buf();
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let datasets = datasets_dir(cli.datasets);
+    let result = match cli.command {
+        Command::Scenario { command } => match command {
+            ScenarioCommand::Show { scenario } => scenario_cmd::show(&scenario, &datasets),
+            ScenarioCommand::List => scenario_cmd::list(&datasets),
+        },
+        Command::Dataset { command } => match command {
+            DatasetCommand::Info {
+                files,
+                episodes,
+                recover,
+            } => dataset_cmd::info(&files, episodes, recover),
+        },
+        Command::Simulate(args) => dataset_cmd::simulate_cmd(args, &datasets),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Reported(e)) => {
+            eprintln!("playsafe: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Input(e)) => {
+            eprintln!("playsafe: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

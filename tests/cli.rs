@@ -1,0 +1,345 @@
+//! End-to-end tests of the `playsafe` binary: exit codes, error messages that name the file and
+//! key, and the shipped data.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+fn playsafe(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args(args)
+        .current_dir(repo())
+        .env_remove("PLAYSAFE_DATASETS")
+        .output()
+        .expect("run playsafe")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().expect("exit code")
+}
+
+const SCENARIOS: [&str; 5] = [
+    "point-mass",
+    "rigid-object",
+    "rigid-object-wide",
+    "rigid-object-maze",
+    "quadrotor-2d",
+];
+
+/// The shipped example recordings and the arguments that made them (see the Makefile).
+const SHIPPED: [(&str, &str); 3] = [
+    ("rigid-object", "core"),
+    ("point-mass", "plant"),
+    ("quadrotor-2d", "core"),
+];
+
+#[test]
+fn every_scenario_shows() {
+    for s in SCENARIOS {
+        let o = playsafe(&["scenario", "show", s]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{s}: {err}");
+        assert!(out.contains(&format!("scenario     {s}")), "{out}");
+        assert!(out.contains("linear core"), "{out}");
+    }
+    let o = playsafe(&["scenario", "list"]);
+    let (out, _) = text(&o);
+    for s in SCENARIOS {
+        assert!(out.contains(s));
+    }
+}
+
+#[test]
+fn a_bad_scenario_file_exits_2_naming_file_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(repo().join("datasets/rigid-object/scenario.toml")).unwrap();
+    let file = dir.path().join("broken.toml");
+    std::fs::write(&file, good.replace("radius = 0.3", "radius = -0.3")).unwrap();
+    let o = playsafe(&["scenario", "show", file.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 2);
+    assert!(
+        err.contains("broken.toml") && err.contains("unsafe[0].radius") && err.contains("-0.3"),
+        "{err}"
+    );
+    let o = playsafe(&["scenario", "show", "no-such"]);
+    assert_eq!(code(&o), 2);
+}
+
+#[test]
+fn shipped_datasets_read_back() {
+    let o = playsafe(&["dataset", "info", "--episodes", "datasets"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    for (s, _) in SHIPPED {
+        assert!(
+            out.contains(&format!("datasets/{s}/external/steer-below.mcap")),
+            "{out}"
+        );
+    }
+    assert_eq!(out.matches("1 external (steer.py)").count(), 3, "{out}");
+    assert_eq!(out.matches("outcomes   1 goal").count(), 3, "{out}");
+}
+
+#[test]
+fn shipped_datasets_are_reproduced_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    for (s, kind) in SHIPPED {
+        let out = dir.path().join(format!("{s}.mcap"));
+        let input = format!("datasets/{s}/external/inputs/steer-below.csv");
+        let o = playsafe(&[
+            "simulate",
+            "--scenario",
+            s,
+            "--input-kind",
+            kind,
+            "--name",
+            "steer.py",
+            "--input",
+            &input,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{}", text(&o).1);
+        let fresh = std::fs::read(&out).unwrap();
+        let shipped =
+            std::fs::read(repo().join(format!("datasets/{s}/external/steer-below.mcap"))).unwrap();
+        assert!(
+            fresh == shipped,
+            "{s}: the shipped dataset differs from a fresh `make datasets`; regenerate it"
+        );
+    }
+}
+
+#[test]
+fn simulate_round_trips_and_refuses_to_overwrite() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("push.csv");
+    std::fs::write(
+        &csv,
+        "# a comment\nduration,w1,w2\n1.0,0.5,-1.5\n0.5,0.0,-1.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("sub/push.mcap");
+    let args = [
+        "simulate",
+        "--scenario",
+        "rigid-object",
+        "--input-kind",
+        "core",
+        "--from=0.05,-0.05",
+        "--input",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = playsafe(&args);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    // 1.5 s of inputs at h = 0.02: 75 steps, then the inputs run out.
+    assert!(stdout.contains("aborted after 75 steps"), "{stdout}");
+    let o = playsafe(&["dataset", "info", "--episodes", out.to_str().unwrap()]);
+    let (info, _) = text(&o);
+    assert_eq!(code(&o), 0);
+    assert!(
+        info.contains("1 external (playsafe simulate)") && info.contains("[0.05, -0.05]"),
+        "{info}"
+    );
+    let before = std::fs::read(&out).unwrap();
+    let o = playsafe(&args);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("exists"), "{}", text(&o).1);
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the existing file is untouched"
+    );
+}
+
+#[test]
+fn simulate_rejects_bad_input_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.mcap");
+    let out = out.to_str().unwrap();
+    let write = |name: &str, body: &str| {
+        let p = dir.path().join(name);
+        std::fs::write(&p, body).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let cases: Vec<(Vec<String>, &[&str])> = vec![
+        (
+            vec![write("nan.csv", "w1,w2\n1,2\n1,abc\n")],
+            &["nan.csv", "line 3", "`abc` is not a number"],
+        ),
+        (
+            vec![write("inf.csv", "w1,w2\n1,inf\n")],
+            &["inf.csv", "line 2", "not finite"],
+        ),
+        (
+            vec![write("cols.csv", "w1,w2,w3\n1,2,3\n")],
+            &["cols.csv", "3 columns"],
+        ),
+        (
+            vec![write("ragged.csv", "w1,w2\n1,2\n1\n")],
+            &["ragged.csv", "line 3"],
+        ),
+        (
+            vec![write("dur.csv", "duration,w1,w2\n0.013,1,2\n")],
+            &["dur.csv", "multiple of the step"],
+        ),
+        (
+            vec![write("empty.csv", "w1,w2\n")],
+            &["empty.csv", "no input rows"],
+        ),
+        (
+            vec!["/nonexistent/in.csv".to_string()],
+            &["/nonexistent/in.csv"],
+        ),
+    ];
+    for (inputs, needles) in cases {
+        let mut args = vec!["simulate", "--scenario", "rigid-object", "--out", out];
+        for i in &inputs {
+            args.extend(["--input", i.as_str()]);
+        }
+        let o = playsafe(&args);
+        let (_, err) = text(&o);
+        assert_eq!(code(&o), 2, "{err}");
+        for n in needles {
+            assert!(err.contains(n), "`{err}` should mention `{n}`");
+        }
+        assert!(!Path::new(out).exists(), "nothing written for bad input");
+    }
+    let good = write("good.csv", "w1,w2\n0,0\n");
+    let o = playsafe(&[
+        "simulate",
+        "--scenario",
+        "rigid-object",
+        "--input",
+        &good,
+        "--out",
+        out,
+        "--source",
+        "human",
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("not human data"), "{}", text(&o).1);
+    let o = playsafe(&[
+        "simulate",
+        "--scenario",
+        "rigid-object",
+        "--input",
+        &good,
+        "--out",
+        out,
+        "--from=0.5,0",
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("outside Init"), "{}", text(&o).1);
+    let o = playsafe(&[
+        "simulate",
+        "--scenario",
+        "quadrotor-2d",
+        "--input",
+        &good,
+        "--out",
+        out,
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("--input-kind core"), "{}", text(&o).1);
+    assert!(!Path::new(out).exists());
+}
+
+#[test]
+fn a_run_into_the_quadrotor_singularity_is_reported_and_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    // Without wind, a constant negative vertical snap drives the required thrust through zero
+    // (free fall) within a second, with θ ≡ 0.
+    let quad = std::fs::read_to_string(repo().join("datasets/quadrotor-2d/scenario.toml")).unwrap();
+    let calm = quad
+        .replace("wind = [2.0, 0.0]", "wind = [0.0, 0.0]")
+        .replace("theta = 0.020384535910188902", "theta = 0.0")
+        .replace(
+            "extension = [9.812038524180386, 0.0]",
+            "extension = [9.81, 0.0]",
+        );
+    assert_ne!(calm, quad);
+    let scenario = dir.path().join("calm.toml");
+    std::fs::write(&scenario, calm).unwrap();
+    let csv = dir.path().join("drop.csv");
+    std::fs::write(&csv, "duration,s1,s2\n3.0,0,-40\n").unwrap();
+    let out = dir.path().join("drop.mcap");
+    let o = playsafe(&[
+        "simulate",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--input-kind",
+        "core",
+        "--input",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 1, "{stdout}{err}");
+    assert!(err.contains("singular as u1 → 0"), "{err}");
+    assert!(stdout.contains("aborted"), "{stdout}");
+    let o = playsafe(&["dataset", "info", out.to_str().unwrap()]);
+    assert_eq!(
+        code(&o),
+        0,
+        "the steps before the singularity are recorded: {}",
+        text(&o).1
+    );
+}
+
+#[test]
+fn dataset_info_rejects_damaged_files_and_recovers_on_request() {
+    let dir = tempfile::tempdir().unwrap();
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"this is not an MCAP file").unwrap();
+    let o = playsafe(&["dataset", "info", junk.to_str().unwrap()]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("junk.mcap"), "{}", text(&o).1);
+
+    let shipped =
+        std::fs::read(repo().join("datasets/rigid-object/external/steer-below.mcap")).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &shipped[..shipped.len() - 40]).unwrap();
+    let o = playsafe(&["dataset", "info", cut.to_str().unwrap()]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("cut.mcap"), "{}", text(&o).1);
+    let o = playsafe(&["dataset", "info", "--recover", cut.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(
+        out.contains("episodes   1"),
+        "the finished episode survives: {out}"
+    );
+
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    let o = playsafe(&["dataset", "info", empty.to_str().unwrap()]);
+    assert_eq!(code(&o), 2);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    assert_eq!(code(&playsafe(&["frobnicate"])), 2);
+    assert_eq!(code(&playsafe(&["simulate"])), 2);
+    let o = playsafe(&["--help"]);
+    assert_eq!(code(&o), 0);
+    assert!(text(&o).0.contains("simulate"));
+}
