@@ -17,9 +17,9 @@ demo: deps
 	@echo
 	$(PLAYSAFE) dataset info --episodes datasets
 
-## All tests of the workspace.
+## All tests of the workspace, with a one-line summary at the end.
 test: deps
-	$(CARGO) test --workspace --locked
+	@CARGO=$(CARGO) bash scripts/test.sh
 
 lint:
 	$(CARGO) fmt --all -- --check
