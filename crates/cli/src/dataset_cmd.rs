@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
 use playsafe_dataset::{read_file_with, DatasetWriter, FileMeta, ReadOptions, SourceKind};
+use playsafe_plants::rollout::Ending;
 use playsafe_plants::Scenario;
 
 use crate::simulate::{read_inputs, simulate};
@@ -181,7 +182,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
     let mut runs = Vec::new();
     for (id, path) in args.inputs.iter().enumerate() {
         let inputs = read_inputs(path, m, scenario.h)?;
-        let run = simulate(
+        let (run, episode) = simulate(
             &scenario,
             id as u64,
             &d,
@@ -193,7 +194,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
             &path.display().to_string(),
         )
         .with_context(|| format!("{}", path.display()))?;
-        runs.push((path, run));
+        runs.push((path, run, episode));
     }
     if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
@@ -207,9 +208,8 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
     };
     let mut writer = DatasetWriter::create(&args.out, &meta)?;
     let mut failures = Vec::new();
-    for (path, run) in &runs {
-        writer.write_episode(&run.episode)?;
-        let e = &run.episode;
+    for (path, run, e) in &runs {
+        writer.write_episode(e)?;
         println!(
             "episode {}: {} -> {} after {} steps ({:.2} s)",
             e.id(),
@@ -218,21 +218,16 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
             e.steps(),
             e.steps() as f64 * scenario.h
         );
-        let worst = e
-            .samples
-            .iter()
-            .filter_map(|s| s.u.as_ref().map(|u| (s.k, scenario.input.margin(u))))
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        match worst {
-            Some((k, margin)) if margin < 0.0 => println!(
-                "  warning: the input bound is exceeded, by {:.4} at step {k} (t = {:.2} s)",
-                -margin,
-                k as f64 * scenario.h
-            ),
-            Some((k, margin)) => println!("  smallest input margin {margin:.4} (step {k})"),
-            None => {}
+        let (margin, t) = run.min_input_margin;
+        if margin < 0.0 {
+            println!(
+                "  warning: the input bound is exceeded, by {:.4} at t = {t:.3} s",
+                -margin
+            );
+        } else if margin.is_finite() {
+            println!("  smallest input margin {margin:.4} (t = {t:.3} s)");
         }
-        if let Some(f) = &run.failure {
+        if let Ending::Singular(f) = &run.ending {
             failures.push(format!(
                 "{}: stopped at t = {:.3} s: {f}",
                 path.display(),

@@ -4,6 +4,7 @@
 //! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
 
 mod dataset_cmd;
+mod record;
 mod scenario_cmd;
 mod simulate;
 

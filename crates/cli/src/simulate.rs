@@ -5,9 +5,12 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use nalgebra::DVector;
-use playsafe_dataset::{Dims, Episode, EpisodeEnd, EpisodeStart, Outcome, Sample, SourceKind};
-use playsafe_plants::sim::{substeps, try_rk4_step};
-use playsafe_plants::{Scenario, TransformError};
+use playsafe_dataset::{Episode, SourceKind};
+use playsafe_plants::rollout::{rollout, Drive, Rollout, StopAt};
+use playsafe_plants::sim::substeps;
+use playsafe_plants::Scenario;
+
+use crate::record::{self, Provenance};
 
 /// What the numbers in an input file are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -103,18 +106,10 @@ pub fn read_inputs(path: &Path, m: usize, h: f64) -> Result<Vec<DVector<f64>>> {
     Ok(steps)
 }
 
-/// The result of one simulated run.
-pub struct Run {
-    /// The recorded episode.
-    pub episode: Episode,
-    /// Why the run stopped early, if the plant left the transform's domain.
-    pub failure: Option<TransformError>,
-}
-
 /// Simulates the scenario's plant from the Init offset `d` under `inputs` and records an
 /// episode. Stops at the first sample in Goal (outcome `goal`), when the output enters an
 /// Unsafe set at any RK4 substep (`unsafe`, recorded up to the next sample), at `T_max`
-/// (`timeout`), or when the inputs run out (`aborted`).
+/// (`timeout`), or when the inputs run out (`aborted`). Returns the run with its episode.
 #[allow(clippy::too_many_arguments)]
 pub fn simulate(
     scenario: &Scenario,
@@ -126,7 +121,7 @@ pub fn simulate(
     source: SourceKind,
     source_name: &str,
     input_file: &str,
-) -> Result<Run> {
+) -> Result<(Rollout, Episode)> {
     if !scenario.init.contains(d) {
         bail!(
             "the initial offset {d:?} (coordinates {}) is outside Init",
@@ -141,161 +136,29 @@ pub fn simulate(
             scenario.plant.plant().kind()
         );
     }
-    let plant = scenario.plant.plant();
-    let transform = scenario.transform();
-    let (n, m) = (plant.state_dim(), plant.input_dim());
-    let h = scenario.h;
-    let sub = substeps(h, max_dt);
-    let dt = h / sub as f64;
-    let out = plant.output_coords();
-    let y_of = |x: &DVector<f64>| [x[out[0]], x[out[1]]];
-    let in_unsafe = |y: [f64; 2]| scenario.unsafe_sets.iter().any(|u| u.contains(y));
-
-    let x0 = scenario.init.state(d);
-    let mut state = DVector::zeros(n + transform.extension_dim());
-    state.rows_mut(0, n).copy_from(&x0);
-    state
-        .rows_mut(n, transform.extension_dim())
-        .copy_from(&scenario.init.extension);
-    let split = |s: &DVector<f64>| {
-        (
-            s.rows(0, n).into_owned(),
-            s.rows(n, s.len() - n).into_owned(),
-        )
+    let drive = match kind {
+        InputKind::Plant => Drive::Plant(inputs),
+        InputKind::Core => Drive::Core(inputs),
     };
-
-    let mut samples: Vec<Sample> = Vec::new();
-    let mut failure = None;
-    let mut hit_unsafe = false;
-    let outcome = loop {
-        let k = samples.len();
-        let (x, z) = split(&state);
-        let q = match transform.core_state(&x, &z) {
-            Ok(q) => q,
-            Err(e) => {
-                failure = Some(e);
-                break Outcome::Aborted;
-            }
-        };
-        let y = y_of(&x);
-        samples.push(Sample {
-            k: k as u64,
-            t: k as f64 * h,
-            x: x.as_slice().to_vec(),
-            q: q.as_slice().to_vec(),
-            y: y.to_vec(),
-            u: None,
-            omega: None,
-        });
-        if hit_unsafe || in_unsafe(y) {
-            break Outcome::Unsafe;
-        }
-        if scenario.goal.contains(y) {
-            break Outcome::Goal;
-        }
-        if k >= scenario.max_steps() {
-            break Outcome::Timeout;
-        }
-        let Some(input) = inputs.get(k) else {
-            break Outcome::Aborted;
-        };
-        if input.len() != m {
-            bail!(
-                "input row {} has {} values, the plant has {m} inputs",
-                k + 1,
-                input.len()
-            );
-        }
-        // The inputs applied on [t_k, t_{k+1}), as recorded.
-        let (u, omega) = match kind {
-            InputKind::Plant => match transform.core_input(&x, &z, input) {
-                Ok(w) => (input.clone(), w),
-                Err(e) => {
-                    failure = Some(e);
-                    break Outcome::Aborted;
-                }
-            },
-            InputKind::Core => match transform.plant_input(&x, &z, input) {
-                Ok((u, _)) => (u, input.clone()),
-                Err(e) => {
-                    failure = Some(e);
-                    break Outcome::Aborted;
-                }
-            },
-        };
-        let last = samples.last_mut().expect("pushed above");
-        last.u = Some(u.as_slice().to_vec());
-        last.omega = Some(omega.as_slice().to_vec());
-        for _ in 0..sub {
-            let next = try_rk4_step(
-                |s: &DVector<f64>| {
-                    let (x, z) = split(s);
-                    let (u, zdot) = match kind {
-                        InputKind::Plant => (input.clone(), DVector::zeros(0)),
-                        InputKind::Core => transform.plant_input(&x, &z, input)?,
-                    };
-                    let mut d = DVector::zeros(s.len());
-                    d.rows_mut(0, n).copy_from(&plant.dynamics(&x, &u));
-                    d.rows_mut(n, zdot.len()).copy_from(&zdot);
-                    Ok::<_, TransformError>(d)
-                },
-                &state,
-                dt,
-            );
-            match next {
-                Ok(s) => state = s,
-                Err(e) => {
-                    failure = Some(e);
-                    break;
-                }
-            }
-            hit_unsafe |= in_unsafe(y_of(&split(&state).0));
-        }
-        if failure.is_some() {
-            // The last sample's inputs were never completed: drop them, end there.
-            let last = samples.last_mut().expect("pushed above");
-            last.u = None;
-            last.omega = None;
-            break Outcome::Aborted;
-        }
-    };
-    // An episode ends on a sample without inputs.
-    if let Some(last) = samples.last_mut() {
-        last.u = None;
-        last.omega = None;
-    }
-    let steps = samples.len() as u64 - 1;
-    let start = EpisodeStart {
+    let run =
+        rollout(scenario, d, drive, max_dt, StopAt::FirstGoalSample).map_err(anyhow::Error::msg)?;
+    let settings = serde_json::json!({
+        "program": "playsafe simulate",
+        "input_file": input_file,
+        "input_kind": kind.as_str(),
+        "input_rows": inputs.len(),
+        "rk4_step": scenario.h / substeps(scenario.h, max_dt) as f64,
+    });
+    let ep = record::episode(
+        scenario,
+        &run,
         episode,
-        scenario: scenario.name.clone(),
-        source,
-        source_name: source_name.to_string(),
-        settings: serde_json::json!({
-            "program": "playsafe simulate",
-            "input_file": input_file,
-            "input_kind": kind.as_str(),
-            "input_rows": inputs.len(),
-            "rk4_step": dt,
-        }),
-        h,
-        dims: Dims {
-            n,
-            nq: transform.core_dim(),
-            m,
+        d,
+        Provenance {
+            source,
+            name: source_name,
+            settings,
         },
-        x0: x0.as_slice().to_vec(),
-        init_offset: Some(d.to_vec()),
-    };
-    Ok(Run {
-        episode: Episode {
-            start,
-            samples,
-            end: EpisodeEnd {
-                episode,
-                outcome,
-                steps,
-            },
-        },
-        failure,
-    })
+    );
+    Ok((run, ep))
 }

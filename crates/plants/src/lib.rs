@@ -8,6 +8,8 @@
 //! * [`transform`]: each plant's exact transform to its linear core (feedback linearization
 //!   `F = R(θ) w`; the quadrotor's flat maps `Ξ`, `Υ` with the dynamic extension `(u1, u1')`);
 //! * [`sim`]: fixed-step RK4 simulation, open loop or driven through a transform;
+//! * [`rollout`]: a run from Init with Goal, Unsafe, `T_max` and the input bound checked at
+//!   every RK4 substep — how every trajectory is validated independently of its producer;
 //! * [`scenario`] and [`geometry`]: scenario files (Init, Goal, Unsafe, input bound, `h`,
 //!   `T_max`) and the convex output-space sets they are made of.
 //!
@@ -16,6 +18,7 @@
 
 pub mod geometry;
 pub mod model;
+pub mod rollout;
 pub mod scenario;
 pub mod sim;
 pub mod transform;
