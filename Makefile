@@ -25,7 +25,10 @@ lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
-## Regenerates the shipped example datasets from their input files (byte-identical output).
+SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d
+
+## Regenerates the shipped datasets: the planner's (a 3×3 grid over Init per scenario) and
+## the example recordings from input files (byte-identical output).
 datasets:
 	$(CARGO) build --release --locked -p playsafe-cli
 	$(PLAYSAFE) simulate --scenario rigid-object --input-kind core --name steer.py --force \
@@ -37,3 +40,7 @@ datasets:
 	$(PLAYSAFE) simulate --scenario quadrotor-2d --input-kind core --name steer.py --force \
 	  --input datasets/quadrotor-2d/external/inputs/steer-below.csv \
 	  --out datasets/quadrotor-2d/external/steer-below.mcap
+	@for s in $(SCENARIOS); do \
+	  echo "$(PLAYSAFE) plan --scenario $$s --grid 3 --force --out datasets/$$s/planner/$$s.mcap"; \
+	  $(PLAYSAFE) plan --scenario $$s --grid 3 --force --out datasets/$$s/planner/$$s.mcap || exit 1; \
+	done

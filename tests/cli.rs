@@ -343,3 +343,88 @@ fn usage_errors_exit_2() {
     assert_eq!(code(&o), 0);
     assert!(text(&o).0.contains("simulate"));
 }
+
+#[test]
+fn plan_writes_planner_episodes_and_reports_infeasible_starts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("plans.mcap");
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "point-mass",
+        "--count",
+        "2",
+        "--seed",
+        "7",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}{err}");
+    assert!(stdout.contains("planned 2 of 2 start(s)"), "{stdout}");
+    let o = playsafe(&["dataset", "info", out.to_str().unwrap()]);
+    let (info, _) = text(&o);
+    assert!(
+        info.contains("2 planner (playsafe-planner/astar-scp)") && info.contains("2 goal"),
+        "{info}"
+    );
+
+    // Goal walled off: reported, exit 1, nothing written.
+    let text_of =
+        std::fs::read_to_string(repo().join("datasets/point-mass/scenario.toml")).unwrap();
+    let ring = "[[unsafe]]\nshape = \"box\"\nlower = [1.6, -0.4]\nupper = [2.4, -0.3]\n\
+                [[unsafe]]\nshape = \"box\"\nlower = [1.6, 0.3]\nupper = [2.4, 0.4]\n\
+                [[unsafe]]\nshape = \"box\"\nlower = [1.6, -0.4]\nupper = [1.7, 0.4]\n\
+                [[unsafe]]\nshape = \"box\"\nlower = [2.3, -0.4]\nupper = [2.4, 0.4]\n\n[input]";
+    let walled = dir.path().join("walled.toml");
+    std::fs::write(&walled, text_of.replace("[input]", ring)).unwrap();
+    let out2 = dir.path().join("none.mcap");
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        walled.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 1, "{stdout}{err}");
+    assert!(
+        stdout.contains("infeasible: no collision-free path"),
+        "{stdout}"
+    );
+    assert!(err.contains("1 of 1 start(s) infeasible"), "{err}");
+    assert!(!out2.exists());
+
+    // Bad usage: outside Init, two kinds of starts, an existing output.
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "point-mass",
+        "--from=0.5,0",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("outside Init"), "{}", text(&o).1);
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "point-mass",
+        "--grid",
+        "2",
+        "--count",
+        "3",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "point-mass",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("exists"));
+}

@@ -4,6 +4,7 @@
 //! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
 
 mod dataset_cmd;
+mod plan_cmd;
 mod record;
 mod scenario_cmd;
 mod simulate;
@@ -44,6 +45,13 @@ enum Command {
     /// `duration,v1,...,vm` holding the input for `duration` seconds. The run stops at the
     /// first sample in Goal, on entering Unsafe, at T_max, or when the inputs run out.
     Simulate(SimulateArgs),
+    /// Plan valid nominal trajectories from initial states in Init and record them.
+    ///
+    /// A grid search in output space seeds sequential convex programming on the linear core
+    /// (Clarabel); every plan is re-simulated on the nonlinear plant through its transform
+    /// and written only if it reaches Goal by T_max, never enters Unsafe (checked between
+    /// samples) and keeps the input bound. Infeasible starts are reported (exit code 1).
+    Plan(plan_cmd::PlanArgs),
 }
 
 #[derive(Subcommand)]
@@ -163,6 +171,7 @@ fn main() -> ExitCode {
             } => dataset_cmd::info(&files, episodes, recover),
         },
         Command::Simulate(args) => dataset_cmd::simulate_cmd(args, &datasets),
+        Command::Plan(args) => plan_cmd::run(args, &datasets),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

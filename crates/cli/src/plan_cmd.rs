@@ -1,0 +1,191 @@
+//! `playsafe plan`: valid nominal trajectories from chosen initial states, written as a
+//! dataset with source kind `planner`.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::anyhow;
+use indicatif::{ProgressBar, ProgressStyle};
+use playsafe_dataset::{DatasetWriter, FileMeta, SourceKind};
+use playsafe_planner::{
+    grid_offsets, peak_input, plan, random_offsets, Objective, PlanSettings, PLANNER_NAME,
+};
+use playsafe_plants::Scenario;
+use rayon::prelude::*;
+
+use crate::record::{self, Provenance};
+use crate::Failure;
+
+/// Arguments of `playsafe plan`.
+#[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("starts").args(["from", "grid", "count"])))]
+pub struct PlanArgs {
+    /// Scenario name or path to a scenario.toml.
+    #[arg(long)]
+    scenario: String,
+    /// Plan from one initial offset in Init coordinates, e.g. `--from=-0.05,0.1`.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    from: Option<Vec<f64>>,
+    /// Plan from an N×N grid over Init (points outside a disk Init are skipped).
+    #[arg(long, value_name = "N")]
+    grid: Option<usize>,
+    /// Plan from N random initial offsets in Init (see --seed).
+    #[arg(long, value_name = "N")]
+    count: Option<usize>,
+    /// Seed of the random offsets of --count.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
+    #[arg(long)]
+    out: PathBuf,
+    /// `clearance` maximises the room for tubes (default); `energy` minimises input energy.
+    #[arg(long, value_enum, default_value = "clearance")]
+    objective: ObjectiveArg,
+    /// Fraction of the input bound the nominal may use; the rest is left to the feedback.
+    #[arg(long, default_value_t = 0.6)]
+    input_fraction: f64,
+    /// Planning horizon in seconds (default 0.8 T_max).
+    #[arg(long)]
+    horizon: Option<f64>,
+    /// α₀ of the clearance weight e^(−α₀ t) (early clearance matters more for shrinking tubes).
+    #[arg(long, default_value_t = 0.0)]
+    clearance_decay: f64,
+    /// Overwrite --out if it exists.
+    #[arg(long)]
+    force: bool,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ObjectiveArg {
+    Clearance,
+    Energy,
+}
+
+/// Runs `playsafe plan`.
+pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
+    let scenario = Scenario::resolve(&args.scenario, datasets)?;
+    if args.out.exists() && !args.force {
+        return Err(Failure::Input(anyhow!(
+            "{}: exists; pass --force to overwrite it",
+            args.out.display()
+        )));
+    }
+    let starts = match (&args.from, args.grid, args.count) {
+        (Some(d), _, _) => vec![d.clone()],
+        (_, Some(n), _) if n >= 1 => grid_offsets(&scenario, n),
+        (_, _, Some(n)) if n >= 1 => random_offsets(&scenario, n, args.seed),
+        (None, None, None) => vec![scenario.init.center()],
+        _ => {
+            return Err(Failure::Input(anyhow!(
+                "--grid and --count need a positive number"
+            )))
+        }
+    };
+    if let Some(d) = starts.iter().find(|d| !scenario.init.contains(d)) {
+        return Err(Failure::Input(anyhow!(
+            "the initial offset {d:?} (coordinates {}) is outside Init",
+            scenario.init.vary_names.join(", ")
+        )));
+    }
+    let settings = PlanSettings {
+        objective: match args.objective {
+            ObjectiveArg::Clearance => Objective::Clearance,
+            ObjectiveArg::Energy => Objective::Energy,
+        },
+        input_fraction: args.input_fraction,
+        horizon: args.horizon,
+        clearance_decay: args.clearance_decay,
+        ..PlanSettings::default()
+    };
+    let started = Instant::now();
+    let bar = ProgressBar::new(starts.len() as u64).with_style(
+        ProgressStyle::with_template(
+            "planning {bar:30} {pos}/{len} starts, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let results: Vec<_> = starts
+        .par_iter()
+        .map(|d| {
+            let t = Instant::now();
+            let r = plan(&scenario, d, &settings);
+            bar.inc(1);
+            (r, t.elapsed().as_secs_f64())
+        })
+        .collect();
+    bar.finish_and_clear();
+
+    let mut episodes = Vec::new();
+    let mut infeasible = Vec::new();
+    for (d, (result, secs)) in starts.iter().zip(&results) {
+        match result {
+            Ok(p) => {
+                let id = episodes.len() as u64;
+                println!(
+                    "start {d:?}: planned, {} steps ({:.2} s), clearance {:.4} m, peak |ω| {:.3}, {} SCP iterations, {secs:.2} s",
+                    p.nominal.steps(),
+                    p.nominal.steps() as f64 * scenario.h,
+                    p.rollout.min_clearance,
+                    peak_input(&p.nominal.omega),
+                    p.scp.iterations,
+                );
+                let info = serde_json::json!({
+                    "planner": PLANNER_NAME,
+                    "settings": settings,
+                    "waypoints": p.waypoints,
+                    "scp_iterations": p.scp.iterations,
+                    "clearance": p.rollout.min_clearance,
+                    "goal_margin": p.scp.goal_margin,
+                    "tracking_error": p.tracking_error,
+                });
+                let who = Provenance {
+                    source: SourceKind::Planner,
+                    name: PLANNER_NAME,
+                    settings: info,
+                };
+                episodes.push(record::episode(&scenario, &p.rollout, id, d, who));
+            }
+            Err(e) => {
+                println!("start {d:?}: {e}");
+                infeasible.push(format!("{d:?}"));
+            }
+        }
+    }
+    if !episodes.is_empty() {
+        if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| anyhow!("{}: cannot create folder: {e}", parent.display()))?;
+        }
+        let meta = FileMeta {
+            scenario_name: scenario.name.clone(),
+            scenario_toml: scenario.source_text.clone(),
+            program: "playsafe".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        };
+        let mut writer = DatasetWriter::create(&args.out, &meta)?;
+        for e in &episodes {
+            writer.write_episode(e)?;
+        }
+        writer.finish()?;
+    }
+    println!(
+        "planned {} of {} start(s) in {:.1} s{}",
+        episodes.len(),
+        starts.len(),
+        started.elapsed().as_secs_f64(),
+        if episodes.is_empty() {
+            String::new()
+        } else {
+            format!("; wrote {}", args.out.display())
+        }
+    );
+    if !infeasible.is_empty() {
+        return Err(Failure::Reported(anyhow!(
+            "{} of {} start(s) infeasible: {}",
+            infeasible.len(),
+            starts.len(),
+            infeasible.join(", ")
+        )));
+    }
+    Ok(())
+}

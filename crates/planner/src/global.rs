@@ -1,0 +1,1027 @@
+//! Global stage of the planner: a grid search in the 2-D output space for a collision-free
+//! polyline from a start point to a point deep inside Goal. The polyline seeds the convex
+//! (sequential SOCP) trajectory optimiser, which cannot find its way through a maze alone.
+//!
+//! Algorithm ([`find_path`]):
+//!
+//! 1. **Grid** of square cells of side `resolution` over the bounding box of the start, Goal and
+//!    every Unsafe set, grown by `padding`. The clearance `min_i dist(centre, Unsafe_i)` of every
+//!    cell centre is computed once (exact point-to-set distances, as [`Region::distance`], with
+//!    bounding-box culling: ~5 ms for the maze's 44 100 cells). A cell is *free* when its
+//!    clearance is at least the required `clearance` (and positive: touching a closed Unsafe set
+//!    is a collision). NaN clearances count as blocked; non-finite sets are rejected up front.
+//! 2. **End points.** The start is its own graph node (not snapped to a cell centre), linked to
+//!    the free cells of its 3×3 block. The target is [`region_center`] of Goal when that point
+//!    has the clearance; otherwise the free cell centre inside Goal that maximises
+//!    `min(depth inside Goal, clearance)`. The target is linked to the cells of its 3×3 block.
+//!    If the straight segment start → target is clear, that segment is the answer.
+//! 3. **A\*** over the 8-connected grid (binary heap, ties broken by node index, so the result is
+//!    deterministic). A step of length `L` between points of clearance `c_a`, `c_b` costs
+//!    `L · (1 + w · (1/max(c_a, 1e-3) + 1/max(c_b, 1e-3)) / 2)` with `w = clearance_weight`:
+//!    the path keeps to the middle of corridors. Every step costs at least `L`, so the Euclidean
+//!    heuristic is admissible and consistent. **Every edge is verified**: accepted at once when
+//!    the 1-Lipschitz bound `min(c_a, c_b) − L/2` already keeps the clearance, otherwise by the
+//!    exact segment clearance (below). If the target is unreachable but some free cell inside
+//!    Goal was reached (the search then explored the start's whole component), the path ends at
+//!    the best such cell instead.
+//! 4. **Shortcutting.** Cells in the middle of straight grid runs are dropped (exact: the run
+//!    is the union of verified edges); then from each kept point the path jumps to the farthest
+//!    later point whose straight segment keeps the clearance, checked *exactly* (cheap grid
+//!    look-ups reject hopeless candidates first).
+//!
+//! Segment clearance is computed exactly rather than by sampling: the distance from a segment to
+//! a disk is the distance from its centre to the segment minus the radius; to a convex polygon it
+//! is 0 if the segment meets it, else the least of the endpoint-to-edge and vertex-to-segment
+//! distances. So [`GlobalPath::min_clearance`] is the true minimum over the whole polyline (up to
+//! floating-point rounding), and `min_clearance ≥ clearance` holds for every returned path.
+//!
+//! Limits: the search is complete only up to the grid: a passage is found when some cell
+//! centres in it have the clearance, so at the default resolution a gap must be about
+//! `2 · clearance + resolution` wide. The maze takes about 10 ms (tests at opt-level 1).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::fmt;
+
+use playsafe_plants::geometry::{ConvexPolygon, Point, Region};
+
+/// Largest grid [`find_path`] builds (cells); beyond it the settings are rejected.
+pub const MAX_CELLS: usize = 4_000_000;
+/// Clearances below this count as this in the step cost (avoids division by zero).
+const MIN_PENALTY_CLEARANCE: f64 = 1e-3;
+/// Margin on the Lipschitz acceptance of a grid edge, far above floating-point rounding.
+const LIPSCHITZ_SLACK: f64 = 1e-9;
+
+/// Settings of the grid search (all lengths in output units, metres).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlobalSettings {
+    /// Side of a grid cell (default 0.02). Finer finds narrower passages, at a quadratic cost.
+    pub resolution: f64,
+    /// Minimum distance to every Unsafe set along the returned path (default 0.06).
+    pub clearance: f64,
+    /// How strongly the step cost prefers the middle of corridors (default 0.05; 0 gives the
+    /// shortest grid path).
+    pub clearance_weight: f64,
+    /// Margin added around the bounding box of all sets and the start (default 0.5).
+    pub padding: f64,
+}
+
+impl Default for GlobalSettings {
+    fn default() -> Self {
+        Self {
+            resolution: 0.02,
+            clearance: 0.06,
+            clearance_weight: 0.05,
+            padding: 0.5,
+        }
+    }
+}
+
+impl GlobalSettings {
+    /// Checks that every setting is a finite number in its range.
+    pub fn validate(&self) -> Result<(), GlobalError> {
+        let bad = |name: &str, v: f64, what: &str| {
+            Err(GlobalError::Settings(format!(
+                "{name} = {v}: must be {what}"
+            )))
+        };
+        if !(self.resolution > 0.0 && self.resolution.is_finite()) {
+            return bad("resolution", self.resolution, "a positive finite number");
+        }
+        for (name, v) in [
+            ("clearance", self.clearance),
+            ("clearance_weight", self.clearance_weight),
+            ("padding", self.padding),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(name, v, "a non-negative finite number");
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A collision-free polyline from the start to a point deep inside Goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GlobalPath {
+    /// Waypoints after shortcutting: the start first, the goal point (inside Goal) last.
+    pub points: Vec<Point>,
+    /// Euclidean length of the polyline.
+    pub length: f64,
+    /// Smallest distance from the polyline (every point of every segment, computed exactly) to
+    /// Unsafe; at least the requested clearance. Infinite when there are no Unsafe sets.
+    pub min_clearance: f64,
+}
+
+/// Shows a point as `(x, y)`.
+struct Pt(Point);
+
+impl fmt::Display for Pt {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "({}, {})", self.0[0], self.0[1])
+    }
+}
+
+/// A length for a message: at most 6 decimals, trailing zeros dropped.
+fn num(x: f64) -> String {
+    let s = format!("{x:.6}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        &s
+    };
+    s.to_string()
+}
+
+fn start_blocked(start: Point, clearance: f64, distance: f64) -> String {
+    if distance > 0.0 {
+        format!(
+            "the start {} is only {} m from Unsafe, {} m short of the required clearance {} m",
+            Pt(start),
+            num(distance),
+            num(clearance - distance),
+            clearance
+        )
+    } else {
+        format!(
+            "the start {} is inside (or on the boundary of) an Unsafe set; the path must keep \
+             {clearance} m from Unsafe",
+            Pt(start)
+        )
+    }
+}
+
+/// Why [`find_path`] found no path.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GlobalError {
+    /// No collision-free way at the required clearance: Goal is walled off, or the passages are
+    /// narrower than twice the clearance (at the grid resolution).
+    #[error(
+        "no collision-free path from {} to the goal at {} keeping {clearance} m from Unsafe: \
+         the goal is unreachable in output space (walled off, or passages narrower than {} m)",
+        Pt(*.start), Pt(*.goal), 2.0 * .clearance
+    )]
+    NoPath {
+        /// The start point.
+        start: Point,
+        /// The goal point the search aimed at.
+        goal: Point,
+        /// The required clearance.
+        clearance: f64,
+    },
+    /// The start is inside Unsafe or closer to it than the clearance.
+    #[error("{}", start_blocked(*.start, *.clearance, *.distance))]
+    StartBlocked {
+        /// The start point.
+        start: Point,
+        /// The required clearance.
+        clearance: f64,
+        /// Its distance to Unsafe (0 inside).
+        distance: f64,
+    },
+    /// No point of Goal has the required clearance from Unsafe (at the grid resolution).
+    #[error(
+        "the goal around {} has no point keeping {clearance} m from Unsafe (its centre and \
+         every grid point inside it are closer)",
+        Pt(*.goal)
+    )]
+    GoalBlocked {
+        /// The centre of Goal.
+        goal: Point,
+        /// The required clearance.
+        clearance: f64,
+    },
+    /// Bad settings, or a grid that would be larger than [`MAX_CELLS`].
+    #[error("global planner settings: {0}")]
+    Settings(String),
+    /// A coordinate of the start or of a set is NaN or infinite.
+    #[error("global planner input: {0}")]
+    InvalidInput(String),
+}
+
+/// The deepest point of a region: the centre of a disk, the area centroid of a polygon (the mean
+/// of the vertices for a degenerate one; NaN for a polygon without vertices).
+pub fn region_center(r: &Region) -> Point {
+    match r {
+        Region::Disk { center, .. } => *center,
+        Region::Polygon(p) => polygon_centroid(p),
+    }
+}
+
+fn polygon_centroid(p: &ConvexPolygon) -> Point {
+    let v = &p.vertices;
+    let n = v.len();
+    let mean = [
+        v.iter().map(|q| q[0]).sum::<f64>() / n as f64,
+        v.iter().map(|q| q[1]).sum::<f64>() / n as f64,
+    ];
+    if n < 3 {
+        return mean;
+    }
+    // Centroid of the triangle fan around the vertex mean (well conditioned far from 0).
+    let (mut a2, mut cx, mut cy) = (0.0, 0.0, 0.0);
+    for i in 0..n {
+        let (p0, p1) = (sub(v[i], mean), sub(v[(i + 1) % n], mean));
+        let c = cross(p0, p1);
+        a2 += c;
+        cx += (p0[0] + p1[0]) * c;
+        cy += (p0[1] + p1[1]) * c;
+    }
+    if a2.abs() > 0.0 {
+        [mean[0] + cx / (3.0 * a2), mean[1] + cy / (3.0 * a2)]
+    } else {
+        mean
+    }
+}
+
+fn sub(a: Point, b: Point) -> Point {
+    [a[0] - b[0], a[1] - b[1]]
+}
+fn cross(a: Point, b: Point) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+fn dist(a: Point, b: Point) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Whether clearance `c` satisfies the requirement `need` (NaN and 0 never do).
+fn ok(c: f64, need: f64) -> bool {
+    c >= need && c > 0.0
+}
+
+/// Squared distance from `p` to the segment `[a, b]` (plain arithmetic, no `hypot`: fast).
+fn seg_dist2(p: Point, a: Point, b: Point) -> f64 {
+    let (ab, ap) = (sub(b, a), sub(p, a));
+    let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+    let t = if len2 > 0.0 {
+        ((ap[0] * ab[0] + ap[1] * ab[1]) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (dx, dy) = (ap[0] - t * ab[0], ap[1] - t * ab[1]);
+    dx * dx + dy * dy
+}
+
+/// Distance from `p` to a closed convex region: [`Region::distance`], computed without
+/// allocation or `hypot` (equal up to rounding).
+fn region_point_distance(r: &Region, p: Point) -> f64 {
+    match r {
+        Region::Polygon(poly) => {
+            let v = &poly.vertices;
+            let n = v.len();
+            if n >= 3 && poly.contains(p) {
+                return 0.0;
+            }
+            let edges = if n <= 2 { n.min(1) } else { n };
+            (0..edges)
+                .map(|i| seg_dist2(p, v[i], v[(i + 1) % n]))
+                .fold(f64::INFINITY, f64::min)
+                .sqrt()
+        }
+        disk => disk.distance(p),
+    }
+}
+
+/// Distance from point `p` to the union of `unsafe_sets` (infinite for none; 0 if any distance
+/// is NaN, so that undefined counts as blocked).
+pub fn clearance(unsafe_sets: &[Region], p: Point) -> f64 {
+    min_distance(unsafe_sets, |r| region_point_distance(r, p))
+}
+
+/// The least of `d(r)` over `sets` (infinite for none; 0 if any is NaN).
+fn min_distance(sets: &[Region], d: impl Fn(&Region) -> f64) -> f64 {
+    sets.iter()
+        .map(d)
+        .try_fold(f64::INFINITY, |m, d| {
+            if d.is_nan() {
+                Err(())
+            } else {
+                Ok(m.min(d))
+            }
+        })
+        .unwrap_or(0.0)
+}
+
+/// Exact distance between the closed segments `[a, b]` and `[c, d]`.
+fn segment_segment_distance(a: Point, b: Point, c: Point, d: Point) -> f64 {
+    let (o1, o2) = (cross(sub(b, a), sub(c, a)), cross(sub(b, a), sub(d, a)));
+    let (o3, o4) = (cross(sub(d, c), sub(a, c)), cross(sub(d, c), sub(b, c)));
+    if o1 * o2 < 0.0 && o3 * o4 < 0.0 {
+        return 0.0; // proper crossing
+    }
+    seg_dist2(a, c, d)
+        .min(seg_dist2(b, c, d))
+        .min(seg_dist2(c, a, b))
+        .min(seg_dist2(d, a, b))
+        .sqrt()
+}
+
+/// Exact distance from the segment `[a, b]` to a closed convex region (0 if they meet).
+fn region_segment_distance(r: &Region, a: Point, b: Point) -> f64 {
+    match r {
+        Region::Disk { center, radius } => (seg_dist2(*center, a, b).sqrt() - radius).max(0.0),
+        Region::Polygon(p) => {
+            let v = &p.vertices;
+            let n = v.len();
+            if n >= 3 && (p.contains(a) || p.contains(b)) {
+                return 0.0;
+            }
+            // Outside a convex polygon at both ends: the segment meets it iff it meets an edge.
+            let edges = if n <= 2 { n.min(1) } else { n };
+            (0..edges)
+                .map(|i| segment_segment_distance(a, b, v[i], v[(i + 1) % n]))
+                .fold(f64::INFINITY, f64::min)
+        }
+    }
+}
+
+/// Exact distance from the segment `[a, b]` to the union of `unsafe_sets` (infinite for none;
+/// 0 if any distance is NaN).
+pub fn segment_clearance(unsafe_sets: &[Region], a: Point, b: Point) -> f64 {
+    min_distance(unsafe_sets, |r| region_segment_distance(r, a, b))
+}
+
+/// Whether the segment `[a, b]` keeps clearance `need` from every set (stops at the first
+/// violation).
+fn segment_ok(unsafe_sets: &[Region], a: Point, b: Point, need: f64) -> bool {
+    unsafe_sets
+        .iter()
+        .all(|r| ok(region_segment_distance(r, a, b), need))
+}
+
+/// How deep `p` lies inside `goal` (distance to its boundary; ≤ 0 outside).
+fn goal_depth(goal: &Region, p: Point) -> f64 {
+    match goal {
+        Region::Disk { center, radius } => radius - dist(p, *center),
+        Region::Polygon(poly) if !poly.halfplanes.is_empty() => poly
+            .halfplanes
+            .iter()
+            .map(|(n, b)| b - (n[0] * p[0] + n[1] * p[1]))
+            .fold(f64::INFINITY, f64::min),
+        Region::Polygon(poly) => f64::from(u8::from(poly.contains(p))) - 1.0, // 0 in, -1 out
+    }
+}
+
+fn region_finite(r: &Region) -> bool {
+    match r {
+        Region::Disk { center, radius } => center.iter().chain([radius]).all(|v| v.is_finite()),
+        Region::Polygon(p) => {
+            p.vertices.iter().flatten().all(|v| v.is_finite())
+                && p.halfplanes
+                    .iter()
+                    .all(|(n, b)| n.iter().chain([b]).all(|v| v.is_finite()))
+        }
+    }
+}
+
+/// The cell grid with the clearance of every cell centre.
+struct Grid {
+    lo: Point,
+    res: f64,
+    nx: usize,
+    ny: usize,
+    clear: Vec<f64>,
+}
+
+impl Grid {
+    fn new(
+        sets: &[Region],
+        goal: &Region,
+        start: Point,
+        s: &GlobalSettings,
+    ) -> Result<Self, GlobalError> {
+        let mut lo = start;
+        let mut hi = start;
+        for r in sets.iter().chain([goal]) {
+            let (l, h) = r.bounding_box();
+            for i in 0..2 {
+                lo[i] = lo[i].min(l[i]);
+                hi[i] = hi[i].max(h[i]);
+            }
+        }
+        let lo = [lo[0] - s.padding, lo[1] - s.padding];
+        let span = [hi[0] + s.padding - lo[0], hi[1] + s.padding - lo[1]];
+        let (fx, fy) = (
+            (span[0] / s.resolution).ceil().max(1.0),
+            (span[1] / s.resolution).ceil().max(1.0),
+        );
+        if !(fx * fy <= MAX_CELLS as f64) {
+            return Err(GlobalError::Settings(format!(
+                "a grid of {fx} × {fy} = {} cells at resolution {} exceeds the limit of \
+                 {MAX_CELLS} cells; use a coarser resolution or less padding",
+                fx * fy,
+                s.resolution
+            )));
+        }
+        let (nx, ny) = (fx as usize, fy as usize);
+        let mut g = Self {
+            lo,
+            res: s.resolution,
+            nx,
+            ny,
+            clear: Vec::new(),
+        };
+        // Same as `clearance`, but skipping sets whose bounding box is already farther.
+        let boxes: Vec<(Point, Point)> = sets.iter().map(Region::bounding_box).collect();
+        g.clear = (0..nx * ny)
+            .map(|i| {
+                let p = g.centre(i);
+                let mut m = f64::INFINITY;
+                for (r, (l, h)) in sets.iter().zip(&boxes) {
+                    let dx = (l[0] - p[0]).max(p[0] - h[0]).max(0.0);
+                    let dy = (l[1] - p[1]).max(p[1] - h[1]).max(0.0);
+                    if dx * dx + dy * dy < m * m {
+                        let d = region_point_distance(r, p);
+                        m = if d.is_nan() { 0.0 } else { m.min(d) };
+                    }
+                }
+                m
+            })
+            .collect();
+        Ok(g)
+    }
+
+    fn centre(&self, i: usize) -> Point {
+        let (ix, iy) = (i % self.nx, i / self.nx);
+        [
+            self.lo[0] + (ix as f64 + 0.5) * self.res,
+            self.lo[1] + (iy as f64 + 0.5) * self.res,
+        ]
+    }
+
+    /// The cell containing `p` (clamped to the grid).
+    fn cell_of(&self, p: Point) -> (usize, usize) {
+        let f = |v: f64, lo: f64, n: usize| {
+            (((v - lo) / self.res).floor().max(0.0) as usize).min(n - 1)
+        };
+        (f(p[0], self.lo[0], self.nx), f(p[1], self.lo[1], self.ny))
+    }
+
+    /// Cells of the 3×3 block around the cell containing `p`, in index order.
+    fn block(&self, p: Point) -> Vec<usize> {
+        let (cx, cy) = self.cell_of(p);
+        let mut out = Vec::with_capacity(9);
+        for iy in cy.saturating_sub(1)..=(cy + 1).min(self.ny - 1) {
+            for ix in cx.saturating_sub(1)..=(cx + 1).min(self.nx - 1) {
+                out.push(iy * self.nx + ix);
+            }
+        }
+        out
+    }
+
+    /// Whether the segment certainly violates `need`: at some sample `q` the bound
+    /// `dist(q) ≤ clear(centre) + |q − centre|` is already below it.
+    fn surely_blocked(&self, a: Point, b: Point, need: f64) -> bool {
+        let steps = (dist(a, b) / self.res).ceil().min(1e6) as usize;
+        (0..=steps).any(|k| {
+            let t = if steps == 0 {
+                0.0
+            } else {
+                k as f64 / steps as f64
+            };
+            let q = [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])];
+            let (ix, iy) = self.cell_of(q);
+            let i = iy * self.nx + ix;
+            self.clear[i] + dist(q, self.centre(i)) < need
+        })
+    }
+}
+
+/// Finds a collision-free polyline from `start` to a point deep inside `goal` that keeps
+/// `settings.clearance` from every set in `unsafe_sets` (see the module documentation).
+pub fn find_path(
+    unsafe_sets: &[Region],
+    goal: &Region,
+    start: Point,
+    settings: &GlobalSettings,
+) -> Result<GlobalPath, GlobalError> {
+    settings.validate()?;
+    if !start.iter().all(|v| v.is_finite()) {
+        return Err(GlobalError::InvalidInput(format!(
+            "the start {} is not finite",
+            Pt(start)
+        )));
+    }
+    if let Some(i) = unsafe_sets.iter().position(|r| !region_finite(r)) {
+        return Err(GlobalError::InvalidInput(format!(
+            "unsafe set {i} has a non-finite coordinate"
+        )));
+    }
+    if !region_finite(goal) {
+        return Err(GlobalError::InvalidInput(
+            "the goal has a non-finite coordinate".into(),
+        ));
+    }
+    let need = settings.clearance;
+    let c_start = clearance(unsafe_sets, start);
+    if !ok(c_start, need) {
+        return Err(GlobalError::StartBlocked {
+            start,
+            clearance: need,
+            distance: c_start,
+        });
+    }
+    let grid = Grid::new(unsafe_sets, goal, start, settings)?;
+    let n = grid.clear.len();
+    let score = |i: usize| goal_depth(goal, grid.centre(i)).min(grid.clear[i]);
+    let goal_cells: Vec<usize> = (0..n)
+        .filter(|&i| ok(grid.clear[i], need) && goal.contains(grid.centre(i)))
+        .collect();
+    // Best cell of a list by score, ties to the lowest index.
+    let best = |cells: &mut dyn Iterator<Item = usize>| {
+        cells.fold(None, |acc: Option<usize>, i| match acc {
+            Some(j) if score(j) >= score(i) => Some(j),
+            _ => Some(i),
+        })
+    };
+    let center = region_center(goal);
+    let target = if goal.contains(center) && ok(clearance(unsafe_sets, center), need) {
+        center
+    } else {
+        match best(&mut goal_cells.iter().copied()) {
+            Some(i) => grid.centre(i),
+            None => {
+                return Err(GlobalError::GoalBlocked {
+                    goal: center,
+                    clearance: need,
+                })
+            }
+        }
+    };
+    if segment_ok(unsafe_sets, start, target, need) {
+        return finish(unsafe_sets, vec![start, target], need, start, target);
+    }
+
+    // A* over nodes 0..n (cells), n (the start), n + 1 (the target).
+    let (s_node, t_node) = (n, n + 1);
+    let pos = |i: usize| match i {
+        _ if i == s_node => start,
+        _ if i == t_node => target,
+        _ => grid.centre(i),
+    };
+    let c_target = clearance(unsafe_sets, target);
+    let clr = |i: usize| match i {
+        _ if i == s_node => c_start,
+        _ if i == t_node => c_target,
+        _ => grid.clear[i],
+    };
+    let penalty = |c: f64| settings.clearance_weight / c.max(MIN_PENALTY_CLEARANCE);
+    let (t_cx, t_cy) = grid.cell_of(target);
+    let start_block = grid.block(start);
+    let mut g = vec![f64::INFINITY; n + 2];
+    let mut parent = vec![usize::MAX; n + 2];
+    let mut closed = vec![false; n + 2];
+    let mut heap = BinaryHeap::new();
+    g[s_node] = 0.0;
+    // Priorities are finite and non-negative, so their IEEE bits order like their values.
+    heap.push(Reverse((dist(start, target).to_bits(), s_node)));
+    let mut nbrs: Vec<usize> = Vec::with_capacity(9);
+    let mut reached = false;
+    while let Some(Reverse((_, u))) = heap.pop() {
+        if closed[u] {
+            continue;
+        }
+        closed[u] = true;
+        if u == t_node {
+            reached = true;
+            break;
+        }
+        nbrs.clear();
+        if u == s_node {
+            nbrs.extend(&start_block);
+        } else {
+            let (ix, iy) = (u % grid.nx, u / grid.nx);
+            for jy in iy.saturating_sub(1)..=(iy + 1).min(grid.ny - 1) {
+                for jx in ix.saturating_sub(1)..=(ix + 1).min(grid.nx - 1) {
+                    if (jx, jy) != (ix, iy) {
+                        nbrs.push(jy * grid.nx + jx);
+                    }
+                }
+            }
+            if ix.abs_diff(t_cx) <= 1 && iy.abs_diff(t_cy) <= 1 {
+                nbrs.push(t_node);
+            }
+        }
+        let (pu, cu) = (pos(u), clr(u));
+        for &v in &nbrs {
+            let cv = clr(v);
+            if closed[v] || !ok(cv, need) {
+                continue;
+            }
+            let (pv, len) = (pos(v), dist(pu, pos(v)));
+            let cost = g[u] + len * (1.0 + (penalty(cu) + penalty(cv)) / 2.0);
+            if !(cost < g[v]) {
+                continue;
+            }
+            let lipschitz = cu.min(cv) - len / 2.0 - LIPSCHITZ_SLACK;
+            if !ok(lipschitz, need) && !segment_ok(unsafe_sets, pu, pv, need) {
+                continue;
+            }
+            g[v] = cost;
+            parent[v] = u;
+            heap.push(Reverse(((cost + dist(pv, target)).to_bits(), v)));
+        }
+    }
+    let (end, end_point) = if reached {
+        (t_node, target)
+    } else {
+        // The start's whole component was explored: end at its best cell inside Goal, if any.
+        match best(&mut goal_cells.iter().copied().filter(|&i| closed[i])) {
+            Some(i) => (i, grid.centre(i)),
+            None => {
+                return Err(GlobalError::NoPath {
+                    start,
+                    goal: target,
+                    clearance: need,
+                })
+            }
+        }
+    };
+    let mut nodes = vec![end];
+    while let Some(&u) = nodes.last() {
+        if u == s_node || parent[u] == usize::MAX {
+            break;
+        }
+        nodes.push(parent[u]);
+    }
+    nodes.reverse();
+    // Drop cells in the middle of straight grid runs (exact: the two edges were both verified).
+    let step = |a: usize, b: usize| {
+        let xy = |i: usize| ((i % grid.nx) as isize, (i / grid.nx) as isize);
+        (a < n && b < n).then(|| (xy(b).0 - xy(a).0, xy(b).1 - xy(a).1))
+    };
+    let mut points: Vec<Point> = Vec::with_capacity(nodes.len());
+    for k in 0..nodes.len() {
+        let straight = k > 0
+            && k + 1 < nodes.len()
+            && step(nodes[k - 1], nodes[k]).is_some()
+            && step(nodes[k - 1], nodes[k]) == step(nodes[k], nodes[k + 1]);
+        if !straight {
+            points.push(pos(nodes[k]));
+        }
+    }
+    // Greedy shortcutting to the farthest clear later point. `points` is never empty (it keeps
+    // the first node), so `points[0]` cannot panic.
+    let mut out = vec![points[0]];
+    let mut i = 0;
+    while i + 1 < points.len() {
+        let j = (i + 2..points.len())
+            .rev()
+            .find(|&j| {
+                !grid.surely_blocked(points[i], points[j], need)
+                    && segment_ok(unsafe_sets, points[i], points[j], need)
+            })
+            .unwrap_or(i + 1);
+        out.push(points[j]);
+        i = j;
+    }
+    finish(unsafe_sets, out, need, start, end_point)
+}
+
+/// Measures the polyline and enforces the clearance contract.
+fn finish(
+    sets: &[Region],
+    points: Vec<Point>,
+    need: f64,
+    start: Point,
+    goal: Point,
+) -> Result<GlobalPath, GlobalError> {
+    let length = points.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let min_clearance = points
+        .windows(2)
+        .map(|w| segment_clearance(sets, w[0], w[1]))
+        .fold(f64::INFINITY, f64::min);
+    // Every segment was verified, so this holds; kept so the contract never depends on it.
+    if !ok(min_clearance, need) {
+        return Err(GlobalError::NoPath {
+            start,
+            goal,
+            clearance: need,
+        });
+    }
+    Ok(GlobalPath {
+        points,
+        length,
+        min_clearance,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use playsafe_plants::Scenario;
+    use proptest::prelude::*;
+    use std::path::{Path, PathBuf};
+
+    /// `datasets/` of the workspace (falls back to the absolute path for out-of-tree builds).
+    fn datasets() -> PathBuf {
+        let here = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
+        if here.is_dir() {
+            here
+        } else {
+            PathBuf::from("/work/main/datasets")
+        }
+    }
+
+    fn scenario(name: &str) -> Scenario {
+        Scenario::resolve(name, &datasets()).expect("scenario loads")
+    }
+
+    fn boxed(lo: Point, hi: Point) -> Region {
+        Region::Polygon(ConvexPolygon::from_box(lo, hi))
+    }
+
+    fn with_clearance(clearance: f64) -> GlobalSettings {
+        GlobalSettings {
+            clearance,
+            ..GlobalSettings::default()
+        }
+    }
+
+    const O: Point = [0.0, 0.0];
+
+    /// Smallest distance to Unsafe (via `Region::distance`) at points `step` apart on the polyline.
+    fn dense_min(sets: &[Region], pts: &[Point], step: f64) -> f64 {
+        let mut m = f64::INFINITY;
+        for w in pts.windows(2) {
+            let k = (dist(w[0], w[1]) / step).ceil().max(1.0) as usize;
+            for j in 0..=k {
+                let t = j as f64 / k as f64;
+                let q = [
+                    w[0][0] + t * (w[1][0] - w[0][0]),
+                    w[0][1] + t * (w[1][1] - w[0][1]),
+                ];
+                m = sets.iter().map(|r| r.distance(q)).fold(m, f64::min);
+            }
+        }
+        m
+    }
+
+    /// The `y` values where the polyline crosses the vertical line at `x`.
+    fn crossings(pts: &[Point], x: f64) -> Vec<f64> {
+        pts.windows(2)
+            .filter(|w| (w[0][0] - x) * (w[1][0] - x) <= 0.0 && w[0][0] != w[1][0])
+            .map(|w| w[0][1] + (x - w[0][0]) / (w[1][0] - w[0][0]) * (w[1][1] - w[0][1]))
+            .collect()
+    }
+
+    /// Starts at `start`, ends in `goal`, keeps `need` (densely sampled), reports honestly.
+    fn check_path(sets: &[Region], goal: &Region, start: Point, p: &GlobalPath, need: f64) {
+        assert_eq!(p.points.first(), Some(&start));
+        assert!(p.points.last().is_some_and(|&e| goal.contains(e)), "{p:?}");
+        assert!(p.min_clearance >= need, "{p:?}");
+        let dense = dense_min(sets, &p.points, 1e-3);
+        assert!(dense >= need - 1e-12, "dense clearance {dense} < {need}");
+        if dense.is_finite() {
+            // The exact minimum lies below the sampled one, by at most half the sample step.
+            assert!(p.min_clearance <= dense + 1e-12 && dense - p.min_clearance <= 5e-4);
+        } else {
+            assert_eq!(p.min_clearance, f64::INFINITY);
+        }
+        let len: f64 = p.points.windows(2).map(|w| dist(w[0], w[1])).sum();
+        assert!((len - p.length).abs() < 1e-12);
+    }
+
+    #[test]
+    fn maze_is_solved_through_both_passages() {
+        let sc = scenario("rigid-object-maze");
+        let s = GlobalSettings::default();
+        let t0 = std::time::Instant::now();
+        let p = find_path(&sc.unsafe_sets, &sc.goal, O, &s).expect("maze path");
+        eprintln!(
+            "maze: {:?}, {} waypoints, length {:.3}, min clearance {:.4}: {:?}",
+            t0.elapsed(),
+            p.points.len(),
+            p.length,
+            p.min_clearance,
+            p.points
+        );
+        check_path(&sc.unsafe_sets, &sc.goal, O, &p, s.clearance);
+        assert_eq!(p.points.last(), Some(&[2.05, 2.0]));
+        let first = crossings(&p.points, 0.675);
+        let second = crossings(&p.points, 1.425);
+        assert!(first.iter().any(|&y| y > 1.2 && y < 1.45), "{first:?}");
+        assert!(second.iter().any(|&y| y > 0.15 && y < 0.40), "{second:?}");
+        for w in p.points.windows(2) {
+            for r in &sc.unsafe_sets {
+                assert!(dense_min(std::slice::from_ref(r), w, 1e-3) >= s.clearance - 1e-12);
+            }
+        }
+        let again = find_path(&sc.unsafe_sets, &sc.goal, O, &s).unwrap();
+        assert_eq!(p, again, "deterministic");
+    }
+
+    #[test]
+    fn rigid_object_path_is_nearly_straight() {
+        let sc = scenario("rigid-object");
+        let s = GlobalSettings::default();
+        let p = find_path(&sc.unsafe_sets, &sc.goal, O, &s).unwrap();
+        check_path(&sc.unsafe_sets, &sc.goal, O, &p, s.clearance);
+        assert!(p.length < 2.2, "{p:?}");
+        // From behind the disk the path has to bend around it.
+        let p = find_path(&sc.unsafe_sets, &sc.goal, [0.7, 1.6], &s).unwrap();
+        check_path(&sc.unsafe_sets, &sc.goal, [0.7, 1.6], &p, s.clearance);
+        assert!(p.points.len() >= 3 && p.length < 2.7, "{p:?}");
+    }
+
+    /// Four boxes closing the square annulus between half-widths `a` and `b` around `c`.
+    fn ring(c: Point, a: f64, b: f64) -> Vec<Region> {
+        vec![
+            boxed([c[0] - b, c[1] - b], [c[0] + b, c[1] - a]),
+            boxed([c[0] - b, c[1] + a], [c[0] + b, c[1] + b]),
+            boxed([c[0] - b, c[1] - a], [c[0] - a, c[1] + a]),
+            boxed([c[0] + a, c[1] - a], [c[0] + b, c[1] + a]),
+        ]
+    }
+
+    #[test]
+    fn walled_off_goal_has_no_path() {
+        let sc = scenario("rigid-object");
+        let mut sets = sc.unsafe_sets.clone();
+        sets.extend(ring([2.0, 0.0], 0.15, 0.2));
+        let e = find_path(&sets, &sc.goal, O, &GlobalSettings::default()).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                GlobalError::NoPath {
+                    goal: [2.0, 0.0],
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains("no collision-free path from (0, 0) to the goal at (2, 0)"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("keeping 0.06 m") && msg.contains("narrower than 0.12 m"),
+            "{msg}"
+        );
+        // The maze goal sits in a corner: two boxes close it off.
+        let sc = scenario("rigid-object-maze");
+        let mut sets = sc.unsafe_sets.clone();
+        sets.push(boxed([1.7, 1.6], [2.45, 1.7]));
+        sets.push(boxed([1.7, 1.6], [1.8, 2.45]));
+        let e = find_path(&sets, &sc.goal, O, &GlobalSettings::default()).unwrap_err();
+        assert!(matches!(e, GlobalError::NoPath { .. }), "{e:?}");
+    }
+
+    #[test]
+    fn too_much_clearance_for_the_passages() {
+        let sc = scenario("rigid-object-maze");
+        let e = find_path(&sc.unsafe_sets, &sc.goal, O, &with_clearance(0.2)).unwrap_err();
+        assert!(
+            matches!(e, GlobalError::NoPath { clearance: 0.2, .. }),
+            "{e:?}"
+        );
+        // The narrowest gap is the 0.2 m beside the middle pillar: 0.11 is too much; 0.085
+        // passes (the cell centres nearest the middle of that gap have clearance 0.09).
+        let e = find_path(&sc.unsafe_sets, &sc.goal, O, &with_clearance(0.11)).unwrap_err();
+        assert!(matches!(e, GlobalError::NoPath { .. }), "{e:?}");
+        let p = find_path(&sc.unsafe_sets, &sc.goal, O, &with_clearance(0.085)).unwrap();
+        check_path(&sc.unsafe_sets, &sc.goal, O, &p, 0.085);
+    }
+
+    #[test]
+    fn goal_centre_out_of_reach_ends_elsewhere_in_goal() {
+        let goal = Region::Disk {
+            center: [2.0, 0.0],
+            radius: 0.6,
+        };
+        let s = GlobalSettings::default();
+        // The centre is free but in a closed pocket: end in the reachable part of Goal.
+        let sets = ring([2.0, 0.0], 0.15, 0.25);
+        let p = find_path(&sets, &goal, O, &s).unwrap();
+        check_path(&sets, &goal, O, &p, s.clearance);
+        assert!(
+            p.points.last().is_some_and(|&e| dist(e, [2.0, 0.0]) > 0.25),
+            "{p:?}"
+        );
+        // The centre is inside Unsafe: aim at the best free cell of Goal.
+        let sets = vec![Region::Disk {
+            center: [2.0, 0.0],
+            radius: 0.3,
+        }];
+        let p = find_path(&sets, &goal, O, &s).unwrap();
+        check_path(&sets, &goal, O, &p, s.clearance);
+    }
+
+    #[test]
+    fn blocked_ends_and_bad_input() {
+        let sc = scenario("rigid-object");
+        let s = GlobalSettings::default();
+        let e = find_path(&sc.unsafe_sets, &sc.goal, [1.0, 1.1], &s).unwrap_err();
+        assert!(
+            matches!(e, GlobalError::StartBlocked { distance: 0.0, .. }),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("inside"), "{e}");
+        let e = find_path(&sc.unsafe_sets, &sc.goal, [1.0, 1.34], &s).unwrap_err();
+        let GlobalError::StartBlocked { distance, .. } = e else {
+            panic!("{e:?}")
+        };
+        assert!((distance - 0.04).abs() < 1e-9);
+        let mut sets = sc.unsafe_sets.clone();
+        sets.push(Region::Disk {
+            center: [2.0, 0.0],
+            radius: 0.15,
+        });
+        let e = find_path(&sets, &sc.goal, O, &s).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                GlobalError::GoalBlocked {
+                    goal: [2.0, 0.0],
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        let mut bad = vec![with_clearance(f64::NAN), with_clearance(-0.1)];
+        for r in [f64::NAN, 0.0, -0.1, f64::INFINITY] {
+            bad.push(GlobalSettings {
+                resolution: r,
+                ..GlobalSettings::default()
+            });
+        }
+        for b in &bad {
+            let e = find_path(&sc.unsafe_sets, &sc.goal, O, b);
+            assert!(matches!(e, Err(GlobalError::Settings(_))), "{b:?}: {e:?}");
+        }
+        let fine = GlobalSettings {
+            resolution: 1e-4,
+            ..GlobalSettings::default()
+        };
+        let msg = find_path(&sc.unsafe_sets, &sc.goal, O, &fine)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("cells") && msg.contains("4000000"), "{msg}");
+        let nan_set = [Region::Disk {
+            center: [f64::NAN, 1.0],
+            radius: 0.3,
+        }];
+        let e = find_path(&nan_set, &sc.goal, O, &s);
+        assert!(matches!(e, Err(GlobalError::InvalidInput(_))), "{e:?}");
+        let e = find_path(&sc.unsafe_sets, &sc.goal, [f64::NAN, 0.0], &s);
+        assert!(matches!(e, Err(GlobalError::InvalidInput(_))), "{e:?}");
+    }
+
+    #[test]
+    fn centres() {
+        let tri = ConvexPolygon::from_vertices(&[[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]]).unwrap();
+        let c = region_center(&Region::Polygon(tri));
+        assert!(
+            (c[0] - 1.0).abs() < 1e-12 && (c[1] - 1.0).abs() < 1e-12,
+            "{c:?}"
+        );
+        let b = region_center(&boxed([10.0, 20.0], [12.0, 21.0]));
+        assert!(
+            (b[0] - 11.0).abs() < 1e-12 && (b[1] - 20.5).abs() < 1e-12,
+            "{b:?}"
+        );
+        assert_eq!(region_center(&boxed([0.0, 1.0], [2.0, 1.0])), [1.0, 1.0]);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        #[test]
+        fn returned_paths_keep_the_clearance(
+            disks in prop::collection::vec((0.3..3.7f64, -1.5..1.5f64, 0.05..0.6f64), 0..12),
+            need in 0.0..0.15f64,
+        ) {
+            let sets: Vec<Region> = disks
+                .iter()
+                .map(|&(x, y, r)| Region::Disk { center: [x, y], radius: r })
+                .collect();
+            let goal = Region::Disk { center: [4.0, 0.3], radius: 0.2 };
+            let s = GlobalSettings { resolution: 0.04, clearance: need, ..Default::default() };
+            if let Ok(p) = find_path(&sets, &goal, O, &s) {
+                check_path(&sets, &goal, O, &p, need);
+            }
+        }
+
+        #[test]
+        fn segment_and_point_clearance_are_exact(
+            a in (-2.0..2.0f64, -2.0..2.0f64),
+            b in (-2.0..2.0f64, -2.0..2.0f64),
+            lo in (-1.0..0.0f64, -1.0..0.0f64),
+            size in (0.0..1.0f64, 0.0..1.0f64),
+            r in 0.0..1.0f64,
+        ) {
+            let (a, b) = ([a.0, a.1], [b.0, b.1]);
+            for set in [
+                boxed([lo.0, lo.1], [lo.0 + size.0, lo.1 + size.1]),
+                Region::Disk { center: [lo.0, lo.1], radius: r },
+            ] {
+                let sets = [set];
+                prop_assert!((clearance(&sets, a) - sets[0].distance(a)).abs() < 1e-12);
+                let exact = segment_clearance(&sets, a, b);
+                let dense = dense_min(&sets, &[a, b], 1e-3);
+                prop_assert!(exact <= dense + 1e-12 && dense <= exact + 5e-4, "{exact} {dense}");
+            }
+        }
+    }
+}

@@ -1,0 +1,559 @@
+//! The convex stage: sequential second-order-cone programming on the linear core
+//! (DESIGN.md §2, §2.1).
+//!
+//! Decision variables are the nominal states `q_0 … q_K` and inputs `ω_0 … ω_{K−1}` of the
+//! linear core, tied by the exact ZOH dynamics `q_{k+1} = Φ q_k + Γ(B ω_k + c)`. Each
+//! iteration linearises the signed distance to every nearby Unsafe set around the previous
+//! iterate's outputs (a separating half-plane per set and time point, at every sample and at
+//! the midpoint of every step), which is an *inner* approximation of the free space: every
+//! iterate that satisfies it is collision-free at those time points. The objective maximises
+//! the smallest (optionally time-weighted) clearance `τ` and the goal margin `τ_g`, so that the
+//! tube built around the nominal can be wide (DESIGN.md §2.1: `ρ_y` is the minimum clearance).
+//! Input bounds are cones on a chosen fraction of the bound, leaving authority to the feedback.
+
+use nalgebra::DVector;
+use playsafe_flat::{LinearCore, Zoh};
+use playsafe_plants::geometry::{point_segment_distance, Point, Region};
+use playsafe_plants::{InputBound, PlantModel, Scenario};
+
+use crate::conic::{Affine, ConicProgram, SolveError};
+use crate::{Objective, PlanSettings};
+
+/// Unsafe sets farther than this from a time point's previous output are left out of that
+/// point's constraints; the exact check after each solve brings them back if they matter.
+const PRUNE_DISTANCE: f64 = 0.75;
+
+/// Cap on the clearance objective, so that a scenario without nearby obstacles stays bounded.
+const TAU_CAP: f64 = 1.0;
+
+/// The result of the convex stage.
+#[derive(Clone, Debug)]
+pub struct ScpResult {
+    /// `q*_0 … q*_K`.
+    pub q: Vec<DVector<f64>>,
+    /// `ω*_0 … ω*_{K−1}`.
+    pub omega: Vec<DVector<f64>>,
+    /// Smallest exact clearance of the outputs at samples and step midpoints.
+    pub clearance: f64,
+    /// Goal margin of the last output (`r_goal − ‖y_K − c‖` for a disk).
+    pub goal_margin: f64,
+    /// SCP iterations run in all.
+    pub iterations: usize,
+    /// Total Clarabel time over all iterations, seconds.
+    pub solver_time: f64,
+}
+
+/// Why the convex stage failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ScpError {
+    /// The convex program of one iteration was not solved.
+    #[error("SCP iteration {iteration}: {source}")]
+    Solver {
+        /// 1-based iteration.
+        iteration: usize,
+        /// What Clarabel said.
+        source: SolveError,
+    },
+    /// The iterations ended with outputs touching Unsafe.
+    #[error(
+        "after {iterations} SCP iterations the best trajectory still comes within {clearance:.4} m \
+         of Unsafe (needs > 0): no valid trajectory was found within the horizon and input budget"
+    )]
+    Collides {
+        /// Iterations used.
+        iterations: usize,
+        /// The exact clearance reached (≤ 0).
+        clearance: f64,
+    },
+    /// A combination of plant and input bound the planner cannot express.
+    #[error("unsupported: {0}")]
+    Unsupported(String),
+}
+
+/// Variable layout of one program.
+struct Layout {
+    n: usize,
+    m: usize,
+    k: usize,
+    q0: usize,
+    w0: usize,
+    tau: usize,
+    tau_g: usize,
+}
+
+impl Layout {
+    fn q(&self, k: usize, i: usize) -> usize {
+        self.q0 + k * self.n + i
+    }
+    fn w(&self, k: usize, j: usize) -> usize {
+        self.w0 + k * self.m + j
+    }
+}
+
+/// A separating half-plane `n·y ≥ b` that keeps a point `p` (the previous iterate) outside the
+/// convex set `r`: the linearisation of the signed distance at `p`.
+fn separating(r: &Region, p: Point) -> (Point, f64) {
+    match r {
+        Region::Disk { center, radius } => {
+            let v = [p[0] - center[0], p[1] - center[1]];
+            let len = v[0].hypot(v[1]);
+            let n = if len > 1e-12 {
+                [v[0] / len, v[1] / len]
+            } else {
+                [1.0, 0.0]
+            };
+            (n, n[0] * center[0] + n[1] * center[1] + radius)
+        }
+        Region::Polygon(poly) => {
+            if !poly.contains(p) && poly.vertices.len() >= 3 {
+                // Closest point on the boundary; the normal points from it to p.
+                let nv = poly.vertices.len();
+                let mut best = (f64::INFINITY, p);
+                for i in 0..nv {
+                    let (a, b) = (poly.vertices[i], poly.vertices[(i + 1) % nv]);
+                    let d = point_segment_distance(p, a, b);
+                    if d < best.0 {
+                        let ab = [b[0] - a[0], b[1] - a[1]];
+                        let t = (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1])
+                            / (ab[0] * ab[0] + ab[1] * ab[1]))
+                            .clamp(0.0, 1.0);
+                        best = (d, [a[0] + t * ab[0], a[1] + t * ab[1]]);
+                    }
+                }
+                let v = [p[0] - best.1[0], p[1] - best.1[1]];
+                let len = v[0].hypot(v[1]);
+                if len > 1e-12 {
+                    let n = [v[0] / len, v[1] / len];
+                    let support = poly
+                        .vertices
+                        .iter()
+                        .map(|v| n[0] * v[0] + n[1] * v[1])
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    return (n, support);
+                }
+            }
+            // Inside (or on the boundary): leave through the face of least penetration.
+            poly.halfplanes
+                .iter()
+                .copied()
+                .max_by(|a, b| {
+                    let pa = a.0[0] * p[0] + a.0[1] * p[1] - a.1;
+                    let pb = b.0[0] * p[0] + b.0[1] * p[1] - b.1;
+                    pa.total_cmp(&pb)
+                })
+                .unwrap_or(([1.0, 0.0], f64::INFINITY))
+        }
+    }
+}
+
+/// Exact clearance of output `y` to the Unsafe sets.
+fn clearance(scenario: &Scenario, y: Point) -> f64 {
+    scenario.clearance(y)
+}
+
+/// The output `y = C q` as affine expressions of the variables of a state at step `k`
+/// (`at_mid = None`) or of the midpoint of step `k` (`Some(zoh_half)`).
+fn output_exprs(core: &LinearCore, lay: &Layout, k: usize, half: Option<&Zoh>) -> [Affine; 2] {
+    let mut out = [Affine::default(), Affine::default()];
+    for (o, expr) in out.iter_mut().enumerate() {
+        for i in 0..lay.n {
+            let c = core.cy[(o, i)];
+            if c == 0.0 {
+                continue;
+            }
+            match half {
+                None => expr.terms.push((lay.q(k, i), c)),
+                Some(z) => {
+                    for j in 0..lay.n {
+                        let v = c * z.phi[(i, j)];
+                        if v != 0.0 {
+                            expr.terms.push((lay.q(k, j), v));
+                        }
+                    }
+                    for j in 0..lay.m {
+                        let v = c * z.gamma_b[(i, j)];
+                        if v != 0.0 {
+                            expr.terms.push((lay.w(k, j), v));
+                        }
+                    }
+                    expr.constant += c * z.gamma_c[i];
+                }
+            }
+        }
+    }
+    out
+}
+
+fn output_value(core: &LinearCore, q: &DVector<f64>) -> Point {
+    let y = &core.cy * q;
+    [y[0], y[1]]
+}
+
+/// Runs the convex stage from `q0` for `steps` steps, seeded with the outputs `guess`
+/// (`steps + 1` points).
+pub fn optimise(
+    scenario: &Scenario,
+    core: &LinearCore,
+    q0: &DVector<f64>,
+    steps: usize,
+    mut guess: Vec<Point>,
+    settings: &PlanSettings,
+) -> Result<ScpResult, ScpError> {
+    let h = scenario.h;
+    let zoh = Zoh::new(core, h);
+    let half = Zoh::new(core, h / 2.0);
+    let (n, m) = (core.state_dim(), core.input_dim());
+    let mut solver_time = 0.0;
+    let mut best: Option<ScpResult> = None;
+    // In the energy objective: the clearance floor once a collision-free iterate is known.
+    let mut floor: Option<f64> = None;
+    let mut iterations_run = 0;
+    for iteration in 1..=settings.max_iterations {
+        iterations_run = iteration;
+        let mut p = ConicProgram::new();
+        let q0v = p.add_vars((steps + 1) * n);
+        let w0v = p.add_vars(steps * m);
+        let tau = p.add_vars(1);
+        let tau_g = p.add_vars(1);
+        let lay = Layout {
+            n,
+            m,
+            k: steps,
+            q0: q0v,
+            w0: w0v,
+            tau,
+            tau_g,
+        };
+        build(
+            &mut p, scenario, core, &zoh, &half, &lay, q0, &guess, settings, floor,
+        )?;
+        let sol = p
+            .solve()
+            .map_err(|source| ScpError::Solver { iteration, source })?;
+        solver_time += sol.solve_time;
+        let q: Vec<DVector<f64>> = (0..=steps)
+            .map(|k| DVector::from_iterator(n, (0..n).map(|i| sol.x[lay.q(k, i)])))
+            .collect();
+        let omega: Vec<DVector<f64>> = (0..steps)
+            .map(|k| DVector::from_iterator(m, (0..m).map(|j| sol.x[lay.w(k, j)])))
+            .collect();
+        // Exact clearance at samples and midpoints, and the new linearisation points.
+        let ys: Vec<Point> = q.iter().map(|q| output_value(core, q)).collect();
+        let mut exact = ys
+            .iter()
+            .map(|&y| clearance(scenario, y))
+            .fold(f64::INFINITY, f64::min);
+        for k in 0..steps {
+            let mid = output_value(core, &half.apply(&q[k], &omega[k]));
+            exact = exact.min(clearance(scenario, mid));
+        }
+        let moved = ys
+            .iter()
+            .zip(&guess)
+            .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
+            .fold(0.0, f64::max);
+        let goal_margin = match &scenario.goal {
+            Region::Disk { center, radius } => {
+                radius - (ys[steps][0] - center[0]).hypot(ys[steps][1] - center[1])
+            }
+            Region::Polygon(poly) => poly
+                .halfplanes
+                .iter()
+                .map(|(nn, b)| b - nn[0] * ys[steps][0] - nn[1] * ys[steps][1])
+                .fold(f64::INFINITY, f64::min),
+        };
+        let result = ScpResult {
+            q,
+            omega,
+            clearance: exact,
+            goal_margin,
+            iterations: iteration,
+            solver_time,
+        };
+        let energy_phase = floor.is_some();
+        let better = best.as_ref().is_none_or(|b| {
+            if energy_phase {
+                result.clearance > 0.0
+            } else {
+                result.clearance > b.clearance
+            }
+        });
+        if better {
+            best = Some(result);
+        }
+        guess = ys;
+        if settings.objective == Objective::Energy && floor.is_none() && exact > 0.0 {
+            floor = Some((exact / 2.0).min(0.02));
+            continue;
+        }
+        if moved < settings.tolerance && exact > 0.0 {
+            break;
+        }
+    }
+    let mut best = best.expect("at least one iteration ran");
+    best.iterations = iterations_run;
+    if !(best.clearance > 0.0) {
+        return Err(ScpError::Collides {
+            iterations: best.iterations,
+            clearance: best.clearance,
+        });
+    }
+    Ok(best)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build(
+    p: &mut ConicProgram,
+    scenario: &Scenario,
+    core: &LinearCore,
+    zoh: &Zoh,
+    half: &Zoh,
+    lay: &Layout,
+    q0: &DVector<f64>,
+    guess: &[Point],
+    settings: &PlanSettings,
+    floor: Option<f64>,
+) -> Result<(), ScpError> {
+    let (n, m, steps, h) = (lay.n, lay.m, lay.k, scenario.h);
+    // Initial state and exact ZOH dynamics.
+    for i in 0..n {
+        p.eq(Affine::var(lay.q(0, i), 1.0).plus(-q0[i]));
+    }
+    for k in 0..steps {
+        for i in 0..n {
+            let mut e = Affine::var(lay.q(k + 1, i), 1.0).plus(-zoh.gamma_c[i]);
+            for j in 0..n {
+                if zoh.phi[(i, j)] != 0.0 {
+                    e = e.add(lay.q(k, j), -zoh.phi[(i, j)]);
+                }
+            }
+            for j in 0..m {
+                if zoh.gamma_b[(i, j)] != 0.0 {
+                    e = e.add(lay.w(k, j), -zoh.gamma_b[(i, j)]);
+                }
+            }
+            p.eq(e);
+        }
+    }
+    inputs(p, scenario, lay, settings.input_fraction)?;
+    // Obstacles: one separating half-plane per nearby set, at samples and midpoints.
+    p.ge(Affine::constant(TAU_CAP).add(lay.tau, -1.0));
+    for k in 0..=steps {
+        let t = k as f64 * h;
+        obstacle_constraints(p, scenario, core, lay, k, None, guess[k], t, settings);
+        if k < steps {
+            let mid = [
+                (guess[k][0] + guess[k + 1][0]) / 2.0,
+                (guess[k][1] + guess[k + 1][1]) / 2.0,
+            ];
+            obstacle_constraints(
+                p,
+                scenario,
+                core,
+                lay,
+                k,
+                Some(half),
+                mid,
+                t + h / 2.0,
+                settings,
+            );
+        }
+    }
+    // Goal at the last step, with margin τ_g ≥ 0.
+    let y = output_exprs(core, lay, steps, None);
+    p.ge(Affine::var(lay.tau_g, 1.0));
+    match &scenario.goal {
+        Region::Disk { center, radius } => {
+            p.ge(Affine::constant(*radius).add(lay.tau_g, -1.0));
+            let mut cone = vec![Affine::constant(*radius).add(lay.tau_g, -1.0)];
+            for (o, expr) in y.iter().enumerate() {
+                cone.push(Affine {
+                    terms: expr.terms.clone(),
+                    constant: expr.constant - center[o],
+                });
+            }
+            p.soc(cone);
+        }
+        Region::Polygon(poly) => {
+            for (nn, b) in &poly.halfplanes {
+                let mut e = Affine::constant(*b).add(lay.tau_g, -1.0);
+                for (o, expr) in y.iter().enumerate() {
+                    for &(c, v) in &expr.terms {
+                        e = e.add(c, -nn[o] * v);
+                    }
+                }
+                p.ge(e);
+            }
+        }
+    }
+    // Objective: widest clearance and goal margin, with a little input energy for regularity;
+    // or, in the energy phase, least energy above the clearance floor.
+    let (w_tau, w_goal, w_energy) = match floor {
+        None => (1.0, settings.goal_weight, settings.energy_weight),
+        Some(f) => {
+            p.ge(Affine::var(lay.tau, 1.0).plus(-f));
+            (1e-3, 1e-3, 1.0)
+        }
+    };
+    p.add_linear(lay.tau, -w_tau);
+    p.add_linear(lay.tau_g, -w_goal);
+    for k in 0..steps {
+        for j in 0..m {
+            p.add_square(lay.w(k, j), 2.0 * w_energy * h);
+        }
+    }
+    Ok(())
+}
+
+/// `n·y − b ≥ τ e^{−α₀ t}` for every Unsafe set near `ybar`, where `y` is the output at step
+/// `k` (or at the midpoint of step `k` when `half` is the half-step discretisation) and
+/// `(n, b)` separates `ybar` from the set.
+#[allow(clippy::too_many_arguments)]
+fn obstacle_constraints(
+    p: &mut ConicProgram,
+    scenario: &Scenario,
+    core: &LinearCore,
+    lay: &Layout,
+    k: usize,
+    half: Option<&Zoh>,
+    ybar: Point,
+    t: f64,
+    settings: &PlanSettings,
+) {
+    let y = output_exprs(core, lay, k, half);
+    let weight = (-settings.clearance_decay * t).exp();
+    for u in &scenario.unsafe_sets {
+        if u.distance(ybar) > PRUNE_DISTANCE {
+            continue;
+        }
+        let (nn, b) = separating(u, ybar);
+        let mut e = Affine::constant(-b).add(lay.tau, -weight);
+        for (o, expr) in y.iter().enumerate() {
+            for &(c, v) in &expr.terms {
+                e = e.add(c, nn[o] * v);
+            }
+            e = e.plus(nn[o] * expr.constant);
+        }
+        p.ge(e);
+    }
+}
+
+/// Input constraints on a fraction `f` of the bound (DESIGN.md §2.1: `ρ_u` is the margin).
+fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Result<(), ScpError> {
+    let (m, steps) = (lay.m, lay.k);
+    match (&scenario.plant, &scenario.input) {
+        (PlantModel::Quadrotor2d(quad), InputBound::Box { lower, upper }) => {
+            // u1 = m‖a‖ with a affine in q; u2 = θ'' bounded through ‖a'‖ and ‖a''‖:
+            // |θ''| ≤ ‖a''‖/‖a‖ + 2‖a'‖²/‖a‖² (DESIGN.md §3).
+            let (lo1, hi1) = shrink(lower[0], upper[0], f);
+            let (lo2, hi2) = shrink(lower[1], upper[1], f);
+            let u2max = hi2.min(-lo2);
+            if !(lo1 > 0.0 && u2max > 0.0) {
+                return Err(ScpError::Unsupported(
+                    "the quadrotor's thrust band must be positive and u2's band must contain 0"
+                        .into(),
+                ));
+            }
+            let (a_lo, a_hi) = (lo1 / quad.mass, hi1 / quad.mass);
+            let jerk = a_lo * (u2max / 4.0).sqrt();
+            let snap = 0.5 * u2max * a_lo;
+            let mu = quad.drag;
+            for k in 0..=steps {
+                let ax = Affine::var(lay.q(k, 4), 1.0)
+                    .add(lay.q(k, 2), mu)
+                    .plus(-mu * quad.wind[0]);
+                let ay = Affine::var(lay.q(k, 5), 1.0)
+                    .add(lay.q(k, 3), mu)
+                    .plus(-mu * quad.wind[1] + quad.gravity);
+                p.soc(vec![Affine::constant(a_hi), ax, ay.clone()]);
+                p.ge(ay.plus(-a_lo));
+                let dax = Affine::var(lay.q(k, 6), 1.0).add(lay.q(k, 4), mu);
+                let day = Affine::var(lay.q(k, 7), 1.0).add(lay.q(k, 5), mu);
+                p.soc(vec![Affine::constant(jerk), dax, day]);
+                if k < steps {
+                    let ddax = Affine::var(lay.w(k, 0), 1.0).add(lay.q(k, 6), mu);
+                    let dday = Affine::var(lay.w(k, 1), 1.0).add(lay.q(k, 7), mu);
+                    p.soc(vec![Affine::constant(snap), ddax, dday]);
+                }
+            }
+        }
+        (PlantModel::Quadrotor2d(_), InputBound::Norm { .. }) => {
+            return Err(ScpError::Unsupported(
+                "a norm bound on the quadrotor's (thrust, angular acceleration)".into(),
+            ))
+        }
+        (_, InputBound::Norm { max }) => {
+            // ‖F‖ = ‖w‖ for the rigid object (R(θ) is orthogonal); u = ω for the point mass.
+            for k in 0..steps {
+                let mut cone = vec![Affine::constant(f * max)];
+                cone.extend((0..m).map(|j| Affine::var(lay.w(k, j), 1.0)));
+                p.soc(cone);
+            }
+        }
+        (PlantModel::PointMass(_), InputBound::Box { lower, upper }) => {
+            for k in 0..steps {
+                for j in 0..m {
+                    let (lo, hi) = shrink(lower[j], upper[j], f);
+                    p.ge(Affine::var(lay.w(k, j), 1.0).plus(-lo));
+                    p.ge(Affine::var(lay.w(k, j), -1.0).plus(hi));
+                }
+            }
+        }
+        (PlantModel::RigidObject(_), InputBound::Box { lower, upper }) => {
+            // F = R(θ) w with θ free: use the ball inscribed in the box around 0.
+            let r = (0..m)
+                .map(|j| (-lower[j]).min(upper[j]))
+                .fold(f64::INFINITY, f64::min);
+            if !(r > 0.0) {
+                return Err(ScpError::Unsupported(
+                    "a rigid-object input box that does not contain F = 0".into(),
+                ));
+            }
+            for k in 0..steps {
+                let mut cone = vec![Affine::constant(f * r)];
+                cone.extend((0..m).map(|j| Affine::var(lay.w(k, j), 1.0)));
+                p.soc(cone);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The interval `[lo, hi]` shrunk about its centre to the fraction `f` of its width.
+fn shrink(lo: f64, hi: f64, f: f64) -> (f64, f64) {
+    let (c, r) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
+    (c - f * r, c + f * r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use playsafe_plants::ConvexPolygon;
+
+    #[test]
+    fn separating_planes_are_valid_for_the_set() {
+        let disk = Region::Disk {
+            center: [1.0, 1.0],
+            radius: 0.3,
+        };
+        let (n, b) = separating(&disk, [1.0, 2.0]);
+        assert!((n[1] - 1.0).abs() < 1e-12 && (b - 1.3).abs() < 1e-12);
+        let sq = Region::Polygon(ConvexPolygon::from_box([0.0, 0.0], [1.0, 1.0]));
+        for p in [[2.0, 0.5], [2.0, 2.0], [0.5, 0.9], [-1.0, -3.0]] {
+            let (n, b) = separating(&sq, p);
+            // Every point of the set lies on the other side: n·v ≤ b for all vertices.
+            if let Region::Polygon(poly) = &sq {
+                for v in &poly.vertices {
+                    assert!(n[0] * v[0] + n[1] * v[1] <= b + 1e-12, "{p:?}: {n:?} {b}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn shrink_keeps_the_centre() {
+        assert_eq!(shrink(-2.0, 2.0, 0.5), (-1.0, 1.0));
+        let (lo, hi) = shrink(1.962, 19.62, 0.6);
+        assert!((lo + hi - (1.962 + 19.62)).abs() < 1e-12);
+    }
+}
