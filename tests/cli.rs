@@ -428,3 +428,25 @@ fn plan_writes_planner_episodes_and_reports_infeasible_starts() {
     assert_eq!(code(&o), 2);
     assert!(text(&o).1.contains("exists"));
 }
+
+#[test]
+fn shipped_planner_datasets_come_from_the_documented_command() {
+    // datasets/README.md: `playsafe plan --scenario S --grid 3 --out datasets/S/planner/S.mcap`.
+    let dir = tempfile::tempdir().unwrap();
+    for s in ["point-mass", "quadrotor-2d"] {
+        let out = dir.path().join(format!("{s}.mcap"));
+        let o = playsafe(&[
+            "plan",
+            "--scenario",
+            s,
+            "--grid",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{}", text(&o).1);
+        let fresh = std::fs::read(&out).unwrap();
+        let shipped = std::fs::read(repo().join(format!("datasets/{s}/planner/{s}.mcap"))).unwrap();
+        assert!(fresh == shipped, "{s}: the shipped planner dataset differs from a fresh run; regenerate it (make datasets)");
+    }
+}

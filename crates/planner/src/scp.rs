@@ -19,8 +19,9 @@ use playsafe_plants::{InputBound, PlantModel, Scenario};
 use crate::conic::{Affine, ConicProgram, SolveError};
 use crate::{Objective, PlanSettings};
 
-/// Unsafe sets farther than this from a time point's previous output are left out of that
-/// point's constraints; the exact check after each solve brings them back if they matter.
+/// An Unsafe set enters a time point's constraints once some iterate's output at that point
+/// came within this distance of it, and stays in (the active sets only grow, so the iteration
+/// cannot cycle between including and dropping a set).
 const PRUNE_DISTANCE: f64 = 0.75;
 
 /// Cap on the clearance objective, so that a scenario without nearby obstacles stays bounded.
@@ -208,8 +209,17 @@ pub fn optimise(
     // In the energy objective: the clearance floor once a collision-free iterate is known.
     let mut floor: Option<f64> = None;
     let mut iterations_run = 0;
+    let mut previous: Option<(f64, f64)> = None;
+    // active[p][j]: Unsafe set j constrains time point p (2k: sample k, 2k+1: midpoint k).
+    let mut active = vec![vec![false; scenario.unsafe_sets.len()]; 2 * steps + 1];
     for iteration in 1..=settings.max_iterations {
         iterations_run = iteration;
+        for (pt, row) in active.iter_mut().enumerate() {
+            let ybar = point_guess(&guess, pt);
+            for (j, u) in scenario.unsafe_sets.iter().enumerate() {
+                row[j] |= u.distance(ybar) <= PRUNE_DISTANCE;
+            }
+        }
         let mut p = ConicProgram::new();
         let q0v = p.add_vars((steps + 1) * n);
         let w0v = p.add_vars(steps * m);
@@ -225,7 +235,7 @@ pub fn optimise(
             tau_g,
         };
         build(
-            &mut p, scenario, core, &zoh, &half, &lay, q0, &guess, settings, floor,
+            &mut p, scenario, core, &zoh, &half, &lay, q0, &guess, &active, settings, floor,
         )?;
         let sol = p
             .solve()
@@ -270,6 +280,16 @@ pub fn optimise(
             iterations: iteration,
             solver_time,
         };
+        // The linearised objective has settled and the exact clearance agrees with it (no
+        // inactive set is violated): further iterations only move parts of the trajectory
+        // that do not matter to the objective.
+        let objective = (sol.x[tau], sol.x[tau_g]);
+        let settled = previous.is_some_and(|(t, g): (f64, f64)| {
+            (objective.0 - t).abs() <= 1e-6 * t.abs().max(1.0)
+                && (objective.1 - g).abs() <= 1e-6 * g.abs().max(1.0)
+        }) && exact
+            >= objective.0 * (-settings.clearance_decay * steps as f64 * h).exp() - 1e-6;
+        previous = Some(objective);
         let energy_phase = floor.is_some();
         let better = best.as_ref().is_none_or(|b| {
             if energy_phase {
@@ -286,7 +306,7 @@ pub fn optimise(
             floor = Some((exact / 2.0).min(0.02));
             continue;
         }
-        if moved < settings.tolerance && exact > 0.0 {
+        if (moved < settings.tolerance || settled) && exact > 0.0 {
             break;
         }
     }
@@ -311,6 +331,7 @@ fn build(
     lay: &Layout,
     q0: &DVector<f64>,
     guess: &[Point],
+    active: &[Vec<bool>],
     settings: &PlanSettings,
     floor: Option<f64>,
 ) -> Result<(), ScpError> {
@@ -338,26 +359,23 @@ fn build(
     inputs(p, scenario, lay, settings.input_fraction)?;
     // Obstacles: one separating half-plane per nearby set, at samples and midpoints.
     p.ge(Affine::constant(TAU_CAP).add(lay.tau, -1.0));
-    for k in 0..=steps {
-        let t = k as f64 * h;
-        obstacle_constraints(p, scenario, core, lay, k, None, guess[k], t, settings);
-        if k < steps {
-            let mid = [
-                (guess[k][0] + guess[k + 1][0]) / 2.0,
-                (guess[k][1] + guess[k + 1][1]) / 2.0,
-            ];
-            obstacle_constraints(
-                p,
-                scenario,
-                core,
-                lay,
-                k,
-                Some(half),
-                mid,
-                t + h / 2.0,
-                settings,
-            );
-        }
+    for pt in 0..=2 * steps {
+        let (k, mid) = (pt / 2, pt % 2 == 1);
+        let t = pt as f64 * h / 2.0;
+        let half = if mid { Some(half) } else { None };
+        let ybar = point_guess(guess, pt);
+        obstacle_constraints(
+            p,
+            scenario,
+            core,
+            lay,
+            k,
+            half,
+            ybar,
+            &active[pt],
+            t,
+            settings,
+        );
     }
     // Goal at the last step, with margin τ_g ≥ 0.
     let y = output_exprs(core, lay, steps, None);
@@ -405,7 +423,21 @@ fn build(
     Ok(())
 }
 
-/// `n·y − b ≥ τ e^{−α₀ t}` for every Unsafe set near `ybar`, where `y` is the output at step
+/// The previous output at time point `pt` (`2k`: sample `k`; `2k + 1`: midpoint of step `k`,
+/// linearised at the mean of its end samples).
+fn point_guess(guess: &[Point], pt: usize) -> Point {
+    let k = pt / 2;
+    if pt % 2 == 0 {
+        guess[k]
+    } else {
+        [
+            (guess[k][0] + guess[k + 1][0]) / 2.0,
+            (guess[k][1] + guess[k + 1][1]) / 2.0,
+        ]
+    }
+}
+
+/// `n·y − b ≥ τ e^{−α₀ t}` for every active Unsafe set, where `y` is the output at step
 /// `k` (or at the midpoint of step `k` when `half` is the half-step discretisation) and
 /// `(n, b)` separates `ybar` from the set.
 #[allow(clippy::too_many_arguments)]
@@ -417,15 +449,13 @@ fn obstacle_constraints(
     k: usize,
     half: Option<&Zoh>,
     ybar: Point,
+    active: &[bool],
     t: f64,
     settings: &PlanSettings,
 ) {
     let y = output_exprs(core, lay, k, half);
     let weight = (-settings.clearance_decay * t).exp();
-    for u in &scenario.unsafe_sets {
-        if u.distance(ybar) > PRUNE_DISTANCE {
-            continue;
-        }
+    for (u, _) in scenario.unsafe_sets.iter().zip(active).filter(|(_, &a)| a) {
         let (nn, b) = separating(u, ybar);
         let mut e = Affine::constant(-b).add(lay.tau, -weight);
         for (o, expr) in y.iter().enumerate() {
