@@ -359,7 +359,7 @@ fn build(
     inputs(p, scenario, lay, settings.input_fraction)?;
     // Obstacles: one separating half-plane per nearby set, at samples and midpoints.
     p.ge(Affine::constant(TAU_CAP).add(lay.tau, -1.0));
-    for pt in 0..=2 * steps {
+    for (pt, active) in active.iter().enumerate() {
         let (k, mid) = (pt / 2, pt % 2 == 1);
         let t = pt as f64 * h / 2.0;
         let half = if mid { Some(half) } else { None };
@@ -427,7 +427,7 @@ fn build(
 /// linearised at the mean of its end samples).
 fn point_guess(guess: &[Point], pt: usize) -> Point {
     let k = pt / 2;
-    if pt % 2 == 0 {
+    if pt.is_multiple_of(2) {
         guess[k]
     } else {
         [
