@@ -364,18 +364,7 @@ fn build(
         let t = pt as f64 * h / 2.0;
         let half = if mid { Some(half) } else { None };
         let ybar = point_guess(guess, pt);
-        obstacle_constraints(
-            p,
-            scenario,
-            core,
-            lay,
-            k,
-            half,
-            ybar,
-            &active[pt],
-            t,
-            settings,
-        );
+        obstacle_constraints(p, scenario, core, lay, k, half, ybar, active, t, settings);
     }
     // Goal at the last step, with margin τ_g ≥ 0.
     let y = output_exprs(core, lay, steps, None);
