@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 mod common;
 
 use common::independent_check;
-use playsafe_planner::{plan, PlanError, PlanSettings};
+use playsafe_planner::{plan, Objective, PlanError, PlanSettings};
 use playsafe_plants::Scenario;
 
 fn datasets() -> PathBuf {
@@ -120,4 +120,33 @@ fn too_short_a_horizon_is_infeasible_not_a_panic() {
     };
     let err = plan(&s, &[0.0, 0.0], &short).unwrap_err();
     assert!(err.to_string().contains("infeasible"), "{err}");
+}
+
+#[test]
+fn the_energy_objective_trades_clearance_for_energy() {
+    let s = scenario("rigid-object");
+    let energy = |p: &playsafe_planner::Plan| {
+        p.nominal
+            .omega
+            .iter()
+            .map(|w| w.norm_squared())
+            .sum::<f64>()
+            * s.h
+    };
+    let wide = plan(&s, &[0.0, 0.0], &PlanSettings::default()).unwrap();
+    let lazy_settings = PlanSettings {
+        objective: Objective::Energy,
+        ..PlanSettings::default()
+    };
+    let lazy = plan(&s, &[0.0, 0.0], &lazy_settings).unwrap();
+    independent_check(&s, &[0.0, 0.0], &lazy.nominal.omega);
+    eprintln!(
+        "clearance objective: clearance {:.3}, energy {:.3}; energy objective: clearance {:.3}, energy {:.3}",
+        wide.rollout.min_clearance,
+        energy(&wide),
+        lazy.rollout.min_clearance,
+        energy(&lazy)
+    );
+    assert!(energy(&lazy) < 0.5 * energy(&wide));
+    assert!(lazy.rollout.min_clearance < wide.rollout.min_clearance);
 }

@@ -36,8 +36,8 @@ pub enum Objective {
     /// margin: the widest room for a tube (DESIGN.md §2.1). The default.
     Clearance,
     /// Minimise input energy `Σ ‖ω_k‖² h` once a collision-free iterate is found, keeping
-    /// half its clearance (at most 0.02 m): smooth, lazy trajectories that may pass close to
-    /// obstacles, for comparison.
+    /// half its clearance (at most 0.02 m) and half its goal margin: smooth, lazy trajectories
+    /// that may pass close to obstacles, for comparison.
     Energy,
 }
 

@@ -206,8 +206,9 @@ pub fn optimise(
     let (n, m) = (core.state_dim(), core.input_dim());
     let mut solver_time = 0.0;
     let mut best: Option<ScpResult> = None;
-    // In the energy objective: the clearance floor once a collision-free iterate is known.
-    let mut floor: Option<f64> = None;
+    // In the energy objective: floors on the clearance and the goal margin, set from the
+    // first collision-free iterate (half of what it reached; the clearance at most 0.02 m).
+    let mut floor: Option<(f64, f64)> = None;
     let mut iterations_run = 0;
     let mut previous: Option<(f64, f64)> = None;
     // active[p][j]: Unsafe set j constrains time point p (2k: sample k, 2k+1: midpoint k).
@@ -303,7 +304,7 @@ pub fn optimise(
         }
         guess = ys;
         if settings.objective == Objective::Energy && floor.is_none() && exact > 0.0 {
-            floor = Some((exact / 2.0).min(0.02));
+            floor = Some(((exact / 2.0).min(0.02), goal_margin / 2.0));
             continue;
         }
         if (moved < settings.tolerance || settled) && exact > 0.0 {
@@ -333,7 +334,7 @@ fn build(
     guess: &[Point],
     active: &[Vec<bool>],
     settings: &PlanSettings,
-    floor: Option<f64>,
+    floor: Option<(f64, f64)>,
 ) -> Result<(), ScpError> {
     let (n, m, steps, h) = (lay.n, lay.m, lay.k, scenario.h);
     // Initial state and exact ZOH dynamics.
@@ -397,8 +398,9 @@ fn build(
     // or, in the energy phase, least energy above the clearance floor.
     let (w_tau, w_goal, w_energy) = match floor {
         None => (1.0, settings.goal_weight, settings.energy_weight),
-        Some(f) => {
+        Some((f, g)) => {
             p.ge(Affine::var(lay.tau, 1.0).plus(-f));
+            p.ge(Affine::var(lay.tau_g, 1.0).plus(-g));
             (1e-3, 1e-3, 1.0)
         }
     };
