@@ -12,7 +12,7 @@ use crate::simulate::{read_inputs, simulate};
 use crate::{Failure, SimulateArgs};
 
 /// Expands folders into the `*.mcap` files below them (sorted), keeping files as given.
-fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Failure> {
+pub(crate) fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Failure> {
     let mut out = Vec::new();
     for p in paths {
         if p.is_dir() {

@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 a reported failure (e.g. a run that left the transform's domain),
 //! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
 
+mod certify_cmd;
 mod dataset_cmd;
 mod plan_cmd;
 mod record;
@@ -52,6 +53,19 @@ enum Command {
     /// and written only if it reaches Goal by T_max, never enters Unsafe (checked between
     /// samples) and keeps the input bound. Infeasible starts are reported (exit code 1).
     Plan(plan_cmd::PlanArgs),
+    /// Certify a scenario from datasets: validate every nominal, synthesise a contracting
+    /// tube for each (SDP, with the search over the decay rate α), cover Init with the
+    /// tubes' ellipses and write the certificate. Exit code 1 if Init is not fully covered.
+    Certify(certify_cmd::CertifyArgs),
+    /// Show which certified trajectory serves an initial state, and its feedback law.
+    Controller(certify_cmd::ControllerArgs),
+    /// The main job: certify every shipped scenario from its shipped datasets and print
+    /// one table; certificates go to certificates/.
+    Demo {
+        /// Folder for the certificates.
+        #[arg(long, default_value = "certificates")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -172,6 +186,9 @@ fn main() -> ExitCode {
         },
         Command::Simulate(args) => dataset_cmd::simulate_cmd(args, &datasets),
         Command::Plan(args) => plan_cmd::run(args, &datasets),
+        Command::Certify(args) => certify_cmd::run(args, &datasets),
+        Command::Controller(args) => certify_cmd::controller(args, &datasets),
+        Command::Demo { out } => certify_cmd::demo(&datasets, &out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -378,6 +378,33 @@ impl Region {
         }
     }
 
+    /// Euclidean distance from the closed segment `[a, b]` to the region (0 if they meet):
+    /// the clearance of a straight piece of output path.
+    pub fn segment_distance(&self, a: Point, b: Point) -> f64 {
+        match self {
+            Region::Disk { center, radius } => {
+                (point_segment_distance(*center, a, b) - radius).max(0.0)
+            }
+            Region::Polygon(p) => {
+                if p.contains(a) || p.contains(b) {
+                    return 0.0;
+                }
+                let edges = p.edges();
+                if edges.iter().any(|&(c, d)| segments_intersect(a, b, c, d)) {
+                    return 0.0;
+                }
+                // Disjoint convex sets: the distance is attained at an endpoint of one segment.
+                let from_ends = p.distance(a).min(p.distance(b));
+                let from_vertices = p
+                    .vertices
+                    .iter()
+                    .map(|&v| point_segment_distance(v, a, b))
+                    .fold(f64::INFINITY, f64::min);
+                from_ends.min(from_vertices)
+            }
+        }
+    }
+
     /// Axis-aligned bounding box `(lower, upper)`.
     pub fn bounding_box(&self) -> (Point, Point) {
         match self {
@@ -490,6 +517,29 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn segment_distance_is_the_minimum_along_the_segment(
+            ax in -3.0..3.0f64, ay in -3.0..3.0f64, bx in -3.0..3.0f64, by in -3.0..3.0f64,
+        ) {
+            let regions = [
+                Region::Polygon(square()),
+                Region::Disk { center: [0.5, -1.0], radius: 0.7 },
+            ];
+            for r in &regions {
+                let d = r.segment_distance([ax, ay], [bx, by]);
+                let sampled = (0..=400)
+                    .map(|i| {
+                        let t = i as f64 / 400.0;
+                        r.distance([ax + t * (bx - ax), ay + t * (by - ay)])
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                // Never more than the sampled minimum, and close to it.
+                prop_assert!(d <= sampled + 1e-12);
+                let len = (bx - ax).hypot(by - ay);
+                prop_assert!(d >= sampled - len / 400.0 - 1e-12);
+            }
+        }
+
         #[test]
         fn distance_is_zero_exactly_inside(x in -3.0..3.0f64, y in -3.0..3.0f64) {
             let sq = Region::Polygon(square());

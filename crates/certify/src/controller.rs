@@ -1,0 +1,199 @@
+//! The certified controller as a usable artefact (DESIGN.md §2, "Controller around a
+//! nominal"): pick the trajectory whose covered ellipse contains the initial state, then
+//! `ω(t) = ω*_k + K (q(t) − q̄_k(t − t_k))` and the plant input through the transform
+//! (rigid object: `F = R(θ) ω`).
+
+use nalgebra::{DMatrix, DVector};
+use playsafe_flat::{LinearCore, Zoh};
+use playsafe_plants::Scenario;
+
+use crate::format::{CertTrajectory, Certificate};
+
+/// Why a controller cannot be built or cannot act.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// Certificate and scenario do not belong together.
+    #[error("the certificate is for scenario `{cert}`, not `{scenario}`")]
+    WrongScenario {
+        /// The certificate's scenario.
+        cert: String,
+        /// The scenario given.
+        scenario: String,
+    },
+    /// The initial state is not an Init state of the scenario.
+    #[error("x0 is not in Init: {0}")]
+    NotInInit(String),
+    /// No trajectory's covered ellipse contains the initial state.
+    #[error("no certified trajectory serves the initial offset {0:?} (it is outside every covered ellipse)")]
+    Uncovered(Vec<f64>),
+    /// The certificate's numbers have the wrong shape.
+    #[error("malformed certificate: {0}")]
+    Malformed(String),
+    /// The plant left the transform's domain.
+    #[error("{0}")]
+    Transform(String),
+}
+
+/// The feedback law of one certified trajectory.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    scenario: Scenario,
+    core: LinearCore,
+    trajectory: usize,
+    d: Vec<f64>,
+    h: f64,
+    q: Vec<DVector<f64>>,
+    omega: Vec<DVector<f64>>,
+    k: DMatrix<f64>,
+}
+
+fn matrix(
+    rows: &[Vec<f64>],
+    r: usize,
+    c: usize,
+    what: &str,
+) -> Result<DMatrix<f64>, ControllerError> {
+    if rows.len() != r || rows.iter().any(|row| row.len() != c) {
+        return Err(ControllerError::Malformed(format!(
+            "{what} must be {r} × {c}"
+        )));
+    }
+    Ok(DMatrix::from_fn(r, c, |i, j| rows[i][j]))
+}
+
+/// `(d − c)ᵀ M (d − c)` of a certificate ellipse.
+pub fn ellipse_value(t: &CertTrajectory, d: &[f64]) -> f64 {
+    let e = &t.ellipse;
+    let v: Vec<f64> = d.iter().zip(&e.center).map(|(a, b)| a - b).collect();
+    (0..v.len())
+        .map(|i| (0..v.len()).map(|j| v[i] * e.m[i][j] * v[j]).sum::<f64>())
+        .sum()
+}
+
+impl Controller {
+    /// The controller serving the initial plant state `x0`: the first certified trajectory
+    /// whose covered ellipse contains `x0`'s Init offset.
+    pub fn from_certificate(
+        cert: &Certificate,
+        scenario: &Scenario,
+        x0: &DVector<f64>,
+    ) -> Result<Self, ControllerError> {
+        if cert.scenario.name != scenario.name {
+            return Err(ControllerError::WrongScenario {
+                cert: cert.scenario.name.clone(),
+                scenario: scenario.name.clone(),
+            });
+        }
+        let init = &scenario.init;
+        if x0.len() != init.base_state.len() {
+            return Err(ControllerError::NotInInit(format!(
+                "x0 has {} entries, the plant {}",
+                x0.len(),
+                init.base_state.len()
+            )));
+        }
+        let d: Vec<f64> = init.vary.iter().map(|&i| x0[i]).collect();
+        for i in (0..x0.len()).filter(|i| !init.vary.contains(i)) {
+            if x0[i] != init.base_state[i] {
+                return Err(ControllerError::NotInInit(format!(
+                    "x0[{i}] = {} but Init fixes it at {}",
+                    x0[i], init.base_state[i]
+                )));
+            }
+        }
+        if !init.contains(&d) {
+            return Err(ControllerError::NotInInit(format!(
+                "offset {d:?} is outside Init"
+            )));
+        }
+        let (id, t) = cert
+            .trajectories
+            .iter()
+            .enumerate()
+            .find(|(_, t)| ellipse_value(t, &d) <= 1.0)
+            .ok_or_else(|| ControllerError::Uncovered(d.clone()))?;
+        let core = LinearCore::for_plant(&scenario.plant);
+        let (n, m) = (core.state_dim(), core.input_dim());
+        let q =
+            t.q.iter()
+                .map(|v| DVector::from_vec(v.clone()))
+                .collect::<Vec<_>>();
+        let omega = t
+            .omega
+            .iter()
+            .map(|v| DVector::from_vec(v.clone()))
+            .collect::<Vec<_>>();
+        if q.iter().any(|v| v.len() != n)
+            || omega.iter().any(|v| v.len() != m)
+            || q.len() != omega.len() + 1
+            || omega.is_empty()
+        {
+            return Err(ControllerError::Malformed(format!(
+                "trajectory {id}: nominal samples of the wrong size"
+            )));
+        }
+        Ok(Self {
+            scenario: scenario.clone(),
+            trajectory: id,
+            d,
+            h: cert.scenario.h,
+            q,
+            omega,
+            k: matrix(&t.k, m, n, "K")?,
+            core,
+        })
+    }
+
+    /// The serving trajectory's index in the certificate.
+    pub fn trajectory(&self) -> usize {
+        self.trajectory
+    }
+
+    /// The initial offset being served.
+    pub fn offset(&self) -> &[f64] {
+        &self.d
+    }
+
+    /// The gain `K`.
+    pub fn gain(&self) -> &DMatrix<f64> {
+        &self.k
+    }
+
+    /// The nominal state `q̄(t)` (exact between samples). Beyond the goal step the last step's
+    /// flow is continued; the certificate promises nothing after `t_{k_g}`.
+    pub fn nominal(&self, t: f64) -> (DVector<f64>, &DVector<f64>) {
+        let last = self.omega.len() - 1;
+        let k = ((t / self.h).floor().max(0.0) as usize).min(last);
+        let s = t - k as f64 * self.h;
+        (
+            Zoh::new(&self.core, s).apply(&self.q[k], &self.omega[k]),
+            &self.omega[k],
+        )
+    }
+
+    /// The core input `ω(t) = ω*_k + K (q − q̄_k(t − t_k))`.
+    pub fn core_input(&self, t: f64, q: &DVector<f64>) -> DVector<f64> {
+        let (qbar, w) = self.nominal(t);
+        w + &self.k * (q - qbar)
+    }
+
+    /// The plant input for plant state `x` at time `t` (static transforms: rigid object
+    /// `F = R(θ) ω`, point mass `u = ω`).
+    pub fn input(&self, t: f64, x: &DVector<f64>) -> Result<DVector<f64>, ControllerError> {
+        let transform = self.scenario.transform();
+        if transform.extension_dim() > 0 {
+            return Err(ControllerError::Transform(
+                "this plant's controller is dynamic: use input_with_extension".into(),
+            ));
+        }
+        let z = DVector::zeros(0);
+        let q = transform
+            .core_state(x, &z)
+            .map_err(|e| ControllerError::Transform(e.to_string()))?;
+        let w = self.core_input(t, &q);
+        transform
+            .plant_input(x, &z, &w)
+            .map(|(u, _)| u)
+            .map_err(|e| ControllerError::Transform(e.to_string()))
+    }
+}

@@ -1,0 +1,169 @@
+//! The certificate format `playsafe-cert/1` (DESIGN.md §4), as written by playsafe.
+//!
+//! A certificate lists the scenario (plant kind and parameters, sets, bounds), every used
+//! trajectory with its source, nominal samples, goal step, gain `K`, metric `P`, decay `α`,
+//! initial radius `r_0`, claimed `σ_y`, `σ_u` and covered ellipse, and the coverage proof
+//! (cells → trajectory). The JSON Schema is `certificates/schema/playsafe-cert-1.json`.
+//! Floats are written in shortest round-trip form and read back bit-exactly (serde_json with
+//! `float_roundtrip`), so the checker sees exactly the dyadic rationals the synthesis used.
+
+use serde::{Deserialize, Serialize};
+
+/// The format identifier.
+pub const CERT_FORMAT: &str = "playsafe-cert/1";
+
+/// A whole certificate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Certificate {
+    /// Always [`CERT_FORMAT`].
+    pub format: String,
+    /// The program that wrote it.
+    pub generator: Generator,
+    /// The scenario the certificate is about.
+    pub scenario: CertScenario,
+    /// The trajectories whose tubes cover Init.
+    pub trajectories: Vec<CertTrajectory>,
+    /// How many valid candidate trajectories the cover was chosen from.
+    pub candidates_considered: usize,
+    /// The cover proof of Init (DESIGN.md §2.2).
+    pub coverage: CertCoverage,
+}
+
+/// Who wrote the certificate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Generator {
+    /// Program name.
+    pub program: String,
+    /// Program version.
+    pub version: String,
+    /// Synthesis options that shaped the result (e.g. a fixed α), as free text.
+    pub options: String,
+}
+
+/// The scenario, as the checker needs it (DESIGN.md §1, §3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertScenario {
+    /// Scenario name.
+    pub name: String,
+    /// Plant kind and parameters, e.g. `{"kind": "rigid-object", "a": 0.25, …}`.
+    pub plant: serde_json::Value,
+    /// Nominal step `h` (s).
+    pub h: f64,
+    /// Deadline `T_max` (s).
+    pub t_max: f64,
+    /// The set of initial states.
+    pub init: CertInit,
+    /// `GoalOutput`: `{"shape": "disk", "center", "radius"}` or `{"shape": "polygon", "vertices"}`.
+    pub goal: serde_json::Value,
+    /// `UnsafeOutput`, a list of sets of the same form as `goal`.
+    #[serde(rename = "unsafe")]
+    pub unsafe_sets: Vec<serde_json::Value>,
+    /// The input bound: `{"kind": "norm", "max"}` or `{"kind": "box", "lower", "upper"}`.
+    pub input: serde_json::Value,
+}
+
+/// Init: `x0(d)` = `base_state` with `x[vary[j]] = d_j`, `d ∈ domain`; the controller's
+/// extension state starts at `extension`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertInit {
+    /// Indices into `x` of the varied coordinates.
+    pub vary: Vec<usize>,
+    /// `{"shape": "box", "lower", "upper"}` or `{"shape": "disk", "center", "radius"}`.
+    pub domain: serde_json::Value,
+    /// The full initial state with the fixed coordinates set (varied ones 0).
+    pub base_state: Vec<f64>,
+    /// Dynamic-extension state at the start (empty for static transforms).
+    pub extension: Vec<f64>,
+}
+
+/// Where a trajectory came from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertSource {
+    /// Dataset file, relative to the working directory the certificate was made in.
+    pub file: String,
+    /// SHA-256 of the file, lowercase hex.
+    pub sha256: String,
+    /// Episode id in that file.
+    pub episode: u64,
+    /// Source kind: `human`, `operator-model`, `planner` or `external`.
+    pub kind: String,
+    /// Player, planner or model name.
+    pub name: String,
+}
+
+/// One certified trajectory (DESIGN.md §2: the tube around a nominal).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertTrajectory {
+    /// Index of this trajectory in the certificate.
+    pub id: usize,
+    /// Its dataset episode.
+    pub source: CertSource,
+    /// The Init offset `d_i` the nominal starts from.
+    pub init_offset: Vec<f64>,
+    /// `q*_0 … q*_{k_g}`.
+    pub q: Vec<Vec<f64>>,
+    /// `ω*_0 … ω*_{k_g − 1}`, each held on its step.
+    pub omega: Vec<Vec<f64>>,
+    /// The goal step `k_g` (`t_{k_g} ≤ T_max`).
+    pub goal_step: usize,
+    /// Feedback gain `K` (`m × N`): `ω = ω*_k + K (q − q̄_k)`.
+    #[serde(rename = "K")]
+    pub k: Vec<Vec<f64>>,
+    /// Contraction metric `P` (`N × N`, symmetric positive definite).
+    #[serde(rename = "P")]
+    pub p: Vec<Vec<f64>>,
+    /// Decay rate `α ≥ 0`: `(A+BK)ᵀP + P(A+BK) + 2αP ⪯ 0`.
+    pub alpha: f64,
+    /// Initial radius `r_0`: the tube starts as `{e : ‖e‖_P ≤ r_0}`.
+    pub r0: f64,
+    /// Claimed `σ_y` with `σ_y² ≥ λmax(C P⁻¹ Cᵀ)`.
+    pub sigma_y: f64,
+    /// Claimed `σ_u` with `σ_u² ≥ λmax(K P⁻¹ Kᵀ)`.
+    pub sigma_u: f64,
+    /// The covered initial offsets `{d : (d − c)ᵀ M (d − c) ≤ 1}`, `M = ΠᵀPΠ / r_0²`.
+    pub ellipse: CertEllipse,
+}
+
+/// An ellipse of Init offsets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertEllipse {
+    /// Centre `c` (the nominal's offset).
+    pub center: Vec<f64>,
+    /// `M` (symmetric positive definite).
+    pub m: Vec<Vec<f64>>,
+}
+
+/// The cover proof: cells tiling the bounding box of `D`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertCoverage {
+    /// Fraction of `D` proved covered (a lower bound; 1 when complete).
+    pub covered_fraction: f64,
+    /// Whether every cell is covered or outside `D`.
+    pub complete: bool,
+    /// The cells.
+    pub cells: Vec<CertCell>,
+}
+
+/// One cell of the cover proof.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertCell {
+    /// Lower corner.
+    pub lower: [f64; 2],
+    /// Upper corner.
+    pub upper: [f64; 2],
+    /// `"covered"` (all four vertices in the ellipse of `trajectory`), `"outside"` (the cell
+    /// does not meet a disk `D`) or `"unproved"`.
+    pub verdict: String,
+    /// The covering trajectory's `id` for `"covered"` cells.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub trajectory: Option<usize>,
+}

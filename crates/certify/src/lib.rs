@@ -1,0 +1,22 @@
+//! # playsafe-certify
+//!
+//! The heart of playsafe (DESIGN.md §2, §2.1, §2.2, §4): from datasets of nominal trajectories
+//! to a certified controller covering Init.
+//!
+//! * [`validate`]: dataset episode → [`validate::Candidate`] nominal (defects, swept clearance
+//!   per step, goal margins, input margins) or the first reason it cannot be certified;
+//! * [`pipeline`]: tubes for every valid nominal (crate `playsafe-lmi`, with the α search),
+//!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
+//! * [`format`]: the certificate format `playsafe-cert/1`;
+//! * [`controller`]: the certified feedback law for an initial state.
+
+pub mod controller;
+pub mod format;
+pub mod pipeline;
+pub mod validate;
+
+pub use controller::{Controller, ControllerError};
+pub use format::{Certificate, CERT_FORMAT};
+pub use pipeline::{
+    certify, read_certificate, write_certificate, CertifyError, CertifyOptions, Report,
+};

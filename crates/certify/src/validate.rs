@@ -1,0 +1,284 @@
+//! Nominal validation (DESIGN.md §2, "Validity of the whole tube"): from a dataset episode to
+//! a [`Candidate`] nominal with its per-step clearances and margins, or the first reason it
+//! cannot be certified.
+//!
+//! The numbers computed here are the synthesis side's (f64, with safety factors); the
+//! independent checker recomputes everything rigorously.
+
+use nalgebra::{DMatrix, DVector};
+use playsafe_dataset::Episode;
+use playsafe_flat::{LinearCore, Nominal, Zoh};
+use playsafe_plants::geometry::{Point, Region};
+use playsafe_plants::{InputBound, PlantModel, Scenario};
+
+use crate::format::CertSource;
+
+/// Largest accepted one-step defect `‖d_k‖_∞`, relative to `max(1, ‖q*_{k+1}‖_∞)`: recorded
+/// nominals must be trajectories of the linear core (exact ZOH), up to rounding.
+pub const DEFECT_TOLERANCE: f64 = 1e-9;
+
+/// A nominal that passed validation, with what the tube synthesis needs (DESIGN.md §2.1).
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// Where it came from.
+    pub source: CertSource,
+    /// Its Init offset `d_i`.
+    pub d: Vec<f64>,
+    /// The nominal `(q*, ω*)`.
+    pub nominal: Nominal,
+    /// Clearance of the swept nominal output over each step `k` to Unsafe (lower bound).
+    pub step_clearance: Vec<f64>,
+    /// Goal margin at each sample (`≤ 0` outside Goal or after `T_max`).
+    pub goal_margin: Vec<f64>,
+    /// Input margin on each step (`u_max − ‖ω*_k‖` for a norm bound).
+    pub input_margin: Vec<f64>,
+    /// The first sample with a positive goal margin.
+    pub first_goal: usize,
+    /// Largest defect `‖d_k‖_∞` seen.
+    pub max_defect: f64,
+}
+
+/// The map `Π` from Init offsets to linear-core offsets, `e(0) = Π (d − d_i)` (DESIGN.md §2):
+/// derived from the transform and checked to be exactly linear (0/1 for position offsets).
+pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
+    let t = scenario.transform();
+    let z0 = &scenario.init.extension;
+    let c = scenario.init.center();
+    let q = |d: &[f64]| {
+        t.core_state(&scenario.init.state(d), z0)
+            .map_err(|e| e.to_string())
+    };
+    let qc = q(&c)?;
+    let p = c.len();
+    let mut pi = DMatrix::zeros(qc.len(), p);
+    for j in 0..p {
+        let mut d = c.clone();
+        d[j] += 1.0;
+        let col = q(&d)? - &qc;
+        for i in 0..qc.len() {
+            let v = col[i].round();
+            if (col[i] - v).abs() > 1e-9 {
+                return Err(format!(
+                    "Init coordinate {} does not map to the linear core by a 0/±1 matrix",
+                    scenario.init.vary_names[j]
+                ));
+            }
+            pi[(i, j)] = v;
+        }
+    }
+    // Check exact linearity at the corners of D's bounding box.
+    for sign in [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]] {
+        let d: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(j, v)| v + 0.3 * sign[j % 2])
+            .collect();
+        let dd = DVector::from_iterator(p, d.iter().zip(&c).map(|(a, b)| a - b));
+        if (q(&d)? - &qc - &pi * dd).amax() > 1e-12 {
+            return Err("Init offsets do not map linearly to the linear core".into());
+        }
+    }
+    Ok(pi)
+}
+
+fn goal_margin(goal: &Region, y: Point) -> f64 {
+    match goal {
+        Region::Disk { center, radius } => radius - (y[0] - center[0]).hypot(y[1] - center[1]),
+        Region::Polygon(p) => p
+            .halfplanes
+            .iter()
+            .map(|(n, b)| b - n[0] * y[0] - n[1] * y[1])
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
+/// The input margin of a core input, for plants whose bound is expressible on `ω`.
+fn input_margin(scenario: &Scenario, omega: &DVector<f64>) -> Result<f64, String> {
+    match (&scenario.plant, &scenario.input) {
+        (PlantModel::Quadrotor2d(_), _) => Err(
+            "certifying the quadrotor needs its nonlinear input map over the tube (issue 6)".into(),
+        ),
+        // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
+        (_, InputBound::Norm { max }) => Ok(max - omega.norm()),
+        (PlantModel::PointMass(_), InputBound::Box { .. }) => {
+            Ok(scenario.input.margin(omega.as_slice()))
+        }
+        (PlantModel::RigidObject(_), InputBound::Box { .. }) => {
+            Err("a box bound on the rigid object's thrusts is not certifiable on w".into())
+        }
+    }
+}
+
+fn nearest_unsafe(scenario: &Scenario, a: Point, b: Point) -> (f64, usize) {
+    scenario
+        .unsafe_sets
+        .iter()
+        .enumerate()
+        .map(|(i, u)| (u.segment_distance(a, b), i))
+        .fold((f64::INFINITY, 0), |x, y| if y.0 < x.0 { y } else { x })
+}
+
+/// Validates one episode as a nominal of `scenario`; the error is the first reason it
+/// cannot be certified, e.g. "enters unsafe[2] during step 171 (t = 3.42 s)".
+pub fn validate(
+    scenario: &Scenario,
+    core: &LinearCore,
+    zoh: &Zoh,
+    episode: &Episode,
+    source: CertSource,
+) -> Result<Candidate, String> {
+    let plant = scenario.plant.plant();
+    let dims = episode.start.dims;
+    if episode.start.scenario != scenario.name {
+        return Err(format!(
+            "recorded for scenario {}, not {}",
+            episode.start.scenario, scenario.name
+        ));
+    }
+    if (dims.n, dims.nq, dims.m) != (plant.state_dim(), core.state_dim(), core.input_dim()) {
+        return Err(format!(
+            "dimensions {dims:?} do not match the {} plant",
+            plant.kind()
+        ));
+    }
+    if (episode.start.h - scenario.h).abs() > 1e-12 * scenario.h {
+        return Err(format!(
+            "step h = {} s differs from the scenario's {} s",
+            episode.start.h, scenario.h
+        ));
+    }
+    let d = episode
+        .start
+        .init_offset
+        .clone()
+        .ok_or("the episode does not record its Init offset")?;
+    if !scenario.init.contains(&d) {
+        return Err(format!("starts at offset {d:?}, outside Init"));
+    }
+    let q0 = scenario
+        .transform()
+        .core_state(&scenario.init.state(&d), &scenario.init.extension)
+        .map_err(|e| e.to_string())?;
+    let q: Vec<DVector<f64>> = episode
+        .samples
+        .iter()
+        .map(|s| DVector::from_vec(s.q.clone()))
+        .collect();
+    let omega: Vec<DVector<f64>> = episode
+        .samples
+        .iter()
+        .filter_map(|s| s.omega.as_ref().map(|w| DVector::from_vec(w.clone())))
+        .collect();
+    let nominal = Nominal::new(core, scenario.h, q, omega).map_err(|e| e.to_string())?;
+    if (&nominal.q[0] - &q0).amax() > 1e-9 {
+        return Err(format!(
+            "its first state is not x0(d) of its recorded offset {d:?}"
+        ));
+    }
+    let mut max_defect: f64 = 0.0;
+    for (k, defect) in nominal.defects(zoh).iter().enumerate() {
+        let size = defect.amax();
+        max_defect = max_defect.max(size);
+        if !(size <= DEFECT_TOLERANCE * nominal.q[k + 1].amax().max(1.0)) {
+            return Err(format!(
+                "is not a trajectory of the linear core: defect {size:.3e} at step {k} (t = {:.2} s)",
+                k as f64 * scenario.h
+            ));
+        }
+    }
+    let half = Zoh::new(core, scenario.h / 2.0);
+    let y = |q: &DVector<f64>| {
+        let v = &core.cy * q;
+        [v[0], v[1]]
+    };
+    let goal: Vec<f64> = nominal
+        .q
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            if k as f64 * scenario.h <= scenario.t_max + 1e-9 {
+                goal_margin(&scenario.goal, y(q))
+            } else {
+                f64::NEG_INFINITY
+            }
+        })
+        .collect();
+    let first_goal = goal
+        .iter()
+        .position(|&g| g > 0.0)
+        .ok_or_else(|| format!("does not reach Goal by T_max = {} s", scenario.t_max))?;
+    let mut step_clearance = Vec::with_capacity(nominal.steps());
+    let mut input = Vec::with_capacity(nominal.steps());
+    for k in 0..nominal.steps() {
+        let (qa, w) = (&nominal.q[k], &nominal.omega[k]);
+        let qm = half.apply(qa, w);
+        let qb = &nominal.q[k + 1];
+        // The swept output of step k: two chords through the midpoint, less the largest
+        // distance of the curve from its chords, (h/2)²/8 · max‖ÿ‖ (with a factor 2 of room).
+        let accel = |q: &DVector<f64>| (&core.cy * (&core.a * core.field(q, w))).norm();
+        let dev = (scenario.h / 2.0).powi(2) / 8.0 * 2.0 * accel(qa).max(accel(&qm)).max(accel(qb));
+        let (c1, i1) = nearest_unsafe(scenario, y(qa), y(&qm));
+        let (c2, i2) = nearest_unsafe(scenario, y(&qm), y(qb));
+        let (c, set) = if c1 <= c2 { (c1, i1) } else { (c2, i2) };
+        let c = c - dev;
+        if k < first_goal && !(c > 0.0) {
+            return Err(format!(
+                "enters unsafe[{set}] during step {k} (t = {:.2} s)",
+                k as f64 * scenario.h
+            ));
+        }
+        step_clearance.push(c);
+        let margin = input_margin(scenario, w)?;
+        if k < first_goal && !(margin > 0.0) {
+            return Err(format!(
+                "exceeds the input bound at step {k} (t = {:.2} s): margin {margin:.4}",
+                k as f64 * scenario.h
+            ));
+        }
+        input.push(margin);
+    }
+    Ok(Candidate {
+        source,
+        d,
+        nominal,
+        step_clearance,
+        goal_margin: goal,
+        input_margin: input,
+        first_goal,
+        max_defect,
+    })
+}
+
+/// Safety factor on the clearance budgets, leaving room for the checker's rigorous (and
+/// slightly wider) enclosures of the swept sets.
+pub const CLEARANCE_SAFETY: f64 = 1e-3;
+
+impl Candidate {
+    /// The budgets `(ρ_y(α), ρ_u(α))` of DESIGN.md §2.1 and the goal step `k_g` that
+    /// maximises `ρ_y`: for each goal sample `k`, `ρ_y = min(min_{j<k} c_j e^{α t_j},
+    /// g_k e^{α t_k})` and `ρ_u = min_{j<k} u_j e^{α t_j}`. `None` if no goal step leaves a
+    /// positive budget.
+    pub fn budgets(&self, alpha: f64) -> Option<(f64, f64, usize)> {
+        let h = self.nominal.h;
+        let mut obstacle = f64::INFINITY;
+        let mut input = f64::INFINITY;
+        let mut best: Option<(f64, f64, usize)> = None;
+        for k in 0..self.goal_margin.len() {
+            let grow = (alpha * k as f64 * h).exp();
+            if k >= self.first_goal && self.goal_margin[k] > 0.0 {
+                let rho_y = obstacle.min(self.goal_margin[k] * grow) * (1.0 - CLEARANCE_SAFETY);
+                if rho_y > 0.0 && input > 0.0 && best.is_none_or(|b| rho_y > b.0) {
+                    best = Some((rho_y, input * (1.0 - CLEARANCE_SAFETY), k));
+                }
+            }
+            if k < self.step_clearance.len() {
+                obstacle = obstacle.min(self.step_clearance[k] * grow);
+                input = input.min(self.input_margin[k] * grow);
+                if !(obstacle > 0.0 && input > 0.0) {
+                    break;
+                }
+            }
+        }
+        best.filter(|b| b.1.is_finite() && b.0.is_finite())
+    }
+}

@@ -1,0 +1,296 @@
+//! `playsafe certify`, `playsafe controller` and `playsafe demo`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::anyhow;
+use nalgebra::DVector;
+use playsafe_certify::{
+    certify, read_certificate, write_certificate, CertifyOptions, Controller, Report,
+};
+use playsafe_dataset::{DatasetWriter, FileMeta, SourceKind};
+use playsafe_lmi::AlphaSearch;
+use playsafe_planner::{plan, PlanSettings, PLANNER_NAME};
+use playsafe_plants::Scenario;
+
+use crate::dataset_cmd::expand;
+use crate::record::{self, Provenance};
+use crate::Failure;
+
+/// Arguments of `playsafe certify`.
+#[derive(clap::Args)]
+pub struct CertifyArgs {
+    /// Scenario name or path to a scenario.toml.
+    #[arg(long)]
+    scenario: String,
+    /// Dataset files or folders (default: every .mcap under datasets/<scenario>/).
+    files: Vec<PathBuf>,
+    /// Fix the decay rate α instead of searching it (`--alpha 0`: the paper's
+    /// non-increasing tubes).
+    #[arg(long)]
+    alpha: Option<f64>,
+    /// Where to write the certificate (default certificates/<scenario>.cert.json).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// While Init is not covered, plan a new trajectory from the suggested initial state
+    /// and add it, up to --budget new trajectories.
+    #[arg(long)]
+    until_covered: bool,
+    /// Most new trajectories --until-covered may plan.
+    #[arg(long, default_value_t = 20)]
+    budget: usize,
+    /// Dataset the new trajectories of --until-covered are written to
+    /// (default datasets/<scenario>/planner/suggested.mcap).
+    #[arg(long)]
+    suggested_out: Option<PathBuf>,
+}
+
+fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
+    let mut o = CertifyOptions::default();
+    if let Some(a) = alpha {
+        if !(a >= 0.0 && a.is_finite()) {
+            return Err(Failure::Input(anyhow!(
+                "--alpha {a} must be a finite number ≥ 0"
+            )));
+        }
+        o.alpha = AlphaSearch {
+            fixed: Some(a),
+            ..AlphaSearch::default()
+        };
+    }
+    Ok(o)
+}
+
+fn default_files(scenario: &Scenario, datasets: &Path) -> Vec<PathBuf> {
+    vec![datasets.join(&scenario.name)]
+}
+
+fn summary(s: &Scenario, r: &Report) -> String {
+    let alphas: Vec<f64> = r.certificate.trajectories.iter().map(|t| t.alpha).collect();
+    let (lo, hi) = alphas
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let alpha = if alphas.is_empty() {
+        "-".into()
+    } else if lo == hi {
+        format!("{lo:.3}")
+    } else {
+        format!("{lo:.3}–{hi:.3}")
+    };
+    format!(
+        "{:<18} {:>7} {:>6} {:>5} {:>9.2}% {:>11.4} {:>11} {:>8.2}",
+        s.name,
+        r.offered,
+        r.valid,
+        r.certificate.trajectories.len(),
+        100.0 * r.proof.covered_fraction,
+        r.best_radius,
+        alpha,
+        r.seconds
+    )
+}
+
+const HEADER: &str =
+    "scenario           offered  valid  used   covered  best radius     α used  time (s)";
+
+fn plan_suggestions(
+    s: &Scenario,
+    report: &mut Report,
+    files: &mut Vec<PathBuf>,
+    opts: &CertifyOptions,
+    budget: usize,
+    out: &Path,
+) -> Result<usize, Failure> {
+    let mut episodes = Vec::new();
+    let mut planned = 0;
+    while !report.proof.complete && planned < budget {
+        let Some(d) = report.suggestion else { break };
+        planned += 1;
+        match plan(s, &d, &PlanSettings::default()) {
+            Ok(p) => {
+                let who = Provenance {
+                    source: SourceKind::Planner,
+                    name: PLANNER_NAME,
+                    settings: serde_json::json!({"planner": PLANNER_NAME, "settings": PlanSettings::default(), "suggested_by": "coverage"}),
+                };
+                episodes.push(record::episode(
+                    s,
+                    &p.rollout,
+                    episodes.len() as u64,
+                    &d,
+                    who,
+                ));
+                println!(
+                    "  planned from the suggested offset {d:?} ({} valid new trajectories)",
+                    episodes.len()
+                );
+            }
+            Err(e) => println!("  the suggested offset {d:?} is infeasible: {e}"),
+        }
+        if episodes.is_empty() {
+            continue;
+        }
+        let meta = FileMeta {
+            scenario_name: s.name.clone(),
+            scenario_toml: s.source_text.clone(),
+            program: "playsafe".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        };
+        if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
+        }
+        let mut w = DatasetWriter::create(out, &meta)?;
+        for e in &episodes {
+            w.write_episode(e)?;
+        }
+        w.finish()?;
+        let mut all = files.clone();
+        if !all.contains(&out.to_path_buf()) {
+            all.push(out.to_path_buf());
+        }
+        *report = certify(s, &all, opts).map_err(|e| Failure::Input(e.into()))?;
+        *files = all;
+    }
+    Ok(planned)
+}
+
+/// `playsafe certify`.
+pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
+    let s = Scenario::resolve(&args.scenario, datasets)?;
+    let opts = options(args.alpha)?;
+    let mut files = expand(&if args.files.is_empty() {
+        default_files(&s, datasets)
+    } else {
+        args.files.clone()
+    })?;
+    if let Some(extra) = &args.suggested_out {
+        files.retain(|f| f != extra);
+    }
+    let mut report = certify(&s, &files, &opts).map_err(|e| Failure::Input(e.into()))?;
+    if args.until_covered {
+        let out = args.suggested_out.clone().unwrap_or_else(|| {
+            datasets
+                .join(&s.name)
+                .join("planner")
+                .join("suggested.mcap")
+        });
+        let planned = plan_suggestions(&s, &mut report, &mut files, &opts, args.budget, &out)?;
+        println!("--until-covered planned {planned} new trajectory(ies)");
+    }
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from("certificates").join(format!("{}.cert.json", s.name)));
+    write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
+    print_report(&s, &report);
+    println!("wrote {}", out.display());
+    finish(&report)
+}
+
+fn print_report(s: &Scenario, r: &Report) {
+    println!("{HEADER}");
+    println!("{}", summary(s, r));
+    for rej in r.rejected.iter().take(20) {
+        println!("  not certified: {}: {}", rej.episode, rej.reason);
+    }
+    if r.rejected.len() > 20 {
+        println!("  … and {} more not certified", r.rejected.len() - 20);
+    }
+}
+
+fn finish(r: &Report) -> Result<(), Failure> {
+    if r.proof.complete {
+        return Ok(());
+    }
+    let hint = r
+        .suggestion
+        .map(|d| format!("; the next trajectory should start at offset {d:?}"))
+        .unwrap_or_default();
+    Err(Failure::Reported(anyhow!(
+        "Init is not fully covered: {:.3}% uncovered{hint}",
+        100.0 * (1.0 - r.proof.covered_fraction)
+    )))
+}
+
+/// The scenarios `playsafe demo` certifies (the quadrotor joins with its own issue).
+pub const DEMO_SCENARIOS: [&str; 4] = [
+    "point-mass",
+    "rigid-object",
+    "rigid-object-wide",
+    "rigid-object-maze",
+];
+
+/// `playsafe demo`: certify every shipped scenario from its shipped datasets.
+pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
+    println!("{HEADER}");
+    let mut incomplete = Vec::new();
+    for name in DEMO_SCENARIOS {
+        let s = Scenario::resolve(name, datasets)?;
+        let files = expand(&default_files(&s, datasets))?;
+        let report = certify(&s, &files, &CertifyOptions::default())
+            .map_err(|e| Failure::Input(e.into()))?;
+        let out = out_dir.join(format!("{name}.cert.json"));
+        write_certificate(&report.certificate, &out)
+            .map_err(|e| anyhow!("{}: {e}", out.display()))?;
+        println!("{}", summary(&s, &report));
+        if !report.proof.complete {
+            incomplete.push(format!(
+                "{name} ({:.2}% covered)",
+                100.0 * report.proof.covered_fraction
+            ));
+        }
+    }
+    println!("certificates written to {}", out_dir.display());
+    if !incomplete.is_empty() {
+        return Err(Failure::Reported(anyhow!(
+            "Init not fully covered: {}",
+            incomplete.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// Arguments of `playsafe controller`.
+#[derive(clap::Args)]
+pub struct ControllerArgs {
+    /// The certificate.
+    #[arg(long)]
+    cert: PathBuf,
+    /// The initial plant state x0 (all n coordinates), e.g. `--x0=0.05,0,-0.02,1,0,0`.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    x0: Vec<f64>,
+}
+
+/// `playsafe controller`: which trajectory serves x0, and the feedback law.
+pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> {
+    let cert = read_certificate(&args.cert).map_err(|e| Failure::Input(anyhow!(e)))?;
+    let s = Scenario::resolve(&cert.scenario.name, datasets)?;
+    let x0 = DVector::from_vec(args.x0.clone());
+    let c =
+        Controller::from_certificate(&cert, &s, &x0).map_err(|e| Failure::Reported(e.into()))?;
+    let t = &cert.trajectories[c.trajectory()];
+    println!("x0 = {:?} (Init offset {:?})", args.x0, c.offset());
+    println!(
+        "served by trajectory {} ({} episode {} of {}), α = {}, goal step {} (t = {:.2} s)",
+        t.id,
+        t.source.kind,
+        t.source.episode,
+        t.source.file,
+        t.alpha,
+        t.goal_step,
+        t.goal_step as f64 * cert.scenario.h
+    );
+    println!("feedback: ω(t) = ω*_k + K (q(t) − q̄_k(t − k h)),  K =");
+    for row in c.gain().row_iter() {
+        println!(
+            "  [{} ]",
+            row.iter()
+                .map(|v| format!("{v:>12.5}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    let u0 = c.input(0.0, &x0).map_err(|e| Failure::Reported(e.into()))?;
+    println!("plant input at t = 0: {:?}", u0.as_slice());
+    Ok(())
+}

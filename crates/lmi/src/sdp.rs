@@ -1,0 +1,286 @@
+//! Assembly of the synthesis SDP of DESIGN.md §2.1 in Clarabel's conic form and its solution.
+//!
+//! The program is solved in *normalised* units: with `Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ` and
+//! `B̃ = (ρ_u/ρ_y) B` the five constraints of §2.1 become
+//!
+//! ```text
+//! −(A Q̃ + Q̃ Aᵀ + B̃ Ỹ + Ỹᵀ B̃ᵀ + 2 (α + η) Q̃) − δ I ⪰ 0
+//! b_y² I − C Q̃ Cᵀ ⪰ 0
+//! [b_u² I, Ỹ; Ỹᵀ, Q̃] ⪰ 0
+//! Q̃ − τ̃ Π Πᵀ − ε I ⪰ 0      (the cover and floor constraints of §2.1 in one block)
+//! ```
+//!
+//! with budgets `b_y = b_u = 1` (minus the relative tightening chosen by the caller) and the decay
+//! tightened by `η > 0` (a multiple of `Q̃`, see `DECAY_TIGHTENING`) and `δ > 0` (a multiple of
+//! `I`, see `DECAY_FLOOR_TIGHTENING`), plus `τ̃ ≥ 0`, so that the
+//! data handed to the interior-point method is O(1) whatever the physical budgets are. Every
+//! constraint is a `PSDTriangleConeT`: Clarabel takes the upper triangle column by column with
+//! off-diagonal entries scaled by √2 (DESIGN.md §2.1, clarabel's `example_sdp`).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::DMatrix;
+
+use crate::LmiError;
+
+/// The normalised SDP data (DESIGN.md §2.1, normalised as in the module documentation).
+pub(crate) struct NormalisedSdp<'a> {
+    /// `A`, `N × N`.
+    pub a: &'a DMatrix<f64>,
+    /// `B̃ = (ρ_u/ρ_y) B`, `N × m`.
+    pub b: &'a DMatrix<f64>,
+    /// `C`, `n_y × N`.
+    pub c: &'a DMatrix<f64>,
+    /// `Π`, `N × p`.
+    pub pi: &'a DMatrix<f64>,
+    /// The tightened decay rate `α + η` the LMI is imposed with.
+    pub alpha: f64,
+    /// The absolute tightening `δ > 0` of the decay LMI.
+    pub delta: f64,
+    /// Lower bound `ε > 0` on `Q̃`.
+    pub epsilon: f64,
+    /// Normalised output budget `b_y` (slightly below 1).
+    pub budget_y: f64,
+    /// Normalised input budget `b_u` (slightly below 1).
+    pub budget_u: f64,
+}
+
+/// The solution of the normalised SDP.
+pub(crate) struct SdpSolution {
+    /// `Q̃` (symmetric, read from its upper triangle).
+    pub q: DMatrix<f64>,
+    /// `Ỹ`, `m × N`.
+    pub y: DMatrix<f64>,
+    /// `τ̃`.
+    pub tau: f64,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Clarabel's solve time in seconds.
+    pub solve_time: f64,
+}
+
+/// Index of the upper-triangle entry `(i, j)`, `i ≤ j`, in column-by-column order.
+fn tri(i: usize, j: usize) -> usize {
+    debug_assert!(i <= j);
+    j * (j + 1) / 2 + i
+}
+
+/// The variable vector `x = [upper triangle of Q̃; Ỹ row by row; τ̃]`.
+struct Vars {
+    n: usize,
+    nq: usize,
+}
+
+impl Vars {
+    fn q(&self, i: usize, j: usize) -> usize {
+        tri(i.min(j), i.max(j))
+    }
+    fn y(&self, l: usize, j: usize) -> usize {
+        self.nq + l * self.n + j
+    }
+    fn tau(&self, m: usize) -> usize {
+        self.nq + m * self.n
+    }
+}
+
+/// Rows `A x + s = b` with `s` in a product of PSD triangle cones.
+#[derive(Default)]
+struct ConeRows {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    vals: Vec<f64>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl ConeRows {
+    /// Opens a PSD block of size `n`; returns its first row.
+    fn block(&mut self, n: usize) -> usize {
+        let first = self.b.len();
+        self.b.resize(first + n * (n + 1) / 2, 0.0);
+        self.cones.push(SupportedConeT::PSDTriangleConeT(n));
+        first
+    }
+
+    /// The symmetric matrix of the block at `first` gets `coef · x[var]` at `(i, j)` and `(j, i)`.
+    fn coef(&mut self, first: usize, i: usize, j: usize, var: usize, coef: f64) {
+        if coef == 0.0 {
+            return;
+        }
+        let scale = if i == j {
+            1.0
+        } else {
+            std::f64::consts::SQRT_2
+        };
+        // s = b − A x holds the scaled entry, so the matrix coefficient enters A negated.
+        self.rows.push(first + tri(i.min(j), i.max(j)));
+        self.cols.push(var);
+        self.vals.push(-scale * coef);
+    }
+
+    /// The symmetric matrix of the block at `first` gets the constant `v` at `(i, j)`, `(j, i)`.
+    fn constant(&mut self, first: usize, i: usize, j: usize, v: f64) {
+        let scale = if i == j {
+            1.0
+        } else {
+            std::f64::consts::SQRT_2
+        };
+        self.b[first + tri(i.min(j), i.max(j))] += scale * v;
+    }
+}
+
+extern "C" {
+    /// OpenBLAS's thread-count setter (libopenblas, linked through `openblas-src`).
+    fn openblas_set_num_threads(num_threads: std::os::raw::c_int);
+}
+
+/// Puts OpenBLAS in single-threaded mode, once per process. The SDPs here are tiny (PSD blocks
+/// of order ≤ 10), so BLAS threads only cost spinning and oversubscribe callers that solve many
+/// tubes in parallel; no other playsafe crate uses BLAS.
+fn single_threaded_blas() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: a plain setter of OpenBLAS's global thread count, called once before this crate's
+    // first BLAS use; `Once` serialises concurrent first calls.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
+}
+
+/// Builds and solves the normalised SDP; only `SolverStatus::Solved` is accepted.
+pub(crate) fn solve(sdp: &NormalisedSdp) -> Result<SdpSolution, LmiError> {
+    single_threaded_blas();
+    let n = sdp.a.nrows();
+    let m = sdp.b.ncols();
+    let ny = sdp.c.nrows();
+    let v = Vars {
+        n,
+        nq: n * (n + 1) / 2,
+    };
+    let nvars = v.tau(m) + 1;
+    let (a, b, c, pi) = (sdp.a, sdp.b, sdp.c, sdp.pi);
+    let mut k = ConeRows::default();
+
+    // Decay: −(A Q + Q Aᵀ + B Y + Yᵀ Bᵀ + 2 (α + η) Q) − δ I ⪰ 0.
+    let f = k.block(n);
+    for col in 0..n {
+        for row in 0..=col {
+            for j in 0..n {
+                // (A Q)_{row,col} = Σ_j A_{row,j} Q_{j,col}; (Q Aᵀ)_{row,col} = Σ_j Q_{row,j} A_{col,j}.
+                k.coef(f, row, col, v.q(j, col), -a[(row, j)]);
+                k.coef(f, row, col, v.q(row, j), -a[(col, j)]);
+            }
+            for l in 0..m {
+                // (B Y)_{row,col} = Σ_l B_{row,l} Y_{l,col}; (Yᵀ Bᵀ)_{row,col} = Σ_l Y_{l,row} B_{col,l}.
+                k.coef(f, row, col, v.y(l, col), -b[(row, l)]);
+                k.coef(f, row, col, v.y(l, row), -b[(col, l)]);
+            }
+            k.coef(f, row, col, v.q(row, col), -2.0 * sdp.alpha);
+            if row == col {
+                k.constant(f, row, col, -sdp.delta);
+            }
+        }
+    }
+
+    // Output: b_y² I − C Q Cᵀ ⪰ 0.
+    let f = k.block(ny);
+    for col in 0..ny {
+        for row in 0..=col {
+            for i in 0..n {
+                for j in 0..n {
+                    k.coef(f, row, col, v.q(i, j), -c[(row, i)] * c[(col, j)]);
+                }
+            }
+            if row == col {
+                k.constant(f, row, col, sdp.budget_y * sdp.budget_y);
+            }
+        }
+    }
+
+    // Input: [b_u² I, Y; Yᵀ, Q] ⪰ 0.
+    let f = k.block(m + n);
+    for l in 0..m {
+        k.constant(f, l, l, sdp.budget_u * sdp.budget_u);
+        for j in 0..n {
+            k.coef(f, l, m + j, v.y(l, j), 1.0);
+        }
+    }
+    for col in 0..n {
+        for row in 0..=col {
+            k.coef(f, m + row, m + col, v.q(row, col), 1.0);
+        }
+    }
+
+    // Cover and floor in one block: Q − τ Π Πᵀ − ε I ⪰ 0. It implies both `Q ⪰ τ ΠΠᵀ` and
+    // `Q ⪰ ε I`, and costs the covered disk nothing: 1/λmax(Πᵀ Q⁻¹ Π) ≥ τ + ε·(…) ≥ τ.
+    let f = k.block(n);
+    let ppt = pi * pi.transpose();
+    for col in 0..n {
+        for row in 0..=col {
+            k.coef(f, row, col, v.q(row, col), 1.0);
+            k.coef(f, row, col, v.tau(m), -ppt[(row, col)]);
+            if row == col {
+                k.constant(f, row, col, -sdp.epsilon);
+            }
+        }
+    }
+
+    // τ ≥ 0: without it an infeasible floor would show up as a "solved" negative τ.
+    let row = k.b.len();
+    k.b.push(0.0);
+    k.cones.push(SupportedConeT::NonnegativeConeT(1));
+    k.rows.push(row);
+    k.cols.push(v.tau(m));
+    k.vals.push(-1.0);
+
+    let nrows = k.b.len();
+    let amat = CscMatrix::new_from_triplets(nrows, nvars, k.rows, k.cols, k.vals);
+    let pmat = CscMatrix::zeros((nvars, nvars));
+    let mut cost = vec![0.0; nvars];
+    cost[v.tau(m)] = -1.0;
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .max_iter(200)
+        .build()
+        .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
+    let mut solver = DefaultSolver::new(&pmat, &cost, &amat, &k.b, &k.cones, settings)
+        .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
+    solver.solve();
+    let status = solver.solution.status;
+    let iterations = solver.info.iterations;
+    if status != SolverStatus::Solved {
+        return Err(LmiError::Solver {
+            status: format!("{status:?}"),
+            iterations,
+        });
+    }
+    let x = &solver.solution.x;
+    if x.iter().any(|z| !z.is_finite()) {
+        return Err(LmiError::Solver {
+            status: "Solved with a non-finite solution".into(),
+            iterations,
+        });
+    }
+    let q = DMatrix::from_fn(n, n, |i, j| x[v.q(i, j)]);
+    let y = DMatrix::from_fn(m, n, |l, j| x[v.y(l, j)]);
+    Ok(SdpSolution {
+        q,
+        y,
+        tau: x[v.tau(m)],
+        iterations,
+        solve_time: solver.info.solve_time,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn triangle_index_is_column_by_column() {
+        let order: Vec<usize> = (0..3)
+            .flat_map(|j| (0..=j).map(move |i| tri(i, j)))
+            .collect();
+        assert_eq!(order, vec![0, 1, 2, 3, 4, 5]);
+        assert_eq!(tri(1, 2), 4);
+    }
+}
