@@ -9,13 +9,11 @@ PLAYSAFE := target/release/playsafe
 deps:
 	@bash scripts/install-deps.sh
 
-## The main job on the shipped data: every scenario, and every shipped dataset.
+## The main job on the shipped data: certify every scenario from its shipped datasets and
+## write certificates/<scenario>.cert.json.
 demo: deps
 	$(CARGO) build --release --locked -p playsafe-cli
-	$(PLAYSAFE) scenario list
-	@for s in $$($(PLAYSAFE) scenario list | cut -d' ' -f1); do echo; $(PLAYSAFE) scenario show $$s; done
-	@echo
-	$(PLAYSAFE) dataset info --episodes datasets
+	$(PLAYSAFE) demo
 
 ## All tests of the workspace, with a one-line summary at the end.
 test: deps

@@ -303,3 +303,132 @@ fn malformed_and_foreign_datasets_are_errors() {
     assert!(e.to_string().contains("point-mass"), "{e}");
     let _ = domain(&s).unwrap();
 }
+
+/// Closes the loop on the nonlinear plant from offset `d` with the certified controller (RK4
+/// at h/10) and checks safety, the input bound and Goal by the goal step.
+fn closed_loop(s: &Scenario, cert: &Certificate, d: [f64; 2]) {
+    let x0 = s.init.state(&d);
+    let c = Controller::from_certificate(cert, s, &x0)
+        .unwrap_or_else(|e| panic!("{}: {d:?}: {e}", s.name));
+    let goal_step = cert.trajectories[c.trajectory()].goal_step;
+    let sub = 10;
+    let dt = s.h / sub as f64;
+    let out = s.plant.plant().output_coords();
+    let mut x = x0;
+    for i in 0..goal_step * sub {
+        let t = i as f64 * dt;
+        let u = c.input(t, &x).unwrap();
+        assert!(
+            s.input.margin(u.as_slice()) >= 0.0,
+            "{}: input bound at t = {t} from {d:?}",
+            s.name
+        );
+        x = playsafe_plants::sim::rk4_step(
+            |x| {
+                let u = c.input(t, x).unwrap();
+                s.plant.plant().dynamics(x, &u)
+            },
+            &x,
+            dt,
+        );
+        let y = [x[out[0]], x[out[1]]];
+        assert!(
+            s.clearance(y) > 0.0,
+            "{}: safe at t = {t} from {d:?}",
+            s.name
+        );
+    }
+    let y = [x[out[0]], x[out[1]]];
+    assert!(
+        s.goal.contains(y),
+        "{}: in Goal at the goal step from {d:?}: {y:?}",
+        s.name
+    );
+}
+
+#[test]
+fn shipped_certificates_recheck_and_their_controllers_work() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
+    let mut n = 0;
+    for name in [
+        "point-mass",
+        "rigid-object",
+        "rigid-object-wide",
+        "rigid-object-maze",
+    ] {
+        let cert = read_certificate(&dir.join(format!("{name}.cert.json"))).unwrap();
+        let s = scenario(name);
+        assert!(
+            cert.coverage.complete,
+            "{name}: shipped certificates cover Init"
+        );
+        recheck(&s, &cert);
+        let (lo, hi) = match &s.init.domain {
+            playsafe_plants::InitDomain::Box { lower, upper } => (lower.clone(), upper.clone()),
+            _ => unreachable!("box Init in these scenarios"),
+        };
+        for d in [
+            [lo[0], lo[1]],
+            [hi[0], lo[1]],
+            [hi[0], hi[1]],
+            [lo[0], hi[1]],
+        ] {
+            closed_loop(&s, &cert, d);
+        }
+        n += 1;
+    }
+    assert_eq!(n, 4);
+}
+
+#[test]
+fn the_demo_regenerates_the_shipped_certificates() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
+    for name in ["rigid-object", "rigid-object-maze"] {
+        let s = scenario(name);
+        let files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
+            .unwrap()
+            .flatten()
+            .filter(|e| e.path().is_dir())
+            .flat_map(|e| {
+                std::fs::read_dir(e.path())
+                    .unwrap()
+                    .flatten()
+                    .map(|f| f.path())
+            })
+            .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+            .collect();
+        let fresh = certify(&s, &files, &CertifyOptions::default())
+            .unwrap()
+            .certificate;
+        let shipped = read_certificate(&dir.join(format!("{name}.cert.json"))).unwrap();
+        // The source paths differ (absolute here, relative in the shipped file). Interior-point
+        // solves may differ in the last digits between builds (release vs. test profile), so
+        // the numbers are compared to 1e-5; the same trajectories must be chosen.
+        let msg =
+            format!("{name}: the shipped certificate is stale; regenerate it with `make demo`");
+        assert_eq!(
+            fresh.trajectories.len(),
+            shipped.trajectories.len(),
+            "{msg}"
+        );
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(1.0);
+        for (a, b) in fresh.trajectories.iter().zip(&shipped.trajectories) {
+            assert_eq!(
+                (&a.source.sha256, a.source.episode, a.goal_step),
+                (&b.source.sha256, b.source.episode, b.goal_step),
+                "{msg}"
+            );
+            assert_eq!((&a.q, &a.omega), (&b.q, &b.omega), "{msg}");
+            assert!(
+                close(a.alpha, b.alpha)
+                    && close(a.sigma_y, b.sigma_y)
+                    && close(a.sigma_u, b.sigma_u),
+                "{msg}"
+            );
+            for (ra, rb) in a.p.iter().zip(&b.p).chain(a.k.iter().zip(&b.k)) {
+                assert!(ra.iter().zip(rb).all(|(x, y)| close(*x, *y)), "{msg}");
+            }
+        }
+        assert_eq!(fresh.coverage.complete, shipped.coverage.complete, "{msg}");
+    }
+}

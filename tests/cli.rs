@@ -450,3 +450,120 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         assert!(fresh == shipped, "{s}: the shipped planner dataset differs from a fresh run; regenerate it (make datasets)");
     }
 }
+
+#[test]
+fn certify_controller_and_demo_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = dir.path().join("ro.cert.json");
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(
+        out.contains("100.00%") && out.contains("rigid-object"),
+        "{out}"
+    );
+
+    // One trajectory with the paper's α = 0 does not cover Init: exit 1 with the fraction.
+    let partial = dir.path().join("partial.cert.json");
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        "--alpha",
+        "0",
+        "datasets/rigid-object/external",
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 1, "{out}{err}");
+    assert!(
+        err.contains("not fully covered")
+            && err.contains("% uncovered")
+            && err.contains("next trajectory should start"),
+        "{err}"
+    );
+    assert!(partial.exists(), "the partial certificate is still written");
+
+    // The controller for an Init state.
+    let o = playsafe(&[
+        "controller",
+        "--cert",
+        cert.to_str().unwrap(),
+        "--x0=0.05,0,-0.05,1,0,0",
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(
+        out.contains("served by trajectory 0") && out.contains("plant input at t = 0"),
+        "{out}"
+    );
+    let o = playsafe(&[
+        "controller",
+        "--cert",
+        cert.to_str().unwrap(),
+        "--x0=0.5,0,0,1,0,0",
+    ]);
+    assert_eq!(code(&o), 2, "outside Init is bad input");
+    assert!(text(&o).1.contains("outside Init"), "{}", text(&o).1);
+    let o = playsafe(&[
+        "controller",
+        "--cert",
+        partial.to_str().unwrap(),
+        "--x0=0.1,0,0.1,1,0,0",
+    ]);
+    assert_eq!(
+        code(&o),
+        1,
+        "an uncovered state is a reported failure: {}",
+        text(&o).1
+    );
+
+    // Bad datasets and bad α.
+    let junk = dir.path().join("junk.mcap");
+    std::fs::write(&junk, b"junk").unwrap();
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        junk.to_str().unwrap(),
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("junk.mcap"));
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        "--alpha=-1",
+        "--out",
+        partial.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+
+    // The demo writes every certificate and prints the table.
+    let certs = dir.path().join("certs");
+    let o = playsafe(&["demo", "--out", certs.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    for s in [
+        "point-mass",
+        "rigid-object",
+        "rigid-object-wide",
+        "rigid-object-maze",
+    ] {
+        assert!(certs.join(format!("{s}.cert.json")).exists());
+        assert!(
+            out.lines()
+                .any(|l| l.starts_with(s) && l.contains("100.00%")),
+            "{out}"
+        );
+    }
+}

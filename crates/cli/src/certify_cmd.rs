@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::{
-    certify, read_certificate, write_certificate, CertifyOptions, Controller, Report,
+    certify, read_certificate, write_certificate, CertifyOptions, Controller, ControllerError,
+    Report,
 };
 use playsafe_dataset::{DatasetWriter, FileMeta, SourceKind};
 use playsafe_lmi::AlphaSearch;
@@ -266,8 +267,10 @@ pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> 
     let cert = read_certificate(&args.cert).map_err(|e| Failure::Input(anyhow!(e)))?;
     let s = Scenario::resolve(&cert.scenario.name, datasets)?;
     let x0 = DVector::from_vec(args.x0.clone());
-    let c =
-        Controller::from_certificate(&cert, &s, &x0).map_err(|e| Failure::Reported(e.into()))?;
+    let c = Controller::from_certificate(&cert, &s, &x0).map_err(|e| match e {
+        ControllerError::Uncovered(_) => Failure::Reported(e.into()),
+        _ => Failure::Input(e.into()),
+    })?;
     let t = &cert.trajectories[c.trajectory()];
     println!("x0 = {:?} (Init offset {:?})", args.x0, c.offset());
     println!(

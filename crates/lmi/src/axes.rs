@@ -75,7 +75,7 @@ pub(crate) fn split(
 ) -> Option<AxisSplit> {
     let n = a.nrows();
     let g = b.ncols();
-    if g < 2 || c.nrows() != g || pi.ncols() != g || n % g != 0 {
+    if g < 2 || c.nrows() != g || pi.ncols() != g || !n.is_multiple_of(g) {
         return None;
     }
     let n1 = n / g;

@@ -40,27 +40,29 @@ use openblas_src as _;
 mod axes;
 mod sdp;
 mod search;
+mod synth;
 pub mod verify;
 
 pub use search::{best_tube, AlphaSearch, SearchReport};
 pub use verify::{check_tube, claimed_gain, ellipsoid_gain, TubeCheck};
 
-use nalgebra::{Cholesky, DMatrix};
+use nalgebra::DMatrix;
 
 /// Relative tightening of the decay LMI (DESIGN.md §2.1, "tighten LMIs by a small multiple of
-/// I"); 100× Clarabel's feasibility tolerance. In the normalised units of the solve
-/// (`Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ`, `B̃ = (ρ_u/ρ_y) B`) the decay LMI is imposed at the rate
-/// `α + η`, i.e. `−(A Q̃ + Q̃ Aᵀ + B̃ Ỹ + Ỹᵀ B̃ᵀ + 2αQ̃) ⪰ 2η Q̃ ⪰ 2η ε I`, with
-/// `η = DECAY_TIGHTENING · (‖A‖₂ + 2α + ‖B̃‖₂/√s)`, `s = 1/λmax(C Cᵀ)`: the rate scale of the
-/// LMI's terms when `C Q̃ Cᵀ ⪯ I` and `Ỹᵀ Ỹ ⪯ Q̃`. Being a multiple of `Q`, it costs `τ` the same
-/// small relative amount (`≈ 2η |dlnτ/dα|`, a few 1e-6) however small the tube is.
+/// I"): the LMI is imposed at the rate `α + η`, i.e. `−(A Q + Q Aᵀ + B Y + Yᵀ Bᵀ + 2αQ) ⪰ 2η Q`,
+/// with `η = DECAY_TIGHTENING · (‖A‖₂ + 2α + ‖B‖₂ (ρ_u/ρ_y) √λmax(C Cᵀ))`, the rate scale of
+/// the LMI's terms when `C Q Cᵀ ⪯ ρ_y² I` and `Yᵀ Y ⪯ ρ_u² Q`. Being a multiple of `Q`, it costs `τ`
+/// the same small relative amount (`≈ 2η |d ln τ/dα|`, a few 1e-6) however small the tube is,
+/// and it becomes `⪰ 2η P` in the certificate's form.
 pub const DECAY_TIGHTENING: f64 = 1e-6;
 
-/// Absolute part of the decay tightening: `δ = DECAY_FLOOR_TIGHTENING · (‖A‖₂ + 2α + ‖B̃‖₂/√s) s`
-/// in normalised units (the same rate scale as [`DECAY_TIGHTENING`], times the size `s` of `Q̃`),
-/// i.e. ~50× the LMI residual Clarabel leaves at its default tolerances (≈ 1e-9 relative). In
-/// the directions where `Q` is small, `2ηQ` alone can fall below that residual and `P = Q⁻¹` then
-/// magnifies it; `δ` covers it. It costs `τ` a relative ~`1e-7 / τ̃` (`τ̃ = τ/ρ_y²`).
+/// Absolute part of the decay tightening, `δ I` on top of `2η Q`: in the normalised units of a
+/// solve (`Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ`, `B̃ = (ρ_u/ρ_y) B`),
+/// `δ = DECAY_FLOOR_TIGHTENING · (‖A‖₂ + 2α + ‖B̃‖₂/√s) · s`, `s = 1/λmax(C Cᵀ)`: about 50× the
+/// LMI residual Clarabel leaves at its default tolerances. In the directions where `Q` is small,
+/// `2ηQ` alone can fall below that residual, which `P = Q⁻¹` then magnifies; `δ` covers it. It
+/// costs `τ` a relative ~`1e-7 ρ_y²/τ` (and Clarabel's absolute gap tolerance another
+/// `1e-8 ρ_y²/τ`): negligible unless the tube is far smaller than the output budget.
 pub const DECAY_FLOOR_TIGHTENING: f64 = 1e-7;
 
 /// Relative tightening of both budgets in the SDP: it is solved with `ρ (1 − 2e-6)`, which leaves
@@ -73,10 +75,6 @@ pub const Q_FLOOR: f64 = 1e-6;
 
 /// Relative shrink of the reported `τ` below `1/λmax(Πᵀ P Π)`, covering f64 eigenvalue error.
 pub const TAU_SHRINK: f64 = 1e-8;
-
-/// Largest factor by which `P` may be scaled up after the solve when a claimed gain exceeds its
-/// budget (it should not be needed: the budgets are tightened); beyond it the solve is rejected.
-const MAX_RESCALE: f64 = 1e-3;
 
 /// One tube synthesis problem (DESIGN.md §2.1) at a fixed decay rate.
 #[derive(Clone, Copy, Debug)]
@@ -176,13 +174,13 @@ pub enum LmiError {
     },
 }
 
-/// Checks dimensions and finiteness of the core `(A, B, C, Π)`; returns `(N, m)`.
+/// Checks dimensions and finiteness of the core `(A, B, C, Π)`.
 pub(crate) fn validate_core(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     c: &DMatrix<f64>,
     pi: &DMatrix<f64>,
-) -> Result<(usize, usize), LmiError> {
+) -> Result<(), LmiError> {
     let n = a.nrows();
     let dims = format!(
         "A {}×{}, B {}×{}, C {}×{}, Π {}×{}",
@@ -213,12 +211,7 @@ pub(crate) fn validate_core(
             )));
         }
     }
-    Ok((n, b.ncols()))
-}
-
-/// `‖M‖₂`, the largest singular value.
-fn spectral_norm(m: &DMatrix<f64>) -> f64 {
-    verify::lambda_max(&(m.transpose() * m)).max(0.0).sqrt()
+    Ok(())
 }
 
 /// Checks `α ≥ 0`, `ρ_y > 0`, `ρ_u > 0`, all finite.
@@ -254,8 +247,11 @@ pub fn solve_tube(problem: &TubeProblem) -> Result<Tube, LmiError> {
 /// Options of [`solve_tube_with`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct SolveOptions {
-    /// Solve cores made of identical axes (both paper plants) as one axis — exact, see the
-    /// module `axes`; default `true`. The tube is verified on the full core either way.
+    /// Solve cores made of `g` identical, uncoupled axes with one input, output and offset each
+    /// (both paper plants, states by axis or interleaved) as one axis; default `true`. Exact:
+    /// the SDP is invariant under orthogonal mixing of the axes, so it has an optimum
+    /// `Q = I_g ⊗ Q₁`, `Y = I_g ⊗ Y₁`, and the one-axis SDP has the same optimum (~6× faster
+    /// for the paper's cores). The tube is verified on the full core either way.
     pub reduce_axes: bool,
 }
 
@@ -268,126 +264,7 @@ impl Default for SolveOptions {
 
 /// [`solve_tube`] with options (DESIGN.md §2.1).
 pub fn solve_tube_with(problem: &TubeProblem, options: &SolveOptions) -> Result<Tube, LmiError> {
-    let &TubeProblem {
-        a,
-        b,
-        c,
-        pi,
-        alpha,
-        rho_y,
-        rho_u,
-    } = problem;
-    validate_core(a, b, c, pi)?;
-    validate_scalars(alpha, rho_y, rho_u)?;
-
-    // Normalise (see `sdp`): Q = ρ_y² Q̃, Y = ρ_y ρ_u Ỹ, B̃ = (ρ_u/ρ_y) B, budgets 1.
-    let sb = rho_u / rho_y;
-    let bn = b * sb;
-    if !sb.is_finite() || bn.iter().any(|v| !v.is_finite()) {
-        return Err(LmiError::NonFinite("ρ_u/ρ_y overflows".into()));
-    }
-    let cc = verify::lambda_max(&(c * c.transpose()));
-    let q_scale = if cc > 0.0 { 1.0 / cc } else { 1.0 };
-    let rate = spectral_norm(a) + 2.0 * alpha + spectral_norm(&bn) / q_scale.sqrt();
-    let rate = if rate > 0.0 { rate } else { 1.0 };
-    let eta = DECAY_TIGHTENING * rate;
-    let delta = DECAY_FLOOR_TIGHTENING * rate * q_scale;
-    let budget = 1.0 - BUDGET_TIGHTENING;
-    let split = options
-        .reduce_axes
-        .then(|| axes::split(a, &bn, c, pi))
-        .flatten();
-    let sol = match &split {
-        // The same tightenings: ‖A‖₂, ‖B̃‖₂ and λmax(C Cᵀ) are those of one axis.
-        Some(s) => s.expand(sdp::solve(&sdp::NormalisedSdp {
-            a: &s.a1,
-            b: &s.b1,
-            c: &s.c1,
-            pi: &s.pi1,
-            alpha: alpha + eta,
-            delta,
-            epsilon: Q_FLOOR * q_scale,
-            budget_y: budget,
-            budget_u: budget,
-        })?),
-        None => sdp::solve(&sdp::NormalisedSdp {
-            a,
-            b: &bn,
-            c,
-            pi,
-            alpha: alpha + eta,
-            delta,
-            epsilon: Q_FLOOR * q_scale,
-            budget_y: budget,
-            budget_u: budget,
-        })?,
-    };
-
-    // Back to P = Q⁻¹ and K = Y Q⁻¹ in physical units.
-    let qn = verify::symmetrised(&sol.q);
-    let chol = Cholesky::new(qn)
-        .ok_or_else(|| LmiError::Verification("the solver's Q is not positive definite".into()))?;
-    let pn = verify::symmetrised(&chol.inverse());
-    let mut p = pn / (rho_y * rho_y);
-    let k = chol.solve(&sol.y.transpose()).transpose() * sb;
-    if p.iter().chain(k.iter()).any(|v| !v.is_finite()) {
-        return Err(LmiError::Verification("P or K is not finite".into()));
-    }
-
-    // Claimed gains; if one exceeds its budget (it should not), shrink the tube by scaling P.
-    let mut rescaled = 1.0;
-    let (sigma_y, sigma_u) = loop {
-        let sy = claimed_gain(ellipsoid_gain(&p, c)?);
-        let su = claimed_gain(ellipsoid_gain(&p, &k)?);
-        if sy <= rho_y && su <= rho_u {
-            break (sy, su);
-        }
-        let s = ((sy / rho_y).powi(2)).max((su / rho_u).powi(2)) * (1.0 + 1e-9);
-        rescaled *= s;
-        if !(rescaled <= 1.0 + MAX_RESCALE) {
-            return Err(LmiError::Verification(format!(
-                "claimed gains σ_y = {sy}, σ_u = {su} exceed the budgets ρ_y = {rho_y}, \
-                 ρ_u = {rho_u}"
-            )));
-        }
-        p *= s;
-    };
-
-    let pp = pi.transpose() * &p * pi;
-    let lpp = verify::lambda_max(&pp);
-    if !(lpp > 0.0) {
-        return Err(LmiError::Verification(format!(
-            "Πᵀ P Π has no positive eigenvalue ({lpp:e})"
-        )));
-    }
-    let tau = (1.0 - TAU_SHRINK) / lpp;
-    // In exact arithmetic Q ⪰ τ̃ ρ_y² ΠΠᵀ gives 1/λmax(Πᵀ Q⁻¹ Π) ≥ τ̃ ρ_y²; a large shortfall
-    // means the solver's Q is not what it claims.
-    let solver_tau = sol.tau * rho_y * rho_y / rescaled;
-    if !(tau >= 0.99 * solver_tau) {
-        return Err(LmiError::Verification(format!(
-            "covered τ = {tau:e} is far below the solver's τ = {solver_tau:e}"
-        )));
-    }
-    let mut tube = Tube {
-        alpha,
-        k,
-        p,
-        tau,
-        sigma_y,
-        sigma_u,
-        rho_y,
-        rho_u,
-        iterations: sol.iterations,
-        solve_time: sol.solve_time,
-        check: TubeCheck {
-            p: 0.0,
-            decay: 0.0,
-            output: 0.0,
-            input: 0.0,
-            cover: 0.0,
-        },
-    };
-    tube.check = check_tube(a, b, c, pi, &tube)?;
-    Ok(tube)
+    validate_core(problem.a, problem.b, problem.c, problem.pi)?;
+    validate_scalars(problem.alpha, problem.rho_y, problem.rho_u)?;
+    synth::solve(problem, options)
 }

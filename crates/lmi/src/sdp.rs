@@ -1,7 +1,7 @@
 //! Assembly of the synthesis SDP of DESIGN.md §2.1 in Clarabel's conic form and its solution.
 //!
 //! The program is solved in *normalised* units: with `Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ` and
-//! `B̃ = (ρ_u/ρ_y) B` the five constraints of §2.1 become
+//! `B̃ = (ρ_u/ρ_y) B` the constraints of §2.1 become
 //!
 //! ```text
 //! −(A Q̃ + Q̃ Aᵀ + B̃ Ỹ + Ỹᵀ B̃ᵀ + 2 (α + η) Q̃) − δ I ⪰ 0
@@ -10,12 +10,12 @@
 //! Q̃ − τ̃ Π Πᵀ − ε I ⪰ 0      (the cover and floor constraints of §2.1 in one block)
 //! ```
 //!
-//! with budgets `b_y = b_u = 1` (minus the relative tightening chosen by the caller) and the decay
-//! tightened by `η > 0` (a multiple of `Q̃`, see `DECAY_TIGHTENING`) and `δ > 0` (a multiple of
-//! `I`, see `DECAY_FLOOR_TIGHTENING`), plus `τ̃ ≥ 0`, so that the
-//! data handed to the interior-point method is O(1) whatever the physical budgets are. Every
-//! constraint is a `PSDTriangleConeT`: Clarabel takes the upper triangle column by column with
-//! off-diagonal entries scaled by √2 (DESIGN.md §2.1, clarabel's `example_sdp`).
+//! plus `τ̃ ≥ 0`, with budgets `b_y = b_u = 1` (minus the relative tightening chosen by the
+//! caller) and the decay tightened by `η > 0` (a multiple of `Q̃`, see `DECAY_TIGHTENING`) and
+//! `δ > 0` (a multiple of `I`, see `DECAY_FLOOR_TIGHTENING`), so that the data handed to the
+//! interior-point method is O(1) whatever the physical budgets are. Every matrix constraint is a
+//! `PSDTriangleConeT`: Clarabel takes the upper triangle column by column with off-diagonal
+//! entries scaled by √2 (DESIGN.md §2.1, clarabel's `example_sdp`).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -237,37 +237,58 @@ pub(crate) fn solve(sdp: &NormalisedSdp) -> Result<SdpSolution, LmiError> {
     let pmat = CscMatrix::zeros((nvars, nvars));
     let mut cost = vec![0.0; nvars];
     cost[v.tau(m)] = -1.0;
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(200)
-        .build()
-        .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
-    let mut solver = DefaultSolver::new(&pmat, &cost, &amat, &k.b, &k.cones, settings)
-        .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
-    solver.solve();
-    let status = solver.solution.status;
-    let iterations = solver.info.iterations;
-    if status != SolverStatus::Solved {
-        return Err(LmiError::Solver {
-            status: format!("{status:?}"),
-            iterations,
+    let mut iterations = 0;
+    let mut solve_time = 0.0;
+    let mut statuses = Vec::new();
+    // Clarabel with its defaults first; on an inaccurate ending (not on a certificate of
+    // infeasibility) once more without equilibration, which rescues most of those.
+    for equilibrate in [true, false] {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(200)
+            .equilibrate_enable(equilibrate)
+            .build()
+            .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
+        let mut solver = DefaultSolver::new(&pmat, &cost, &amat, &k.b, &k.cones, settings)
+            .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
+        solver.solve();
+        let status = solver.solution.status;
+        iterations += solver.info.iterations;
+        solve_time += solver.info.solve_time;
+        let x = &solver.solution.x;
+        if status == SolverStatus::Solved && x.iter().all(|z| z.is_finite()) {
+            let q = DMatrix::from_fn(n, n, |i, j| x[v.q(i, j)]);
+            let y = DMatrix::from_fn(m, n, |l, j| x[v.y(l, j)]);
+            return Ok(SdpSolution {
+                q,
+                y,
+                tau: x[v.tau(m)],
+                iterations,
+                solve_time,
+            });
+        }
+        statuses.push(if status == SolverStatus::Solved {
+            "Solved with a non-finite solution".to_string()
+        } else {
+            format!("{status:?}")
         });
+        let retry = matches!(
+            status,
+            SolverStatus::AlmostSolved
+                | SolverStatus::AlmostPrimalInfeasible
+                | SolverStatus::AlmostDualInfeasible
+                | SolverStatus::MaxIterations
+                | SolverStatus::MaxTime
+                | SolverStatus::NumericalError
+                | SolverStatus::InsufficientProgress
+        );
+        if !retry {
+            break;
+        }
     }
-    let x = &solver.solution.x;
-    if x.iter().any(|z| !z.is_finite()) {
-        return Err(LmiError::Solver {
-            status: "Solved with a non-finite solution".into(),
-            iterations,
-        });
-    }
-    let q = DMatrix::from_fn(n, n, |i, j| x[v.q(i, j)]);
-    let y = DMatrix::from_fn(m, n, |l, j| x[v.y(l, j)]);
-    Ok(SdpSolution {
-        q,
-        y,
-        tau: x[v.tau(m)],
+    Err(LmiError::Solver {
+        status: statuses.join("; without equilibration: "),
         iterations,
-        solve_time: solver.info.solve_time,
     })
 }
 

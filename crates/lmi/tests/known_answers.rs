@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 use playsafe_lmi::{
     check_tube, ellipsoid_gain, solve_tube, LmiError, Tube, TubeProblem, BUDGET_TIGHTENING,
-    DECAY_TIGHTENING, TAU_SHRINK,
+    DECAY_FLOOR_TIGHTENING, DECAY_TIGHTENING, TAU_SHRINK,
 };
 
 fn m(r: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
@@ -44,14 +44,25 @@ fn scalar_tau(a: f64, b: f64, alpha: f64, rho_y: f64, rho_u: f64) -> f64 {
 }
 
 /// The exact optimum of the *tightened* scalar program `solve_tube` solves (see
-/// `DECAY_TIGHTENING`, `BUDGET_TIGHTENING`, `TAU_SHRINK`): in normalised units
-/// (`q = ρ_y² q̃`, `b̃ = b ρ_u/ρ_y`, budgets `β = 1 − BUDGET_TIGHTENING`) it is the scalar problem
-/// at the rate `α + η`, `η = DECAY_TIGHTENING (|a| + 2α + |b̃|)`, with budgets `β`.
+/// `DECAY_TIGHTENING`, `DECAY_FLOOR_TIGHTENING`, `BUDGET_TIGHTENING`, `TAU_SHRINK`): in
+/// normalised units (`q = ρ_y² q̃`, `b̃ = |b| ρ_u/ρ_y`, budgets `β = 1 − BUDGET_TIGHTENING`) the
+/// constraints are `2(a + α + η) q̃ − 2 b̃ β √q̃ + δ ≤ 0` and `q̃ ≤ β²`, with
+/// `η = DECAY_TIGHTENING r`, `δ = DECAY_FLOOR_TIGHTENING r`, `r = |a| + 2α + b̃`.
 fn scalar_tau_tightened(a: f64, b: f64, alpha: f64, rho_y: f64, rho_u: f64) -> f64 {
     let beta = 1.0 - BUDGET_TIGHTENING;
     let bt = (b * rho_u / rho_y).abs();
-    let eta = DECAY_TIGHTENING * (a.abs() + 2.0 * alpha + bt);
-    rho_y * rho_y * scalar_tau(a, bt, alpha + eta, beta, beta) * (1.0 - TAU_SHRINK)
+    let r = a.abs() + 2.0 * alpha + bt;
+    let (eta, delta) = (DECAY_TIGHTENING * r, DECAY_FLOOR_TIGHTENING * r);
+    let s = a + alpha + eta;
+    let q = if s > 0.0 {
+        // The larger root in √q̃ of 2 s q̃ − 2 b̃ β √q̃ + δ = 0.
+        let x =
+            (2.0 * bt * beta + (4.0 * bt * bt * beta * beta - 8.0 * s * delta).sqrt()) / (4.0 * s);
+        (x * x).min(beta * beta)
+    } else {
+        beta * beta
+    };
+    rho_y * rho_y * q * (1.0 - TAU_SHRINK)
 }
 
 fn rel(x: f64, y: f64) -> f64 {

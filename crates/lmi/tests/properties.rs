@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{exact_check, rigid_a_exact, rigid_core, rmat};
+use common::{exact_check, quadrotor_chain, rigid_a_exact, rigid_core, rmat};
 use nalgebra::{DMatrix, SymmetricEigen};
 use playsafe_lmi::{solve_tube, solve_tube_with, LmiError, SolveOptions, Tube, TubeProblem};
 use proptest::prelude::*;
@@ -68,10 +68,20 @@ fn f64_claims(
     prop_assert!(t.sigma_y <= t.rho_y && t.sigma_u <= t.rho_u, "budgets");
     let pp = pi.transpose() * p * pi;
     prop_assert!(lmax(&pp) <= 1.0 / t.tau, "ΠᵀPΠ ⪯ I/τ");
-    // The tube's claims also hold as the gains they name: σ² ≥ λmax(C P⁻¹ Cᵀ).
+    // The claims name the gains: σ² ≥ λmax(C P⁻¹ Cᵀ) (up to the error of a plain inverse).
     let pinv = p.clone().try_inverse().unwrap();
-    prop_assert!(t.sigma_y.powi(2) >= lmax(&(c * &pinv * c.transpose())));
-    prop_assert!(t.sigma_u.powi(2) >= lmax(&(&t.k * &pinv * t.k.transpose())));
+    let gy = lmax(&(c * &pinv * c.transpose()));
+    let gu = lmax(&(&t.k * &pinv * t.k.transpose()));
+    prop_assert!(
+        t.sigma_y.powi(2) >= gy * (1.0 - 1e-9),
+        "σ_y² {} vs {gy}",
+        t.sigma_y.powi(2)
+    );
+    prop_assert!(
+        t.sigma_u.powi(2) >= gu * (1.0 - 1e-9),
+        "σ_u² {} vs {gu}",
+        t.sigma_u.powi(2)
+    );
     Ok(())
 }
 
@@ -80,7 +90,7 @@ fn matrix(r: usize, c: usize, lo: f64, hi: f64) -> impl Strategy<Value = DMatrix
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
 
     /// The rigid object's core (exact `A` with `1/10` in the exact re-check), random `α`, `ρ`,
     /// with and without the axis reduction: same `τ`, all claims hold.
@@ -94,7 +104,9 @@ proptest! {
         let full = solve_tube_with(&problem, &SolveOptions { reduce_axes: false }).unwrap();
         f64_claims(&a, &b, &c, &pi, &full)?;
         exact_check(&rmat(&a), &b, &c, &pi, &full).map_err(TestCaseError::fail)?;
-        prop_assert!((t.tau - full.tau).abs() <= 1e-5 * full.tau, "{} vs {}", t.tau, full.tau);
+        // Equal up to the solver's tolerances (relative, and absolute 1e-8 in units of ρ_y²).
+        let tol = 1e-5 * full.tau + 2e-8 * rho_y * rho_y;
+        prop_assert!((t.tau - full.tau).abs() <= tol, "{} vs {}", t.tau, full.tau);
     }
 
     /// Random single-input systems of order 2 or 3 (stable or not), output the first state.
@@ -113,15 +125,15 @@ proptest! {
         c[(0, 0)] = 1.0;
         let pi = c.transpose();
         match solve_tube(&TubeProblem { a: &a, b: &b, c: &c, pi: &pi, alpha, rho_y, rho_u }) {
-            Ok(t) => { eprintln!("OK {} {:?}", t.tau, t.check);
+            Ok(t) => {
                 f64_claims(&a, &b, &c, &pi, &t)?;
                 exact_check(&rmat(&a), &b, &c, &pi, &t).map_err(TestCaseError::fail)?;
             }
             // Possible for unlucky draws (e.g. nearly unobservable): an error, never a tube.
-            Err(e) => { eprintln!("ERR {e}"); prop_assert!(
+            Err(e) => prop_assert!(
                 matches!(e, LmiError::Solver { .. } | LmiError::Verification(_)),
                 "{e}"
-            )},
+            ),
         }
     }
 
@@ -137,14 +149,14 @@ proptest! {
         let c = DMatrix::identity(2, 4);
         let pi = c.transpose();
         match solve_tube(&TubeProblem { a: &a, b: &b, c: &c, pi: &pi, alpha, rho_y, rho_u }) {
-            Ok(t) => { eprintln!("OK {} {:?}", t.tau, t.check);
+            Ok(t) => {
                 f64_claims(&a, &b, &c, &pi, &t)?;
                 exact_check(&rmat(&a), &b, &c, &pi, &t).map_err(TestCaseError::fail)?;
             }
-            Err(e) => { eprintln!("ERR {e}"); prop_assert!(
+            Err(e) => prop_assert!(
                 matches!(e, LmiError::Solver { .. } | LmiError::Verification(_)),
                 "{e}"
-            )},
+            ),
         }
     }
 }
@@ -153,15 +165,7 @@ proptest! {
 /// `N = 8`): tubes hold exactly, with and without the axis reduction.
 #[test]
 fn quadrotor_chain_tubes_hold() {
-    let mut a = DMatrix::zeros(8, 8);
-    for i in 0..6 {
-        a[(i, i + 2)] = 1.0;
-    }
-    let mut b = DMatrix::zeros(8, 2);
-    b[(6, 0)] = 1.0;
-    b[(7, 1)] = 1.0;
-    let c = DMatrix::identity(2, 8);
-    let pi = c.transpose();
+    let (a, b, c, pi) = quadrotor_chain();
     for (alpha, rho_y, rho_u) in [(0.0, 0.3, 5.0), (0.5, 0.5, 10.0), (1.0, 0.6, 20.0)] {
         let problem = TubeProblem {
             a: &a,

@@ -54,19 +54,19 @@ fn tr(a: &RMat) -> RMat {
 /// Positive definiteness by exact Gaussian elimination: all pivots (ratios of leading principal
 /// minors) positive.
 pub fn exact_pd(mut m: RMat) -> bool {
-    let n = m.len();
-    for k in 0..n {
-        if !m[k][k].is_positive() {
+    for k in 0..m.len() {
+        let (top, bottom) = m.split_at_mut(k + 1);
+        let pivot = &top[k];
+        if !pivot[k].is_positive() {
             return false;
         }
-        for i in k + 1..n {
-            if m[i][k].is_zero() {
+        for row in bottom {
+            if row[k].is_zero() {
                 continue;
             }
-            let f = &m[i][k] / &m[k][k];
-            for j in k + 1..n {
-                let d = &f * &m[k][j];
-                m[i][j] -= d;
+            let f = &row[k] / &pivot[k];
+            for (x, p) in row.iter_mut().zip(pivot).skip(k + 1) {
+                *x -= &f * p;
             }
         }
     }
@@ -184,4 +184,19 @@ pub fn rigid_a_exact() -> RMat {
     a[1][1] = tenth.clone();
     a[3][3] = tenth;
     a
+}
+
+/// The quadrotor's flat core (DESIGN.md §2): four integrators per axis, `q = [η; η'; η''; η''']`
+/// with `η ∈ R²` (interleaved), `ω = η''''`, `y = η`, `Π = Cᵀ`, `N = 8`.
+pub fn quadrotor_chain() -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    let mut a = DMatrix::zeros(8, 8);
+    for i in 0..6 {
+        a[(i, i + 2)] = 1.0;
+    }
+    let mut b = DMatrix::zeros(8, 2);
+    b[(6, 0)] = 1.0;
+    b[(7, 1)] = 1.0;
+    let c = DMatrix::identity(2, 8);
+    let pi = c.transpose();
+    (a, b, c, pi)
 }
