@@ -567,3 +567,56 @@ fn certify_controller_and_demo_end_to_end() {
         );
     }
 }
+
+#[test]
+fn until_covered_plans_suggested_starts_until_init_is_covered() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = dir.path().join("c.json");
+    let extra = dir.path().join("suggested.mcap");
+    // One trajectory with α = 0 covers a disk of radius 0.1 at most: more are needed.
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        "--alpha",
+        "0",
+        "datasets/rigid-object/external",
+        "--until-covered",
+        "--budget",
+        "12",
+        "--suggested-out",
+        extra.to_str().unwrap(),
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(
+        out.contains("planned from the suggested offset") && out.contains("100.00%"),
+        "{out}"
+    );
+    let o = playsafe(&["dataset", "info", extra.to_str().unwrap()]);
+    assert!(
+        text(&o).0.contains("planner (playsafe-planner/astar-scp)"),
+        "{}",
+        text(&o).0
+    );
+    // With a budget of 1 it cannot finish: exit 1.
+    let extra2 = dir.path().join("s2.mcap");
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object",
+        "--alpha",
+        "0",
+        "datasets/rigid-object/external",
+        "--until-covered",
+        "--budget",
+        "1",
+        "--suggested-out",
+        extra2.to_str().unwrap(),
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 1, "{}", text(&o).0);
+}

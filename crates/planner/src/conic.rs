@@ -174,26 +174,39 @@ impl ConicProgram {
         for s in &self.soc {
             cones.push(SupportedConeT::SecondOrderConeT(s.len()));
         }
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(200)
-            .build()
-            .map_err(|e| SolveError::Data(format!("{e:?}")))?;
-        let mut solver = DefaultSolver::new(&p, &self.linear, &a, &b, &cones, settings)
-            .map_err(|e| SolveError::Data(format!("{e:?}")))?;
-        solver.solve();
-        let info = &solver.info;
-        if solver.solution.status != SolverStatus::Solved {
-            return Err(SolveError::Status {
-                status: format!("{:?}", solver.solution.status),
-                iterations: info.iterations,
+        // An inaccurate end (AlmostSolved, InsufficientProgress, …) is retried once without
+        // equilibration, which often rescues badly scaled iterations; infeasibility is final.
+        let mut last = None;
+        for equilibrate in [true, false] {
+            let settings = DefaultSettingsBuilder::default()
+                .verbose(false)
+                .max_iter(200)
+                .equilibrate_enable(equilibrate)
+                .build()
+                .map_err(|e| SolveError::Data(format!("{e:?}")))?;
+            let mut solver = DefaultSolver::new(&p, &self.linear, &a, &b, &cones, settings)
+                .map_err(|e| SolveError::Data(format!("{e:?}")))?;
+            solver.solve();
+            let status = solver.solution.status;
+            if status == SolverStatus::Solved {
+                return Ok(ConicSolution {
+                    x: solver.solution.x.clone(),
+                    iterations: solver.info.iterations,
+                    solve_time: solver.info.solve_time,
+                });
+            }
+            last = Some(SolveError::Status {
+                status: format!("{status:?}"),
+                iterations: solver.info.iterations,
             });
+            if matches!(
+                status,
+                SolverStatus::PrimalInfeasible | SolverStatus::DualInfeasible
+            ) {
+                break;
+            }
         }
-        Ok(ConicSolution {
-            x: solver.solution.x.clone(),
-            iterations: info.iterations,
-            solve_time: info.solve_time,
-        })
+        Err(last.unwrap_or_else(|| SolveError::Data("no solve ran".into())))
     }
 }
 

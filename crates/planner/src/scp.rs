@@ -238,9 +238,13 @@ pub fn optimise(
         build(
             &mut p, scenario, core, &zoh, &half, &lay, q0, &guess, &active, settings, floor,
         )?;
-        let sol = p
-            .solve()
-            .map_err(|source| ScpError::Solver { iteration, source })?;
+        let sol = match p.solve() {
+            Ok(sol) => sol,
+            // A later iteration that the solver cannot finish leaves the best collision-free
+            // iterate standing (it is validated on the nonlinear plant anyway).
+            Err(_) if best.as_ref().is_some_and(|b| b.clearance > 0.0) => break,
+            Err(source) => return Err(ScpError::Solver { iteration, source }),
+        };
         solver_time += sol.solve_time;
         let q: Vec<DVector<f64>> = (0..=steps)
             .map(|k| DVector::from_iterator(n, (0..n).map(|i| sol.x[lay.q(k, i)])))
