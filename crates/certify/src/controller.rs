@@ -61,9 +61,12 @@ fn matrix(
     Ok(DMatrix::from_fn(r, c, |i, j| rows[i][j]))
 }
 
-/// `(d − c)ᵀ M (d − c)` of a certificate ellipse.
+/// `(d − c)ᵀ M (d − c)` of a certificate ellipse (`+∞` if its shape does not fit `d`).
 pub fn ellipse_value(t: &CertTrajectory, d: &[f64]) -> f64 {
     let e = &t.ellipse;
+    if e.center.len() != d.len() || e.m.len() != d.len() || e.m.iter().any(|r| r.len() != d.len()) {
+        return f64::INFINITY;
+    }
     let v: Vec<f64> = d.iter().zip(&e.center).map(|(a, b)| a - b).collect();
     (0..v.len())
         .map(|i| (0..v.len()).map(|j| v[i] * e.m[i][j] * v[j]).sum::<f64>())

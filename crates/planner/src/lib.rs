@@ -137,6 +137,11 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
             settings.input_fraction
         )));
     }
+    if settings.max_iterations == 0 {
+        return Err(PlanError::Settings(
+            "max_iterations must be at least 1".into(),
+        ));
+    }
     let horizon = settings.horizon.unwrap_or(0.8 * scenario.t_max);
     if !(horizon > 0.0 && horizon <= scenario.t_max + 1e-9) {
         return Err(PlanError::Settings(format!(
