@@ -8,7 +8,7 @@
 use nalgebra::{DMatrix, DVector};
 use playsafe_dataset::Episode;
 use playsafe_flat::{LinearCore, Nominal, Zoh};
-use playsafe_plants::geometry::{Point, Region};
+use playsafe_plants::geometry::Point;
 use playsafe_plants::{InputBound, PlantModel, Scenario};
 
 use crate::format::CertSource;
@@ -79,17 +79,6 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
         }
     }
     Ok(pi)
-}
-
-fn goal_margin(goal: &Region, y: Point) -> f64 {
-    match goal {
-        Region::Disk { center, radius } => radius - (y[0] - center[0]).hypot(y[1] - center[1]),
-        Region::Polygon(p) => p
-            .halfplanes
-            .iter()
-            .map(|(n, b)| b - n[0] * y[0] - n[1] * y[1])
-            .fold(f64::INFINITY, f64::min),
-    }
 }
 
 /// The input margin of a core input, for plants whose bound is expressible on `ω`.
@@ -197,7 +186,7 @@ pub fn validate(
         .enumerate()
         .map(|(k, q)| {
             if k as f64 * scenario.h <= scenario.t_max + 1e-9 {
-                goal_margin(&scenario.goal, y(q))
+                scenario.goal.depth(y(q))
             } else {
                 f64::NEG_INFINITY
             }

@@ -68,10 +68,19 @@ fn f64_claims(
     prop_assert!(t.sigma_y <= t.rho_y && t.sigma_u <= t.rho_u, "budgets");
     let pp = pi.transpose() * p * pi;
     prop_assert!(lmax(&pp) <= 1.0 / t.tau, "ΠᵀPΠ ⪯ I/τ");
-    // The claims name the gains: σ² ≥ λmax(C P⁻¹ Cᵀ) (up to the error of a plain inverse).
-    let pinv = p.clone().try_inverse().unwrap();
-    let gy = lmax(&(c * &pinv * c.transpose()));
-    let gu = lmax(&(&t.k * &pinv * t.k.transpose()));
+    // The claims name the gains: σ² ≥ λmax(M P⁻¹ Mᵀ), computed through the Cholesky factor
+    // P = L Lᵀ as λmax(XᵀX) with X = L⁻¹ Mᵀ (a plain inverse is too inaccurate for the
+    // ill-conditioned P of random systems).
+    let chol = p.clone().cholesky().expect("P ≻ 0");
+    let gain = |m: &DMatrix<f64>| {
+        let x = chol
+            .l()
+            .solve_lower_triangular(&m.transpose())
+            .expect("L invertible");
+        lmax(&(x.transpose() * &x))
+    };
+    let gy = gain(c);
+    let gu = gain(&t.k);
     prop_assert!(
         t.sigma_y.powi(2) >= gy * (1.0 - 1e-9),
         "σ_y² {} vs {gy}",

@@ -249,43 +249,10 @@ fn ok(c: f64, need: f64) -> bool {
     c >= need && c > 0.0
 }
 
-/// Squared distance from `p` to the segment `[a, b]` (plain arithmetic, no `hypot`: fast).
-fn seg_dist2(p: Point, a: Point, b: Point) -> f64 {
-    let (ab, ap) = (sub(b, a), sub(p, a));
-    let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-    let t = if len2 > 0.0 {
-        ((ap[0] * ab[0] + ap[1] * ab[1]) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let (dx, dy) = (ap[0] - t * ab[0], ap[1] - t * ab[1]);
-    dx * dx + dy * dy
-}
-
-/// Distance from `p` to a closed convex region: [`Region::distance`], computed without
-/// allocation or `hypot` (equal up to rounding).
-fn region_point_distance(r: &Region, p: Point) -> f64 {
-    match r {
-        Region::Polygon(poly) => {
-            let v = &poly.vertices;
-            let n = v.len();
-            if n >= 3 && poly.contains(p) {
-                return 0.0;
-            }
-            let edges = if n <= 2 { n.min(1) } else { n };
-            (0..edges)
-                .map(|i| seg_dist2(p, v[i], v[(i + 1) % n]))
-                .fold(f64::INFINITY, f64::min)
-                .sqrt()
-        }
-        disk => disk.distance(p),
-    }
-}
-
 /// Distance from point `p` to the union of `unsafe_sets` (infinite for none; 0 if any distance
 /// is NaN, so that undefined counts as blocked).
 pub fn clearance(unsafe_sets: &[Region], p: Point) -> f64 {
-    min_distance(unsafe_sets, |r| region_point_distance(r, p))
+    min_distance(unsafe_sets, |r| r.distance(p))
 }
 
 /// The least of `d(r)` over `sets` (infinite for none; 0 if any is NaN).
@@ -302,43 +269,10 @@ fn min_distance(sets: &[Region], d: impl Fn(&Region) -> f64) -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Exact distance between the closed segments `[a, b]` and `[c, d]`.
-fn segment_segment_distance(a: Point, b: Point, c: Point, d: Point) -> f64 {
-    let (o1, o2) = (cross(sub(b, a), sub(c, a)), cross(sub(b, a), sub(d, a)));
-    let (o3, o4) = (cross(sub(d, c), sub(a, c)), cross(sub(d, c), sub(b, c)));
-    if o1 * o2 < 0.0 && o3 * o4 < 0.0 {
-        return 0.0; // proper crossing
-    }
-    seg_dist2(a, c, d)
-        .min(seg_dist2(b, c, d))
-        .min(seg_dist2(c, a, b))
-        .min(seg_dist2(d, a, b))
-        .sqrt()
-}
-
-/// Exact distance from the segment `[a, b]` to a closed convex region (0 if they meet).
-fn region_segment_distance(r: &Region, a: Point, b: Point) -> f64 {
-    match r {
-        Region::Disk { center, radius } => (seg_dist2(*center, a, b).sqrt() - radius).max(0.0),
-        Region::Polygon(p) => {
-            let v = &p.vertices;
-            let n = v.len();
-            if n >= 3 && (p.contains(a) || p.contains(b)) {
-                return 0.0;
-            }
-            // Outside a convex polygon at both ends: the segment meets it iff it meets an edge.
-            let edges = if n <= 2 { n.min(1) } else { n };
-            (0..edges)
-                .map(|i| segment_segment_distance(a, b, v[i], v[(i + 1) % n]))
-                .fold(f64::INFINITY, f64::min)
-        }
-    }
-}
-
 /// Exact distance from the segment `[a, b]` to the union of `unsafe_sets` (infinite for none;
 /// 0 if any distance is NaN).
 pub fn segment_clearance(unsafe_sets: &[Region], a: Point, b: Point) -> f64 {
-    min_distance(unsafe_sets, |r| region_segment_distance(r, a, b))
+    min_distance(unsafe_sets, |r| r.segment_distance(a, b))
 }
 
 /// Whether the segment `[a, b]` keeps clearance `need` from every set (stops at the first
@@ -346,20 +280,7 @@ pub fn segment_clearance(unsafe_sets: &[Region], a: Point, b: Point) -> f64 {
 fn segment_ok(unsafe_sets: &[Region], a: Point, b: Point, need: f64) -> bool {
     unsafe_sets
         .iter()
-        .all(|r| ok(region_segment_distance(r, a, b), need))
-}
-
-/// How deep `p` lies inside `goal` (distance to its boundary; ≤ 0 outside).
-fn goal_depth(goal: &Region, p: Point) -> f64 {
-    match goal {
-        Region::Disk { center, radius } => radius - dist(p, *center),
-        Region::Polygon(poly) if !poly.halfplanes.is_empty() => poly
-            .halfplanes
-            .iter()
-            .map(|(n, b)| b - (n[0] * p[0] + n[1] * p[1]))
-            .fold(f64::INFINITY, f64::min),
-        Region::Polygon(poly) => f64::from(u8::from(poly.contains(p))) - 1.0, // 0 in, -1 out
-    }
+        .all(|r| ok(r.segment_distance(a, b), need))
 }
 
 fn region_finite(r: &Region) -> bool {
@@ -431,7 +352,7 @@ impl Grid {
                     let dx = (l[0] - p[0]).max(p[0] - h[0]).max(0.0);
                     let dy = (l[1] - p[1]).max(p[1] - h[1]).max(0.0);
                     if dx * dx + dy * dy < m * m {
-                        let d = region_point_distance(r, p);
+                        let d = r.distance(p);
                         m = if d.is_nan() { 0.0 } else { m.min(d) };
                     }
                 }
@@ -523,7 +444,7 @@ pub fn find_path(
     }
     let grid = Grid::new(unsafe_sets, goal, start, settings)?;
     let n = grid.clear.len();
-    let score = |i: usize| goal_depth(goal, grid.centre(i)).min(grid.clear[i]);
+    let score = |i: usize| goal.depth(grid.centre(i)).min(grid.clear[i]);
     let goal_cells: Vec<usize> = (0..n)
         .filter(|&i| ok(grid.clear[i], need) && goal.contains(grid.centre(i)))
         .collect();

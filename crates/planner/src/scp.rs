@@ -267,16 +267,7 @@ pub fn optimise(
             .zip(&guess)
             .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
             .fold(0.0, f64::max);
-        let goal_margin = match &scenario.goal {
-            Region::Disk { center, radius } => {
-                radius - (ys[steps][0] - center[0]).hypot(ys[steps][1] - center[1])
-            }
-            Region::Polygon(poly) => poly
-                .halfplanes
-                .iter()
-                .map(|(nn, b)| b - nn[0] * ys[steps][0] - nn[1] * ys[steps][1])
-                .fold(f64::INFINITY, f64::min),
-        };
+        let goal_margin = scenario.goal.depth(ys[steps]);
         let result = ScpResult {
             q,
             omega,

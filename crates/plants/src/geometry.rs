@@ -378,6 +378,21 @@ impl Region {
         }
     }
 
+    /// How deep `p` lies inside the region: the distance to its boundary inside (for a
+    /// polygon, the smallest slack of its half-planes), `≤ 0` outside. The goal margin of an
+    /// output (DESIGN.md §2.1: the clearance to the Goal boundary at `k_g`).
+    pub fn depth(&self, p: Point) -> f64 {
+        match self {
+            Region::Disk { center, radius } => radius - norm(sub(p, *center)),
+            Region::Polygon(poly) if !poly.halfplanes.is_empty() => poly
+                .halfplanes
+                .iter()
+                .map(|(n, b)| b - dot(*n, p))
+                .fold(f64::INFINITY, f64::min),
+            Region::Polygon(poly) => -poly.distance(p),
+        }
+    }
+
     /// Euclidean distance from the closed segment `[a, b]` to the region (0 if they meet):
     /// the clearance of a straight piece of output path.
     pub fn segment_distance(&self, a: Point, b: Point) -> f64 {
