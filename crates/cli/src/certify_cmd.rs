@@ -8,7 +8,7 @@ use playsafe_certify::{
     certify, read_certificate, write_certificate, CertifyOptions, Controller, ControllerError,
     Report,
 };
-use playsafe_dataset::{DatasetWriter, FileMeta, SourceKind};
+use playsafe_dataset::SourceKind;
 use playsafe_lmi::AlphaSearch;
 use playsafe_planner::{plan, PlanSettings, PLANNER_NAME};
 use playsafe_plants::Scenario;
@@ -132,20 +132,7 @@ fn plan_suggestions(
         if episodes.is_empty() {
             continue;
         }
-        let meta = FileMeta {
-            scenario_name: s.name.clone(),
-            scenario_toml: s.source_text.clone(),
-            program: "playsafe".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-        };
-        if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
-        }
-        let mut w = DatasetWriter::create(out, &meta)?;
-        for e in &episodes {
-            w.write_episode(e)?;
-        }
-        w.finish()?;
+        record::write_dataset(out, s, &episodes)?;
         let mut all = files.clone();
         if !all.contains(&out.to_path_buf()) {
             all.push(out.to_path_buf());

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
-use playsafe_dataset::{read_file_with, DatasetWriter, FileMeta, ReadOptions, SourceKind};
+use playsafe_dataset::{read_file_with, ReadOptions, SourceKind};
 use playsafe_plants::rollout::Ending;
 use playsafe_plants::Scenario;
 
@@ -196,20 +196,10 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         .with_context(|| format!("{}", path.display()))?;
         runs.push((path, run, episode));
     }
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("{}: cannot create folder", parent.display()))?;
-    }
-    let meta = FileMeta {
-        scenario_name: scenario.name.clone(),
-        scenario_toml: scenario.source_text.clone(),
-        program: "playsafe".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-    };
-    let mut writer = DatasetWriter::create(&args.out, &meta)?;
+    let episodes: Vec<_> = runs.iter().map(|(_, _, e)| e.clone()).collect();
+    crate::record::write_dataset(&args.out, &scenario, &episodes)?;
     let mut failures = Vec::new();
     for (path, run, e) in &runs {
-        writer.write_episode(e)?;
         println!(
             "episode {}: {} -> {} after {} steps ({:.2} s)",
             e.id(),
@@ -235,7 +225,6 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
             ));
         }
     }
-    writer.finish()?;
     println!("wrote {} episode(s) to {}", runs.len(), args.out.display());
     if !failures.is_empty() {
         return Err(Failure::Reported(anyhow!("{}", failures.join("\n"))));

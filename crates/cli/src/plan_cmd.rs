@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
-use playsafe_dataset::{DatasetWriter, FileMeta, SourceKind};
+use playsafe_dataset::SourceKind;
 use playsafe_planner::{
     grid_offsets, peak_input, plan, random_offsets, Objective, PlanSettings, PLANNER_NAME,
 };
@@ -152,21 +152,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
         }
     }
     if !episodes.is_empty() {
-        if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent)
-                .map_err(|e| anyhow!("{}: cannot create folder: {e}", parent.display()))?;
-        }
-        let meta = FileMeta {
-            scenario_name: scenario.name.clone(),
-            scenario_toml: scenario.source_text.clone(),
-            program: "playsafe".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-        };
-        let mut writer = DatasetWriter::create(&args.out, &meta)?;
-        for e in &episodes {
-            writer.write_episode(e)?;
-        }
-        writer.finish()?;
+        record::write_dataset(&args.out, &scenario, &episodes)?;
     }
     println!(
         "planned {} of {} start(s) in {:.1} s{}",

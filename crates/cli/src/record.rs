@@ -68,3 +68,28 @@ pub fn episode(scenario: &Scenario, run: &Rollout, id: u64, d: &[f64], who: Prov
         },
     }
 }
+
+/// Writes `episodes` of `scenario` as a new dataset file (creating its folder), with the
+/// file-level metadata of DESIGN.md §6.
+pub fn write_dataset(
+    path: &std::path::Path,
+    scenario: &Scenario,
+    episodes: &[Episode],
+) -> Result<(), crate::Failure> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create folder: {e}", parent.display()))?;
+    }
+    let meta = playsafe_dataset::FileMeta {
+        scenario_name: scenario.name.clone(),
+        scenario_toml: scenario.source_text.clone(),
+        program: "playsafe".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+    };
+    let mut writer = playsafe_dataset::DatasetWriter::create(path, &meta)?;
+    for e in episodes {
+        writer.write_episode(e)?;
+    }
+    writer.finish()?;
+    Ok(())
+}
