@@ -620,3 +620,33 @@ fn until_covered_plans_suggested_starts_until_init_is_covered() {
     ]);
     assert_eq!(code(&o), 1, "{}", text(&o).0);
 }
+
+#[test]
+fn check_accepts_the_shipped_certificates_and_rejects_a_forgery() {
+    let certs: Vec<String> = ["point-mass", "rigid-object", "rigid-object-wide", "rigid-object-maze"]
+        .iter()
+        .map(|s| format!("certificates/{s}.cert.json"))
+        .collect();
+    let mut args = vec!["check", "--datasets", "."];
+    args.extend(certs.iter().map(String::as_str));
+    let o = playsafe(&args);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert_eq!(out.matches(": valid").count(), 4, "{out}");
+
+    // A forged certificate: the tube claims a faster decay than its LMI allows.
+    let dir = tempfile::tempdir().unwrap();
+    let good = std::fs::read_to_string(repo().join("certificates/rigid-object.cert.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+    let alpha = v["trajectories"][0]["alpha"].as_f64().unwrap();
+    v["trajectories"][0]["alpha"] = serde_json::json!(alpha * 1.01);
+    let forged = dir.path().join("forged.json");
+    std::fs::write(&forged, serde_json::to_string(&v).unwrap()).unwrap();
+    let o = playsafe(&["check", forged.to_str().unwrap()]);
+    assert_eq!(code(&o), 1, "{}", text(&o).0);
+    assert!(text(&o).0.contains("invalid:"), "{}", text(&o).0);
+    let junk = dir.path().join("junk.json");
+    std::fs::write(&junk, "{\"format\": ").unwrap();
+    let o = playsafe(&["check", junk.to_str().unwrap()]);
+    assert_eq!(code(&o), 2, "{}", text(&o).0);
+}

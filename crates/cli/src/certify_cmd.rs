@@ -94,6 +94,8 @@ fn summary(s: &Scenario, r: &Report) -> String {
 
 const HEADER: &str =
     "scenario           offered  valid  used   covered  best radius     α used  time (s)";
+const DEMO_HEADER: &str =
+    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)";
 
 fn plan_suggestions(
     s: &Scenario,
@@ -210,7 +212,7 @@ pub const DEMO_SCENARIOS: [&str; 4] = [
 
 /// `playsafe demo`: certify every shipped scenario from its shipped datasets.
 pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
-    println!("{HEADER}");
+    println!("{DEMO_HEADER}");
     let mut incomplete = Vec::new();
     for name in DEMO_SCENARIOS {
         let s = Scenario::resolve(name, datasets)?;
@@ -220,8 +222,24 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
         let out = out_dir.join(format!("{name}.cert.json"));
         write_certificate(&report.certificate, &out)
             .map_err(|e| anyhow!("{}: {e}", out.display()))?;
-        println!("{}", summary(&s, &report));
-        if !report.proof.complete {
+        // Re-check what was written with the independent exact checker.
+        let started = std::time::Instant::now();
+        let verdict = playsafe_check::check_file(
+            &out,
+            &playsafe_check::CheckOptions {
+                datasets: Some(PathBuf::from(".")),
+            },
+        );
+        let secs = started.elapsed().as_secs_f64();
+        let shown = match &verdict {
+            playsafe_check::Verdict::Valid => "valid".to_string(),
+            playsafe_check::Verdict::Invalid(w) => format!("INVALID: {w}"),
+            playsafe_check::Verdict::Unreadable(w) => format!("UNREADABLE: {w}"),
+        };
+        println!("{}  {shown} {secs:.2}", summary(&s, &report));
+        if verdict != playsafe_check::Verdict::Valid {
+            incomplete.push(format!("{name} (checker: {shown})"));
+        } else if !report.proof.complete {
             incomplete.push(format!(
                 "{name} ({:.2}% covered)",
                 100.0 * report.proof.covered_fraction
@@ -233,6 +251,36 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
         return Err(Failure::Reported(anyhow!(
             "Init not fully covered: {}",
             incomplete.join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// `playsafe check CERT…`.
+pub fn check(certs: &[PathBuf], datasets: Option<PathBuf>) -> Result<(), Failure> {
+    let opts = playsafe_check::CheckOptions { datasets };
+    let (mut invalid, mut unreadable) = (0, 0);
+    for c in certs {
+        match playsafe_check::check_file(c, &opts) {
+            playsafe_check::Verdict::Valid => println!("{}: valid", c.display()),
+            playsafe_check::Verdict::Invalid(why) => {
+                println!("{}: invalid: {why}", c.display());
+                invalid += 1;
+            }
+            playsafe_check::Verdict::Unreadable(why) => {
+                println!("{}: unreadable: {why}", c.display());
+                unreadable += 1;
+            }
+        }
+    }
+    if unreadable > 0 {
+        return Err(Failure::Input(anyhow!(
+            "{unreadable} certificate(s) unreadable"
+        )));
+    }
+    if invalid > 0 {
+        return Err(Failure::Reported(anyhow!(
+            "{invalid} certificate(s) invalid"
         )));
     }
     Ok(())

@@ -57,6 +57,17 @@ enum Command {
     /// tube for each (SDP, with the search over the decay rate α), cover Init with the
     /// tubes' ellipses and write the certificate. Exit code 1 if Init is not fully covered.
     Certify(certify_cmd::CertifyArgs),
+    /// Check certificates with the independent exact checker (crate playsafe-check, which
+    /// shares no code with the synthesis): prints `valid` or `invalid: <first failed
+    /// condition>`; exit 0 all valid, 1 some invalid, 2 unreadable.
+    Check {
+        /// Certificate files.
+        #[arg(required = true, value_name = "CERT")]
+        certs: Vec<PathBuf>,
+        /// Also check the SHA-256 of the dataset files, resolved against this folder.
+        #[arg(long, value_name = "DIR")]
+        datasets: Option<PathBuf>,
+    },
     /// Show which certified trajectory serves an initial state, and its feedback law.
     Controller(certify_cmd::ControllerArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
@@ -188,6 +199,7 @@ fn main() -> ExitCode {
         Command::Plan(args) => plan_cmd::run(args, &datasets),
         Command::Certify(args) => certify_cmd::run(args, &datasets),
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
+        Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),
         Command::Demo { out } => certify_cmd::demo(&datasets, &out),
     };
     match result {

@@ -1,0 +1,216 @@
+//! A disk-shaped Init with "outside" cells, and the dataset hashes.
+use playsafe_check::{check_file, check_str, CheckOptions, Verdict};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn base() -> Value {
+    let p = root().join("certificates/rigid-object.cert.json");
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// Init = the disk of radius 0.15 around 0, the cells an 8×8 grid of [−0.2, 0.2]²; cells
+/// clearly away from the disk are "outside", the rest "covered" by trajectory 0.
+fn disk_cert(mark_all_outside_far: bool) -> Value {
+    let mut c = base();
+    c["scenario"]["init"]["domain"] =
+        json!({"shape": "disk", "center": [0.0, 0.0], "radius": 0.15});
+    let xs: Vec<f64> = (0..=8).map(|i| -0.2 + 0.05 * f64::from(i)).collect();
+    let mut cells = Vec::new();
+    for i in 0..8 {
+        for j in 0..8 {
+            let (lo, hi) = ([xs[i], xs[j]], [xs[i + 1], xs[j + 1]]);
+            let near = |k: usize| 0f64.clamp(lo[k], hi[k]);
+            let d = near(0).hypot(near(1));
+            let outside = mark_all_outside_far && d > 0.16;
+            cells.push(if outside {
+                json!({"lower": lo, "upper": hi, "verdict": "outside"})
+            } else {
+                json!({"lower": lo, "upper": hi, "verdict": "covered", "trajectory": 0})
+            });
+        }
+    }
+    c["coverage"]["cells"] = Value::Array(cells);
+    c
+}
+
+fn check(c: &Value) -> Verdict {
+    check_str(&c.to_string(), &CheckOptions::default())
+}
+
+#[test]
+fn disk_domain_with_outside_cells() {
+    assert_eq!(check(&disk_cert(true)), Verdict::Valid);
+    assert_eq!(check(&disk_cert(false)), Verdict::Valid);
+    // An "outside" cell that meets the disk.
+    let mut c = disk_cert(true);
+    let cells = c["coverage"]["cells"].as_array_mut().unwrap();
+    let k = cells
+        .iter()
+        .position(|c| {
+            let (lo, hi) = (&c["lower"], &c["upper"]);
+            (0..2).all(|i| lo[i].as_f64().unwrap() <= 0.0 && 0.0 <= hi[i].as_f64().unwrap())
+        })
+        .unwrap();
+    cells[k] =
+        json!({"lower": cells[k]["lower"], "upper": cells[k]["upper"], "verdict": "outside"});
+    let v = check(&c);
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("meets the disk")),
+        "{v:?}"
+    );
+    // Cells whose bounding box does not contain the disk.
+    let mut c = base();
+    c["scenario"]["init"]["domain"] =
+        json!({"shape": "disk", "center": [0.0, 0.0], "radius": 0.15});
+    let v = check(&c);
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("does not contain the disk")),
+        "{v:?}"
+    );
+    // "outside" cells are not allowed for a box D.
+    let mut c = base();
+    c["coverage"]["cells"][0] =
+        json!({"lower": [-0.1, -0.1], "upper": [0.1, 0.1], "verdict": "outside"});
+    let v = check(&c);
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("D is a box")),
+        "{v:?}"
+    );
+}
+
+#[test]
+fn dataset_hashes() {
+    let certs = [
+        "rigid-object",
+        "point-mass",
+        "rigid-object-wide",
+        "rigid-object-maze",
+    ];
+    let opts = CheckOptions {
+        datasets: Some(root()),
+    };
+    for name in certs {
+        let path = root().join(format!("certificates/{name}.cert.json"));
+        let c: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let file = root().join(c["trajectories"][0]["source"]["file"].as_str().unwrap());
+        let v = check_file(&path, &opts);
+        if file.exists() {
+            eprintln!("{name}: with datasets: {v:?}");
+            assert!(
+                v == Verdict::Valid
+                    || matches!(&v, Verdict::Invalid(e) if e.contains("hash mismatch")),
+                "{v:?}"
+            );
+        }
+    }
+    // A dataset directory with a different file.
+    let dir = std::env::temp_dir().join(format!("playsafe-check-test-{}", std::process::id()));
+    let file = dir.join("datasets/rigid-object/planner/rigid-object.mcap");
+    std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+    std::fs::write(&file, b"not the dataset").unwrap();
+    let path = root().join("certificates/rigid-object.cert.json");
+    let v = check_file(
+        &path,
+        &CheckOptions {
+            datasets: Some(dir.clone()),
+        },
+    );
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("hash mismatch")),
+        "{v:?}"
+    );
+    std::fs::remove_file(&file).unwrap();
+    let v = check_file(
+        &path,
+        &CheckOptions {
+            datasets: Some(dir.clone()),
+        },
+    );
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("dataset")),
+        "{v:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    // Unreadable files.
+    let v = check_file(&dir.join("nope.json"), &CheckOptions::default());
+    assert!(matches!(v, Verdict::Unreadable(_)), "{v:?}");
+}
+
+#[test]
+fn binary_exit_codes() {
+    let bin = env!("CARGO_BIN_EXE_playsafe-check");
+    let cert = root().join("certificates/rigid-object.cert.json");
+    let out = std::process::Command::new(bin).arg(&cert).output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).ends_with(": valid\n"));
+    let mut c = base();
+    c["trajectories"][0]["alpha"] = json!(10.0);
+    let bad = std::env::temp_dir().join(format!("playsafe-check-bad-{}.json", std::process::id()));
+    std::fs::write(&bad, c.to_string()).unwrap();
+    let out = std::process::Command::new(bin).arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains(": invalid: trajectory 0: decay LMI"));
+    std::fs::write(&bad, "{").unwrap();
+    let out = std::process::Command::new(bin).arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_file(&bad);
+}
+
+#[test]
+fn overlap_with_the_right_total_area_is_rejected() {
+    let mut c = base();
+    c["coverage"]["cells"] = json!([
+        {"lower": [-0.1, -0.1], "upper": [0.0, 0.1], "verdict": "covered", "trajectory": 0},
+        {"lower": [-0.05, -0.1], "upper": [0.05, 0.1], "verdict": "covered", "trajectory": 0},
+    ]);
+    let v = check(&c);
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("overlap")),
+        "{v:?}"
+    );
+}
+
+#[test]
+fn a_fine_grid_of_cells_checks_quickly() {
+    let n = 256;
+    let xs: Vec<f64> = (0..=n)
+        .map(|i| {
+            if i == n {
+                0.1
+            } else {
+                -0.1 + 0.2 * f64::from(i) / f64::from(n)
+            }
+        })
+        .collect();
+    let mut cells = Vec::new();
+    for i in 0..n as usize {
+        for j in 0..n as usize {
+            cells.push(json!({"lower": [xs[i], xs[j]], "upper": [xs[i + 1], xs[j + 1]], "verdict": "covered", "trajectory": 0}));
+        }
+    }
+    let mut c = base();
+    c["coverage"]["cells"] = Value::Array(cells);
+    let t = std::time::Instant::now();
+    assert_eq!(check(&c), Verdict::Valid);
+    eprintln!(
+        "{} cells checked in {:.2} s",
+        n * n,
+        t.elapsed().as_secs_f64()
+    );
+    // One interior cell shifted: overlap (and a gap) with the same total area.
+    let k = 1000;
+    let cells = c["coverage"]["cells"].as_array_mut().unwrap();
+    let (lo, hi) = (cells[k]["lower"].clone(), cells[k]["upper"].clone());
+    let w = hi[1].as_f64().unwrap() - lo[1].as_f64().unwrap();
+    cells[k]["lower"][1] = json!(lo[1].as_f64().unwrap() + w / 2.0);
+    cells[k]["upper"][1] = json!(hi[1].as_f64().unwrap() + w / 2.0);
+    let v = check(&c);
+    assert!(
+        matches!(&v, Verdict::Invalid(e) if e.contains("overlap") || e.contains("area")),
+        "{v:?}"
+    );
+}
