@@ -623,10 +623,15 @@ fn until_covered_plans_suggested_starts_until_init_is_covered() {
 
 #[test]
 fn check_accepts_the_shipped_certificates_and_rejects_a_forgery() {
-    let certs: Vec<String> = ["point-mass", "rigid-object", "rigid-object-wide", "rigid-object-maze"]
-        .iter()
-        .map(|s| format!("certificates/{s}.cert.json"))
-        .collect();
+    let certs: Vec<String> = [
+        "point-mass",
+        "rigid-object",
+        "rigid-object-wide",
+        "rigid-object-maze",
+    ]
+    .iter()
+    .map(|s| format!("certificates/{s}.cert.json"))
+    .collect();
     let mut args = vec!["check", "--datasets", "."];
     args.extend(certs.iter().map(String::as_str));
     let o = playsafe(&args);
