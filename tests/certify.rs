@@ -181,8 +181,7 @@ fn invalid_nominals_are_rejected_with_their_first_reason() {
     let mut defect = base.clone();
     defect.samples[50].omega.as_mut().unwrap()[0] += 0.1;
     cases.push((defect, "defect"));
-    // Input bound exceeded (consistently re-propagated is hard; scale one ω and the states
-    // stop matching — either way it must not be certified).
+    // A recorded Init offset that is not where the nominal starts.
     let mut wrong_start = base.clone();
     wrong_start.start.init_offset = Some(vec![0.05, 0.05]);
     cases.push((wrong_start, "first state"));
@@ -245,7 +244,7 @@ fn the_controller_serves_init_and_keeps_the_plant_safe() {
     )
     .unwrap();
     let cert = &r.certificate;
-    // From every corner of Init, close the loop on the nonlinear plant.
+    // From every corner of Init and its centre, close the loop on the nonlinear plant.
     for d in [
         [-0.1, -0.1],
         [0.1, -0.1],
@@ -253,36 +252,9 @@ fn the_controller_serves_init_and_keeps_the_plant_safe() {
         [-0.1, 0.1],
         [0.0, 0.0],
     ] {
-        let x0 = s.init.state(&d);
-        let c = Controller::from_certificate(cert, &s, &x0).unwrap();
-        let t_goal = cert.trajectories[c.trajectory()].goal_step as f64 * s.h;
-        let dt = 1e-3;
-        let mut x = x0.clone();
-        let mut t = 0.0;
-        let mut reached = false;
-        while t < t_goal - 1e-9 {
-            let u = c.input(t, &x).unwrap();
-            assert!(u.norm() <= 2.0 + 1e-9, "input bound at t = {t}");
-            x = playsafe_plants::sim::rk4_step(
-                |x| {
-                    let u = c.input(t, x).unwrap();
-                    s.plant.plant().dynamics(x, &u)
-                },
-                &x,
-                dt,
-            );
-            t += dt;
-            let y = [x[0], x[2]];
-            assert!(s.clearance(y) > 0.0, "safe at t = {t}");
-            reached |= s.goal.contains(y);
-        }
-        assert!(
-            reached || s.goal.contains([x[0], x[2]]),
-            "reaches Goal from {d:?}"
-        );
+        closed_loop(&s, cert, d);
     }
-    let outside = s.init.state(&[0.0, 0.0]).map(|v| v)
-        + DVector::from_vec(vec![0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    let outside = s.init.state(&[0.0, 0.0]) + DVector::from_vec(vec![0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert!(Controller::from_certificate(cert, &s, &outside).is_err());
 }
 
