@@ -15,6 +15,9 @@ use playsafe_flat::LinearCore;
 use playsafe_lmi::AlphaSearch;
 use playsafe_plants::Scenario;
 
+mod common;
+use common::closed_loop;
+
 fn datasets() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
 }
@@ -274,48 +277,6 @@ fn malformed_and_foreign_datasets_are_errors() {
     .unwrap_err();
     assert!(e.to_string().contains("point-mass"), "{e}");
     let _ = domain(&s).unwrap();
-}
-
-/// Closes the loop on the nonlinear plant from offset `d` with the certified controller (RK4
-/// at h/10) and checks safety, the input bound and Goal by the goal step.
-fn closed_loop(s: &Scenario, cert: &Certificate, d: [f64; 2]) {
-    let x0 = s.init.state(&d);
-    let c = Controller::from_certificate(cert, s, &x0)
-        .unwrap_or_else(|e| panic!("{}: {d:?}: {e}", s.name));
-    let goal_step = cert.trajectories[c.trajectory()].goal_step;
-    let sub = 10;
-    let dt = s.h / sub as f64;
-    let out = s.plant.plant().output_coords();
-    let mut x = x0;
-    for i in 0..goal_step * sub {
-        let t = i as f64 * dt;
-        let u = c.input(t, &x).unwrap();
-        assert!(
-            s.input.margin(u.as_slice()) >= 0.0,
-            "{}: input bound at t = {t} from {d:?}",
-            s.name
-        );
-        x = playsafe_plants::sim::rk4_step(
-            |x| {
-                let u = c.input(t, x).unwrap();
-                s.plant.plant().dynamics(x, &u)
-            },
-            &x,
-            dt,
-        );
-        let y = [x[out[0]], x[out[1]]];
-        assert!(
-            s.clearance(y) > 0.0,
-            "{}: safe at t = {t} from {d:?}",
-            s.name
-        );
-    }
-    let y = [x[out[0]], x[out[1]]];
-    assert!(
-        s.goal.contains(y),
-        "{}: in Goal at the goal step from {d:?}: {y:?}",
-        s.name
-    );
 }
 
 #[test]

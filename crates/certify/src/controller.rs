@@ -1,7 +1,8 @@
 //! The certified controller as a usable artefact (DESIGN.md §2, "Controller around a
 //! nominal"): pick the trajectory whose covered ellipse contains the initial state, then
 //! `ω(t) = ω*_k + K (q(t) − q̄_k(t − t_k))` and the plant input through the transform
-//! (rigid object: `F = R(θ) ω`).
+//! (rigid object: `F = R(θ) ω`; quadrotor: `u = Υ(q, ω)` with `q = Ξ⁻¹(x, z)`, a dynamic
+//! feedback whose own state is `z = (u1, u1')`, started at the scenario's `init.extension`).
 
 use nalgebra::{DMatrix, DVector};
 use playsafe_flat::{LinearCore, Zoh};
@@ -162,12 +163,22 @@ impl Controller {
         &self.k
     }
 
-    /// The nominal state `q̄(t)` (exact between samples). Beyond the goal step the last step's
-    /// flow is continued; the certificate promises nothing after `t_{k_g}`.
+    /// The nominal state `q̄(t)` (exact between samples) and the held `ω*_k`. Beyond the goal
+    /// step the last step's flow is continued; the certificate promises nothing after `t_{k_g}`.
     pub fn nominal(&self, t: f64) -> (DVector<f64>, &DVector<f64>) {
+        let k = (t / self.h).floor().max(0.0) as usize;
+        self.nominal_at(k, t - k as f64 * self.h)
+    }
+
+    /// `q̄_k(s)` and `ω*_k` on step `k` at `s ∈ [0, h]` (for integrators that keep the step
+    /// index explicit, so that `s = h` stays on step `k`).
+    pub fn nominal_at(&self, k: usize, s: f64) -> (DVector<f64>, &DVector<f64>) {
         let last = self.omega.len() - 1;
-        let k = ((t / self.h).floor().max(0.0) as usize).min(last);
-        let s = t - k as f64 * self.h;
+        let (k, s) = if k > last {
+            (last, s + (k - last) as f64 * self.h)
+        } else {
+            (k, s)
+        };
         (
             Zoh::new(&self.core, s).apply(&self.q[k], &self.omega[k]),
             &self.omega[k],
@@ -186,7 +197,7 @@ impl Controller {
         let transform = self.scenario.transform();
         if transform.extension_dim() > 0 {
             return Err(ControllerError::Transform(
-                "this plant's controller is dynamic: use input_with_extension".into(),
+                "this plant's controller is dynamic: use Controller::dynamic_input".into(),
             ));
         }
         let z = DVector::zeros(0);
@@ -197,6 +208,45 @@ impl Controller {
         transform
             .plant_input(x, &z, &w)
             .map(|(u, _)| u)
+            .map_err(|e| ControllerError::Transform(e.to_string()))
+    }
+
+    /// The controller's own initial state `z(0)`: the scenario's `init.extension` (empty for
+    /// static transforms).
+    pub fn initial_extension(&self) -> DVector<f64> {
+        self.scenario.init.extension.clone()
+    }
+
+    /// The dynamic feedback (any plant; needed for the quadrotor): at plant state `x` and
+    /// controller state `z`, `q = Ξ⁻¹(x, z)`, `ω = ω*_k + K (q − q̄_k)`, and the plant input
+    /// `u` with the controller's state derivative `dz/dt` (`(u1', u1'')` for the quadrotor),
+    /// such that `q` obeys the linear core exactly (DESIGN.md §2, §3).
+    pub fn dynamic_input(
+        &self,
+        t: f64,
+        x: &DVector<f64>,
+        z: &DVector<f64>,
+    ) -> Result<(DVector<f64>, DVector<f64>), ControllerError> {
+        let k = (t / self.h).floor().max(0.0) as usize;
+        self.dynamic_input_at(k, t - k as f64 * self.h, x, z)
+    }
+
+    /// [`Controller::dynamic_input`] on step `k` at `s ∈ [0, h]` into it.
+    pub fn dynamic_input_at(
+        &self,
+        k: usize,
+        s: f64,
+        x: &DVector<f64>,
+        z: &DVector<f64>,
+    ) -> Result<(DVector<f64>, DVector<f64>), ControllerError> {
+        let transform = self.scenario.transform();
+        let q = transform
+            .core_state(x, z)
+            .map_err(|e| ControllerError::Transform(e.to_string()))?;
+        let (qbar, w) = self.nominal_at(k, s);
+        let w = w + &self.k * (q - qbar);
+        transform
+            .plant_input(x, z, &w)
             .map_err(|e| ControllerError::Transform(e.to_string()))
     }
 }

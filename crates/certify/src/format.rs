@@ -126,6 +126,12 @@ pub struct CertTrajectory {
     pub sigma_y: f64,
     /// Claimed `σ_u` with `σ_u² ≥ λmax(K P⁻¹ Kᵀ)`.
     pub sigma_u: f64,
+    /// Per-coordinate state gains `σ_q,i ≥ sqrt((P⁻¹)_ii)`: `|e_i| ≤ r σ_q,i` on the tube
+    /// `‖e‖_P ≤ r` (checked as `[σ_q,i², e_iᵀ; e_i, P] ⪰ 0`). Written for the quadrotor, whose
+    /// input band is checked over the tube's box (DESIGN.md §2 conditions 3–4); omitted for
+    /// the other plants.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sigma_q: Vec<f64>,
     /// The covered initial offsets `{d : (d − c)ᵀ M (d − c) ≤ 1}`, `M = ΠᵀPΠ / r_0²`.
     pub ellipse: CertEllipse,
 }

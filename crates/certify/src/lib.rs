@@ -8,11 +8,14 @@
 //! * [`pipeline`]: tubes for every valid nominal (crate `playsafe-lmi`, with the α search),
 //!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
 //! * [`format`]: the certificate format `playsafe-cert/1`;
-//! * [`controller`]: the certified feedback law for an initial state.
+//! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
+//! * [`controller`]: the certified feedback law for an initial state (dynamic for the
+//!   quadrotor).
 
 pub mod controller;
 pub mod format;
 pub mod pipeline;
+pub mod quadrotor;
 pub mod validate;
 
 pub use controller::{Controller, ControllerError};

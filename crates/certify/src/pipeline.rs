@@ -11,7 +11,7 @@ use playsafe_dataset::read_bytes;
 use playsafe_dataset::ReadOptions;
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
-use playsafe_plants::{InitDomain, Scenario};
+use playsafe_plants::{InitDomain, PlantModel, Scenario};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
@@ -19,6 +19,7 @@ use crate::format::{
     CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertSource, CertTrajectory,
     Certificate, Generator, CERT_FORMAT,
 };
+use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
 use crate::validate::{offset_map, validate, Candidate};
 
 /// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate
@@ -125,7 +126,12 @@ pub struct Tubed {
     pub tube: Tube,
     /// The goal step for the tube's α.
     pub goal_step: usize,
-    /// The covered ellipse of Init offsets.
+    /// The initial radius `r_0` claimed: [`R0`], or less where the quadrotor's input band
+    /// binds over the tube ([`crate::quadrotor::largest_r0`]).
+    pub r0: f64,
+    /// Per-coordinate gains `σ_q` (quadrotor only, else empty).
+    pub sigma_q: Vec<f64>,
+    /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}`.
     pub ellipse: Ellipse,
 }
 
@@ -187,7 +193,23 @@ pub fn tubes(
                 .budgets(tube.alpha)
                 .map(|b| b.2)
                 .ok_or_else(|| reject("no goal step supports the tube".into()))?;
-            let m = pi.transpose() * &tube.p * &pi / (R0 * R0);
+            let (r0, sigma_q) = match &scenario.plant {
+                PlantModel::Quadrotor2d(quad) => {
+                    let band = InputBand::of(&scenario.input).map_err(reject)?;
+                    let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
+                    let bounds = TubeBounds {
+                        alpha: tube.alpha,
+                        sigma_q: &sigma_q,
+                        sigma_u: tube.sigma_u,
+                        goal_step,
+                    };
+                    let r0 = largest_r0(quad, &band, &core, &cand.nominal, &bounds, R0)
+                        .map_err(|e| reject(format!("input band over the tube: {e}")))?;
+                    (r0, sigma_q)
+                }
+                _ => (R0, Vec::new()),
+            };
+            let m = pi.transpose() * &tube.p * &pi / (r0 * r0);
             let ellipse = Ellipse {
                 center: [cand.d[0], cand.d[1]],
                 m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
@@ -196,6 +218,8 @@ pub fn tubes(
                 candidate: cand,
                 tube,
                 goal_step,
+                r0,
+                sigma_q,
                 ellipse,
             })
         })
@@ -225,7 +249,10 @@ pub fn certify(
     let chosen: Vec<&Tubed> = selection.chosen.iter().map(|&i| &tubed[i]).collect();
     let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
     let suggestion = playsafe_coverage::suggest_next(&domain, &chosen_ellipses, &selection.proof);
-    let best_radius = tubed.iter().map(|t| t.tube.tau.sqrt()).fold(0.0, f64::max);
+    let best_radius = tubed
+        .iter()
+        .map(|t| t.tube.tau.sqrt() * t.r0)
+        .fold(0.0, f64::max);
     let certificate = Certificate {
         format: CERT_FORMAT.into(),
         generator: Generator {
@@ -319,9 +346,10 @@ fn cert_trajectory(id: usize, t: &Tubed) -> CertTrajectory {
         k: rows(&t.tube.k),
         p: rows(&t.tube.p),
         alpha: t.tube.alpha,
-        r0: R0,
+        r0: t.r0,
         sigma_y: t.tube.sigma_y,
         sigma_u: t.tube.sigma_u,
+        sigma_q: t.sigma_q.clone(),
         ellipse: CertEllipse {
             center: t.ellipse.center.to_vec(),
             m: t.ellipse.m.iter().map(|r| r.to_vec()).collect(),

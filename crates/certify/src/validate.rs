@@ -81,16 +81,32 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
     Ok(pi)
 }
 
-/// The input margin of a core input, for plants whose bound is expressible on `ω`.
-fn input_margin(scenario: &Scenario, omega: &DVector<f64>) -> Result<f64, String> {
+/// The input margin of a core input on one step (the inner error says why it is not
+/// positive), for the SDP's budget `ρ_u` of `‖K e‖`:
+/// `u_max − ‖ω*_k‖` where the bound is expressible on `ω` (point mass, rigid object), and for
+/// the quadrotor the ω-share of the `u2` slack through `Υ` ([`crate::quadrotor::omega_budget`];
+/// the thrust band is enforced over the tube box after the SDP).
+fn input_margin(
+    scenario: &Scenario,
+    ends: [&DVector<f64>; 2],
+    omega: &DVector<f64>,
+) -> Result<Result<f64, String>, String> {
+    let margin = |m: f64| {
+        if m > 0.0 {
+            Ok(m)
+        } else {
+            Err(format!("margin {m:.4}"))
+        }
+    };
     match (&scenario.plant, &scenario.input) {
-        (PlantModel::Quadrotor2d(_), _) => Err(
-            "certifying the quadrotor needs its nonlinear input map over the tube (issue 6)".into(),
-        ),
+        (PlantModel::Quadrotor2d(quad), bound) => {
+            let band = crate::quadrotor::InputBand::of(bound)?;
+            Ok(crate::quadrotor::omega_budget(quad, &band, ends, omega))
+        }
         // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
-        (_, InputBound::Norm { max }) => Ok(max - omega.norm()),
+        (_, InputBound::Norm { max }) => Ok(margin(max - omega.norm())),
         (PlantModel::PointMass(_), InputBound::Box { .. }) => {
-            Ok(scenario.input.margin(omega.as_slice()))
+            Ok(margin(scenario.input.margin(omega.as_slice())))
         }
         (PlantModel::RigidObject(_), InputBound::Box { .. }) => {
             Err("a box bound on the rigid object's thrusts is not certifiable on w".into())
@@ -217,13 +233,16 @@ pub fn validate(
             ));
         }
         step_clearance.push(c);
-        let margin = input_margin(scenario, w)?;
-        if k < first_goal && !(margin > 0.0) {
-            return Err(format!(
-                "exceeds the input bound at step {k} (t = {:.2} s): margin {margin:.4}",
-                k as f64 * scenario.h
-            ));
-        }
+        let margin = match input_margin(scenario, [qa, qb], w)? {
+            Ok(m) => m,
+            Err(why) if k < first_goal => {
+                return Err(format!(
+                    "exceeds the input bound at step {k} (t = {:.2} s): {why}",
+                    k as f64 * scenario.h
+                ))
+            }
+            Err(_) => -1.0,
+        };
         input.push(margin);
     }
     Ok(Candidate {
