@@ -61,7 +61,7 @@ fn benches(c: &mut Criterion) {
     });
     let mut group = c.benchmark_group("certify");
     group.sample_size(10);
-    for name in ["rigid-object", "rigid-object-maze"] {
+    for name in ["rigid-object", "rigid-object-maze", "quadrotor-2d"] {
         let s = Scenario::resolve(name, &datasets()).unwrap();
         let files = vec![datasets()
             .join(name)

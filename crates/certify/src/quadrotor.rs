@@ -189,7 +189,8 @@ fn upsilon_box(quad: &Quadrotor2d, q: &[Iv; 8], w: &[Iv; 2]) -> Option<(Iv, Iv)>
     let num = ax.mul(day).sub(dax.mul(ay));
     let dnum = ax.mul(dday).sub(ddax.mul(ay));
     let dn2 = ax.mul(dax).add(ay.mul(day)).scale(2.0);
-    let u2 = dnum.div_pos(n2).sub(num.mul(dn2).div_pos(n2.sq()));
+    // The checker's form: (dnum − num·(dn2/n2))/n2, tighter than expanding over n2².
+    let u2 = dnum.sub(num.mul(dn2.div_pos(n2))).div_pos(n2);
     Some((u1, u2))
 }
 

@@ -15,8 +15,13 @@ fn shipped(c: &mut Criterion) {
         "rigid-object",
         "rigid-object-wide",
         "rigid-object-maze",
+        "quadrotor-2d",
     ] {
-        let text = std::fs::read_to_string(dir.join(format!("{name}.cert.json"))).unwrap();
+        let path = dir.join(format!("{name}.cert.json"));
+        if name == "quadrotor-2d" && !path.exists() {
+            continue; // not shipped yet
+        }
+        let text = std::fs::read_to_string(path).unwrap();
         let opts = CheckOptions::default();
         group.bench_function(name, |b| {
             b.iter(|| assert_eq!(check_str(&text, &opts), Verdict::Valid))

@@ -19,11 +19,32 @@ impl I {
     pub fn new(lo: f64, hi: f64) -> I {
         I { lo, hi }
     }
+    /// The interval of both NaN bounds (every test on it fails).
+    pub fn nan() -> I {
+        I::new(f64::NAN, f64::NAN)
+    }
+    fn has_nan(self) -> bool {
+        self.lo.is_nan() || self.hi.is_nan()
+    }
+    /// `[lo, hi]` widened by one ulp each side; a NaN bound makes both NaN, so that no later
+    /// `min`/`max` can silently drop it.
     fn out(lo: f64, hi: f64) -> I {
+        if lo.is_nan() || hi.is_nan() {
+            return I::nan();
+        }
         I {
             lo: lo.next_down(),
             hi: hi.next_up(),
         }
+    }
+    /// The hull of four candidate bounds (NaN if one is NaN), widened.
+    fn hull(p: [f64; 4]) -> I {
+        if p.iter().any(|x| x.is_nan()) {
+            return I::nan();
+        }
+        let lo = p.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        I::out(lo, hi)
     }
     /// Sum.
     pub fn add(self, o: I) -> I {
@@ -35,25 +56,28 @@ impl I {
     }
     /// Product.
     pub fn mul(self, o: I) -> I {
-        let p = [
+        I::hull([
             self.lo * o.lo,
             self.lo * o.hi,
             self.hi * o.lo,
             self.hi * o.hi,
-        ];
-        let mut lo = p[0];
-        let mut hi = p[0];
-        for &x in &p[1..] {
-            if x.is_nan() {
-                return I::new(f64::NAN, f64::NAN);
-            }
-            lo = lo.min(x);
-            hi = hi.max(x);
+        ])
+    }
+    /// Quotient; NaN unless the divisor lies on one side of 0.
+    pub fn div(self, o: I) -> I {
+        if !(o.lo > 0.0 || o.hi < 0.0) {
+            return I::nan();
         }
-        if p[0].is_nan() {
-            return I::new(f64::NAN, f64::NAN);
-        }
-        I::out(lo, hi)
+        I::hull([
+            self.lo / o.lo,
+            self.lo / o.hi,
+            self.hi / o.lo,
+            self.hi / o.hi,
+        ])
+    }
+    /// Negation (exact).
+    pub fn neg(self) -> I {
+        I::new(-self.hi, -self.lo)
     }
     /// Division by a positive integer.
     pub fn div_n(self, n: u32) -> I {
@@ -62,6 +86,9 @@ impl I {
     }
     /// Square (tighter than `mul` for intervals containing 0).
     pub fn sq(self) -> I {
+        if self.has_nan() {
+            return I::nan();
+        }
         let a = self.lo.abs().max(self.hi.abs());
         let b = if self.lo <= 0.0 && self.hi >= 0.0 {
             0.0
@@ -73,9 +100,22 @@ impl I {
     fn max0(self) -> I {
         I::new(self.lo.max(0.0), self.hi)
     }
-    /// Upper bound of the square root of the upper bound.
+    /// Upper bound of the square root of the upper bound (NaN for a NaN bound).
     pub fn sqrt_hi(self) -> f64 {
+        if self.has_nan() {
+            return f64::NAN;
+        }
         self.hi.max(0.0).sqrt().next_up()
+    }
+    /// Square root of the non-negative part; NaN if the interval has none or a NaN bound.
+    pub fn sqrt(self) -> I {
+        if self.has_nan() || self.hi < 0.0 {
+            return I::nan();
+        }
+        I::new(
+            self.lo.max(0.0).sqrt().next_down().max(0.0),
+            self.hi.sqrt().next_up(),
+        )
     }
 }
 
@@ -174,4 +214,65 @@ pub fn exp_enclosure(a: &[Vec<f64>], s0: f64, s1: f64, deg: u32) -> Option<(Mat,
         }
     }
     Some((phi, gam))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn frac() -> impl Strategy<Value = f64> {
+        prop_oneof![Just(0.0), Just(1.0), 0.0..=1.0f64]
+    }
+
+    fn has(x: I, v: f64) -> bool {
+        x.lo <= v && v <= x.hi
+    }
+
+    proptest! {
+        #[test]
+        fn operations_contain_their_point_results(
+            a in -1e3..1e3f64, wa in 0.0..10.0f64, b in -1e3..1e3f64, wb in 0.0..10.0f64,
+            s in frac(), t in frac(),
+        ) {
+            let (x, y) = (I::new(a, a + wa), I::new(b, b + wb));
+            // Points of the intervals (rounded inside them).
+            let px = (a + s * wa).clamp(x.lo, x.hi);
+            let py = (b + t * wb).clamp(y.lo, y.hi);
+            prop_assert!(has(x.add(y), px + py));
+            prop_assert!(has(x.sub(y), px - py));
+            prop_assert!(has(x.mul(y), px * py));
+            prop_assert!(has(x.neg(), -px));
+            prop_assert!(has(x.sq(), px * px));
+            prop_assert!(has(x.div_n(7), px / 7.0));
+            let q = x.div(y);
+            if y.lo > 0.0 || y.hi < 0.0 {
+                prop_assert!(has(q, px / py), "{:?} / {:?} = {:?} ∌ {}", x, y, q, px / py);
+            } else {
+                prop_assert!(q.lo.is_nan() && q.hi.is_nan());
+            }
+            let r = x.sqrt();
+            if x.hi < 0.0 {
+                prop_assert!(r.lo.is_nan());
+            } else if px >= 0.0 {
+                prop_assert!(has(r, px.sqrt()) && px.sqrt() <= x.sqrt_hi());
+            }
+        }
+    }
+
+    #[test]
+    fn nan_is_never_dropped() {
+        let nan = I::new(f64::NAN, 1.0);
+        for r in [
+            nan.add(I::pt(1.0)),
+            nan.mul(I::pt(2.0)),
+            nan.sq(),
+            nan.sqrt(),
+            I::pt(1.0).div(nan),
+            I::new(f64::NEG_INFINITY, 0.0).add(I::new(f64::INFINITY, 1.0)),
+        ] {
+            assert!(r.lo.is_nan() && r.hi.is_nan(), "{r:?}");
+        }
+        assert!(nan.sqrt_hi().is_nan());
+    }
 }

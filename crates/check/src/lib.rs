@@ -1,20 +1,49 @@
 //! The independent checker of playsafe certificates (DESIGN.md §4).
 //!
 //! It shares no code with the synthesis crates: it reads the format with its own serde types,
-//! derives the linear core `A, B, c, C, Π` from the plant kind with its own model (DESIGN.md §3),
-//! verifies the LMIs exactly in rational arithmetic (LDLᵀ), the tubes with outward-rounded
-//! interval Taylor enclosures of `e^{As}`, and the cover proof exactly.
+//! derives the linear core `dq/dt = A q + c + B ω`, `y = C q` from the plant kind with its own
+//! model (module `plant`, DESIGN.md §3), verifies the LMIs exactly in rational arithmetic
+//! (LDLᵀ), the tubes with outward-rounded interval Taylor enclosures of `e^{As}` (module
+//! `tube`), and the cover proof exactly (module `cover`).
+//!
+//! Per trajectory (`N` = 4 for the point mass and the rigid object, 8 for the quadrotor):
+//!
+//! 1. shapes (`q` rows of `N`, `ω` rows of 2, `K` 2×`N`, `P` `N`×`N` exactly symmetric),
+//!    `k_g h ≤ T_max`, the init offset in `D` and the ellipse centred on it;
+//! 2. the initial state: `q*_0` is the core state of `x0(d_i)`, exactly for the 4-state plants
+//!    (`q = x[0..4]`); for the quadrotor exactly in the varied positions, and up to a constant
+//!    `ε = Ξ⁻¹(x0, z0) − q*_0` elsewhere, enclosed with intervals (interval `sin`/`cos`);
+//!    the radius recursion then starts at `r0 + ‖ε‖_P`;
+//! 3. exactly: `P ≻ 0`, `−((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0`, `[σ_y² I, C; Cᵀ, P] ⪰ 0`,
+//!    `[σ_u² I, K; Kᵀ, P] ⪰ 0`, and for the quadrotor `[σ_q[i]², e_iᵀ; e_i, P] ⪰ 0` for each `i`
+//!    (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`);
+//! 4. per step `k` with radius `r_k`: the input bound — `‖ω*_k‖ + r_k σ_u ≤ max` for the
+//!    4-state plants; for the quadrotor, on each sub-interval, the plant input `Υ` over the
+//!    swept nominal box grown by `r_k σ_q` and `ω*_k ± r_k σ_u` lies inside the thrust and `u2`
+//!    bands (the thrust band's lower end > 0 keeps the flat map regular along the whole tube,
+//!    condition (C1)); the swept output grown by `r_k σ_y` avoids every unsafe set; the defect
+//!    `d_k = q̄_k(h) − q*_{k+1}` is small and `r_{k+1} = e^{−αh} r_k + ‖d_k‖_P` (bounded above);
+//! 5. the goal: `C q*_{k_g}` grown by `r_{k_g} σ_y` inside Goal.
+//!
+//! Then the cover proof: the cells tile the box of `D` and every vertex of a covered cell lies
+//! in `{d : (d − d_i)ᵀ P[v][v] (d − d_i) ≤ r0²}`, `v` the `q` indices of the varied coordinates.
 #![warn(missing_docs)]
 
+mod cover;
 mod exact;
 mod format;
+mod geometry;
 mod interval;
+mod plant;
+mod tube;
 
-use exact::{ldl, mul, q, qi, D, Q};
-use format::{Cert, Domain, Input, Sane, Set, Traj};
-use interval::{exp_enclosure, matvec, up_add, up_mul, I};
-use num_traits::{Signed, ToPrimitive, Zero};
+use exact::{ldl, mul, q, qi, Q};
+use format::{Cert, Domain, Input, Sane, Scenario, Set, Traj};
+use geometry::check_sets;
+use interval::{up_add, I};
+use plant::Core;
 use std::path::Path;
+use tube::{check_tube, flow, im, p_norm_upper, Bound, Flow};
 
 /// Largest certificate file accepted (bytes).
 pub const MAX_BYTES: usize = 64 << 20;
@@ -24,12 +53,9 @@ pub const MAX_TRAJECTORIES: usize = 10_000;
 pub const MAX_SAMPLES: usize = 1_000_000;
 /// Largest number of coverage cells.
 pub const MAX_CELLS: usize = 2_000_000;
-/// Largest number of samples × unsafe-set vertices (the work of the safety checks).
+/// Largest number of samples × (unsafe-set vertices + the plant's per-sample cost, 1 for a
+/// 4-state plant and 6 for the quadrotor): the work of the swept-set checks.
 pub const MAX_WORK: usize = 20_000_000;
-/// Sub-intervals of each step for the swept-set enclosure.
-const SUBSTEPS: u32 = 64;
-/// Taylor degree of the `e^{As}` enclosure.
-const DEGREE: u32 = 14;
 
 /// Options of a check.
 #[derive(Clone, Debug, Default)]
@@ -99,9 +125,10 @@ pub fn check_str(json: &str, opts: &CheckOptions) -> Verdict {
             Set::Polygon { vertices } => vertices.len(),
         })
         .sum();
-    if samples.saturating_mul(verts + 1) > MAX_WORK {
+    let cost = plant::sample_cost(&cert.scenario.plant);
+    if samples.saturating_mul(verts.saturating_add(cost)) > MAX_WORK {
         return Verdict::Unreadable(format!(
-            "limits exceeded: {samples} samples × {verts} unsafe vertices > {MAX_WORK}"
+            "limits exceeded: {samples} samples × ({verts} unsafe vertices + {cost}) > {MAX_WORK}"
         ));
     }
     match check_cert(&cert, opts) {
@@ -112,64 +139,15 @@ pub fn check_str(json: &str, opts: &CheckOptions) -> Verdict {
 
 type R<T> = Result<T, String>;
 
-/// The linear core of the point mass / rigid object (DESIGN.md §3), per axis
-/// `p' = v, v' = bias − stiffness·p + damping·v + w`; `q = (X, Ẋ, Y, Ẏ) = x[0..4]`.
-struct Core {
-    a: Vec<Vec<f64>>,
-    bias: f64,
-    nx: usize,
-}
-
-fn param(p: &serde_json::Map<String, serde_json::Value>, k: &str) -> R<f64> {
-    p.get(k)
-        .and_then(serde_json::Value::as_f64)
-        .ok_or_else(|| format!("plant parameter \"{k}\" missing or not a number"))
-}
-
-fn core(p: &serde_json::Map<String, serde_json::Value>) -> R<Core> {
-    let kind = p.get("kind").and_then(|v| v.as_str()).unwrap_or("");
-    let (keys, nx): (&[&str], usize) = match kind {
-        "point-mass" => (&["kind", "bias", "stiffness", "damping"], 4),
-        "rigid-object" => (
-            &["kind", "a", "b", "inertia", "bias", "stiffness", "damping"],
-            6,
-        ),
-        "quadrotor-2d" => return Err("unsupported plant kind quadrotor-2d (issue 6)".into()),
-        k => return Err(format!("unknown plant kind \"{k}\"")),
-    };
-    if let Some(k) = p.keys().find(|k| !keys.contains(&k.as_str())) {
-        return Err(format!("unknown plant parameter \"{k}\""));
-    }
-    for k in &keys[1..] {
-        param(p, k)?;
-    }
-    let (s, d) = (param(p, "stiffness")?, param(p, "damping")?);
-    let mut a = vec![vec![0.0; 4]; 4];
-    for o in [0, 2] {
-        a[o][o + 1] = 1.0;
-        a[o + 1][o] = -s;
-        a[o + 1][o + 1] = d;
-    }
-    Ok(Core {
-        a,
-        bias: param(p, "bias")?,
-        nx,
-    })
-}
-
 fn qm(m: &[Vec<f64>]) -> Vec<Vec<Q>> {
     m.iter()
         .map(|r| r.iter().map(|&x| q(x)).collect())
         .collect()
 }
 
-fn f(x: &Q) -> f64 {
-    x.to_f64().unwrap_or(f64::NAN)
-}
-
 fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
     let s = &c.scenario;
-    let core = core(&s.plant)?;
+    let core = plant::core(&s.plant)?;
     if !(s.h > 0.0 && s.t_max > 0.0) {
         return Err(format!(
             "h = {} and t_max = {} must be positive",
@@ -177,24 +155,50 @@ fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
         ));
     }
     let init = &s.init;
-    if init.base_state.len() != core.nx || !init.extension.is_empty() {
+    if init.base_state.len() != core.nx || init.extension.len() != core.nz {
+        let need = if core.nz == 0 {
+            "must be empty".to_string()
+        } else {
+            format!("plant needs {}", core.nz)
+        };
         return Err(format!(
-            "init: base_state has {} entries (plant has {}), extension {} (must be empty)",
+            "init: base_state has {} entries (plant has {}), extension {} ({need})",
             init.base_state.len(),
             core.nx,
             init.extension.len()
         ));
     }
-    if init.vary.len() != 2 || init.vary.iter().any(|&i| i > 3) || init.vary[0] == init.vary[1] {
-        return Err(format!(
-            "init.vary {:?}: must be two distinct q coordinates (0..3)",
-            init.vary
-        ));
+    let vq = match init.vary[..] {
+        [i, j] if i != j => core.vary_index(i).zip(core.vary_index(j)),
+        _ => None,
     }
-    let umax = match s.input {
-        Input::Norm { max } if max > 0.0 => max,
-        Input::Norm { max } => return Err(format!("input bound max = {max} must be positive")),
-        Input::Box { .. } => return Err("input bound kind box unsupported for this plant".into()),
+    .ok_or_else(|| format!("init.vary {:?}: must be {}", init.vary, core.vary_rule))?;
+    let vq = [vq.0, vq.1];
+    if let Some(quad) = &core.quad {
+        // u1 > 0 and |θ| ≤ 4, reported once for the scenario.
+        quad.core_state(&init.base_state, &init.extension)?;
+    }
+    let bound = match (&core.quad, &s.input) {
+        (None, Input::Norm { max }) if *max > 0.0 => Bound::Norm(*max),
+        (None, Input::Norm { max }) => {
+            return Err(format!("input bound max = {max} must be positive"))
+        }
+        (None, Input::Box { .. }) => {
+            return Err("input bound kind box unsupported for this plant".into())
+        }
+        (Some(quad), Input::Box { lower, upper }) => match (&lower[..], &upper[..]) {
+            (&[l1, l2], &[h1, h2]) if 0.0 < l1 && l1 < h1 && l2 < h2 => {
+                Bound::Band(*quad, [l1, l2], [h1, h2])
+            }
+            _ => {
+                return Err(format!(
+                    "input box lower {lower:?}, upper {upper:?}: need [l1, l2], [h1, h2] with 0 < l1 < h1 (thrust u1) and l2 < h2 (u2)"
+                ))
+            }
+        },
+        (Some(_), Input::Norm { .. }) => {
+            return Err("input bound kind norm unsupported for quadrotor-2d: give the box of the thrust and u2 bands".into())
+        }
     };
     match &init.domain {
         Domain::Box { lower, upper } if lower.len() == 2 && upper.len() == 2 => {}
@@ -206,17 +210,19 @@ fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
         }
     }
     check_sets(s)?;
+    let flow = flow(&core.a, s.h)?;
     let mut ids = std::collections::HashMap::new();
     for (i, t) in c.trajectories.iter().enumerate() {
         if ids.insert(t.id, i).is_some() {
             return Err(format!("duplicate trajectory id {}", t.id));
         }
-        check_traj(c, &core, t, umax).map_err(|e| format!("trajectory {}: {e}", t.id))?;
+        check_traj(s, &core, &flow, t, &bound, vq)
+            .map_err(|e| format!("trajectory {}: {e}", t.id))?;
         if let Some(dir) = &opts.datasets {
             check_hash(dir, t).map_err(|e| format!("trajectory {}: {e}", t.id))?;
         }
     }
-    check_coverage(c, &ids)
+    cover::check_coverage(c, &ids, vq)
 }
 
 fn check_hash(dir: &Path, t: &Traj) -> R<()> {
@@ -237,68 +243,56 @@ fn check_hash(dir: &Path, t: &Traj) -> R<()> {
     Ok(())
 }
 
-/// Polygons must be in convex position and counter-clockwise (exactly), so that each is the
-/// intersection of its edges' inner half-planes.
-fn check_sets(s: &format::Scenario) -> R<()> {
-    for (name, set) in std::iter::once(("goal".to_string(), &s.goal)).chain(
-        s.unsafe_sets
-            .iter()
-            .enumerate()
-            .map(|(i, u)| (format!("unsafe[{i}]"), u)),
-    ) {
-        match set {
-            Set::Disk { radius, .. } if !(*radius > 0.0) => {
-                return Err(format!("{name}: radius {radius} must be positive"))
+fn check_traj(
+    s: &Scenario,
+    core: &Core,
+    flow: &Flow,
+    t: &Traj,
+    bound: &Bound,
+    vq: [usize; 2],
+) -> R<()> {
+    check_shape(s, core, t)?;
+    let eps = check_start(s, core, t, vq)?;
+    check_lmis(core, t)?;
+    let r = match eps {
+        None => t.r0,
+        Some(eps) => {
+            let en = p_norm_upper(&im(&t.p), &eps);
+            if !(en < 1e-3) {
+                return Err(format!(
+                    "q_0 = {:?} is not Ξ⁻¹(x0(init_offset), extension): ‖ε‖_P ≤ {en:e}",
+                    t.q[0]
+                ));
             }
-            Set::Disk { .. } => {}
-            Set::Polygon { vertices: v } => {
-                let n = v.len();
-                if !(3..=10_000).contains(&n) {
-                    return Err(format!("{name}: polygon with {n} vertices (3..10000)"));
-                }
-                for i in 0..n {
-                    let (a, b) = (v[i], v[(i + 1) % n]);
-                    let (ex, ey) = (q(b[0]) - q(a[0]), q(b[1]) - q(a[1]));
-                    for (j, w) in v.iter().enumerate() {
-                        // cross(e, w − a) ≥ 0 for CCW convex position; > 0 off the edge.
-                        let cr = &ex * (q(w[1]) - q(a[1])) - &ey * (q(w[0]) - q(a[0]));
-                        if cr.is_negative() || (cr.is_zero() && j != i && j != (i + 1) % n) {
-                            return Err(format!(
-                                "{name}: polygon not strictly convex counter-clockwise at edge {i}, vertex {j}"
-                            ));
-                        }
-                    }
-                }
-            }
+            up_add(t.r0, en)
         }
-    }
-    Ok(())
+    };
+    check_tube(s, core, flow, t, bound, r)
 }
 
-fn check_traj(c: &Cert, core: &Core, t: &Traj, umax: f64) -> R<()> {
-    let s = &c.scenario;
-    let kg = t.goal_step as usize;
-    // 1. Shapes.
+/// Shapes and scalars (check 1).
+fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
+    let (n, kg) = (core.n, t.goal_step as usize);
     if kg < 1
         || t.q.len() != kg + 1
         || t.omega.len() != kg
-        || t.q.iter().any(|r| r.len() != 4)
+        || t.q.iter().any(|r| r.len() != n)
         || t.omega.iter().any(|r| r.len() != 2)
     {
         return Err(format!(
-            "shape: goal_step {kg}, {} q rows (need goal_step+1 of length 4), {} omega rows (need goal_step of length 2)",
+            "shape: goal_step {kg}, {} q rows (need goal_step+1 of length {n}), {} omega rows (need goal_step of length 2)",
             t.q.len(),
             t.omega.len()
         ));
     }
     if t.k.len() != 2
-        || t.k.iter().any(|r| r.len() != 4)
-        || t.p.len() != 4
-        || t.p.iter().any(|r| r.len() != 4)
+        || t.k.iter().any(|r| r.len() != n)
+        || t.p.len() != n
+        || t.p.iter().any(|r| r.len() != n)
     {
-        return Err("shape: K must be 2×4 and P 4×4".into());
+        return Err(format!("shape: K must be 2×{n} and P {n}×{n}"));
     }
-    if (0..4).any(|i| (0..4).any(|j| t.p[i][j] != t.p[j][i])) {
+    if (0..n).any(|i| (0..n).any(|j| t.p[i][j] != t.p[j][i])) {
         return Err("P is not exactly symmetric".into());
     }
     if qi(kg as i64) * q(s.h) > q(s.t_max) {
@@ -320,6 +314,35 @@ fn check_traj(c: &Cert, core: &Core, t: &Traj, umax: f64) -> R<()> {
             t.alpha, t.r0, t.sigma_y, t.sigma_u
         ));
     }
+    let nq = if core.quad.is_some() { n } else { 0 };
+    if t.sigma_q.len() != nq {
+        return Err(if nq == 0 {
+            format!(
+                "sigma_q has {} entries: it must be absent for {}",
+                t.sigma_q.len(),
+                core.kind
+            )
+        } else {
+            format!(
+                "sigma_q has {} entries: {} needs {nq}",
+                t.sigma_q.len(),
+                core.kind
+            )
+        });
+    }
+    if !t.sigma_q.iter().all(|x| *x >= 0.0) {
+        return Err(format!("sigma_q {:?}: need σ_q ≥ 0", t.sigma_q));
+    }
+    Ok(())
+}
+
+/// The initial state (check 2): the offset `d_i` lies in `D`, the ellipse is centred on it,
+/// and `q*_0` is the core state of `x0(d_i)` — exactly for the 4-state plants
+/// (`q = x[0..4]`, returns `None`); for the quadrotor exactly in the varied positions, and the
+/// enclosure of `ε = Ξ⁻¹(x0, z0) − q*_0` is returned. Since `Ξ⁻¹` moves `q[vq[j]]` with
+/// `x[vary[j]]` one to one and no other coordinate, every covered `d` starts at
+/// `e(0) = Π(d − d_i) + ε`.
+fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<Vec<I>>> {
     let d = &t.init_offset;
     if d.len() != 2 || t.ellipse.center != *d {
         return Err(format!(
@@ -334,28 +357,51 @@ fn check_traj(c: &Cert, core: &Core, t: &Traj, umax: f64) -> R<()> {
     for (j, &i) in s.init.vary.iter().enumerate() {
         x0[i] = d[j];
     }
-    if t.q[0][..] != x0[..4] {
-        return Err(format!(
-            "q_0 = {:?} ≠ q(x0(init_offset)) = {:?}",
-            t.q[0],
-            &x0[..4]
-        ));
+    let Some(quad) = &core.quad else {
+        if t.q[0][..] != x0[..4] {
+            return Err(format!(
+                "q_0 = {:?} ≠ q(x0(init_offset)) = {:?}",
+                t.q[0],
+                &x0[..4]
+            ));
+        }
+        return Ok(None);
+    };
+    for (j, &i) in vq.iter().enumerate() {
+        if t.q[0][i] != d[j] {
+            return Err(format!(
+                "q_0[{i}] = {} ≠ init_offset[{j}] = {} (a varied position must be exact)",
+                t.q[0][i], d[j]
+            ));
+        }
     }
-    // 2. LMIs, exactly.
+    let qx = quad.core_state(&x0, &s.init.extension)?;
+    Ok(Some(
+        qx.iter()
+            .zip(&t.q[0])
+            .map(|(a, &b)| a.sub(I::pt(b)))
+            .collect(),
+    ))
+}
+
+/// The LMIs, exactly (check 3).
+fn check_lmis(core: &Core, t: &Traj) -> R<()> {
+    let n = core.n;
     let p = qm(&t.p);
     let k = qm(&t.k);
     ldl(p.clone(), true)
         .map_err(|e| format!("P not positive definite: pivot {} = {:e}", e.index, e.value))?;
     let mut acl = qm(&core.a);
-    for i in 0..4 {
-        acl[1][i] += &k[0][i];
-        acl[3][i] += &k[1][i];
+    for (j, &row) in core.b.iter().enumerate() {
+        for i in 0..n {
+            acl[row][i] += &k[j][i];
+        }
     }
     let pa = mul(&p, &acl);
     let two_alpha = qi(2) * q(t.alpha);
-    let lmi: Vec<Vec<Q>> = (0..4)
+    let lmi: Vec<Vec<Q>> = (0..n)
         .map(|i| {
-            (0..4)
+            (0..n)
                 .map(|j| -(&pa[i][j] + &pa[j][i] + &two_alpha * &p[i][j]))
                 .collect()
         })
@@ -366,9 +412,8 @@ fn check_traj(c: &Cert, core: &Core, t: &Traj, umax: f64) -> R<()> {
             t.alpha, e.index, e.value
         )
     })?;
-    let cm: Vec<Vec<Q>> = (0..2)
-        .map(|i| (0..4).map(|j| qi((j == 2 * i) as i64)).collect())
-        .collect();
+    let unit = |i: usize| -> Vec<Q> { (0..n).map(|j| qi((j == i) as i64)).collect() };
+    let cm: Vec<Vec<Q>> = core.out.iter().map(|&o| unit(o)).collect();
     schur(t.sigma_y, &cm, &p).map_err(|e| {
         format!(
             "σ_y = {} too small: [σ_y² I, C; Cᵀ, P] ⪰ 0 fails: {e}",
@@ -381,141 +426,33 @@ fn check_traj(c: &Cert, core: &Core, t: &Traj, umax: f64) -> R<()> {
             t.sigma_u
         )
     })?;
-    // 3–7. The tube.
-    let h = s.h;
-    let (phi_h, gam_h) =
-        exp_enclosure(&core.a, h, h, DEGREE).ok_or("step h too large for the e^{Ah} enclosure")?;
-    let mut subs = Vec::new();
-    for j in 0..SUBSTEPS {
-        let s0 = if j == 0 {
-            0.0
-        } else {
-            (h * f64::from(j) / f64::from(SUBSTEPS))
-                .next_down()
-                .max(0.0)
-        };
-        let s1 = if j + 1 == SUBSTEPS {
-            h
-        } else {
-            (h * f64::from(j + 1) / f64::from(SUBSTEPS)).next_up()
-        };
-        subs.push(
-            exp_enclosure(&core.a, s0, s1, DEGREE)
-                .ok_or("step h too large for the e^{As} enclosure")?,
-        );
-    }
-    let pi: Vec<Vec<I>> =
-        t.p.iter()
-            .map(|r| r.iter().map(|&x| I::pt(x)).collect())
-            .collect();
-    let decay = exp_neg_upper(t.alpha, h);
-    let mut r = t.r0;
-    for step in 0..kg {
-        let qk: Vec<I> = t.q[step].iter().map(|&x| I::pt(x)).collect();
-        let w = &t.omega[step];
-        let b = I::pt(core.bias);
-        let v = [
-            I::pt(0.0),
-            b.add(I::pt(w[0])),
-            I::pt(0.0),
-            b.add(I::pt(w[1])),
-        ];
-        let at = |phi: &[Vec<I>], gam: &[Vec<I>]| -> Vec<I> {
-            let a = matvec(phi, &qk);
-            let g = matvec(gam, &v);
-            a.iter().zip(&g).map(|(x, y)| x.add(*y)).collect()
-        };
-        // 7. Input.
-        let rs = up_mul(r, t.sigma_u);
-        let room = q(umax) - q(rs);
-        if room.is_negative() || q(w[0]) * q(w[0]) + q(w[1]) * q(w[1]) > &room * &room {
-            return Err(format!(
-                "input bound exceeded at step {step}: ‖ω‖ = {} + r σ_u = {rs} > {umax}",
-                w[0].hypot(w[1])
-            ));
-        }
-        // 5. Safety on the swept set.
-        let g = up_mul(r, t.sigma_y);
-        for (phi, gam) in &subs {
-            let qb = at(phi, gam);
-            for (u, set) in s.unsafe_sets.iter().enumerate() {
-                if !separated(set, qb[0], qb[2], g) {
-                    return Err(format!(
-                        "swept output of step {step} grown by r σ_y = {g} meets unsafe[{u}]: box x ∈ [{}, {}], y ∈ [{}, {}]",
-                        qb[0].lo, qb[0].hi, qb[2].lo, qb[2].hi
-                    ));
-                }
-            }
-        }
-        // 3. Radius recursion with the defect.
-        let end = at(&phi_h, &gam_h);
-        let dk: Vec<I> = end
-            .iter()
-            .zip(&t.q[step + 1])
-            .map(|(e, &x)| e.sub(I::pt(x)))
-            .collect();
-        let pd = matvec(&pi, &dk);
-        let norm2 = pd
-            .iter()
-            .zip(&dk)
-            .fold(I::pt(0.0), |s, (a, b)| s.add(a.mul(*b)));
-        let dn = norm2.sqrt_hi();
-        r = up_add(up_mul(decay, r), dn);
-        if !(r.is_finite() && dn < 1e-3) {
-            return Err(format!(
-                "defect at step {step}: ‖d_k‖_P ≤ {dn:e} (radius {r:e})"
-            ));
-        }
-    }
-    // 6. Goal.
-    let y = [t.q[kg][0], t.q[kg][2]];
-    let g = up_mul(r, t.sigma_y);
-    if !inside_goal(&s.goal, y, g) {
-        return Err(format!(
-            "goal: C q_{kg} = {y:?} grown by r σ_y = {g} (r = {r}) not inside Goal, step {kg}"
-        ));
+    for (i, &sq) in t.sigma_q.iter().enumerate() {
+        schur(sq, &[unit(i)], &p).map_err(|e| {
+            format!("σ_q[{i}] = {sq} too small: [σ_q[i]², e_iᵀ; e_i, P] ⪰ 0 fails: {e}")
+        })?;
     }
     Ok(())
 }
 
+/// `[σ² I, M; Mᵀ, P] ⪰ 0` exactly (`M` is `m × N`, `P` is `N × N`): by the Schur complement,
+/// `‖M e‖ ≤ σ r` whenever `‖e‖_P ≤ r`.
 fn schur(sigma: f64, m: &[Vec<Q>], p: &[Vec<Q>]) -> Result<(), String> {
     let s2 = q(sigma) * q(sigma);
-    let n = m.len();
-    let mut big = vec![vec![Q::zero(); n + 4]; n + 4];
-    for i in 0..n {
+    let (k, n) = (m.len(), p.len());
+    let mut big = vec![vec![qi(0); k + n]; k + n];
+    for i in 0..k {
         big[i][i] = s2.clone();
-        for j in 0..4 {
-            big[i][n + j] = m[i][j].clone();
-            big[n + j][i] = m[i][j].clone();
+        for j in 0..n {
+            big[i][k + j] = m[i][j].clone();
+            big[k + j][i] = m[i][j].clone();
         }
     }
-    for i in 0..4 {
-        for j in 0..4 {
-            big[n + i][n + j] = p[i][j].clone();
+    for i in 0..n {
+        for j in 0..n {
+            big[k + i][k + j] = p[i][j].clone();
         }
     }
     ldl(big, false).map_err(|e| format!("pivot {} = {:e}", e.index, e.value))
-}
-
-/// An upper bound of `e^{−αh}`: `1 − x + x²/2 − x³/6 + x⁴/24` (alternating, decreasing terms
-/// for `0 ≤ x ≤ 1`), else 1.
-fn exp_neg_upper(alpha: f64, h: f64) -> f64 {
-    let x = (alpha * h).next_down().max(0.0);
-    if x > 1.0 {
-        return 1.0;
-    }
-    let xi = I::pt(x);
-    let mut term = I::pt(1.0);
-    let mut sum = I::pt(1.0);
-    for n in 1..=4u32 {
-        term = term.mul(xi).div_n(n);
-        sum = if n % 2 == 1 {
-            sum.sub(term)
-        } else {
-            sum.add(term)
-        };
-    }
-    sum.hi.min(1.0)
 }
 
 fn in_domain(dom: &Domain, d: &[f64]) -> R<bool> {
@@ -536,315 +473,9 @@ fn in_domain(dom: &Domain, d: &[f64]) -> R<bool> {
     })
 }
 
-/// An upper bound of the Euclidean norm of the exact vector `(a, b)` of rationals.
-fn norm_upper(a: &Q, b: &Q) -> Q {
-    let n2 = a * a + b * b;
-    let mut u = f(&n2).sqrt().next_up();
-    for _ in 0..8 {
-        if q(u) * q(u) >= n2 {
-            return q(u);
-        }
-        u = u.next_up() * (1.0 + 1e-15);
-    }
-    q(u * 2.0 + 1.0)
-}
-
-/// Whether the box `bx × by` grown by `g` avoids `set` (sound; outward rounding): for a
-/// polygon, some edge's outward normal `n` separates.
-fn separated(set: &Set, bx: I, by: I, g: f64) -> bool {
-    match set {
-        Set::Disk { center, radius } => {
-            let lo = |c: f64, b: I| {
-                ((c - b.hi).next_down())
-                    .max((b.lo - c).next_down())
-                    .max(0.0)
-            };
-            let (dx, dy) = (lo(center[0], bx), lo(center[1], by));
-            let d2 = ((dx * dx).next_down() + (dy * dy).next_down()).next_down();
-            let rg = up_add(*radius, g);
-            up_mul(rg, rg) < d2
-        }
-        Set::Polygon { vertices: v } => {
-            bbox_far(v, bx, by, g)
-                || (0..v.len()).any(|i| {
-                    let (a, b) = (v[i], v[(i + 1) % v.len()]);
-                    // Outward normal of a CCW edge: (e_y, −e_x).
-                    let nx = I::pt(b[1]).sub(I::pt(a[1]));
-                    let ny = I::pt(a[0]).sub(I::pt(b[0]));
-                    // Separated when min over the box of n·y − g‖n‖ > n·a.
-                    let inf = nx.mul(bx).add(ny.mul(by)).lo;
-                    let nn = nx.sq().add(ny.sq()).sqrt_hi();
-                    let lhs = (inf - up_mul(g, nn)).next_down();
-                    let rhs = nx.mul(I::pt(a[0])).add(ny.mul(I::pt(a[1]))).hi;
-                    lhs > rhs
-                })
-                || polygon_far(v, [bx.lo, bx.hi, by.lo, by.hi], g)
-        }
-    }
-}
-
-/// The polygon's bounding box is farther than `g` from the box (outward rounding).
-fn bbox_far(v: &[[f64; 2]], bx: I, by: I, g: f64) -> bool {
-    let (mut xl, mut xh, mut yl, mut yh) = (v[0][0], v[0][0], v[0][1], v[0][1]);
-    for p in v {
-        (xl, xh, yl, yh) = (xl.min(p[0]), xh.max(p[0]), yl.min(p[1]), yh.max(p[1]));
-    }
-    let gap = |l: f64, h: f64, b: I| (l - b.hi).next_down().max((b.lo - h).next_down()).max(0.0);
-    let (dx, dy) = (gap(xl, xh, bx), gap(yl, yh, by));
-    up_mul(g, g) < ((dx * dx).next_down() + (dy * dy).next_down()).next_down()
-}
-
-/// Exact fallback: the box `[x0, x1] × [y0, y1]` and the convex polygon `v` are disjoint (a
-/// separating axis among the edge normals of both) and their distance, the least
-/// vertex-to-edge distance, exceeds `g`.
-fn polygon_far(v: &[[f64; 2]], b: [f64; 4], g: f64) -> bool {
-    if !b.iter().all(|x| x.is_finite()) {
-        return false;
-    }
-    let bq: Vec<[Q; 2]> = [[b[0], b[2]], [b[1], b[2]], [b[1], b[3]], [b[0], b[3]]]
-        .iter()
-        .map(|p| [q(p[0]), q(p[1])])
-        .collect();
-    let pq: Vec<[Q; 2]> = v.iter().map(|p| [q(p[0]), q(p[1])]).collect();
-    let dot = |n: &[Q; 2], p: &[Q; 2]| &n[0] * &p[0] + &n[1] * &p[1];
-    let separates = |n: [Q; 2]| {
-        let (a, b): (Vec<Q>, Vec<Q>) = (
-            bq.iter().map(|p| dot(&n, p)).collect(),
-            pq.iter().map(|p| dot(&n, p)).collect(),
-        );
-        let (amin, amax) = (a.iter().min().cloned(), a.iter().max().cloned());
-        let (bmin, bmax) = (b.iter().min().cloned(), b.iter().max().cloned());
-        amax < bmin || bmax < amin
-    };
-    let mut axes = vec![[qi(1), qi(0)], [qi(0), qi(1)]];
-    for i in 0..pq.len() {
-        let (a, b) = (&pq[i], &pq[(i + 1) % pq.len()]);
-        axes.push([&b[1] - &a[1], &a[0] - &b[0]]);
-    }
-    if !axes.into_iter().any(separates) {
-        return false;
-    }
-    let seg2 = |p: &[Q; 2], a: &[Q; 2], b: &[Q; 2]| -> Q {
-        let e = [&b[0] - &a[0], &b[1] - &a[1]];
-        let w = [&p[0] - &a[0], &p[1] - &a[1]];
-        let ee = dot(&e, &e);
-        let mut t = if ee.is_zero() {
-            Q::zero()
-        } else {
-            dot(&w, &e) / ee
-        };
-        if t.is_negative() {
-            t = Q::zero();
-        } else if t > qi(1) {
-            t = qi(1);
-        }
-        let d = [&w[0] - &t * &e[0], &w[1] - &t * &e[1]];
-        dot(&d, &d)
-    };
-    let g2 = q(g) * q(g);
-    let far = |ps: &[[Q; 2]], poly: &[[Q; 2]]| {
-        ps.iter()
-            .all(|p| (0..poly.len()).all(|i| seg2(p, &poly[i], &poly[(i + 1) % poly.len()]) > g2))
-    };
-    far(&bq, &pq) && far(&pq, &bq)
-}
-
-/// Whether the point `y` grown by `g` lies inside `set` (exact).
-fn inside_goal(set: &Set, y: [f64; 2], g: f64) -> bool {
-    match set {
-        Set::Disk { center, radius } => {
-            let room = q(*radius) - q(g);
-            let (dx, dy) = (q(y[0]) - q(center[0]), q(y[1]) - q(center[1]));
-            !room.is_negative() && &dx * &dx + &dy * &dy <= &room * &room
-        }
-        Set::Polygon { vertices: v } => (0..v.len()).all(|i| {
-            let (a, b) = (v[i], v[(i + 1) % v.len()]);
-            let nx = q(b[1]) - q(a[1]);
-            let ny = q(a[0]) - q(b[0]);
-            let nn = norm_upper(&nx, &ny);
-            &nx * (q(y[0]) - q(a[0])) + &ny * (q(y[1]) - q(a[1])) + q(g) * nn <= Q::zero()
-        }),
-    }
-}
-
-fn check_coverage(c: &Cert, ids: &std::collections::HashMap<u64, usize>) -> R<()> {
-    let cov = &c.coverage;
-    if !cov.complete {
-        return Err("Init not fully covered: coverage.complete is false".into());
-    }
-    if cov.cells.is_empty() {
-        return Err("Init not fully covered: no cells".into());
-    }
-    let (blo, bhi, disk) = match &c.scenario.init.domain {
-        Domain::Box { lower, upper } => ([lower[0], lower[1]], [upper[0], upper[1]], None),
-        Domain::Disk { center, radius } => {
-            let lo = [center[0] - radius, center[1] - radius];
-            let hi = [center[0] + radius, center[1] + radius];
-            // The cells must tile their own bounding box, which must contain the disk.
-            let mut l = [f64::INFINITY; 2];
-            let mut u = [f64::NEG_INFINITY; 2];
-            for cell in &cov.cells {
-                for i in 0..2 {
-                    l[i] = l[i].min(cell.lower[i]);
-                    u[i] = u[i].max(cell.upper[i]);
-                }
-            }
-            for i in 0..2 {
-                if q(l[i]) > q(center[i]) - q(*radius) || q(u[i]) < q(center[i]) + q(*radius) {
-                    return Err(format!("coverage: cells' bounding box {l:?}–{u:?} does not contain the disk D (≈ {lo:?}–{hi:?})"));
-                }
-            }
-            (l, u, Some((center, *radius)))
-        }
-    };
-    let mut area = D::of(0.0);
-    for (n, cell) in cov.cells.iter().enumerate() {
-        let (lo, hi) = (cell.lower, cell.upper);
-        if !(0..2).all(|i| blo[i] <= lo[i] && lo[i] < hi[i] && hi[i] <= bhi[i]) {
-            return Err(format!(
-                "coverage: cell {n} [{lo:?}, {hi:?}] empty or outside the box of D"
-            ));
-        }
-        area = area.add(
-            &D::of(hi[0])
-                .sub(&D::of(lo[0]))
-                .mul(&D::of(hi[1]).sub(&D::of(lo[1]))),
-        );
-        match (cell.verdict.as_str(), cell.trajectory) {
-            ("covered", Some(id)) => {
-                let t = ids
-                    .get(&id)
-                    .map(|&i| &c.trajectories[i])
-                    .ok_or_else(|| format!("coverage: cell {n} names unknown trajectory {id}"))?;
-                let vary = &c.scenario.init.vary;
-                let m = |i: usize, j: usize| D::of(t.p[vary[i]][vary[j]]);
-                let (m00, m01, m11) = (m(0, 0), m(0, 1).mul(&D::of(2.0)), m(1, 1));
-                let r2 = D::of(t.r0).mul(&D::of(t.r0));
-                for v in [
-                    [lo[0], lo[1]],
-                    [hi[0], lo[1]],
-                    [lo[0], hi[1]],
-                    [hi[0], hi[1]],
-                ] {
-                    let e0 = D::of(v[0]).sub(&D::of(t.init_offset[0]));
-                    let e1 = D::of(v[1]).sub(&D::of(t.init_offset[1]));
-                    let val = m00
-                        .mul(&e0)
-                        .mul(&e0)
-                        .add(&m01.mul(&e0).mul(&e1))
-                        .add(&m11.mul(&e1).mul(&e1));
-                    if !val.le(&r2) {
-                        return Err(format!(
-                            "coverage: vertex {v:?} of cell {n} outside the ellipse of trajectory {id}: (v−c)ᵀ ΠᵀPΠ (v−c) = {} > r0² = {}",
-                            val.approx(),
-                            r2.approx()
-                        ));
-                    }
-                }
-            }
-            ("outside", None) => {
-                let Some((center, radius)) = disk else {
-                    return Err(format!("coverage: cell {n} \"outside\" but D is a box"));
-                };
-                let near = |i: usize| -> Q {
-                    let cq = q(center[i]);
-                    if cq < q(lo[i]) {
-                        q(lo[i]) - cq
-                    } else if cq > q(hi[i]) {
-                        cq - q(hi[i])
-                    } else {
-                        Q::zero()
-                    }
-                };
-                let (a, b) = (near(0), near(1));
-                if &a * &a + &b * &b <= q(radius) * q(radius) {
-                    return Err(format!(
-                        "coverage: cell {n} marked outside meets the disk D"
-                    ));
-                }
-            }
-            ("unproved", _) => return Err(format!("Init not fully covered: cell {n} unproved")),
-            (v, t) => {
-                return Err(format!(
-                    "coverage: cell {n} has verdict \"{v}\" with trajectory {t:?}"
-                ))
-            }
-        }
-    }
-    let total = D::of(bhi[0])
-        .sub(&D::of(blo[0]))
-        .mul(&D::of(bhi[1]).sub(&D::of(blo[1])));
-    if !area.eq(&total) {
-        return Err(format!(
-            "coverage: cells' total area {} ≠ area of the box of D {} (gap or overlap in the tiling)",
-            area.approx(),
-            total.approx()
-        ));
-    }
-    disjoint(&cov.cells)
-}
-
-/// Cells have pairwise disjoint interiors: a sweep in x over the cells' start and end
-/// events, keeping the active y-intervals in an ordered map and checking the neighbours of
-/// each inserted interval (O(n log n)).
-fn disjoint(cells: &[format::Cell]) -> R<()> {
-    let key = |x: f64| {
-        let b = x.to_bits() as i64;
-        if b < 0 {
-            b ^ i64::MAX
-        } else {
-            b
-        }
-    };
-    let mut ev: Vec<(f64, u8, usize)> = Vec::with_capacity(2 * cells.len());
-    for (i, c) in cells.iter().enumerate() {
-        ev.push((c.lower[0], 1, i));
-        ev.push((c.upper[0], 0, i));
-    }
-    ev.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut active: std::collections::BTreeMap<i64, usize> = std::collections::BTreeMap::new();
-    for (_, kind, i) in ev {
-        let (lo, hi) = (cells[i].lower[1], cells[i].upper[1]);
-        if kind == 0 {
-            active.remove(&key(lo));
-            continue;
-        }
-        if let Some((_, &j)) = active.range(..=key(lo)).next_back() {
-            if cells[j].upper[1] > lo {
-                return Err(format!("coverage: cells {j} and {i} overlap"));
-            }
-        }
-        if let Some((_, &j)) = active.range(key(lo)..).next() {
-            if cells[j].lower[1] < hi {
-                return Err(format!("coverage: cells {j} and {i} overlap"));
-            }
-        }
-        active.insert(key(lo), i);
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn exp_enclosure_contains_the_double_integrator() {
-        // A = [[0, 1], [0, 0]]: e^{As} = [[1, s], [0, 1]], Γ(s) = [[s, s²/2], [0, s]].
-        let a = vec![vec![0.0, 1.0], vec![0.0, 0.0]];
-        let (phi, gam) = exp_enclosure(&a, 0.25, 0.25, DEGREE).unwrap();
-        let inside = |x: I, v: f64| x.lo <= v && v <= x.hi && x.hi - x.lo < 1e-12;
-        assert!(inside(phi[0][0], 1.0) && inside(phi[0][1], 0.25) && inside(phi[1][0], 0.0));
-        assert!(inside(gam[0][1], 0.03125) && inside(gam[1][1], 0.25));
-        // The harmonic oscillator at s ∈ [0.1, 0.2]: cos s over the sub-interval.
-        let a = vec![vec![0.0, 1.0], vec![-1.0, 0.0]];
-        let (phi, _) = exp_enclosure(&a, 0.1, 0.2, DEGREE).unwrap();
-        for s in [0.1f64, 0.15, 0.2] {
-            assert!(phi[0][0].lo <= s.cos() && s.cos() <= phi[0][0].hi);
-            assert!(phi[0][1].lo <= s.sin() && s.sin() <= phi[0][1].hi);
-        }
-        assert!(exp_enclosure(&a, 0.0, 100.0, DEGREE).is_none());
-    }
 
     #[test]
     fn proposition_3_counterexample_is_rejected() {
@@ -866,15 +497,31 @@ mod tests {
     }
 
     #[test]
-    fn exp_neg_upper_is_an_upper_bound() {
-        for (a, h) in [
-            (0.0, 0.02),
-            (0.3194681746285015, 0.02),
-            (5.0, 0.1),
-            (100.0, 1.0),
-        ] {
-            let u = exp_neg_upper(a, h);
-            assert!(u >= (-a * h).exp() && u <= 1.0, "{a} {h} {u}");
+    fn sigma_q_is_verified_exactly() {
+        // An SPD 8×8 P = MᵀM + I (exactly symmetric in f64); σ_q[i]² must reach (P⁻¹)_ii.
+        let m: Vec<Vec<f64>> = (0..8)
+            .map(|i| {
+                (0..8)
+                    .map(|j| f64::from((i * 7 + j * 3 + i * j) % 11) / 5.0 - 1.0)
+                    .collect()
+            })
+            .collect();
+        let p: Vec<Vec<f64>> = (0..8)
+            .map(|i| {
+                (0..8)
+                    .map(|j| (0..8).fold(f64::from(u8::from(i == j)), |s, k| s + m[k][i] * m[k][j]))
+                    .collect()
+            })
+            .collect();
+        let inv = nalgebra::DMatrix::from_fn(8, 8, |i, j| p[i][j])
+            .try_inverse()
+            .unwrap();
+        let pq = qm(&p);
+        for i in 0..8 {
+            let sel = vec![(0..8).map(|j| qi(i64::from(j == i))).collect::<Vec<Q>>()];
+            let sigma = inv[(i, i)].sqrt();
+            assert!(schur(sigma * (1.0 + 1e-9), &sel, &pq).is_ok(), "{i}");
+            assert!(schur(sigma * (1.0 - 1e-6), &sel, &pq).is_err(), "{i}");
         }
     }
 }

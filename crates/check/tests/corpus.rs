@@ -12,7 +12,18 @@ fn load(name: &str) -> String {
     std::fs::read_to_string(dir().join(format!("{name}.cert.json"))).unwrap()
 }
 
-const CERTS: [&str; 4] = [
+const CERTS: [&str; 5] = [
+    "rigid-object",
+    "point-mass",
+    "rigid-object-wide",
+    "rigid-object-maze",
+    "quadrotor-2d",
+];
+
+/// The certificates the generic mutation corpus applies to: its mutations address the 4-state
+/// layout `q = (X, Ẋ, Y, Ẏ)`; the quadrotor's own mutations are in tests/quadrotor.rs and
+/// the workspace's tests/quadrotor.rs.
+const MUTATED: [&str; 4] = [
     "rigid-object",
     "point-mass",
     "rigid-object-wide",
@@ -31,14 +42,12 @@ fn shipped_certificates_are_valid() {
 }
 
 #[test]
-fn quadrotor_is_reported_unsupported() {
+fn rigid_object_relabelled_as_quadrotor_is_rejected() {
+    // The quadrotor is supported (tests/quadrotor.rs); a rigid-object certificate relabelled
+    // as one lacks the dynamic-extension state.
     let mut c: Value = serde_json::from_str(&load("rigid-object")).unwrap();
     c["scenario"]["plant"] = json!({"kind": "quadrotor-2d", "mass": 1.0, "gravity": 9.81, "drag": 0.1, "wind": [2.0, 0.0]});
-    expect_invalid(
-        &c,
-        &["unsupported plant kind quadrotor-2d (issue 6)"],
-        "quadrotor",
-    );
+    expect_invalid(&c, &["extension 0 (plant needs 2)"], "quadrotor");
 }
 
 fn expect_invalid(c: &Value, words: &[&str], what: &str) {
@@ -87,7 +96,7 @@ fn mutation_corpus_is_rejected() {
         }
         count += 1;
     };
-    for name in CERTS {
+    for name in MUTATED {
         let base: Value = serde_json::from_str(&load(name)).unwrap();
         let t0 = &base["trajectories"][0];
         let kg = t0["goal_step"].as_u64().unwrap() as usize;

@@ -202,12 +202,13 @@ fn finish(r: &Report) -> Result<(), Failure> {
     )))
 }
 
-/// The scenarios `playsafe demo` certifies (the quadrotor joins with its own issue).
-pub const DEMO_SCENARIOS: [&str; 4] = [
+/// The scenarios `playsafe demo` certifies.
+pub const DEMO_SCENARIOS: [&str; 5] = [
     "point-mass",
     "rigid-object",
     "rigid-object-wide",
     "rigid-object-maze",
+    "quadrotor-2d",
 ];
 
 /// `playsafe demo`: certify every shipped scenario from its shipped datasets.
@@ -328,7 +329,16 @@ pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> 
                 .join(" ")
         );
     }
-    let u0 = c.input(0.0, &x0).map_err(|e| Failure::Reported(e.into()))?;
+    let z0 = c.initial_extension();
+    if !z0.is_empty() {
+        println!(
+            "dynamic feedback: q = Ξ⁻¹(x, z), u = Υ(q, ω), controller state z = (u1, u1') from z(0) = {:?}",
+            z0.as_slice()
+        );
+    }
+    let (u0, _) = c
+        .dynamic_input(0.0, &x0, &z0)
+        .map_err(|e| Failure::Reported(e.into()))?;
     println!("plant input at t = 0: {:?}", u0.as_slice());
     Ok(())
 }

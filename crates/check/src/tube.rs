@@ -1,0 +1,254 @@
+//! The tube of one trajectory (DESIGN.md §2): per step the swept nominal set enclosed with
+//! the interval Taylor enclosures of `e^{As}`, the input bound, safety, the defect and the
+//! radius recursion, and finally the goal.
+
+use crate::exact::q;
+use crate::format::{Scenario, Traj};
+use crate::geometry::{inside_goal, separated};
+use crate::interval::{exp_enclosure, matvec, up_add, up_mul, Mat, I};
+use crate::plant::{Core, Quad};
+use num_traits::Signed;
+
+type R<T> = Result<T, String>;
+
+/// Sub-intervals of each step for the swept-set enclosure.
+const SUBSTEPS: u32 = 64;
+/// Taylor degree of the `e^{As}` enclosure.
+pub const DEGREE: u32 = 14;
+
+/// The interval matrix of an f64 matrix.
+pub fn im(m: &[Vec<f64>]) -> Mat {
+    m.iter()
+        .map(|r| r.iter().map(|&x| I::pt(x)).collect())
+        .collect()
+}
+
+/// The input bound of a scenario, per plant.
+pub enum Bound {
+    /// `‖ω‖ ≤ max` (the 4-state plants, whose input map is orthogonal).
+    Norm(f64),
+    /// The quadrotor: `lower ≤ Υ(q, ω) ≤ upper` componentwise (thrust band, `u2` band).
+    Band(Quad, [f64; 2], [f64; 2]),
+}
+
+/// Enclosures of `(Φ(s), Γ(s))` at `s = h` and over each of the `SUBSTEPS` sub-intervals of
+/// `[0, h]` (they depend only on the plant and `h`: computed once per certificate).
+pub struct Flow {
+    end: (Mat, Mat),
+    subs: Vec<(Mat, Mat)>,
+}
+
+/// The [`Flow`] of the core matrix `a` and the step `h`.
+pub fn flow(a: &[Vec<f64>], h: f64) -> R<Flow> {
+    let end = exp_enclosure(a, h, h, DEGREE).ok_or("step h too large for the e^{Ah} enclosure")?;
+    let mut subs = Vec::new();
+    for j in 0..SUBSTEPS {
+        let s0 = if j == 0 {
+            0.0
+        } else {
+            (h * f64::from(j) / f64::from(SUBSTEPS))
+                .next_down()
+                .max(0.0)
+        };
+        let s1 = if j + 1 == SUBSTEPS {
+            h
+        } else {
+            (h * f64::from(j + 1) / f64::from(SUBSTEPS)).next_up()
+        };
+        subs.push(
+            exp_enclosure(a, s0, s1, DEGREE).ok_or("step h too large for the e^{As} enclosure")?,
+        );
+    }
+    Ok(Flow { end, subs })
+}
+
+/// An upper bound of `‖v‖_P = sqrt(vᵀPv)` for an interval vector (NaN if not finite).
+pub fn p_norm_upper(p: &[Vec<I>], v: &[I]) -> f64 {
+    let pv = matvec(p, v);
+    pv.iter()
+        .zip(v)
+        .fold(I::pt(0.0), |s, (a, b)| s.add(a.mul(*b)))
+        .sqrt_hi()
+}
+
+/// The tube, step by step from the radius `r`, and the goal (checks 4–5).
+pub fn check_tube(
+    s: &Scenario,
+    core: &Core,
+    flow: &Flow,
+    t: &Traj,
+    bound: &Bound,
+    mut r: f64,
+) -> R<()> {
+    let kg = t.goal_step as usize;
+    let [o0, o1] = core.out;
+    let pi = im(&t.p);
+    let decay = exp_neg_upper(t.alpha, s.h);
+    for step in 0..kg {
+        let qk: Vec<I> = t.q[step].iter().map(|&x| I::pt(x)).collect();
+        let w = &t.omega[step];
+        // B ω*_k + c.
+        let mut v: Vec<I> = core.c.iter().map(|&x| I::pt(x)).collect();
+        for (j, &row) in core.b.iter().enumerate() {
+            v[row] = v[row].add(I::pt(w[j]));
+        }
+        let at = |(phi, gam): &(Mat, Mat)| -> Vec<I> {
+            let a = matvec(phi, &qk);
+            let g = matvec(gam, &v);
+            a.iter().zip(&g).map(|(x, y)| x.add(*y)).collect()
+        };
+        // Input, 4-state plants: ‖ω*_k‖ + r σ_u ≤ max (exact).
+        if let Bound::Norm(umax) = *bound {
+            let rs = up_mul(r, t.sigma_u);
+            let room = q(umax) - q(rs);
+            if room.is_negative() || q(w[0]) * q(w[0]) + q(w[1]) * q(w[1]) > &room * &room {
+                return Err(format!(
+                    "input bound exceeded at step {step}: ‖ω‖ = {} + r σ_u = {rs} > {umax}",
+                    w[0].hypot(w[1])
+                ));
+            }
+        }
+        // The quadrotor's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.
+        let gq: Vec<f64> = t.sigma_q.iter().map(|&x| up_mul(r, x)).collect();
+        let ru = up_mul(r, t.sigma_u);
+        // Safety (and the quadrotor's input bands) on the swept set.
+        let g = up_mul(r, t.sigma_y);
+        for sub in &flow.subs {
+            let qb = at(sub);
+            if let Bound::Band(quad, lo, hi) = bound {
+                check_band(quad, &qb, &gq, w, ru, lo, hi).map_err(|e| {
+                    format!(
+                        "{e} inside the tube at step {step} (t = {:.3} s)",
+                        step as f64 * s.h
+                    )
+                })?;
+            }
+            for (u, set) in s.unsafe_sets.iter().enumerate() {
+                if !separated(set, qb[o0], qb[o1], g) {
+                    return Err(format!(
+                        "swept output of step {step} grown by r σ_y = {g} meets unsafe[{u}]: box x ∈ [{}, {}], y ∈ [{}, {}]",
+                        qb[o0].lo, qb[o0].hi, qb[o1].lo, qb[o1].hi
+                    ));
+                }
+            }
+        }
+        // Radius recursion with the defect.
+        let dk: Vec<I> = at(&flow.end)
+            .iter()
+            .zip(&t.q[step + 1])
+            .map(|(e, &x)| e.sub(I::pt(x)))
+            .collect();
+        let dn = p_norm_upper(&pi, &dk);
+        r = up_add(up_mul(decay, r), dn);
+        if !(r.is_finite() && dn < 1e-3) {
+            return Err(format!(
+                "defect at step {step}: ‖d_k‖_P ≤ {dn:e} (radius {r:e})"
+            ));
+        }
+    }
+    // Goal.
+    let y = [t.q[kg][o0], t.q[kg][o1]];
+    let g = up_mul(r, t.sigma_y);
+    if !inside_goal(&s.goal, y, g) {
+        return Err(format!(
+            "goal: C q_{kg} = {y:?} grown by r σ_y = {g} (r = {r}) not inside Goal, step {kg}"
+        ));
+    }
+    Ok(())
+}
+
+/// The quadrotor's plant input over one sub-interval's tube box — the swept nominal box `qb`
+/// grown by `gq` per coordinate, and `ω*_k ± ru` — stays in the bands `lo ≤ (u1, u2) ≤ hi`.
+fn check_band(
+    quad: &Quad,
+    qb: &[I],
+    gq: &[f64],
+    w: &[f64],
+    ru: f64,
+    lo: &[f64; 2],
+    hi: &[f64; 2],
+) -> R<()> {
+    let grown: Vec<I> = qb
+        .iter()
+        .zip(gq)
+        .map(|(x, &g)| x.add(I::new(-g, g)))
+        .collect();
+    if grown.len() != 8 {
+        return Err(format!("tube box of {} coordinates (need 8)", grown.len()));
+    }
+    let wb = [
+        I::pt(w[0]).add(I::new(-ru, ru)),
+        I::pt(w[1]).add(I::new(-ru, ru)),
+    ];
+    let [u1, u2] = quad.input(&grown, wb);
+    if !(lo[0] <= u1.lo && u1.hi <= hi[0]) {
+        return Err(format!(
+            "thrust u1 ∈ [{}, {}] leaves [{}, {}]",
+            u1.lo, u1.hi, lo[0], hi[0]
+        ));
+    }
+    if !(lo[1] <= u2.lo && u2.hi <= hi[1]) {
+        return Err(format!(
+            "u2 ∈ [{}, {}] leaves [{}, {}]",
+            u2.lo, u2.hi, lo[1], hi[1]
+        ));
+    }
+    Ok(())
+}
+
+/// An upper bound of `e^{−αh}`: `1 − x + x²/2 − x³/6 + x⁴/24` (alternating, decreasing terms
+/// for `0 ≤ x ≤ 1`), else 1.
+fn exp_neg_upper(alpha: f64, h: f64) -> f64 {
+    let x = (alpha * h).next_down().max(0.0);
+    if x > 1.0 {
+        return 1.0;
+    }
+    let xi = I::pt(x);
+    let mut term = I::pt(1.0);
+    let mut sum = I::pt(1.0);
+    for n in 1..=4u32 {
+        term = term.mul(xi).div_n(n);
+        sum = if n % 2 == 1 {
+            sum.sub(term)
+        } else {
+            sum.add(term)
+        };
+    }
+    sum.hi.min(1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_enclosure_contains_the_double_integrator() {
+        // A = [[0, 1], [0, 0]]: e^{As} = [[1, s], [0, 1]], Γ(s) = [[s, s²/2], [0, s]].
+        let a = vec![vec![0.0, 1.0], vec![0.0, 0.0]];
+        let (phi, gam) = exp_enclosure(&a, 0.25, 0.25, DEGREE).unwrap();
+        let inside = |x: I, v: f64| x.lo <= v && v <= x.hi && x.hi - x.lo < 1e-12;
+        assert!(inside(phi[0][0], 1.0) && inside(phi[0][1], 0.25) && inside(phi[1][0], 0.0));
+        assert!(inside(gam[0][1], 0.03125) && inside(gam[1][1], 0.25));
+        // The harmonic oscillator at s ∈ [0.1, 0.2]: cos s over the sub-interval.
+        let a = vec![vec![0.0, 1.0], vec![-1.0, 0.0]];
+        let (phi, _) = exp_enclosure(&a, 0.1, 0.2, DEGREE).unwrap();
+        for s in [0.1f64, 0.15, 0.2] {
+            assert!(phi[0][0].lo <= s.cos() && s.cos() <= phi[0][0].hi);
+            assert!(phi[0][1].lo <= s.sin() && s.sin() <= phi[0][1].hi);
+        }
+        assert!(exp_enclosure(&a, 0.0, 100.0, DEGREE).is_none());
+    }
+
+    #[test]
+    fn exp_neg_upper_is_an_upper_bound() {
+        for (a, h) in [
+            (0.0, 0.02),
+            (0.3194681746285015, 0.02),
+            (5.0, 0.1),
+            (100.0, 1.0),
+        ] {
+            let u = exp_neg_upper(a, h);
+            assert!(u >= (-a * h).exp() && u <= 1.0, "{a} {h} {u}");
+        }
+    }
+}
