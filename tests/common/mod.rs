@@ -20,6 +20,7 @@ pub struct Check {
 /// Re-simulates the core inputs `omega` from `x0(d)` and panics on anything the scenario
 /// forbids: leaving the transform's domain, entering Unsafe, exceeding the input bound, not
 /// reaching Goal at a grid sample by `T_max`.
+#[allow(dead_code)]
 pub fn independent_check(s: &Scenario, d: &[f64], omega: &[DVector<f64>]) -> Check {
     const FINE: usize = 10;
     let fine: Vec<DVector<f64>> = omega
@@ -85,11 +86,7 @@ pub struct ClosedLoop {
 /// dynamic form `(u, dz/dt)` (RK4 at h/10 on the plant and the controller state `z` together),
 /// and panics unless the run is safe, keeps the input bound and is in Goal at the goal step.
 #[allow(dead_code)]
-pub fn closed_loop(
-    s: &Scenario,
-    cert: &playsafe_certify::Certificate,
-    d: [f64; 2],
-) -> ClosedLoop {
+pub fn closed_loop(s: &Scenario, cert: &playsafe_certify::Certificate, d: [f64; 2]) -> ClosedLoop {
     let x0 = s.init.state(&d);
     let c = playsafe_certify::Controller::from_certificate(cert, s, &x0)
         .unwrap_or_else(|e| panic!("{}: {d:?}: {e}", s.name));

@@ -239,12 +239,32 @@ impl Controller {
         x: &DVector<f64>,
         z: &DVector<f64>,
     ) -> Result<(DVector<f64>, DVector<f64>), ControllerError> {
+        let (qbar, w) = self.nominal_at(k, s);
+        self.dynamic_input_from(x, z, &qbar, w)
+    }
+
+    /// `q̄_k(s)` and `ω*_k` with the ZOH flow `zoh` of duration `s` precomputed (closed-loop
+    /// validation evaluates the same few stage times on every step). `k` is clamped to the
+    /// last step.
+    pub fn nominal_with(&self, k: usize, zoh: &Zoh) -> (DVector<f64>, &DVector<f64>) {
+        let k = k.min(self.omega.len() - 1);
+        (zoh.apply(&self.q[k], &self.omega[k]), &self.omega[k])
+    }
+
+    /// The dynamic feedback for a given nominal point: `q = Ξ⁻¹(x, z)`,
+    /// `ω = ω* + K (q − q̄)`, and the plant input with `dz/dt`.
+    pub fn dynamic_input_from(
+        &self,
+        x: &DVector<f64>,
+        z: &DVector<f64>,
+        qbar: &DVector<f64>,
+        omega: &DVector<f64>,
+    ) -> Result<(DVector<f64>, DVector<f64>), ControllerError> {
         let transform = self.scenario.transform();
         let q = transform
             .core_state(x, z)
             .map_err(|e| ControllerError::Transform(e.to_string()))?;
-        let (qbar, w) = self.nominal_at(k, s);
-        let w = w + &self.k * (q - qbar);
+        let w = omega + &self.k * (q - qbar);
         transform
             .plant_input(x, z, &w)
             .map_err(|e| ControllerError::Transform(e.to_string()))

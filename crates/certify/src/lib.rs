@@ -9,9 +9,11 @@
 //!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
 //! * [`format`]: the certificate format `playsafe-cert/1`;
 //! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
+//! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the
 //!   quadrotor).
 
+pub mod closed_loop;
 pub mod controller;
 pub mod format;
 pub mod pipeline;

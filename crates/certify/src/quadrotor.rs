@@ -356,9 +356,10 @@ mod tests {
         let b = omega_budget(&p, &band(), [&q0, &q0], &w0).unwrap();
         let a = (0.2f64).hypot(9.81);
         assert!((b - 0.5 * 10.0 * a).abs() < 1e-12, "{b}");
-        // Only q5 (Ÿ) moves the thrust to first order: with σ_q = 1 on every coordinate the
-        // thrust floor 1.962 binds near r ≈ (9.81 − 1.962)/(1.01 · 1.01 · (1 + μ)).
-        let sigma_q = vec![1.0; 8];
+        // A tube only in Ÿ (σ_q = e_5) moves a_y = g + Ÿ + …: the thrust floor 1.962 (shrunk by
+        // 0.1 % of the band) binds at 1.01 r = 9.81 − 1.9797, r ≈ 7.75.
+        let mut sigma_q = vec![0.0; 8];
+        sigma_q[5] = 1.0;
         let tube = TubeBounds {
             alpha: 0.0,
             sigma_q: &sigma_q,
@@ -366,7 +367,7 @@ mod tests {
             goal_step: 10,
         };
         let r = largest_r0(&p, &band(), &core, &nominal, &tube, 100.0).unwrap();
-        assert!(r > 5.0 && r < 8.0, "{r}");
+        assert!(r > 7.70 && r < 7.80, "{r}");
         assert!(tube_inputs(&p, &band(), &core, &nominal, &tube, r * 1.01)
             .unwrap_err()
             .contains("thrust"));

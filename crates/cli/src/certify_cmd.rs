@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use nalgebra::DVector;
+use playsafe_certify::closed_loop::{summarize, RunOptions};
 use playsafe_certify::{
     certify, read_certificate, write_certificate, CertifyOptions, Controller, ControllerError,
     Report,
@@ -95,7 +96,10 @@ fn summary(s: &Scenario, r: &Report) -> String {
 const HEADER: &str =
     "scenario           offered  valid  used   covered  best radius     α used  time (s)";
 const DEMO_HEADER: &str =
-    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)";
+    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)   viol. min clear min input";
+
+/// Closed-loop runs per scenario in `playsafe demo` (`playsafe validate` defaults to 10,000).
+pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
 
 fn plan_suggestions(
     s: &Scenario,
@@ -237,7 +241,33 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
             playsafe_check::Verdict::Invalid(w) => format!("INVALID: {w}"),
             playsafe_check::Verdict::Unreadable(w) => format!("UNREADABLE: {w}"),
         };
-        println!("{}  {shown} {secs:.2}", summary(&s, &report));
+        // Fly the certified controller on the nonlinear plant (issue 7).
+        let validation =
+            (verdict == playsafe_check::Verdict::Valid && report.proof.complete).then(|| {
+                let (_, runs) = crate::validate_cmd::fly(
+                    &report.certificate,
+                    &s,
+                    DEMO_VALIDATION_SAMPLES,
+                    0,
+                    &RunOptions::default(),
+                    false,
+                );
+                summarize(&runs)
+            });
+        let flown = match &validation {
+            Some(v) => format!(
+                "{:>6} {:>9.4} {:>9.4}",
+                v.violations, v.min_clearance, v.min_input_margin
+            ),
+            None => format!("{:>6} {:>9} {:>9}", "-", "-", "-"),
+        };
+        println!("{}  {shown} {secs:.2}  {flown}", summary(&s, &report));
+        if let Some(v) = validation.filter(|v| v.violations > 0) {
+            incomplete.push(format!(
+                "{name} ({} of {} closed-loop runs violate the scenario)",
+                v.violations, v.runs
+            ));
+        }
         if verdict != playsafe_check::Verdict::Valid {
             incomplete.push(format!("{name} (checker: {shown})"));
         } else if !report.proof.complete {
@@ -250,7 +280,7 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
     println!("certificates written to {}", out_dir.display());
     if !incomplete.is_empty() {
         return Err(Failure::Reported(anyhow!(
-            "Init not fully covered: {}",
+            "not certified and validated: {}",
             incomplete.join(", ")
         )));
     }

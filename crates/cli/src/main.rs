@@ -5,10 +5,12 @@
 
 mod certify_cmd;
 mod dataset_cmd;
+mod import_cmd;
 mod plan_cmd;
 mod record;
 mod scenario_cmd;
 mod simulate;
+mod validate_cmd;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -53,6 +55,14 @@ enum Command {
     /// and written only if it reaches Goal by T_max, never enters Unsafe (checked between
     /// samples) and keeps the input bound. Infeasible starts are reported (exit code 1).
     Plan(plan_cmd::PlanArgs),
+    /// Import sampled flat outputs (positions, e.g. a motion-capture log or another planner's
+    /// trajectory) as new nominals and record them with source kind `external`.
+    ///
+    /// A quintic smoothing spline is fitted to each output; the nominal follows it as an
+    /// exact ZOH trajectory of the linear core from the Init state of the first sample's
+    /// position, is run on the nonlinear plant, and is written whatever its outcome (goal,
+    /// unsafe, timeout, aborted): `playsafe certify` decides whether it is usable.
+    Import(import_cmd::ImportArgs),
     /// Certify a scenario from datasets: validate every nominal, synthesise a contracting
     /// tube for each (SDP, with the search over the decay rate α), cover Init with the
     /// tubes' ellipses and write the certificate. Exit code 1 if Init is not fully covered.
@@ -70,6 +80,12 @@ enum Command {
     },
     /// Show which certified trajectory serves an initial state, and its feedback law.
     Controller(certify_cmd::ControllerArgs),
+    /// Fly the certified controller on the nonlinear plant from many initial states (Init's
+    /// corners and boundary, states the covered ellipses barely contain, uniform samples) and
+    /// check every run at the fine RK4 step: Goal by the goal step, never Unsafe, the input
+    /// bound. The certificate is first re-checked (with its datasets' SHA-256). Exit code 1 if
+    /// any run violates the scenario (without --disturbance/--noise).
+    Validate(validate_cmd::ValidateArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
     /// one table; certificates go to certificates/.
     Demo {
@@ -197,8 +213,10 @@ fn main() -> ExitCode {
         },
         Command::Simulate(args) => dataset_cmd::simulate_cmd(args, &datasets),
         Command::Plan(args) => plan_cmd::run(args, &datasets),
+        Command::Import(args) => import_cmd::run(args, &datasets),
         Command::Certify(args) => certify_cmd::run(args, &datasets),
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
+        Command::Validate(args) => validate_cmd::run(args, &datasets),
         Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),
         Command::Demo { out } => certify_cmd::demo(&datasets, &out),
     };
