@@ -18,6 +18,7 @@ pub mod controller;
 pub mod format;
 pub mod pipeline;
 pub mod quadrotor;
+pub mod record;
 pub mod validate;
 
 pub use controller::{Controller, ControllerError};

@@ -135,15 +135,102 @@ pub struct Tubed {
     pub ellipse: Ellipse,
 }
 
+/// Validates one episode and synthesises its tube (DESIGN.md §2, §2.1): what [`tubes`] does for
+/// every episode, and what the game does live for each finished one.
+pub struct Certifier<'a> {
+    /// The scenario.
+    pub scenario: &'a Scenario,
+    /// Its linear core.
+    pub core: LinearCore,
+    /// The ZOH flow of one step `h`.
+    pub zoh: Zoh,
+    /// The offset map `Π`.
+    pub pi: DMatrix<f64>,
+    /// The α search and cover settings.
+    pub options: &'a CertifyOptions,
+}
+
+impl<'a> Certifier<'a> {
+    /// The certifier of `scenario`; an error if its Init offsets do not map linearly to the core.
+    pub fn new(scenario: &'a Scenario, options: &'a CertifyOptions) -> Result<Self, CertifyError> {
+        let core = LinearCore::for_plant(&scenario.plant);
+        let zoh = Zoh::new(&core, scenario.h);
+        let pi = offset_map(scenario).map_err(CertifyError::Unsupported)?;
+        Ok(Self {
+            scenario,
+            core,
+            zoh,
+            pi,
+            options,
+        })
+    }
+
+    /// The tube of one episode, or the first reason it has none.
+    pub fn tube(
+        &self,
+        episode: &playsafe_dataset::Episode,
+        source: CertSource,
+    ) -> Result<Tubed, Rejected> {
+        let (scenario, core, zoh, pi, options) =
+            (self.scenario, &self.core, &self.zoh, &self.pi, self.options);
+        let label = format!("{}#{}", source.file, source.episode);
+        let reject = |reason: String| Rejected {
+            episode: label.clone(),
+            reason,
+        };
+        let cand = validate(scenario, core, zoh, episode, source).map_err(reject)?;
+        let (tube, _) = best_tube(
+            &core.a,
+            &core.b,
+            &core.cy,
+            pi,
+            |a| cand.budgets(a).map(|b| (b.0, b.1)),
+            &options.alpha,
+        )
+        .map_err(|err| reject(format!("no tube: {err}")))?;
+        let goal_step = cand
+            .budgets(tube.alpha)
+            .map(|b| b.2)
+            .ok_or_else(|| reject("no goal step supports the tube".into()))?;
+        let (r0, sigma_q) = match &scenario.plant {
+            PlantModel::Quadrotor2d(quad) => {
+                let band = InputBand::of(&scenario.input).map_err(reject)?;
+                let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
+                let bounds = TubeBounds {
+                    alpha: tube.alpha,
+                    sigma_q: &sigma_q,
+                    sigma_u: tube.sigma_u,
+                    goal_step,
+                };
+                let r0 = largest_r0(quad, &band, core, &cand.nominal, &bounds, R0)
+                    .map_err(|e| reject(format!("input band over the tube: {e}")))?;
+                (r0, sigma_q)
+            }
+            _ => (R0, Vec::new()),
+        };
+        let m = pi.transpose() * &tube.p * pi / (r0 * r0);
+        let ellipse = Ellipse {
+            center: [cand.d[0], cand.d[1]],
+            m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
+        };
+        Ok(Tubed {
+            candidate: cand,
+            tube,
+            goal_step,
+            r0,
+            sigma_q,
+            ellipse,
+        })
+    }
+}
+
 /// Reads `files`, validates every episode, synthesises a tube for each valid one.
 pub fn tubes(
     scenario: &Scenario,
     files: &[PathBuf],
     options: &CertifyOptions,
 ) -> Result<(Vec<Tubed>, Vec<Rejected>, usize), CertifyError> {
-    let core = LinearCore::for_plant(&scenario.plant);
-    let zoh = Zoh::new(&core, scenario.h);
-    let pi = offset_map(scenario).map_err(CertifyError::Unsupported)?;
+    let certifier = Certifier::new(scenario, options)?;
     let mut episodes = Vec::new();
     for file in files {
         let bytes = std::fs::read(file).map_err(|source| CertifyError::Io {
@@ -173,56 +260,7 @@ pub fn tubes(
     let offered = episodes.len();
     let results: Vec<Result<Tubed, Rejected>> = episodes
         .into_par_iter()
-        .map(|(e, source)| {
-            let label = format!("{}#{}", source.file, source.episode);
-            let reject = |reason: String| Rejected {
-                episode: label.clone(),
-                reason,
-            };
-            let cand = validate(scenario, &core, &zoh, &e, source).map_err(reject)?;
-            let (tube, _) = best_tube(
-                &core.a,
-                &core.b,
-                &core.cy,
-                &pi,
-                |a| cand.budgets(a).map(|b| (b.0, b.1)),
-                &options.alpha,
-            )
-            .map_err(|err| reject(format!("no tube: {err}")))?;
-            let goal_step = cand
-                .budgets(tube.alpha)
-                .map(|b| b.2)
-                .ok_or_else(|| reject("no goal step supports the tube".into()))?;
-            let (r0, sigma_q) = match &scenario.plant {
-                PlantModel::Quadrotor2d(quad) => {
-                    let band = InputBand::of(&scenario.input).map_err(reject)?;
-                    let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
-                    let bounds = TubeBounds {
-                        alpha: tube.alpha,
-                        sigma_q: &sigma_q,
-                        sigma_u: tube.sigma_u,
-                        goal_step,
-                    };
-                    let r0 = largest_r0(quad, &band, &core, &cand.nominal, &bounds, R0)
-                        .map_err(|e| reject(format!("input band over the tube: {e}")))?;
-                    (r0, sigma_q)
-                }
-                _ => (R0, Vec::new()),
-            };
-            let m = pi.transpose() * &tube.p * &pi / (r0 * r0);
-            let ellipse = Ellipse {
-                center: [cand.d[0], cand.d[1]],
-                m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
-            };
-            Ok(Tubed {
-                candidate: cand,
-                tube,
-                goal_step,
-                r0,
-                sigma_q,
-                ellipse,
-            })
-        })
+        .map(|(e, source)| certifier.tube(&e, source))
         .collect();
     let mut ok = Vec::new();
     let mut rejected = Vec::new();
@@ -242,8 +280,21 @@ pub fn certify(
     options: &CertifyOptions,
 ) -> Result<Report, CertifyError> {
     let started = Instant::now();
-    let domain = domain(scenario)?;
     let (tubed, rejected, offered) = tubes(scenario, files, options)?;
+    assemble(scenario, tubed, rejected, offered, options, started)
+}
+
+/// The cover of Init by the tubes' ellipses and the certificate (DESIGN.md §2.2, §4): the greedy
+/// set cover picks the trajectories, in a deterministic order.
+pub fn assemble(
+    scenario: &Scenario,
+    tubed: Vec<Tubed>,
+    rejected: Vec<Rejected>,
+    offered: usize,
+    options: &CertifyOptions,
+    started: Instant,
+) -> Result<Report, CertifyError> {
+    let domain = domain(scenario)?;
     let ellipses: Vec<Ellipse> = tubed.iter().map(|t| t.ellipse.clone()).collect();
     let selection = greedy_cover(&domain, &ellipses, &options.cover)?;
     let chosen: Vec<&Tubed> = selection.chosen.iter().map(|&i| &tubed[i]).collect();

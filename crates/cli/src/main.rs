@@ -7,6 +7,7 @@ mod certify_cmd;
 mod dataset_cmd;
 mod import_cmd;
 mod plan_cmd;
+mod play_cmd;
 mod record;
 mod scenario_cmd;
 mod simulate;
@@ -86,6 +87,14 @@ enum Command {
     /// bound. The certificate is first re-checked (with its datasets' SHA-256). Exit code 1 if
     /// any run violates the scenario (without --disturbance/--noise).
     Validate(validate_cmd::ValidateArgs),
+    /// Serve the game: people steer the plant in a browser (open the printed URL), every
+    /// episode is recorded (source `human`) and certified live; the page shows the tubes and
+    /// the coverage of Init growing. Loopback only unless --bind says otherwise.
+    Play(play_cmd::PlayArgs),
+    /// The operator model: simulated players that play the game over its WebSocket protocol
+    /// like a person (reaction delay, intermittent corrections, noise); the server records
+    /// their episodes with source `operator-model`, never `human`.
+    Bot(play_cmd::BotArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
     /// one table; certificates go to certificates/.
     Demo {
@@ -217,6 +226,8 @@ fn main() -> ExitCode {
         Command::Certify(args) => certify_cmd::run(args, &datasets),
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
         Command::Validate(args) => validate_cmd::run(args, &datasets),
+        Command::Play(args) => play_cmd::run(args, &datasets),
+        Command::Bot(args) => play_cmd::bot(args, &datasets),
         Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),
         Command::Demo { out } => certify_cmd::demo(&datasets, &out),
     };

@@ -1,0 +1,250 @@
+//! `playsafe play` (the game server) and `playsafe bot` (the operator model), issue 8.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use anyhow::anyhow;
+use playsafe_game::bot::{play, BotSettings};
+use playsafe_game::{serve, Game, GameConfig};
+use playsafe_plants::Scenario;
+
+use crate::Failure;
+
+/// Arguments of `playsafe play`.
+#[derive(clap::Args)]
+pub struct PlayArgs {
+    /// The scenario to play (a name in the datasets folder, or a scenario file).
+    #[arg(long)]
+    scenario: String,
+    /// Address to listen on. Loopback by default; anything else exposes the game to the network.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    bind: String,
+    /// Folder for the recordings (`human/` and `operator-model/` inside); default
+    /// `<datasets>/<scenario>/`.
+    #[arg(long, value_name = "DIR")]
+    dataset: Option<PathBuf>,
+    /// Rewrite the live certificate here after every certification.
+    #[arg(long, value_name = "FILE")]
+    cert_out: Option<PathBuf>,
+    /// Simulation speed relative to real time (tests and bots use > 1).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// The human command's cap, a fraction of the input bound (the feedback keeps the rest).
+    #[arg(long, default_value_t = 0.6)]
+    cap: f64,
+    /// Countdown before each episode, seconds.
+    #[arg(long, default_value_t = 3.0)]
+    countdown: f64,
+}
+
+fn config(
+    scenario: Scenario,
+    datasets: &Path,
+    dataset: Option<PathBuf>,
+    cert_out: Option<PathBuf>,
+    speed: f64,
+    cap: f64,
+    countdown: f64,
+) -> Result<GameConfig, Failure> {
+    if !(speed > 0.0 && speed.is_finite()) {
+        return Err(Failure::Input(anyhow!("--speed {speed}: must be positive")));
+    }
+    if !(cap > 0.0 && cap <= 1.0) {
+        return Err(Failure::Input(anyhow!("--cap {cap}: must be in (0, 1]")));
+    }
+    if !(countdown >= 0.0 && countdown.is_finite()) {
+        return Err(Failure::Input(anyhow!(
+            "--countdown {countdown}: must be ≥ 0"
+        )));
+    }
+    if let Err(e) = playsafe_certify::pipeline::domain(&scenario) {
+        return Err(Failure::Input(anyhow!(
+            "{}: not playable: {e}",
+            scenario.name
+        )));
+    }
+    Ok(GameConfig {
+        dataset_dir: dataset.unwrap_or_else(|| datasets.join(&scenario.name)),
+        scenario,
+        cert_out,
+        speed,
+        cap,
+        countdown,
+    })
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| Failure::Input(anyhow!("cannot start the async runtime: {e}")))
+}
+
+/// Runs `playsafe play` until Ctrl-C.
+pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
+    let scenario = Scenario::resolve(&args.scenario, datasets)?;
+    let addr: SocketAddr = args
+        .bind
+        .parse()
+        .map_err(|e| Failure::Input(anyhow!("--bind {}: {e}", args.bind)))?;
+    let cfg = config(
+        scenario,
+        datasets,
+        args.dataset,
+        args.cert_out,
+        args.speed,
+        args.cap,
+        args.countdown,
+    )?;
+    let rt = runtime()?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .map_err(|e| Failure::Input(anyhow!("cannot listen on {addr}: {e}")))?;
+        let local = listener.local_addr().map_err(|e| anyhow!("{e}"))?;
+        if !local.ip().is_loopback() {
+            eprintln!("warning: listening on {local}, reachable from the network");
+        }
+        println!(
+            "playsafe play: {} — open http://{local}/ in a browser (Ctrl-C to stop)",
+            cfg.scenario.name
+        );
+        println!(
+            "recording to {}/{{human,operator-model}}/; every episode is flushed when it ends",
+            cfg.dataset_dir.display()
+        );
+        let game = Game::new(cfg);
+        let files = serve(listener, game, async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+        .map_err(|e| anyhow!("server: {e}"))?;
+        for f in files {
+            println!("finished {}", f.display());
+        }
+        Ok::<(), Failure>(())
+    })
+}
+
+/// Arguments of `playsafe bot`.
+#[derive(clap::Args)]
+pub struct BotArgs {
+    /// The scenario (with --serve; a connected server says its own).
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Episodes per player.
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+    /// Concurrent simulated players.
+    #[arg(long, default_value_t = 1)]
+    players: usize,
+    /// The game server's WebSocket URL (default: start one in-process, see --serve).
+    #[arg(long, value_name = "URL")]
+    url: Option<String>,
+    /// Start an in-process server on a loopback port and record into --dataset.
+    #[arg(long)]
+    serve: bool,
+    /// With --serve: the recordings folder (default `<datasets>/<scenario>/`).
+    #[arg(long, value_name = "DIR")]
+    dataset: Option<PathBuf>,
+    /// With --serve: simulation speed relative to real time.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Seed of the player's noise and timing.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Play without the assist (hard on the rigid object).
+    #[arg(long)]
+    no_assist: bool,
+}
+
+/// Runs `playsafe bot`: simulated players over the game's WebSocket protocol; their episodes
+/// are recorded by the server with source kind `operator-model`.
+pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
+    if args.players == 0 || args.episodes == 0 {
+        return Err(Failure::Input(anyhow!(
+            "--players and --episodes must be positive"
+        )));
+    }
+    let rt = runtime()?;
+    rt.block_on(async move {
+        let (url, server) = match (&args.url, args.serve) {
+            (Some(u), false) => (u.clone(), None),
+            (None, true) => {
+                let name = args
+                    .scenario
+                    .as_ref()
+                    .ok_or_else(|| Failure::Input(anyhow!("--serve needs --scenario")))?;
+                let scenario = Scenario::resolve(name, datasets)?;
+                let cfg = config(scenario, datasets, args.dataset.clone(), None, args.speed, 0.6, 0.0)?;
+                let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+                    .await
+                    .map_err(|e| anyhow!("cannot listen on loopback: {e}"))?;
+                let local = listener.local_addr().map_err(|e| anyhow!("{e}"))?;
+                let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+                let game = Game::new(cfg);
+                let handle = tokio::spawn(serve(listener, game, async {
+                    let _ = stop_rx.await;
+                }));
+                (format!("ws://{local}/ws"), Some((stop_tx, handle)))
+            }
+            _ => {
+                return Err(Failure::Input(anyhow!(
+                    "give either --url ws://HOST:PORT/ws of a running `playsafe play`, or --serve --scenario S"
+                )))
+            }
+        };
+        let started = std::time::Instant::now();
+        let mut tasks = Vec::new();
+        for p in 0..args.players {
+            let settings = BotSettings {
+                name: format!("operator-model-{p}"),
+                episodes: args.episodes,
+                seed: args.seed.wrapping_add(p as u64),
+                assist: !args.no_assist,
+                ..BotSettings::default()
+            };
+            let url = url.clone();
+            tasks.push(tokio::spawn(async move { play(&url, &settings).await }));
+        }
+        let mut failed = Vec::new();
+        let (mut episodes, mut dropped, mut steps) = (0, 0, 0);
+        let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
+        for (p, t) in tasks.into_iter().enumerate() {
+            match t.await {
+                Ok(Ok(r)) => {
+                    episodes += r.episodes;
+                    dropped += r.dropped_steps;
+                    steps += r.steps_received;
+                    for o in r.outcomes {
+                        *outcomes.entry(o).or_default() += 1;
+                    }
+                }
+                Ok(Err(e)) => failed.push(format!("player {p}: {e:#}")),
+                Err(e) => failed.push(format!("player {p}: {e}")),
+            }
+        }
+        println!(
+            "{} player(s), {episodes} episodes in {:.1} s: {}; {steps} steps received, {dropped} dropped",
+            args.players,
+            started.elapsed().as_secs_f64(),
+            outcomes
+                .iter()
+                .map(|(o, n)| format!("{n} {o}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        if let Some((stop, handle)) = server {
+            let _ = stop.send(());
+            if let Ok(Ok(files)) = handle.await {
+                for f in files {
+                    println!("recorded {}", f.display());
+                }
+            }
+        }
+        if !failed.is_empty() {
+            return Err(Failure::Reported(anyhow!("{}", failed.join("; "))));
+        }
+        Ok(())
+    })
+}

@@ -1,0 +1,236 @@
+//! The operator model (`playsafe bot`): a simulated player that connects to the game server
+//! over the page's WebSocket protocol (`PROTOCOL.md`) and plays like a person.
+//!
+//! Per episode it plans a route of waypoints in output space from the start to the Goal
+//! centre around the Unsafe sets (the planner's grid A*, with the widest clearance that has a
+//! path), then follows it with a velocity-tracking heuristic: an aimed velocity along the
+//! current segment (slower before corners, near the goal and near obstacles, with a pull back
+//! onto the route) turned into a stick command by the server's command law (an acceleration
+//! command with light damping for the rigid object and the point mass, a velocity command for
+//! the quadrotor).
+//!
+//! Like a person it
+//! * reacts late: each decision uses the state of `reaction` seconds before (counted in steps
+//!   of `h`), extrapolated over that age with the seen velocity;
+//! * corrects intermittently: a new command only every 0.1–0.3 s (random), held in between;
+//! * is imprecise: Gaussian noise of std `noise` on each command, clipped to the unit disk.
+//!
+//! All randomness comes from ChaCha8 generators seeded by [`BotSettings::seed`].
+
+mod pilot;
+
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context};
+use futures_util::{SinkExt, StreamExt};
+use tokio::net::TcpStream;
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::{connect_async, MaybeTlsStream, WebSocketStream};
+
+use crate::protocol::{ClientMsg, PlayerKind, ServerMsg};
+use pilot::{Pilot, Scene};
+
+/// How long the bot waits for any server message before giving up.
+pub const RECEIVE_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// How the operator model plays.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BotSettings {
+    /// Display name sent in `hello`.
+    pub name: String,
+    /// Episodes to play.
+    pub episodes: usize,
+    /// Seed of all randomness (correction intervals and command noise).
+    pub seed: u64,
+    /// Reaction delay in seconds: decisions use the state this old (default 0.2).
+    pub reaction: f64,
+    /// Standard deviation of the noise added to each command component (default 0.05).
+    pub noise: f64,
+    /// Ask for the stabilising assist (default true; always on for the quadrotor).
+    pub assist: bool,
+}
+
+impl Default for BotSettings {
+    fn default() -> Self {
+        Self {
+            name: "operator-model".into(),
+            episodes: 1,
+            seed: 0,
+            reaction: 0.2,
+            noise: 0.05,
+            assist: true,
+        }
+    }
+}
+
+/// What a [`play`] session did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BotReport {
+    /// Episodes played to their `end`.
+    pub episodes: usize,
+    /// The outcome of each episode (`goal`, `unsafe`, `timeout`, `aborted`).
+    pub outcomes: Vec<String>,
+    /// `state` messages received.
+    pub steps_received: u64,
+    /// Sum of the `steps` of every `end`.
+    pub steps_ended: u64,
+    /// Step indices `k` in `0..steps` of an episode for which no `state` arrived, summed over
+    /// the episodes.
+    pub dropped_steps: u64,
+    /// Wall-clock duration of the session.
+    pub seconds: f64,
+}
+
+type Socket = WebSocketStream<MaybeTlsStream<TcpStream>>;
+
+/// The message types of `PROTOCOL.md` the bot understands; others are skipped.
+const KNOWN_TYPES: [&str; 7] = [
+    "welcome",
+    "episode",
+    "state",
+    "end",
+    "certified",
+    "coverage",
+    "error",
+];
+
+async fn send(ws: &mut Socket, msg: &ClientMsg) -> anyhow::Result<()> {
+    let text = serde_json::to_string(msg)?;
+    ws.send(Message::text(text))
+        .await
+        .context("sending to the game server")
+}
+
+/// The next protocol message (skipping control frames and unknown message types); an error
+/// after [`RECEIVE_TIMEOUT`] of silence, on close, and on a server `error`.
+async fn receive(ws: &mut Socket) -> anyhow::Result<ServerMsg> {
+    loop {
+        let frame = tokio::time::timeout(RECEIVE_TIMEOUT, ws.next())
+            .await
+            .map_err(|_| {
+                anyhow!(
+                    "no message from the game server for {} s",
+                    RECEIVE_TIMEOUT.as_secs()
+                )
+            })?;
+        let text = match frame {
+            None => bail!("the game server closed the connection"),
+            Some(Err(e)) => return Err(e).context("receiving from the game server"),
+            Some(Ok(Message::Text(t))) => t,
+            Some(Ok(Message::Close(c))) => bail!("the game server closed the connection: {c:?}"),
+            Some(Ok(_)) => continue,
+        };
+        let value: serde_json::Value = serde_json::from_str(text.as_str())
+            .with_context(|| format!("the game server sent invalid JSON: {}", short(&text)))?;
+        let kind = value["type"].as_str().unwrap_or_default().to_string();
+        if !KNOWN_TYPES.contains(&kind.as_str()) {
+            continue;
+        }
+        let msg: ServerMsg = serde_json::from_value(value)
+            .with_context(|| format!("the game server sent a bad `{kind}`: {}", short(&text)))?;
+        if let ServerMsg::Error { message } = &msg {
+            bail!("the game server reported an error: {message}");
+        }
+        return Ok(msg);
+    }
+}
+
+/// The start of a long message, for errors.
+fn short(text: &str) -> String {
+    text.chars().take(200).collect()
+}
+
+/// Per-episode seed derived from the session seed.
+fn episode_seed(seed: u64, episode: usize) -> u64 {
+    seed ^ (episode as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+}
+
+/// Connects to the game server at `url` (e.g. `ws://127.0.0.1:8080/ws`) as an operator model
+/// and plays `settings.episodes` episodes one after the other.
+pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport> {
+    let started = Instant::now();
+    let (mut ws, _) = connect_async(url)
+        .await
+        .with_context(|| format!("connecting to the game server at {url}"))?;
+    send(
+        &mut ws,
+        &ClientMsg::Hello {
+            name: Some(settings.name.clone()),
+            kind: PlayerKind::OperatorModel,
+            assist: Some(settings.assist),
+        },
+    )
+    .await?;
+    let scene = loop {
+        if let ServerMsg::Welcome {
+            scenario,
+            h,
+            cap,
+            assist,
+            ..
+        } = receive(&mut ws).await?
+        {
+            break Scene::from_welcome(&scenario, h, cap, assist)?;
+        }
+    };
+    let mut report = BotReport::default();
+    for episode in 0..settings.episodes {
+        send(&mut ws, &ClientMsg::Start).await?;
+        let (id, x0) = loop {
+            if let ServerMsg::Episode { id, x0, .. } = receive(&mut ws).await? {
+                break (id, x0);
+            }
+        };
+        let y0 = match scene.kind {
+            pilot::PlantKind::Quadrotor => [x0.first(), x0.get(1)],
+            _ => [x0.first(), x0.get(2)],
+        };
+        let y0 = [y0[0].copied().unwrap_or(0.0), y0[1].copied().unwrap_or(0.0)];
+        let mut pilot = Pilot::new(
+            &scene,
+            y0,
+            scene.velocity(&x0),
+            settings.reaction,
+            settings.noise,
+            episode_seed(settings.seed, episode),
+        );
+        let command = pilot.first_command();
+        send(&mut ws, &ClientMsg::Input { command }).await?;
+        let mut seen: Vec<bool> = Vec::new();
+        loop {
+            match receive(&mut ws).await? {
+                ServerMsg::State { k, x, y, .. } => {
+                    report.steps_received += 1;
+                    if let Ok(i) = usize::try_from(k) {
+                        if i >= seen.len() {
+                            seen.resize(i + 1, false);
+                        }
+                        seen[i] = true;
+                    }
+                    if let Some(command) = pilot.observe(k, y, scene.velocity(&x)) {
+                        send(&mut ws, &ClientMsg::Input { command }).await?;
+                    }
+                }
+                ServerMsg::End {
+                    id: ended,
+                    outcome,
+                    steps,
+                    ..
+                } if ended == id => {
+                    let missing = (0..steps)
+                        .filter(|&k| !seen.get(k as usize).copied().unwrap_or(false))
+                        .count();
+                    report.dropped_steps += missing as u64;
+                    report.steps_ended += steps;
+                    report.outcomes.push(outcome);
+                    report.episodes += 1;
+                    break;
+                }
+                _ => {}
+            }
+        }
+    }
+    ws.close(None).await.ok();
+    report.seconds = started.elapsed().as_secs_f64();
+    Ok(report)
+}

@@ -1,0 +1,211 @@
+//! Live certification (issue 8): every finished episode is validated and gets its tube at once
+//! (the same [`Certifier`] as `playsafe certify`), and the shared cover of Init is redone, so
+//! the certificate grows while people play. `playsafe certify` on the recorded dataset
+//! reproduces the same certificate.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use playsafe_certify::format::CertSource;
+use playsafe_certify::pipeline::{assemble, domain, Certifier, Rejected, Report, Tubed};
+use playsafe_certify::{write_certificate, CertifyOptions};
+use playsafe_dataset::Episode;
+use playsafe_plants::Scenario;
+
+use crate::protocol::{CoverageMsg, EllipseMsg, ServerMsg};
+
+/// Output-tube samples sent to the page: one every this many steps.
+const TUBE_STRIDE: usize = 5;
+
+/// The shared certification state of one scenario.
+pub struct Live {
+    scenario: Scenario,
+    options: CertifyOptions,
+    tubed: Vec<Tubed>,
+    rejected: Vec<Rejected>,
+    episodes: usize,
+    report: Option<Report>,
+    cert_out: Option<PathBuf>,
+}
+
+fn ellipse_msg(e: &playsafe_coverage::Ellipse) -> EllipseMsg {
+    EllipseMsg {
+        center: e.center,
+        m: e.m,
+    }
+}
+
+impl Live {
+    /// An empty state; the certificate is rewritten to `cert_out` after each certification.
+    pub fn new(scenario: Scenario, cert_out: Option<PathBuf>) -> Self {
+        Self {
+            scenario,
+            options: CertifyOptions::default(),
+            tubed: Vec::new(),
+            rejected: Vec::new(),
+            episodes: 0,
+            report: None,
+            cert_out,
+        }
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Certifies one finished episode (recorded in `source.file`) and redoes the cover.
+    /// Returns the `certified` message and the new coverage.
+    pub fn add(
+        &mut self,
+        player: u64,
+        episode: &Episode,
+        source: CertSource,
+    ) -> (ServerMsg, CoverageMsg) {
+        self.episodes += 1;
+        let id = episode.id();
+        let certifier = match Certifier::new(&self.scenario, &self.options) {
+            Ok(c) => c,
+            Err(e) => return (rejected(id, player, e.to_string()), self.coverage()),
+        };
+        let msg = match certifier.tube(episode, source) {
+            Ok(t) => {
+                let msg = certified(id, player, &t, self.scenario.h);
+                self.tubed.push(t);
+                let started = Instant::now();
+                match assemble(
+                    &self.scenario,
+                    self.tubed.clone(),
+                    self.rejected.clone(),
+                    self.episodes,
+                    &self.options,
+                    started,
+                ) {
+                    Ok(report) => {
+                        if let Some(path) = &self.cert_out {
+                            // Best effort: the dataset is the record; the certificate can be
+                            // regenerated from it with `playsafe certify`.
+                            let _ = write_certificate(&report.certificate, path);
+                        }
+                        self.report = Some(report);
+                    }
+                    Err(e) => eprintln!("live cover failed: {e}"),
+                }
+                msg
+            }
+            Err(r) => {
+                let msg = rejected(id, player, r.reason.clone());
+                self.rejected.push(r);
+                msg
+            }
+        };
+        (msg, self.coverage())
+    }
+
+    /// The shared coverage state.
+    pub fn coverage(&self) -> CoverageMsg {
+        let (fraction, complete, ellipses, next) = match &self.report {
+            Some(r) => (
+                r.proof.covered_fraction,
+                r.proof.complete,
+                r.certificate
+                    .trajectories
+                    .iter()
+                    .map(|t| EllipseMsg {
+                        center: [t.ellipse.center[0], t.ellipse.center[1]],
+                        m: [
+                            [t.ellipse.m[0][0], t.ellipse.m[0][1]],
+                            [t.ellipse.m[1][0], t.ellipse.m[1][1]],
+                        ],
+                    })
+                    .collect(),
+                r.suggestion,
+            ),
+            None => (0.0, false, Vec::new(), Some(self.center())),
+        };
+        CoverageMsg {
+            fraction,
+            complete,
+            valid_episodes: self.tubed.len(),
+            episodes: self.episodes,
+            largest_radius: self
+                .tubed
+                .iter()
+                .map(|t| t.tube.tau.sqrt() * t.r0)
+                .fold(0.0, f64::max),
+            ellipses,
+            next,
+        }
+    }
+
+    fn center(&self) -> [f64; 2] {
+        let c = self.scenario.init.center();
+        [c[0], c[1]]
+    }
+
+    /// The next Init offset to play from: the centre of the largest uncovered region, or, once
+    /// Init is covered, `fallback` (e.g. a random point of Init).
+    pub fn next_offset(&self, fallback: impl FnOnce() -> Vec<f64>) -> Vec<f64> {
+        match &self.report {
+            None => self.center().to_vec(),
+            Some(r) => match r.suggestion {
+                Some(d) if self.scenario.init.contains(&d) => d.to_vec(),
+                _ => fallback(),
+            },
+        }
+    }
+
+    /// The current certificate, if any tube exists.
+    pub fn report(&self) -> Option<&Report> {
+        self.report.as_ref()
+    }
+
+    /// Whether the scenario can be certified live (2-D Init).
+    pub fn supported(&self) -> Result<(), String> {
+        domain(&self.scenario)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
+    }
+}
+
+fn rejected(id: u64, player: u64, reason: String) -> ServerMsg {
+    ServerMsg::Certified {
+        id,
+        player,
+        valid: false,
+        reason: Some(reason),
+        radius: 0.0,
+        alpha: 0.0,
+        tube: Vec::new(),
+        ellipse: None,
+    }
+}
+
+fn certified(id: u64, player: u64, t: &Tubed, h: f64) -> ServerMsg {
+    let nominal = &t.candidate.nominal;
+    let tube = (0..=t.goal_step)
+        .step_by(TUBE_STRIDE)
+        .chain(std::iter::once(t.goal_step))
+        .map(|k| {
+            let q = &nominal.q[k];
+            let r = t.r0 * (-t.tube.alpha * k as f64 * h).exp() * t.tube.sigma_y;
+            // The output is C q: (q0, q2) for the 4-state cores, (q0, q1) for the quadrotor.
+            let (x, y) = if q.len() == 8 {
+                (q[0], q[1])
+            } else {
+                (q[0], q[2])
+            };
+            [x, y, r]
+        })
+        .collect();
+    ServerMsg::Certified {
+        id,
+        player,
+        valid: true,
+        reason: None,
+        radius: t.tube.tau.sqrt() * t.r0,
+        alpha: t.tube.alpha,
+        tube,
+        ellipse: Some(ellipse_msg(&t.ellipse)),
+    }
+}

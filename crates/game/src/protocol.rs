@@ -1,0 +1,219 @@
+//! The WebSocket messages of `PROTOCOL.md` (one JSON text frame each, tagged by `"type"`).
+
+use serde::{Deserialize, Serialize};
+
+/// Largest client frame accepted (bytes); larger ones close the connection.
+pub const MAX_CLIENT_FRAME: usize = 4096;
+
+/// Who a player is: the source kind recorded with its episodes (DESIGN.md §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlayerKind {
+    /// A person at the page.
+    Human,
+    /// The simulated player `playsafe bot`.
+    OperatorModel,
+}
+
+/// A message from a client.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum ClientMsg {
+    /// The first message.
+    Hello {
+        /// Display name (≤ 64 characters).
+        #[serde(default)]
+        name: Option<String>,
+        /// Source kind of the player's episodes.
+        kind: PlayerKind,
+        /// Stabilising feedback in the loop (default on; always on for the quadrotor).
+        #[serde(default)]
+        assist: Option<bool>,
+    },
+    /// Ask for the next episode.
+    Start,
+    /// The commanded direction and magnitude (unit disk).
+    Input {
+        /// `[cx, cy]`.
+        command: [f64; 2],
+    },
+    /// End the running episode.
+    Abort,
+}
+
+/// A covered ellipse `{d : (d − center)ᵀ m (d − center) ≤ 1}` of Init offsets.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EllipseMsg {
+    /// Centre (the nominal's Init offset).
+    pub center: [f64; 2],
+    /// The 2×2 matrix.
+    pub m: [[f64; 2]; 2],
+}
+
+/// The shared coverage state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CoverageMsg {
+    /// Certified covered fraction of Init (a lower bound).
+    pub fraction: f64,
+    /// Init fully covered.
+    pub complete: bool,
+    /// Certified episodes so far.
+    pub valid_episodes: usize,
+    /// Episodes played so far (all players).
+    pub episodes: usize,
+    /// Largest covered-disk radius of one tube.
+    pub largest_radius: f64,
+    /// The ellipses used by the cover.
+    pub ellipses: Vec<EllipseMsg>,
+    /// The next suggested Init offset (absent when complete).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub next: Option<[f64; 2]>,
+}
+
+/// A message from the server.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "kebab-case")]
+pub enum ServerMsg {
+    /// The answer to `hello`.
+    Welcome {
+        /// This player's id.
+        player: u64,
+        /// The certificate's scenario object.
+        scenario: serde_json::Value,
+        /// Step `h` in seconds.
+        h: f64,
+        /// Simulation rate.
+        rate_hz: f64,
+        /// The human command's cap, a fraction of the input bound.
+        cap: f64,
+        /// Whether the assist is on.
+        assist: bool,
+        /// The coverage so far.
+        coverage: CoverageMsg,
+    },
+    /// A new episode.
+    Episode {
+        /// Episode id (unique per server run and dataset).
+        id: u64,
+        /// Init offset.
+        offset: Vec<f64>,
+        /// Initial plant state.
+        x0: Vec<f64>,
+        /// Seconds before the first step.
+        countdown: f64,
+    },
+    /// After every simulated step.
+    State {
+        /// Step index.
+        k: u64,
+        /// Time.
+        t: f64,
+        /// Plant state.
+        x: Vec<f64>,
+        /// Output.
+        y: [f64; 2],
+        /// Plant input on the step just simulated.
+        u: Vec<f64>,
+        /// The player's command in force.
+        command: [f64; 2],
+    },
+    /// The episode ended and was recorded.
+    End {
+        /// Episode id.
+        id: u64,
+        /// `goal`, `unsafe`, `timeout` or `aborted`.
+        outcome: String,
+        /// Steps simulated.
+        steps: u64,
+        /// Duration.
+        t: f64,
+        /// The dataset file it was recorded in.
+        file: String,
+    },
+    /// Live certification of a finished episode.
+    Certified {
+        /// Episode id.
+        id: u64,
+        /// The player who played it.
+        player: u64,
+        /// Whether it got a tube.
+        valid: bool,
+        /// The first reason it did not.
+        reason: Option<String>,
+        /// Radius of the disk of offsets its tube covers.
+        radius: f64,
+        /// Its decay rate.
+        alpha: f64,
+        /// `[x, y, r]`: nominal output and output-tube radius every few steps.
+        tube: Vec<[f64; 3]>,
+        /// Its covered ellipse.
+        ellipse: Option<EllipseMsg>,
+    },
+    /// The shared coverage state changed.
+    Coverage(CoverageMsg),
+    /// Sent before closing a connection for a bad message.
+    Error {
+        /// What was wrong.
+        message: String,
+    },
+}
+
+/// Parses a client text frame; the error is the message sent back before closing.
+pub fn parse_client(text: &str) -> Result<ClientMsg, String> {
+    if text.len() > MAX_CLIENT_FRAME {
+        return Err(format!(
+            "frame of {} bytes exceeds {MAX_CLIENT_FRAME}",
+            text.len()
+        ));
+    }
+    let msg: ClientMsg = serde_json::from_str(text).map_err(|e| format!("bad message: {e}"))?;
+    match &msg {
+        ClientMsg::Input { command } if !command.iter().all(|c| c.is_finite()) => {
+            Err("input: command must be finite".into())
+        }
+        ClientMsg::Hello { name: Some(n), .. } if n.chars().count() > 64 => {
+            Err("hello: name longer than 64 characters".into())
+        }
+        _ => Ok(msg),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_parse_and_bad_ones_are_rejected() {
+        assert_eq!(
+            parse_client(r#"{"type":"hello","name":"a","kind":"human"}"#).unwrap(),
+            ClientMsg::Hello {
+                name: Some("a".into()),
+                kind: PlayerKind::Human,
+                assist: None
+            }
+        );
+        assert_eq!(
+            parse_client(r#"{"type":"input","command":[0.5,-1]}"#).unwrap(),
+            ClientMsg::Input {
+                command: [0.5, -1.0]
+            }
+        );
+        assert!(parse_client(r#"{"type":"input","command":[1e999,0]}"#).is_err());
+        assert!(parse_client(r#"{"type":"input","command":[0]}"#).is_err());
+        assert!(parse_client(r#"{"type":"fly"}"#).is_err());
+        assert!(parse_client(r#"{"type":"input","command":[0,0],"x":1}"#).is_err());
+        assert!(parse_client(&"x".repeat(5000))
+            .unwrap_err()
+            .contains("exceeds"));
+        let long = format!(
+            r#"{{"type":"hello","name":"{}","kind":"human"}}"#,
+            "n".repeat(65)
+        );
+        assert!(parse_client(&long).is_err());
+        let s = serde_json::to_string(&ServerMsg::Error {
+            message: "x".into(),
+        })
+        .unwrap();
+        assert_eq!(s, r#"{"type":"error","message":"x"}"#);
+    }
+}

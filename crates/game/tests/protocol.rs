@@ -1,0 +1,281 @@
+//! The game's WebSocket protocol end to end, with a Rust client against an in-process server on
+//! loopback: the episode flow, recording, live certification, and bad messages closing only
+//! their own connection.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use futures_util::{SinkExt, StreamExt};
+use playsafe_game::protocol::ServerMsg;
+use playsafe_game::{serve, Game, GameConfig};
+use playsafe_plants::Scenario;
+use serde_json::json;
+use tokio_tungstenite::tungstenite::Message;
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::resolve(
+        name,
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets"),
+    )
+    .unwrap()
+}
+
+struct Server {
+    url: String,
+    stop: tokio::sync::oneshot::Sender<()>,
+    handle: tokio::task::JoinHandle<std::io::Result<Vec<PathBuf>>>,
+}
+
+async fn start(dir: &Path, name: &str, speed: f64) -> Server {
+    let cfg = GameConfig {
+        scenario: scenario(name),
+        dataset_dir: dir.to_path_buf(),
+        cert_out: Some(dir.join("live.cert.json")),
+        speed,
+        cap: 0.6,
+        countdown: 0.0,
+    };
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("ws://{}/ws", listener.local_addr().unwrap());
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let handle = tokio::spawn(serve(listener, Game::new(cfg), async {
+        let _ = rx.await;
+    }));
+    Server { url, stop, handle }
+}
+
+async fn connect(url: &str) -> Ws {
+    tokio_tungstenite::connect_async(url).await.unwrap().0
+}
+
+async fn send(ws: &mut Ws, v: serde_json::Value) {
+    ws.send(Message::Text(v.to_string().into())).await.unwrap();
+}
+
+/// The next server message other than broadcasts (certified/coverage are returned too when
+/// `all`), within 20 s.
+async fn next(ws: &mut Ws) -> Option<ServerMsg> {
+    loop {
+        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
+            .await
+            .expect("server silent for 20 s")?;
+        match m {
+            Ok(Message::Text(t)) => return Some(serde_json::from_str(&t).unwrap()),
+            Ok(Message::Close(_)) | Err(_) => return None,
+            Ok(_) => continue,
+        }
+    }
+}
+
+async fn hello(ws: &mut Ws, kind: &str) -> u64 {
+    send(ws, json!({"type": "hello", "name": "tester", "kind": kind})).await;
+    match next(ws).await {
+        Some(ServerMsg::Welcome { player, h, .. }) => {
+            assert_eq!(h, 0.02);
+            player
+        }
+        m => panic!("expected welcome, got {m:?}"),
+    }
+}
+
+/// Plays one episode with a steering law `command(y, x)`; returns (outcome, steps, states seen).
+async fn play_one(ws: &mut Ws, command: impl Fn(&[f64]) -> [f64; 2]) -> (String, u64, u64, String) {
+    send(ws, json!({"type": "start"})).await;
+    let mut states = 0;
+    let mut last_k = 0;
+    loop {
+        match next(ws).await.expect("connection open") {
+            ServerMsg::Episode { .. } => {}
+            ServerMsg::State { k, x, .. } => {
+                assert_eq!(k, last_k + 1, "no dropped steps");
+                last_k = k;
+                states += 1;
+                let c = command(&x);
+                send(ws, json!({"type": "input", "command": c})).await;
+            }
+            ServerMsg::End {
+                outcome,
+                steps,
+                file,
+                ..
+            } => return (outcome, steps, states, file),
+            ServerMsg::Certified { .. } | ServerMsg::Coverage(_) => {}
+            m => panic!("unexpected {m:?}"),
+        }
+    }
+}
+
+/// Steers the assisted rigid object to the goal (2, 0): a velocity-tracking command.
+fn to_goal(x: &[f64]) -> [f64; 2] {
+    let v_des = [(2.0 - x[0]).clamp(-0.5, 0.5), (0.0 - x[2]).clamp(-0.5, 0.5)];
+    [2.0 * (v_des[0] - x[1]), 2.0 * (v_des[1] - x[3])]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_episode_is_played_recorded_and_certified_live() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(dir.path(), "rigid-object", 50.0).await;
+    let mut ws = connect(&server.url).await;
+    let player = hello(&mut ws, "human").await;
+    let (outcome, steps, states, file) = play_one(&mut ws, to_goal).await;
+    assert_eq!(outcome, "goal");
+    assert_eq!(steps, states, "a state message for every step");
+    assert!(file.contains("/human/"), "{file}");
+    // The live certification arrives as a broadcast.
+    let mut certified = None;
+    let mut coverage = None;
+    while coverage.is_none() {
+        match next(&mut ws).await.unwrap() {
+            ServerMsg::Certified {
+                valid,
+                player: p,
+                reason,
+                radius,
+                ..
+            } => {
+                assert_eq!(p, player);
+                assert!(valid, "{reason:?}");
+                certified = Some(radius);
+            }
+            ServerMsg::Coverage(c) => coverage = Some(c),
+            _ => {}
+        }
+    }
+    let cov = coverage.unwrap();
+    assert!(certified.unwrap() > 0.0);
+    assert_eq!((cov.valid_episodes, cov.episodes), (1, 1));
+    assert!(cov.fraction > 0.0);
+    // A second episode, aborted mid-way, is recorded too.
+    send(&mut ws, json!({"type": "start"})).await;
+    loop {
+        if let Some(ServerMsg::State { k: 10, .. }) = next(&mut ws).await {
+            send(&mut ws, json!({"type": "abort"})).await;
+            break;
+        }
+    }
+    loop {
+        if let Some(ServerMsg::End { outcome, .. }) = next(&mut ws).await {
+            assert_eq!(outcome, "aborted");
+            break;
+        }
+    }
+    drop(ws);
+    let _ = server.stop.send(());
+    let files = server.handle.await.unwrap().unwrap();
+    assert_eq!(files.len(), 1);
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), 2);
+    assert_eq!(
+        ds.episodes[0].start.source,
+        playsafe_dataset::SourceKind::Human
+    );
+    assert_eq!(ds.episodes[0].start.source_name, "tester");
+    // `playsafe certify` on the recording reproduces the live certificate's trajectory.
+    let live = playsafe_certify::read_certificate(&dir.path().join("live.cert.json")).unwrap();
+    let fresh = playsafe_certify::certify(
+        &scenario("rigid-object"),
+        &files,
+        &playsafe_certify::CertifyOptions::default(),
+    )
+    .unwrap()
+    .certificate;
+    assert_eq!(live.trajectories.len(), 1);
+    assert_eq!(fresh.trajectories.len(), 1);
+    let (a, b) = (&live.trajectories[0], &fresh.trajectories[0]);
+    assert_eq!(
+        (a.q.clone(), a.omega.clone(), a.goal_step),
+        (b.q.clone(), b.omega.clone(), b.goal_step)
+    );
+    assert_eq!(
+        (a.k.clone(), a.p.clone(), a.alpha, a.r0),
+        (b.k.clone(), b.p.clone(), b.alpha, b.r0)
+    );
+    assert_eq!(live.coverage, fresh.coverage);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_messages_close_only_their_connection() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(dir.path(), "rigid-object", 20.0).await;
+    // A player in an episode keeps receiving states while others misbehave.
+    let mut good = connect(&server.url).await;
+    hello(&mut good, "human").await;
+    send(&mut good, json!({"type": "start"})).await;
+
+    let cases: Vec<(Message, u16)> = vec![
+        (Message::Text("not json".into()), 1008),
+        (
+            Message::Text(json!({"type": "fly"}).to_string().into()),
+            1008,
+        ),
+        (
+            Message::Text(
+                json!({"type": "input", "command": [1, 2, 3]})
+                    .to_string()
+                    .into(),
+            ),
+            1008,
+        ),
+        (Message::Text("x".repeat(5000).into()), 1009),
+        (Message::Binary(vec![1, 2, 3].into()), 1003),
+        (
+            Message::Text(json!({"type": "hello", "kind": "human"}).to_string().into()),
+            1008,
+        ),
+    ];
+    for (i, (msg, code)) in cases.into_iter().enumerate() {
+        let mut bad = connect(&server.url).await;
+        // (The last case is a second hello after the first.)
+        hello(&mut bad, "human").await;
+        bad.send(msg).await.unwrap();
+        let mut got = None;
+        while let Some(m) = tokio::time::timeout(Duration::from_secs(10), bad.next())
+            .await
+            .unwrap()
+        {
+            match m {
+                Ok(Message::Close(Some(f))) => {
+                    got = Some(u16::from(f.code));
+                    break;
+                }
+                Ok(Message::Close(None)) | Err(_) => break,
+                _ => {}
+            }
+        }
+        assert_eq!(got, Some(code), "case {i}");
+    }
+    // A frame far beyond the limit is cut by the WebSocket layer: the connection ends.
+    let mut huge = connect(&server.url).await;
+    hello(&mut huge, "human").await;
+    let _ = huge.send(Message::Text("y".repeat(1 << 20).into())).await;
+    let ended = tokio::time::timeout(Duration::from_secs(10), async {
+        loop {
+            match huge.next().await {
+                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return true,
+                _ => {}
+            }
+        }
+    })
+    .await
+    .unwrap();
+    assert!(ended);
+    // The good player's episode went on to its end, and the next one plays.
+    loop {
+        if let Some(ServerMsg::End { .. }) = next(&mut good).await {
+            break;
+        }
+    }
+    send(&mut good, json!({"type": "start"})).await;
+    let mut seen = 0;
+    while seen < 20 {
+        if let Some(ServerMsg::State { .. }) = next(&mut good).await {
+            seen += 1;
+        }
+    }
+    drop(good);
+    let _ = server.stop.send(());
+    server.handle.await.unwrap().unwrap();
+}

@@ -1,0 +1,200 @@
+//! `playsafe play` as a process (issue 8): the printed URL serves the page and the game; a
+//! server killed with SIGKILL mid-episode loses at most that episode and leaves its dataset
+//! readable (with `--recover`); a restarted server records into a new file; Ctrl-C (SIGINT)
+//! finishes the files.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use tokio_tungstenite::tungstenite::Message;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+/// Starts `playsafe play` on an ephemeral loopback port; returns the child and its address.
+fn spawn_server(dataset: &Path) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args([
+            "play",
+            "--scenario",
+            "rigid-object",
+            "--bind",
+            "127.0.0.1:0",
+            "--speed",
+            "25",
+            "--countdown",
+            "0",
+            "--dataset",
+        ])
+        .arg(dataset)
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    out.read_line(&mut line).unwrap();
+    // Keep draining stdout: a closed pipe would kill the server at its next line.
+    std::thread::spawn(move || {
+        let mut sink = String::new();
+        while out.read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {
+            sink.clear();
+        }
+    });
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|s| s.split('/').next())
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .to_string();
+    (child, addr)
+}
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+async fn next(ws: &mut Ws) -> Value {
+    loop {
+        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
+            .await
+            .expect("server silent")
+            .expect("open")
+            .expect("frame");
+        if let Message::Text(t) = m {
+            return serde_json::from_str(&t).unwrap();
+        }
+    }
+}
+
+async fn send(ws: &mut Ws, v: Value) {
+    ws.send(Message::Text(v.to_string().into())).await.unwrap();
+}
+
+/// Plays until `stop_after` states of the episode, or to its end (`None`); steers to the goal.
+async fn play(ws: &mut Ws, stop_after: Option<u64>) -> Option<String> {
+    send(ws, json!({"type": "start"})).await;
+    loop {
+        let m = next(ws).await;
+        match m["type"].as_str() {
+            Some("state") => {
+                let x: Vec<f64> = serde_json::from_value(m["x"].clone()).unwrap();
+                let v_des = [(2.0 - x[0]).clamp(-0.5, 0.5), (0.0 - x[2]).clamp(-0.5, 0.5)];
+                let c = [2.0 * (v_des[0] - x[1]), 2.0 * (v_des[1] - x[3])];
+                send(ws, json!({"type": "input", "command": c})).await;
+                if stop_after.is_some_and(|n| m["k"].as_u64() == Some(n)) {
+                    return None;
+                }
+            }
+            Some("end") => return m["outcome"].as_str().map(str::to_string),
+            _ => {}
+        }
+    }
+}
+
+fn mcaps(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|r| r.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+#[test]
+fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
+    let dir = tempfile::tempdir().unwrap();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (mut child, addr) = spawn_server(dir.path());
+    rt.block_on(async {
+        // The page.
+        let page = tokio::task::spawn_blocking({
+            let addr = addr.clone();
+            move || {
+                use std::io::{Read, Write};
+                let mut s = std::net::TcpStream::connect(&addr).unwrap();
+                write!(
+                    s,
+                    "GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+                )
+                .unwrap();
+                let mut body = String::new();
+                s.read_to_string(&mut body).unwrap();
+                body
+            }
+        })
+        .await
+        .unwrap();
+        assert!(
+            page.starts_with("HTTP/1.1 200"),
+            "{}",
+            &page[..page.len().min(200)]
+        );
+        assert!(page.contains("<canvas"), "the page draws on a canvas");
+
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+            .await
+            .unwrap();
+        send(
+            &mut ws,
+            json!({"type": "hello", "name": "crash-test", "kind": "human"}),
+        )
+        .await;
+        assert_eq!(next(&mut ws).await["type"], "welcome");
+        assert_eq!(play(&mut ws, None).await.as_deref(), Some("goal"));
+        // Mid-way through the second episode the server is killed.
+        play(&mut ws, Some(30)).await;
+    });
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let human = dir.path().join("human");
+    let files = mcaps(&human);
+    assert_eq!(files.len(), 1);
+    let strict = playsafe_dataset::read_file(&files[0]);
+    assert!(strict.is_err(), "no footer after SIGKILL");
+    let recovered = playsafe_dataset::read_file_with(
+        &files[0],
+        &playsafe_dataset::ReadOptions { recover: true },
+    )
+    .unwrap();
+    assert_eq!(
+        recovered.episodes.len(),
+        1,
+        "only the running episode is lost"
+    );
+    assert_eq!(recovered.episodes[0].start.source_name, "crash-test");
+
+    // A restarted server records into a new file; SIGINT finishes it.
+    let (mut child, addr) = spawn_server(dir.path());
+    rt.block_on(async {
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+            .await
+            .unwrap();
+        send(&mut ws, json!({"type": "hello", "kind": "human"})).await;
+        next(&mut ws).await;
+        assert_eq!(play(&mut ws, None).await.as_deref(), Some("goal"));
+        ws.close(None).await.unwrap();
+    });
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let status = child.wait().unwrap();
+    assert!(status.success(), "{status:?}");
+    let files = mcaps(&human);
+    assert_eq!(files.len(), 2);
+    let finished: Vec<_> = files
+        .iter()
+        .filter_map(|f| playsafe_dataset::read_file(f).ok())
+        .collect();
+    assert_eq!(finished.len(), 1, "the second file was finished on SIGINT");
+    assert_eq!(finished[0].episodes.len(), 1);
+}
