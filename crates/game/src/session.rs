@@ -271,8 +271,13 @@ impl Session {
         ) {
             Ok(run) => {
                 let mut e = episode(&self.scenario, &run, id, &self.d, who);
+                let at_t_max =
+                    self.omegas.len() as f64 * self.scenario.h >= self.scenario.t_max - 1e-9;
                 if aborted {
                     e.end.outcome = playsafe_dataset::Outcome::Aborted;
+                } else if e.end.outcome == playsafe_dataset::Outcome::Aborted && at_t_max {
+                    // The inputs ran out at T_max outside Goal: that is a timeout.
+                    e.end.outcome = playsafe_dataset::Outcome::Timeout;
                 }
                 e
             }
@@ -352,5 +357,10 @@ mod tests {
         let e = sess.record(1, SourceKind::OperatorModel, "bot", true);
         assert_eq!(e.end.outcome, playsafe_dataset::Outcome::Aborted);
         assert_eq!(e.start.source, SourceKind::OperatorModel);
+        // Hovering in place until T_max is a timeout.
+        let mut sess = Session::new(&s, &[0.0, 0.0], true, 0.6);
+        while sess.step([0.0, 0.0]).ending.is_none() {}
+        let e = sess.record(2, SourceKind::Human, "t", false);
+        assert_eq!(e.end.outcome, playsafe_dataset::Outcome::Timeout);
     }
 }
