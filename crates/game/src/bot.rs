@@ -74,7 +74,7 @@ pub struct BotReport {
     pub steps_received: u64,
     /// Sum of the `steps` of every `end`.
     pub steps_ended: u64,
-    /// Step indices `k` in `0..steps` of an episode for which no `state` arrived, summed over
+    /// Step indices `k` in `1..=steps` of an episode for which no `state` arrived, summed over
     /// the episodes.
     pub dropped_steps: u64,
     /// Wall-clock duration of the session.
@@ -217,7 +217,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                     steps,
                     ..
                 } if ended == id => {
-                    let missing = (0..steps)
+                    let missing = (1..=steps)
                         .filter(|&k| !seen.get(k as usize).copied().unwrap_or(false))
                         .count();
                     report.dropped_steps += missing as u64;
