@@ -9,11 +9,13 @@
 //!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
 //! * [`format`]: the certificate format `playsafe-cert/1`;
 //! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
+//! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the
 //!   quadrotor).
 
 pub mod closed_loop;
+pub mod compare;
 pub mod controller;
 pub mod format;
 pub mod pipeline;

@@ -4,6 +4,7 @@
 //! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
 
 mod certify_cmd;
+mod compare_cmd;
 mod dataset_cmd;
 mod import_cmd;
 mod plan_cmd;
@@ -87,6 +88,11 @@ enum Command {
     /// bound. The certificate is first re-checked (with its datasets' SHA-256). Exit code 1 if
     /// any run violates the scenario (without --disturbance/--noise).
     Validate(validate_cmd::ValidateArgs),
+    /// Compare how well trajectories from different sources (people, the operator model, the
+    /// planner, external tools) cover Init: each dataset file or folder is certified alone;
+    /// per source the valid fraction, covered radii, α, the coverage curve and the number of
+    /// trajectories needed for full coverage.
+    Compare(compare_cmd::CompareArgs),
     /// Serve the game: people steer the plant in a browser (open the printed URL), every
     /// episode is recorded (source `human`) and certified live; the page shows the tubes and
     /// the coverage of Init growing. Loopback only unless --bind says otherwise.
@@ -226,6 +232,7 @@ fn main() -> ExitCode {
         Command::Certify(args) => certify_cmd::run(args, &datasets),
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
         Command::Validate(args) => validate_cmd::run(args, &datasets),
+        Command::Compare(args) => compare_cmd::run(args, &datasets),
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),
         Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),

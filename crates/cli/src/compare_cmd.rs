@@ -1,0 +1,114 @@
+//! `playsafe compare`: how well trajectories from different sources cover Init (issue 9).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::anyhow;
+use playsafe_certify::compare::{compare_source, SourceStats};
+use playsafe_certify::CertifyOptions;
+use playsafe_plants::Scenario;
+
+use crate::dataset_cmd::expand;
+use crate::Failure;
+
+/// Arguments of `playsafe compare`.
+#[derive(clap::Args)]
+pub struct CompareArgs {
+    /// The scenario.
+    #[arg(long)]
+    scenario: String,
+    /// One dataset file or folder per source (e.g. datasets/S/planner datasets/S/operator-model).
+    #[arg(required = true, value_name = "DATASET")]
+    sources: Vec<PathBuf>,
+    /// Print JSON instead of the table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Compares each source of `paths` on `scenario`.
+pub fn stats(
+    s: &Scenario,
+    paths: &[PathBuf],
+    options: &CertifyOptions,
+) -> Result<Vec<SourceStats>, Failure> {
+    paths
+        .iter()
+        .map(|p| {
+            let files = expand(std::slice::from_ref(p))?;
+            if files.is_empty() {
+                return Err(Failure::Input(anyhow!(
+                    "{}: no .mcap dataset files",
+                    p.display()
+                )));
+            }
+            compare_source(s, &files, options).map_err(|e| Failure::Input(e.into()))
+        })
+        .collect()
+}
+
+fn curve_text(curve: &[f64]) -> String {
+    let shown: Vec<String> = curve
+        .iter()
+        .take(6)
+        .map(|f| format!("{:.0}%", 100.0 * f))
+        .collect();
+    let more = if curve.len() > 6 { ", …" } else { "" };
+    if shown.is_empty() {
+        "-".into()
+    } else {
+        format!("{}{more}", shown.join(", "))
+    }
+}
+
+/// The comparison as a plain-text table.
+pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
+    let mut out = format!(
+        "{}: {} source(s)\n{:<44} {:>8} {:>6} {:>24} {:>8} {:>7}  {:<28} {:>7}\n",
+        s.name,
+        stats.len(),
+        "source",
+        "episodes",
+        "valid",
+        "radius median [min–max]",
+        "α med.",
+        "needed",
+        "coverage after 1, 2, … tubes",
+        "time"
+    );
+    for st in stats {
+        let q = |v: &[f64], p: f64| SourceStats::quantile(v, p);
+        let radius = match (q(&st.radii, 0.5), st.radii.first(), st.radii.last()) {
+            (Some(m), Some(lo), Some(hi)) => format!("{m:.4} [{lo:.3}–{hi:.3}]"),
+            _ => "-".into(),
+        };
+        let alpha = q(&st.alphas, 0.5).map_or("-".into(), |a| format!("{a:.3}"));
+        let label: String = st.label.chars().take(44).collect();
+        out += &format!(
+            "{:<44} {:>8} {:>5.0}% {:>24} {:>8} {:>7}  {:<28} {:>6.1}s\n",
+            label,
+            st.episodes,
+            100.0 * st.valid_fraction(),
+            radius,
+            alpha,
+            st.needed.map_or("-".into(), |n| n.to_string()),
+            curve_text(&st.curve),
+            st.seconds
+        );
+    }
+    out
+}
+
+/// Runs `playsafe compare`.
+pub fn run(args: CompareArgs, datasets: &Path) -> Result<(), Failure> {
+    let s = Scenario::resolve(&args.scenario, datasets)?;
+    let stats = stats(&s, &args.sources, &CertifyOptions::default())?;
+    if args.json {
+        let v = serde_json::json!({"scenario": s.name, "sources": stats});
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| anyhow!("{e}"))?
+        );
+    } else {
+        print!("{}", table(&s, &stats));
+    }
+    Ok(())
+}
