@@ -4,7 +4,7 @@
 CARGO ?= cargo
 PLAYSAFE := target/release/playsafe
 
-.PHONY: demo test deps lint datasets
+.PHONY: demo test deps lint datasets operator-model
 
 deps:
 	@bash scripts/install-deps.sh
@@ -41,4 +41,18 @@ datasets:
 	@for s in $(SCENARIOS); do \
 	  echo "$(PLAYSAFE) plan --scenario $$s --grid 3 --force --out datasets/$$s/planner/$$s.mcap"; \
 	  $(PLAYSAFE) plan --scenario $$s --grid 3 --force --out datasets/$$s/planner/$$s.mcap || exit 1; \
+	done
+
+## Regenerates the operator-model datasets: one simulated player (playsafe bot) plays
+## OPERATOR_EPISODES episodes of every scenario through the game server at 20× real time.
+## The player reacts to wall-clock message timing, so the files differ from run to run.
+OPERATOR_EPISODES ?= 8
+operator-model:
+	$(CARGO) build --release --locked -p playsafe-cli
+	@for s in $(SCENARIOS); do \
+	  tmp=$$(mktemp -d); \
+	  $(PLAYSAFE) bot --serve --scenario $$s --episodes $(OPERATOR_EPISODES) --speed 20 --seed 1 --dataset $$tmp || exit 1; \
+	  mkdir -p datasets/$$s/operator-model; \
+	  mv $$tmp/operator-model/*.mcap datasets/$$s/operator-model/operator-model.mcap; \
+	  rm -rf $$tmp; \
 	done

@@ -4,20 +4,28 @@
 //! Per episode it plans a route of waypoints in output space from the start to the Goal
 //! centre around the Unsafe sets (the planner's grid A*, with the widest clearance that has a
 //! path), then follows it with a velocity-tracking heuristic: an aimed velocity along the
-//! current segment (slower before corners, near the goal and near obstacles, with a pull back
-//! onto the route) turned into a stick command by the server's command law (an acceleration
+//! current segment (slower before corners, near obstacles and towards the goal, where it comes
+//! to rest, since the server wants the output to stay in Goal for a while) with a pull back
+//! onto the route, turned into a stick command by the server's command law (an acceleration
 //! command with light damping for the rigid object and the point mass, a velocity command for
 //! the quadrotor).
 //!
 //! Like a person it
 //! * reacts late: each decision uses the state of `reaction` seconds before (counted in steps
-//!   of `h`), extrapolated over that age with the seen velocity;
+//!   of `h`), which it extrapolates to the present with an internal model of the command law
+//!   and the commands in force since (each `state` reports its own, so late commands are
+//!   accounted for), and steers from where that model says it will be a moment later (0.3 s;
+//!   0.8 s for the quadrotor's slow velocity tracking);
 //! * corrects intermittently: a new command only every 0.1–0.3 s (random), held in between;
 //! * is imprecise: Gaussian noise of std `noise` on each command, clipped to the unit disk.
 //!
 //! All randomness comes from ChaCha8 generators seeded by [`BotSettings::seed`].
 
 mod pilot;
+mod route;
+mod scene;
+#[cfg(test)]
+mod tests;
 
 use std::time::{Duration, Instant};
 
@@ -28,7 +36,8 @@ use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{connect_async, MaybeTlsStream, WebSocketStream};
 
 use crate::protocol::{ClientMsg, PlayerKind, ServerMsg};
-use pilot::{Pilot, Scene};
+use pilot::Pilot;
+use scene::{PlantKind, Scene};
 
 /// How long the bot waits for any server message before giving up.
 pub const RECEIVE_TIMEOUT: Duration = Duration::from_secs(30);
@@ -152,6 +161,10 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
     let (mut ws, _) = connect_async(url)
         .await
         .with_context(|| format!("connecting to the game server at {url}"))?;
+    // Commands are tiny frames that must not wait for the previous one's ACK (Nagle).
+    if let MaybeTlsStream::Plain(tcp) = ws.get_ref() {
+        tcp.set_nodelay(true).ok();
+    }
     send(
         &mut ws,
         &ClientMsg::Hello {
@@ -182,7 +195,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
             }
         };
         let y0 = match scene.kind {
-            pilot::PlantKind::Quadrotor => [x0.first(), x0.get(1)],
+            PlantKind::Quadrotor => [x0.first(), x0.get(1)],
             _ => [x0.first(), x0.get(2)],
         };
         let y0 = [y0[0].copied().unwrap_or(0.0), y0[1].copied().unwrap_or(0.0)];
@@ -199,7 +212,9 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         let mut seen: Vec<bool> = Vec::new();
         loop {
             match receive(&mut ws).await? {
-                ServerMsg::State { k, x, y, .. } => {
+                ServerMsg::State {
+                    k, x, y, command, ..
+                } => {
                     report.steps_received += 1;
                     if let Ok(i) = usize::try_from(k) {
                         if i >= seen.len() {
@@ -207,7 +222,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                         }
                         seen[i] = true;
                     }
-                    if let Some(command) = pilot.observe(k, y, scene.velocity(&x)) {
+                    if let Some(command) = pilot.observe(k, y, scene.velocity(&x), command) {
                         send(&mut ws, &ClientMsg::Input { command }).await?;
                     }
                 }

@@ -186,6 +186,12 @@ pub async fn serve(
     game: Arc<Game>,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<Vec<PathBuf>> {
+    use axum::serve::ListenerExt;
+    // One small frame per step: without TCP_NODELAY, Nagle's algorithm holds states back
+    // behind unacknowledged inputs (~40 ms stalls, bursts at high speed).
+    let listener = listener.tap_io(|tcp| {
+        let _ = tcp.set_nodelay(true);
+    });
     axum::serve(listener, router(game.clone()))
         .with_graceful_shutdown(shutdown)
         .await?;

@@ -1,6 +1,15 @@
 //! The heuristic against a small simulation of the server's command laws (no server).
 
-use super::*;
+use std::collections::VecDeque;
+
+use playsafe_planner::global;
+use playsafe_plants::geometry::Point;
+use serde_json::Value;
+
+use super::pilot::Pilot;
+use super::route::{dist, Route};
+use super::scene::{PlantKind, Scene};
+use crate::session::{ASSIST_DAMPING, QUAD_GAINS, QUAD_SPEED};
 
 /// The certificate's scenario object of a committed scenario (what `welcome` carries).
 fn scenario_json(name: &str) -> Value {
@@ -44,65 +53,118 @@ enum Outcome {
     Timeout,
 }
 
-/// Acceleration of the output under the held command `c` (the server's laws, see the brief):
-/// the rigid family's core `p'' = drift + ω` with the assist's `ω`, ZOH over a step; the
-/// quadrotor as a first-order lag onto the velocity command.
-fn accel(scene: &Scene, p: Point, v: Point, omega: Point, c: Point) -> Point {
-    let mut a = [0.0; 2];
-    for i in 0..2 {
-        a[i] = match scene.kind {
-            PlantKind::Quadrotor => (QUADROTOR_SPEED * c[i] - v[i]) / 0.4,
-            _ => scene.drift.accel(p[i], v[i]) + omega[i],
-        };
-    }
-    a
-}
-
-fn core_input(scene: &Scene, p: Point, v: Point, c: Point) -> Point {
-    let gain = scene.cap * scene.u_max;
+/// The core input under the held command `c` (the server's laws, `session.rs`): for the rigid
+/// family the command plus the assist (drift cancelled, damping 1/s), clipped to 0.8 of the
+/// bound; for the quadrotor the assist's tracking of the velocity command on the chain
+/// (velocity, acceleration, jerk) per axis, poles −2, −2.5, −3.
+fn core_input(scene: &Scene, q: &[[f64; 2]; 4], c: Point) -> Point {
+    let [p, v, a, j] = q;
     let mut w = [0.0; 2];
     for i in 0..2 {
-        w[i] = gain * c[i];
-        if scene.assist {
-            w[i] -= scene.drift.accel(p[i], v[i]) + v[i];
-        }
+        w[i] = match scene.kind {
+            PlantKind::Quadrotor => {
+                let [k1, k2, k3] = QUAD_GAINS;
+                -k1 * (v[i] - QUAD_SPEED * c[i]) - k2 * a[i] - k3 * j[i]
+            }
+            _ if scene.assist => {
+                scene.cap * scene.u_max * c[i]
+                    - scene.drift.accel(p[i], v[i])
+                    - ASSIST_DAMPING * v[i]
+            }
+            _ => scene.cap * scene.u_max * c[i],
+        };
     }
     let n = w[0].hypot(w[1]);
-    if n > scene.u_max {
-        w = [w[0] * scene.u_max / n, w[1] * scene.u_max / n];
+    let limit = 0.8 * scene.u_max;
+    if scene.kind != PlantKind::Quadrotor && n > limit {
+        w = [w[0] * limit / n, w[1] * limit / n];
     }
     w
 }
 
-/// Plays one episode against the simulation; returns the outcome and the steps taken.
-fn simulate(scene: &Scene, y0: Point, v0: Point, t_max: f64, seed: u64) -> (Outcome, usize) {
-    let mut pilot = Pilot::new(scene, y0, v0, 0.2, 0.05, seed);
-    let mut c = pilot.first_command();
-    let (mut p, mut v) = (y0, v0);
+/// How the simulated player plays and how late its commands arrive.
+#[derive(Clone, Copy, Debug)]
+struct Play {
+    reaction: f64,
+    noise: f64,
+    /// Steps before a command sent after state `k` is in force (1: on the next step).
+    latency: usize,
+    trace: bool,
+}
+
+const DEFAULT_PLAY: Play = Play {
+    reaction: 0.2,
+    noise: 0.05,
+    latency: 1,
+    trace: false,
+};
+
+/// Plays one episode against the simulation; returns the outcome, the steps taken and the
+/// last output. As the server: states after every step `k = 1, 2, …` with the command in
+/// force, Goal once the output has stayed inside for 1 s (or is inside at `T_max`).
+fn simulate(
+    scene: &Scene,
+    y0: Point,
+    v0: Point,
+    t_max: f64,
+    seed: u64,
+    play: Play,
+) -> (Outcome, usize, Point) {
+    let mut pilot = Pilot::new(scene, y0, v0, play.reaction, play.noise, seed);
+    // Commands on their way: (first step in force, command).
+    let mut queue = VecDeque::from([(1, pilot.first_command())]);
+    let mut c = [0.0; 2];
+    // (position, velocity, acceleration, jerk) per axis; the last two only for the quadrotor.
+    let mut q = [y0, v0, [0.0; 2], [0.0; 2]];
     let steps = (t_max / scene.h).round() as usize;
+    let dwell = (1.0 / scene.h).round() as usize;
+    let mut in_goal = 0;
     let sub = 10;
     let dt = scene.h / sub as f64;
-    for k in 0..steps {
-        let omega = core_input(scene, p, v, c);
+    for k in 1..=steps {
+        while queue.front().is_some_and(|(from, _)| *from <= k) {
+            c = queue.pop_front().unwrap().1;
+        }
+        let omega = core_input(scene, &q, c);
         for _ in 0..sub {
-            let a = accel(scene, p, v, omega, c);
             for i in 0..2 {
-                v[i] += a[i] * dt;
-                p[i] += v[i] * dt;
+                let (p, v) = (q[0][i], q[1][i]);
+                let acc = match scene.kind {
+                    PlantKind::Quadrotor => {
+                        q[3][i] += omega[i] * dt;
+                        q[2][i] += q[3][i] * dt;
+                        q[2][i]
+                    }
+                    _ => scene.drift.accel(p, v) + omega[i],
+                };
+                q[1][i] += acc * dt;
+                q[0][i] += q[1][i] * dt;
             }
         }
+        let p = q[0];
         if scene.unsafe_sets.iter().any(|r| r.contains(p)) {
-            return (Outcome::Unsafe, k + 1);
+            return (Outcome::Unsafe, k, p);
         }
-        if scene.goal.contains(p) {
-            return (Outcome::Goal, k + 1);
+        in_goal = if scene.goal.contains(p) {
+            in_goal + 1
+        } else {
+            0
+        };
+        if in_goal >= dwell || (k == steps && in_goal > 0) {
+            return (Outcome::Goal, k, p);
         }
-        if let Some(next) = pilot.observe(k as u64, p, v) {
+        if let Some(next) = pilot.observe(k as u64, p, q[1], c) {
             assert!(next[0].hypot(next[1]) <= 1.0 + 1e-12);
-            c = next;
+            queue.push_back((k + play.latency, next));
+            if play.trace {
+                eprintln!(
+                    "k {k} p {p:.3?} v {:.3?} c {next:.3?} seg {}",
+                    q[1], pilot.route.seg
+                );
+            }
         }
     }
-    (Outcome::Timeout, steps)
+    (Outcome::Timeout, steps, q[0])
 }
 
 /// Offsets on an `n × n` grid over Init's box (or its disk's bounding box, inside only).
@@ -150,19 +212,34 @@ fn offsets(json: &Value, n: usize) -> Vec<[f64; 2]> {
 
 /// Goal count over the offsets grid, with a different noise seed per episode.
 fn rate(name: &str, n: usize, assist: bool) -> (usize, usize, Vec<String>) {
+    rate_with(name, n, assist, DEFAULT_PLAY)
+}
+
+/// [`rate`] with another reaction delay and noise.
+fn rate_with(name: &str, n: usize, assist: bool, play: Play) -> (usize, usize, Vec<String>) {
     let (scene, json) = scene(name, assist);
     let t_max = json["t_max"].as_f64().unwrap();
     let mut goals = 0;
     let mut failures = Vec::new();
+    let mut longest = 0;
     let all = offsets(&json, n);
     for (i, d) in all.iter().enumerate() {
         let (y0, v0) = initial(&scene, &json, *d);
-        let (outcome, steps) = simulate(&scene, y0, v0, t_max, 1000 + i as u64);
+        let (outcome, steps, end) = simulate(&scene, y0, v0, t_max, 1000 + i as u64, play);
         if outcome == Outcome::Goal {
             goals += 1;
+            longest = longest.max(steps);
         } else {
-            failures.push(format!("{d:?}: {outcome:?} after {steps} steps"));
+            failures.push(format!(
+                "{d:?}: {outcome:?} after {steps} steps at {end:.3?}"
+            ));
         }
+    }
+    if goals > 0 {
+        failures.push(format!(
+            "longest goal episode {:.1} s",
+            longest as f64 * scene.h
+        ));
     }
     (goals, all.len(), failures)
 }
@@ -188,20 +265,35 @@ fn scene_reads_the_welcome_scenario() {
 
 #[test]
 fn routes_keep_clear_and_end_at_the_goal_centre() {
-    for name in ["rigid-object", "rigid-object-maze", "quadrotor-2d"] {
+    // The widest clearance with a path: 0.3 m in the open scenarios, 0.1 m in the maze.
+    for (name, least) in [
+        ("rigid-object", 0.3),
+        ("rigid-object-maze", 0.1),
+        ("quadrotor-2d", 0.3),
+    ] {
         let (s, _) = scene(name, true);
         let route = Route::plan(&s, [0.05, -0.05]);
-        assert!(route.clearance >= 0.1, "{name}: {}", route.clearance);
         assert_eq!(
             *route.points.last().unwrap(),
             global::region_center(&s.goal)
         );
         for w in route.points.windows(2) {
-            assert!(
-                global::segment_clearance(&s.unsafe_sets, w[0], w[1]) >= route.clearance - 1e-9
-            );
+            let c = global::segment_clearance(&s.unsafe_sets, w[0], w[1]);
+            assert!(c >= least - 1e-9, "{name}: {c}");
         }
     }
+    // The maze's route threads both passages (S-shaped: up, across, down, across, up).
+    let (s, _) = scene("rigid-object-maze", true);
+    let route = Route::plan(&s, [0.0, 0.0]);
+    assert!(route.points.len() >= 6, "{:?}", route.points);
+    let crosses = |x: f64| {
+        route
+            .points
+            .windows(2)
+            .filter(|w| (w[0][0] - x) * (w[1][0] - x) < 0.0)
+            .count()
+    };
+    assert_eq!((crosses(0.675), crosses(1.425)), (1, 1));
 }
 
 #[test]
@@ -213,8 +305,8 @@ fn the_pilot_holds_its_command_and_reacts_late() {
     // Moving up at 1 m/s, the model first pushes down (and towards the goal on the right).
     assert!(c0[1] < 0.0 && c0[0] > 0.0, "{c0:?}");
     let mut decided = Vec::new();
-    for k in 0..200u64 {
-        if pilot.observe(k, [0.0, 0.0], [0.0, 0.0]).is_some() {
+    for k in 1..=200u64 {
+        if pilot.observe(k, [0.0, 0.0], [0.0, 0.0], c0).is_some() {
             decided.push(k as i64);
         }
     }
@@ -225,7 +317,7 @@ fn the_pilot_holds_its_command_and_reacts_late() {
     }
     // Decisions use the state of 0.2 s (10 steps) before.
     assert_eq!(pilot.reaction_steps, 10);
-    assert_eq!(pilot.history[0].k, 199 - 10);
+    assert_eq!(pilot.history[0].k, 200 - 10);
 }
 
 #[test]
@@ -233,8 +325,8 @@ fn the_noise_is_seeded_and_stays_in_the_unit_disk() {
     let (s, _) = scene("point-mass", true);
     let run = |seed| {
         let mut p = Pilot::new(&s, [0.0, 0.0], [0.0, 1.0], 0.2, 0.5, seed);
-        (0..100u64)
-            .filter_map(|k| p.observe(k, [0.01 * k as f64, 0.0], [0.5, 0.0]))
+        (1..=100u64)
+            .filter_map(|k| p.observe(k, [0.01 * k as f64, 0.0], [0.5, 0.0], [0.0, 0.0]))
             .collect::<Vec<_>>()
     };
     assert_eq!(run(3), run(3));
@@ -253,7 +345,7 @@ fn from_the_rigid_object_init_corners_the_model_reaches_the_goal() {
         [0.0, 0.0],
     ] {
         let (y0, v0) = initial(&scene, &json, d);
-        let (outcome, steps) = simulate(&scene, y0, v0, 15.0, 11);
+        let (outcome, steps, _) = simulate(&scene, y0, v0, 15.0, 11, DEFAULT_PLAY);
         assert_eq!(outcome, Outcome::Goal, "from {d:?} after {steps} steps");
     }
 }
@@ -288,12 +380,50 @@ fn success_rates() {
         "rigid-object-maze",
         "quadrotor-2d",
     ] {
+        let (s, _) = scene(name, true);
+        let route = Route::plan(&s, [0.0, 0.0]);
+        eprintln!("{name}: route {:.2?}", route.points);
         for assist in [true, false] {
-            let (goals, all, failures) = rate(name, 7, assist);
+            let (goals, all, failures) = rate(name, 10, assist);
             eprintln!(
                 "{name} assist {assist}: {goals}/{all} goals; {:?}",
-                &failures[..failures.len().min(4)]
+                &failures[..failures.len().min(20)]
+            );
+        }
+        for (reaction, noise, latency) in [
+            (0.3, 0.05, 1),
+            (0.2, 0.15, 1),
+            (0.4, 0.1, 1),
+            (0.2, 0.05, 5),
+            (0.2, 0.05, 10),
+            (0.2, 0.05, 15),
+        ] {
+            let play = Play {
+                reaction,
+                noise,
+                latency,
+                trace: false,
+            };
+            let (goals, all, failures) = rate_with(name, 10, true, play);
+            eprintln!(
+                "{name} reaction {reaction} noise {noise} latency {latency}: {goals}/{all} goals; {:?}",
+                &failures[..failures.len().min(3)]
             );
         }
     }
+}
+
+#[test]
+#[ignore]
+fn trace() {
+    let name = std::env::var("BOT_TRACE").unwrap_or_else(|_| "rigid-object-maze".into());
+    let (scene, json) = scene(&name, true);
+    let (y0, v0) = initial(&scene, &json, [-0.1, -0.1]);
+    let t_max = json["t_max"].as_f64().unwrap();
+    let play = Play {
+        trace: true,
+        ..DEFAULT_PLAY
+    };
+    let end = simulate(&scene, y0, v0, t_max, 1000, play);
+    eprintln!("{end:?}");
 }

@@ -1,0 +1,122 @@
+//! The operator model against the real game server, in process on a loopback port.
+
+use std::path::{Path, PathBuf};
+
+use playsafe_game::bot::{play, BotReport, BotSettings};
+use playsafe_game::{serve, Game, GameConfig};
+use playsafe_plants::Scenario;
+
+fn datasets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+}
+
+/// Serves `scenario` on 127.0.0.1 at `speed` times real time, plays `settings` against it,
+/// stops the server and returns the report and the dataset files it finished.
+async fn play_against_server(
+    scenario: &str,
+    speed: f64,
+    settings: &BotSettings,
+    dir: &Path,
+) -> (BotReport, Vec<PathBuf>) {
+    let cfg = GameConfig {
+        scenario: Scenario::resolve(scenario, &datasets()).unwrap(),
+        dataset_dir: dir.to_path_buf(),
+        cert_out: None,
+        speed,
+        cap: 0.6,
+        countdown: 0.0,
+    };
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let url = format!("ws://{}/ws", listener.local_addr().unwrap());
+    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
+    let server = tokio::spawn(serve(listener, Game::new(cfg), async {
+        let _ = rx.await;
+    }));
+    let report = play(&url, settings)
+        .await
+        .unwrap_or_else(|e| panic!("{scenario}: {e:#}"));
+    let _ = stop.send(());
+    let files = server.await.unwrap().unwrap();
+    (report, files)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bot_plays_two_rigid_object_episodes_to_the_goal() {
+    let dir = tempfile::tempdir().unwrap();
+    let settings = BotSettings {
+        name: "test-bot".into(),
+        episodes: 2,
+        seed: 1,
+        ..BotSettings::default()
+    };
+    let (report, files) = play_against_server("rigid-object", 10.0, &settings, dir.path()).await;
+    assert_eq!(report.episodes, 2);
+    assert_eq!(report.outcomes, ["goal", "goal"], "{report:?}");
+    assert_eq!(report.dropped_steps, 0);
+    assert_eq!(report.steps_received, report.steps_ended);
+    assert!(report.steps_ended > 100, "{report:?}");
+    // Both episodes were recorded as the operator model's.
+    assert_eq!(files.len(), 1);
+    assert!(files[0].starts_with(dir.path().join("operator-model")));
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), 2);
+    for e in &ds.episodes {
+        assert_eq!(e.start.source, playsafe_dataset::SourceKind::OperatorModel);
+        assert_eq!(e.start.source_name, "test-bot");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unreachable_server_is_a_clear_error() {
+    // A port that was just free: nothing listens there any more.
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let err = play(
+        &format!("ws://127.0.0.1:{port}/ws"),
+        &BotSettings::default(),
+    )
+    .await
+    .unwrap_err();
+    assert!(
+        format!("{err:#}").contains("connecting to the game server"),
+        "{err:#}"
+    );
+}
+
+/// Success rates of the operator model on every scenario against the server (run with
+/// `--ignored --nocapture`; `BOT_EPISODES` episodes each, default 20, at `BOT_SPEED` times
+/// real time, default 10).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore]
+async fn success_rates_against_the_server() {
+    let episodes = std::env::var("BOT_EPISODES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
+    let speed = std::env::var("BOT_SPEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10.0);
+    for scenario in [
+        "rigid-object",
+        "rigid-object-wide",
+        "point-mass",
+        "rigid-object-maze",
+        "quadrotor-2d",
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = BotSettings {
+            episodes,
+            seed: 7,
+            ..BotSettings::default()
+        };
+        let (r, _) = play_against_server(scenario, speed, &settings, dir.path()).await;
+        let goals = r.outcomes.iter().filter(|o| *o == "goal").count();
+        eprintln!(
+            "{scenario}: {goals}/{} goal, outcomes {:?}, {} steps, {} dropped, {:.1} s",
+            r.episodes, r.outcomes, r.steps_ended, r.dropped_steps, r.seconds
+        );
+    }
+}

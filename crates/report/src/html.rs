@@ -1,0 +1,500 @@
+//! The page: header with the checker's badge, summary cards, the inline figures, and the
+//! trajectory, source and validation tables. Every text from the inputs goes through
+//! [`escape`].
+
+use std::fmt::Write as _;
+
+use playsafe_certify::closed_loop::Summary;
+use playsafe_certify::compare::SourceStats;
+use playsafe_certify::Certificate;
+use playsafe_plants::{InitDomain, InputBound, Region, Scenario};
+
+use crate::geom::{colour_hex, covered_radius};
+use crate::{Figure, ReportInput, FIGURE_FILES};
+
+const CSS: &str = include_str!("report.css");
+
+/// Escapes text for HTML element content and attribute values.
+pub fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A number with `sig` significant digits, scientific when very small or large; `—` for NaN,
+/// `∞` for infinities.
+pub fn num(x: f64, sig: usize) -> String {
+    if x.is_nan() {
+        return "—".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 {
+            "∞".into()
+        } else {
+            "−∞".into()
+        };
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let mag = x.abs().log10().floor() as i32;
+    if !(-3..6).contains(&mag) {
+        return format!("{:.*e}", sig.saturating_sub(1), x).replace('-', "−");
+    }
+    let decimals = (sig as i32 - 1 - mag).max(0) as usize;
+    let s = format!("{x:.decimals$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    s.replace('-', "−")
+}
+
+/// A duration: milliseconds below 1 s, seconds otherwise.
+fn duration(s: f64) -> String {
+    if !s.is_finite() || s < 0.0 {
+        "—".into()
+    } else if s < 1.0 {
+        format!("{} ms", num(s * 1e3, 3))
+    } else {
+        format!("{} s", num(s, 3))
+    }
+}
+
+fn point(p: &[f64]) -> String {
+    let parts: Vec<String> = p.iter().map(|&v| num(v, 4)).collect();
+    format!("({})", parts.join(", "))
+}
+
+fn region(r: &Region) -> String {
+    match r {
+        Region::Disk { center, radius } => {
+            format!("disk, centre {}, radius {}", point(center), num(*radius, 4))
+        }
+        Region::Polygon(p) => format!("convex polygon, {} vertices", p.vertices.len()),
+    }
+}
+
+fn init_text(s: &Scenario) -> String {
+    let names = &s.init.vary_names;
+    let name = |i: usize| names.get(i).cloned().unwrap_or_else(|| format!("d{i}"));
+    match &s.init.domain {
+        InitDomain::Box { lower, upper } => {
+            let parts: Vec<String> = lower
+                .iter()
+                .zip(upper)
+                .enumerate()
+                .map(|(i, (a, b))| format!("{} ∈ [{}, {}]", name(i), num(*a, 4), num(*b, 4)))
+                .collect();
+            format!("box: {}", parts.join(", "))
+        }
+        InitDomain::Disk { center, radius } => {
+            let n: Vec<String> = (0..center.len()).map(name).collect();
+            format!(
+                "disk: ‖({}) − {}‖ ≤ {}",
+                n.join(", "),
+                point(center),
+                num(*radius, 4)
+            )
+        }
+    }
+}
+
+fn input_text(b: &InputBound) -> String {
+    match b {
+        InputBound::Norm { max } => format!("‖u‖ ≤ {}", num(*max, 4)),
+        InputBound::Box { lower, upper } => {
+            let parts: Vec<String> = lower
+                .iter()
+                .zip(upper)
+                .map(|(a, b)| format!("[{}, {}]", num(*a, 4), num(*b, 4)))
+                .collect();
+            format!("u ∈ {}", parts.join(" × "))
+        }
+    }
+}
+
+/// Whether a verdict says valid.
+pub fn is_valid(verdict: &str) -> bool {
+    let v = verdict.trim();
+    v == "valid" || v.starts_with("valid:") || v.starts_with("valid ")
+}
+
+/// Caption of figure 1.
+pub fn caption_scene() -> String {
+    "Figure 1. The output plane: Unsafe sets (red), Goal (green), Init's output image (grey), \
+     each certified trajectory's nominal output path C&nbsp;q*<sub>k</sub> (its start a dot) \
+     and its output tube, the union of the disks of radius r<sub>k</sub>&nbsp;σ<sub>y</sub>, \
+     r<sub>k</sub> = r<sub>0</sub>&nbsp;e<sup>−α k h</sup>, around the nominal outputs \
+     (shaded), up to the goal step, whose disk is outlined."
+        .into()
+}
+
+/// Caption of figure 2.
+pub fn caption_coverage(cert: &Certificate) -> String {
+    let count = |v: &str| {
+        cert.coverage
+            .cells
+            .iter()
+            .filter(|c| c.verdict == v)
+            .count()
+    };
+    let (covered, outside) = (count("covered"), count("outside"));
+    let unproved = cert.coverage.cells.len() - covered - outside;
+    format!(
+        "Figure 2. Init coverage in offset coordinates d: the cover proof's {} cells \
+         ({covered} covered, coloured by the serving trajectory; {outside} outside D, grey; \
+         {unproved} unproved, red and hatched), each trajectory's covered ellipse \
+         {{d : (d − c)ᵀ M (d − c) ≤ 1}} (outlined) and its nominal's offset (a dot), and D.",
+        cert.coverage.cells.len()
+    )
+}
+
+/// Caption of figure 3.
+pub fn caption_radius() -> String {
+    "Figure 3. The output-tube radius r<sub>k</sub>&nbsp;σ<sub>y</sub> against t = k h for each \
+     trajectory, up to its goal step (dot); the dashed line is the Goal disk's radius. The \
+     defect terms of the radius recursion (about 1e−12) are not drawn."
+        .into()
+}
+
+/// Caption of figure 4.
+pub fn caption_curves() -> String {
+    "Figure 4. Coverage curves: the certified covered fraction of Init after the greedy \
+     cover's first 1, 2, … trajectories of each source certified alone."
+        .into()
+}
+
+fn header(out: &mut String, input: &ReportInput) {
+    let s = input.scenario;
+    let ok = is_valid(input.verdict);
+    let _ = write!(
+        out,
+        "<header class=\"top\"><div><div class=\"kicker\">playsafe · certificate report</div>\
+         <h1>{}</h1><p class=\"desc\">{}</p></div>\
+         <div class=\"verdict {}\"><span class=\"badge\">{}</span>\
+         <div class=\"vmsg\">{}</div><div class=\"vtime\">independent checker · {}</div></div>\
+         </header>",
+        escape(&s.name),
+        escape(s.description.trim()),
+        if ok { "ok" } else { "bad" },
+        if ok { "✓ valid" } else { "✗ not valid" },
+        if input.verdict.trim() == "valid" {
+            "every condition holds".to_string()
+        } else {
+            escape(input.verdict.trim())
+        },
+        escape(&duration(input.check_seconds)),
+    );
+}
+
+fn row(out: &mut String, key: &str, value: &str) {
+    let _ = write!(out, "<tr><th>{}</th><td>{}</td></tr>", escape(key), value);
+}
+
+fn cards(out: &mut String, input: &ReportInput) {
+    let (c, s) = (input.certificate, input.scenario);
+    let cells = &c.coverage.cells;
+    let count = |v: &str| cells.iter().filter(|x| x.verdict == v).count();
+    let frac = c.coverage.covered_fraction;
+    let pct = if frac.is_finite() {
+        (frac * 100.0).clamp(0.0, 100.0)
+    } else {
+        0.0
+    };
+    out.push_str("<section class=\"cards\">");
+    let _ = write!(
+        out,
+        "<div class=\"card\"><h3>Coverage of Init</h3><div class=\"big\">{}&nbsp;%</div>\
+         <div class=\"bar\"><span style=\"width:{pct:.2}%\"></span></div>\
+         <p><span class=\"pill {}\">{}</span></p><table class=\"kv\">",
+        escape(&num(frac * 100.0, 5)),
+        if c.coverage.complete { "ok" } else { "bad" },
+        if c.coverage.complete {
+            "complete cover"
+        } else {
+            "incomplete cover"
+        },
+    );
+    row(out, "cells", &cells.len().to_string());
+    let unproved = cells.len() - count("covered") - count("outside");
+    row(
+        out,
+        "covered / outside / unproved",
+        &format!(
+            "{} / {} / <span class=\"{}\">{unproved}</span>",
+            count("covered"),
+            count("outside"),
+            if unproved > 0 { "warn" } else { "" }
+        ),
+    );
+    row(
+        out,
+        "trajectories",
+        &format!(
+            "{} of {} valid candidates",
+            c.trajectories.len(),
+            c.candidates_considered
+        ),
+    );
+    out.push_str("</table></div>");
+
+    out.push_str("<div class=\"card\"><h3>Scenario</h3><table class=\"kv\">");
+    row(out, "name", &escape(&s.name));
+    row(out, "plant", &escape(s.plant.plant().kind()));
+    row(out, "step h", &format!("{} s", num(s.h, 4)));
+    row(out, "deadline T_max", &format!("{} s", num(s.t_max, 4)));
+    row(out, "Init", &escape(&init_text(s)));
+    row(out, "Goal", &escape(&region(&s.goal)));
+    let unsafe_text = match s.unsafe_sets.len() {
+        0 => "none".to_string(),
+        1 => region(&s.unsafe_sets[0]),
+        n => {
+            let disks = s
+                .unsafe_sets
+                .iter()
+                .filter(|r| matches!(r, Region::Disk { .. }))
+                .count();
+            format!("{n} sets ({disks} disks, {} polygons)", n - disks)
+        }
+    };
+    row(out, "Unsafe", &escape(&unsafe_text));
+    row(out, "input bound", &escape(&input_text(&s.input)));
+    out.push_str("</table></div>");
+
+    out.push_str("<div class=\"card\"><h3>Certificate</h3><table class=\"kv\">");
+    row(
+        out,
+        "file",
+        &format!(
+            "<code>{}</code>",
+            escape(&input.cert_path.display().to_string())
+        ),
+    );
+    row(out, "format", &escape(&c.format));
+    if c.scenario.name != s.name {
+        row(out, "certificate's scenario", &escape(&c.scenario.name));
+    }
+    row(
+        out,
+        "generator",
+        &escape(&format!("{} {}", c.generator.program, c.generator.version)),
+    );
+    row(out, "options", &escape(&c.generator.options));
+    row(
+        out,
+        "checker",
+        &format!(
+            "<span class=\"pill {}\">{}</span> in {}",
+            if is_valid(input.verdict) { "ok" } else { "bad" },
+            escape(input.verdict.trim()),
+            escape(&duration(input.check_seconds))
+        ),
+    );
+    out.push_str("</table></div></section>");
+}
+
+fn figures(out: &mut String, figures: &[Figure]) {
+    out.push_str("<section class=\"figs\">");
+    for f in figures {
+        let svg = f
+            .svg
+            .trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
+        let _ = write!(
+            out,
+            "<figure id=\"{}\">{}<figcaption>{} <a href=\"{}\">{}</a></figcaption></figure>",
+            escape(f.file.trim_end_matches(".svg")),
+            svg.trim(),
+            f.caption,
+            escape(f.file),
+            escape(f.file),
+        );
+    }
+    if !figures.iter().any(|f| f.file == FIGURE_FILES[3]) {
+        out.push_str(
+            "<figure class=\"missing\"><p>No source comparison in this report: figure 4 \
+             (coverage curves per source) is omitted.</p></figure>",
+        );
+    }
+    out.push_str("</section>");
+}
+
+fn trajectories(out: &mut String, c: &Certificate) {
+    out.push_str(
+        "<section><h2>Trajectories</h2><div class=\"scroll\"><table class=\"grid\"><thead><tr>\
+         <th>id</th><th>source</th><th>file # episode</th><th>α (1/s)</th><th>r₀</th>\
+         <th>σ<sub>y</sub></th><th>σ<sub>u</sub></th><th>covered radius</th>\
+         <th>goal step</th><th>goal time</th></tr></thead><tbody>",
+    );
+    for t in &c.trajectories {
+        let radius = covered_radius(&t.ellipse).map_or("—".into(), |r| num(r, 4));
+        let _ = write!(
+            out,
+            "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td>\
+             <td><span class=\"kind\">{}</span> {}</td><td><code>{}</code> # {}</td>\
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} s</td></tr>",
+            colour_hex(t.id),
+            t.id,
+            escape(&t.source.kind),
+            escape(&t.source.name),
+            escape(&t.source.file),
+            t.source.episode,
+            num(t.alpha, 4),
+            num(t.r0, 6),
+            num(t.sigma_y, 4),
+            num(t.sigma_u, 4),
+            radius,
+            t.goal_step,
+            num(t.goal_step as f64 * c.scenario.h, 4),
+        );
+    }
+    if c.trajectories.is_empty() {
+        out.push_str("<tr><td colspan=\"10\" class=\"none\">no trajectories</td></tr>");
+    }
+    out.push_str(
+        "</tbody></table></div><p class=\"note\">Covered radius: the smallest semi-axis \
+         1/√λ<sub>max</sub>(M) of the covered ellipse of Init offsets.</p></section>",
+    );
+}
+
+fn sources(out: &mut String, sources: &[SourceStats]) {
+    out.push_str("<section><h2>Sources</h2>");
+    if sources.is_empty() {
+        out.push_str("<p class=\"none\">No source comparison was run.</p></section>");
+        return;
+    }
+    out.push_str(
+        "<div class=\"scroll\"><table class=\"grid\"><thead><tr><th>source</th>\
+         <th>episodes</th><th>valid</th><th>covered radius: median (min – max)</th>\
+         <th>α median</th><th>trajectories for full cover</th><th>time</th></tr></thead><tbody>",
+    );
+    for (i, s) in sources.iter().enumerate() {
+        let q = |v: &[f64], p: f64| SourceStats::quantile(v, p).map_or("—".into(), |x| num(x, 4));
+        let radius = if s.radii.is_empty() {
+            "—".to_string()
+        } else {
+            format!(
+                "{} ({} – {})",
+                q(&s.radii, 0.5),
+                q(&s.radii, 0.0),
+                q(&s.radii, 1.0)
+            )
+        };
+        let _ = write!(
+            out,
+            "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td><td>{}</td>\
+             <td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            colour_hex(i),
+            escape(&s.label),
+            s.episodes,
+            s.valid,
+            num(s.valid_fraction() * 100.0, 3),
+            radius,
+            q(&s.alphas, 0.5),
+            s.needed.map_or("—".into(), |n| n.to_string()),
+            escape(&duration(s.seconds)),
+        );
+    }
+    out.push_str("</tbody></table></div></section>");
+}
+
+fn validation(out: &mut String, v: Option<&Summary>) {
+    out.push_str("<section><h2>Closed-loop validation</h2>");
+    let Some(v) = v else {
+        out.push_str("<p class=\"none\">No closed-loop validation was run.</p></section>");
+        return;
+    };
+    out.push_str(
+        "<p class=\"note\">The certified controller flown on the nonlinear plant (RK4) from \
+         sampled initial states: corners, boundary, adversarial points on the covered \
+         ellipses, uniform.</p><table class=\"kv wide\">",
+    );
+    row(out, "runs", &v.runs.to_string());
+    row(
+        out,
+        "violations",
+        &format!(
+            "<span class=\"pill {}\">{}</span>",
+            if v.violations > 0 { "bad" } else { "ok" },
+            v.violations
+        ),
+    );
+    row(
+        out,
+        "min clearance to Unsafe",
+        &format!("{} m", num(v.min_clearance, 4)),
+    );
+    row(out, "min input margin", &num(v.min_input_margin, 4));
+    let goal = v.goal_time.map_or("— (no run reached Goal)".into(), |g| {
+        format!(
+            "{} / {} / {} / {} s",
+            num(g[0], 4),
+            num(g[1], 4),
+            num(g[2], 4),
+            num(g[3], 4)
+        )
+    });
+    row(out, "time to Goal: min / median / p90 / max", &goal);
+    let zd = v.zero_dynamics.map_or("— (none)".into(), |(a, b)| {
+        format!("[{}, {}] rad", num(a, 4), num(b, 4))
+    });
+    row(out, "zero-dynamics range", &zd);
+    out.push_str("</table></section>");
+}
+
+/// The whole page.
+pub fn page(input: &ReportInput, figs: &[Figure]) -> String {
+    let mut out =
+        String::with_capacity(64 * 1024 + figs.iter().map(|f| f.svg.len()).sum::<usize>());
+    let _ = write!(
+        out,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>playsafe report — {}</title><style>{CSS}</style></head><body><main>",
+        escape(&input.scenario.name)
+    );
+    header(&mut out, input);
+    cards(&mut out, input);
+    figures(&mut out, figs);
+    trajectories(&mut out, input.certificate);
+    sources(&mut out, input.sources);
+    validation(&mut out, input.validation);
+    let _ = writeln!(
+        out,
+        "<footer>Written by playsafe-report {} · self-contained: no script, no network.\
+         </footer></main></body></html>",
+        env!("CARGO_PKG_VERSION")
+    );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escaping_and_numbers() {
+        assert_eq!(
+            escape("<script>alert('x') & \"y\"</script>"),
+            "&lt;script&gt;alert(&#39;x&#39;) &amp; &quot;y&quot;&lt;/script&gt;"
+        );
+        assert_eq!(num(0.3194681746285015, 4), "0.3195");
+        assert_eq!(num(1.0, 4), "1");
+        assert_eq!(num(-2.5, 3), "−2.5");
+        assert_eq!(num(1.5e-9, 3), "1.50e−9");
+        assert_eq!(num(f64::INFINITY, 3), "∞");
+        assert_eq!(num(f64::NAN, 3), "—");
+        assert_eq!(num(123456.0, 3), "123456");
+        assert!(is_valid("valid") && !is_valid("invalid: trajectory 0") && !is_valid(""));
+    }
+}

@@ -1,0 +1,163 @@
+//! # playsafe-report
+//!
+//! The static HTML report of a certificate (issue 9): one self-contained `index.html` —
+//! inline CSS, the figures as inline `<svg>` elements, no script, no network — plus each
+//! figure as its own `.svg` file beside it.
+//!
+//! Figures (drawn with plotters' SVG backend):
+//!
+//! 1. `scene.svg` — the output plane (like the paper's Fig. 5): Unsafe (red), Goal (green),
+//!    Init's output image, each certified trajectory's nominal output path `C q*_k` and its
+//!    output tube, the union of the disks of radius `r_k σ_y`, `r_k = r_0 e^{−α k h}`
+//!    (DESIGN.md §2), around the nominal outputs;
+//! 2. `coverage.svg` — the cover proof (DESIGN.md §2.2) in Init-offset coordinates: cells by
+//!    serving trajectory, outside `D` grey, unproved red and hatched, covered ellipses, `D`;
+//! 3. `radius.svg` — `r_k σ_y` against `t = k h` up to each goal step;
+//! 4. `curves.svg` — the sources' coverage curves ([`SourceStats::curve`]); omitted, with a
+//!    note in the page, when there are no sources.
+//!
+//! Tables: the scenario, the checker's verdict (a badge) and time, coverage, the
+//! trajectories, the sources, and the closed-loop validation summary when there is one.
+//! Every text is HTML-escaped.
+
+mod figures;
+mod geom;
+mod html;
+
+use std::path::{Path, PathBuf};
+
+use playsafe_certify::closed_loop::Summary;
+use playsafe_certify::compare::SourceStats;
+use playsafe_certify::Certificate;
+use playsafe_plants::Scenario;
+
+/// What a report is made of.
+#[derive(Clone, Copy, Debug)]
+pub struct ReportInput<'a> {
+    /// The certificate.
+    pub certificate: &'a Certificate,
+    /// Where the certificate was read from (shown in the report).
+    pub cert_path: &'a Path,
+    /// The scenario (its sets are drawn; its plant gives the output map `C`).
+    pub scenario: &'a Scenario,
+    /// The independent checker's verdict: `valid`, or `invalid: …`.
+    pub verdict: &'a str,
+    /// How long the check took (s).
+    pub check_seconds: f64,
+    /// Coverage curves per source (may be empty: figure 4 is then omitted).
+    pub sources: &'a [SourceStats],
+    /// The closed-loop validation, when one was run.
+    pub validation: Option<&'a Summary>,
+}
+
+/// Why a report could not be written; every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The output folder could not be created.
+    #[error("{}: cannot create the report folder: {source}", .dir.display())]
+    CreateDir {
+        /// The folder.
+        dir: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A file could not be written (or a stale figure not removed).
+    #[error("{}: cannot write: {source}", .file.display())]
+    Write {
+        /// The file.
+        file: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// plotters failed to draw a figure.
+    #[error("{}: cannot draw the figure: {message}", .file.display())]
+    Plot {
+        /// The figure's file.
+        file: PathBuf,
+        /// plotters' message.
+        message: String,
+    },
+}
+
+/// One drawn figure.
+pub(crate) struct Figure {
+    /// File name in the output folder, e.g. `scene.svg`.
+    pub file: &'static str,
+    /// Caption in the page (HTML, already escaped).
+    pub caption: String,
+    /// The SVG text.
+    pub svg: String,
+}
+
+/// The figure file names, in page order.
+pub const FIGURE_FILES: [&str; 4] = ["scene.svg", "coverage.svg", "radius.svg", "curves.svg"];
+
+/// Writes the report into `out_dir` (created if needed): `index.html` and the figures'
+/// `.svg` files. Returns the path of `index.html`.
+pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<PathBuf, ReportError> {
+    std::fs::create_dir_all(out_dir).map_err(|source| ReportError::CreateDir {
+        dir: out_dir.to_path_buf(),
+        source,
+    })?;
+    let figures = draw_figures(input, out_dir)?;
+    for f in &figures {
+        write(&out_dir.join(f.file), &f.svg)?;
+    }
+    // A figure this report does not have must not linger from an earlier one.
+    for name in FIGURE_FILES {
+        let path = out_dir.join(name);
+        if !figures.iter().any(|f| f.file == name) && path.exists() {
+            std::fs::remove_file(&path).map_err(|source| ReportError::Write {
+                file: path.clone(),
+                source,
+            })?;
+        }
+    }
+    let index = out_dir.join("index.html");
+    write(&index, &html::page(input, &figures))?;
+    Ok(index)
+}
+
+fn write(path: &Path, text: &str) -> Result<(), ReportError> {
+    std::fs::write(path, text).map_err(|source| ReportError::Write {
+        file: path.to_path_buf(),
+        source,
+    })
+}
+
+fn draw_figures(input: &ReportInput, out_dir: &Path) -> Result<Vec<Figure>, ReportError> {
+    let trajs = geom::trajectory_views(input.certificate, input.scenario);
+    let plot = |file: &'static str| {
+        move |e: Box<dyn std::error::Error>| ReportError::Plot {
+            file: out_dir.join(file),
+            message: e.to_string(),
+        }
+    };
+    let mut out = vec![
+        Figure {
+            file: FIGURE_FILES[0],
+            caption: html::caption_scene(),
+            svg: figures::scene(input.scenario, &trajs).map_err(plot(FIGURE_FILES[0]))?,
+        },
+        Figure {
+            file: FIGURE_FILES[1],
+            caption: html::caption_coverage(input.certificate),
+            svg: figures::coverage_map(input.scenario, &input.certificate.coverage.cells, &trajs)
+                .map_err(plot(FIGURE_FILES[1]))?,
+        },
+        Figure {
+            file: FIGURE_FILES[2],
+            caption: html::caption_radius(),
+            svg: figures::tube_radii(&trajs, &input.scenario.goal)
+                .map_err(plot(FIGURE_FILES[2]))?,
+        },
+    ];
+    if !input.sources.is_empty() {
+        out.push(Figure {
+            file: FIGURE_FILES[3],
+            caption: html::caption_curves(),
+            svg: figures::coverage_curves(input.sources).map_err(plot(FIGURE_FILES[3]))?,
+        });
+    }
+    Ok(out)
+}
