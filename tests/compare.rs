@@ -77,3 +77,37 @@ fn bad_sources_are_clear_errors() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("point-mass"));
 }
+
+#[test]
+fn the_report_command_writes_a_self_contained_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rep");
+    let o = playsafe(&[
+        "report",
+        "--cert",
+        "certificates/rigid-object.cert.json",
+        "--sources",
+        "datasets/rigid-object/planner",
+        "datasets/rigid-object/operator-model",
+        "--validate",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let html = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(html.matches("<svg").count(), 4, "four figures inline");
+    assert!(html.contains("operator-model (operator-model-0)"));
+    assert!(html.contains("valid"));
+    for f in ["scene.svg", "coverage.svg", "radius.svg", "curves.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    let o = playsafe(&[
+        "report",
+        "--cert",
+        "nope.json",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -216,9 +216,10 @@ pub const DEMO_SCENARIOS: [&str; 5] = [
 ];
 
 /// `playsafe demo`: certify every shipped scenario from its shipped datasets.
-pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
+pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failure> {
     println!("{DEMO_HEADER}");
     let mut incomplete = Vec::new();
+    let mut written = Vec::new();
     for name in DEMO_SCENARIOS {
         let s = Scenario::resolve(name, datasets)?;
         let files = expand(&default_files(&s, datasets))?;
@@ -262,6 +263,32 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
             None => format!("{:>6} {:>9} {:>9}", "-", "-", "-"),
         };
         println!("{}  {shown} {secs:.2}  {flown}", summary(&s, &report));
+        // The report: one coverage curve per source folder of the scenario.
+        let sources: Vec<PathBuf> = std::fs::read_dir(datasets.join(name))
+            .map(|r| {
+                let mut v: Vec<PathBuf> = r
+                    .flatten()
+                    .map(|e| e.path())
+                    .filter(|p| {
+                        p.is_dir()
+                            && !expand(std::slice::from_ref(p))
+                                .unwrap_or_default()
+                                .is_empty()
+                    })
+                    .collect();
+                v.sort();
+                v
+            })
+            .unwrap_or_default();
+        let page = crate::report_cmd::build(
+            &out,
+            &report.certificate,
+            &s,
+            &sources,
+            validation.as_ref(),
+            &reports.join(name),
+        )?;
+        written.push(page);
         if let Some(v) = validation.filter(|v| v.violations > 0) {
             incomplete.push(format!(
                 "{name} ({} of {} closed-loop runs violate the scenario)",
@@ -278,6 +305,9 @@ pub fn demo(datasets: &Path, out_dir: &Path) -> Result<(), Failure> {
         }
     }
     println!("certificates written to {}", out_dir.display());
+    for r in &written {
+        println!("report: {}", r.display());
+    }
     if !incomplete.is_empty() {
         return Err(Failure::Reported(anyhow!(
             "not certified and validated: {}",

@@ -10,6 +10,7 @@ mod import_cmd;
 mod plan_cmd;
 mod play_cmd;
 mod record;
+mod report_cmd;
 mod scenario_cmd;
 mod simulate;
 mod validate_cmd;
@@ -93,6 +94,11 @@ enum Command {
     /// per source the valid fraction, covered radii, α, the coverage curve and the number of
     /// trajectories needed for full coverage.
     Compare(compare_cmd::CompareArgs),
+    /// Write a static HTML report of a certificate (no server needed to open it): the
+    /// scenario with the nominals and their output tubes, the Init cover map, tube radii over
+    /// time, the coverage curves of the given datasets, closed-loop validation and the
+    /// checker's verdict.
+    Report(report_cmd::ReportArgs),
     /// Serve the game: people steer the plant in a browser (open the printed URL), every
     /// episode is recorded (source `human`) and certified live; the page shows the tubes and
     /// the coverage of Init growing. Loopback only unless --bind says otherwise.
@@ -107,6 +113,9 @@ enum Command {
         /// Folder for the certificates.
         #[arg(long, default_value = "certificates")]
         out: PathBuf,
+        /// Folder for the HTML reports (one sub-folder per scenario).
+        #[arg(long, default_value = "reports")]
+        reports: PathBuf,
     },
 }
 
@@ -233,10 +242,11 @@ fn main() -> ExitCode {
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
         Command::Validate(args) => validate_cmd::run(args, &datasets),
         Command::Compare(args) => compare_cmd::run(args, &datasets),
+        Command::Report(args) => report_cmd::run(args, &datasets),
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),
         Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),
-        Command::Demo { out } => certify_cmd::demo(&datasets, &out),
+        Command::Demo { out, reports } => certify_cmd::demo(&datasets, &out, &reports),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

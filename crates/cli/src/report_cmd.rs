@@ -1,0 +1,86 @@
+//! `playsafe report`: a static HTML report of a certificate (issue 9; crate `playsafe-report`).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::anyhow;
+use playsafe_certify::closed_loop::{RunOptions, Summary};
+use playsafe_certify::compare::SourceStats;
+use playsafe_certify::{Certificate, CertifyOptions};
+use playsafe_plants::Scenario;
+use playsafe_report::{write_report, ReportInput};
+
+use crate::Failure;
+
+/// Arguments of `playsafe report`.
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// The certificate.
+    #[arg(long)]
+    cert: PathBuf,
+    /// Dataset files or folders to compare as sources (one coverage curve each).
+    #[arg(long, num_args = 1.., value_name = "DATASET")]
+    sources: Vec<PathBuf>,
+    /// Closed-loop validation runs to include (0: none).
+    #[arg(long, default_value_t = 500)]
+    validate: usize,
+    /// Output folder (index.html and the figures).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// The checker's verdict on a certificate file, as the report shows it, and its time.
+pub fn verdict(cert_path: &Path) -> (String, f64) {
+    let started = Instant::now();
+    let v = match playsafe_check::check_file(cert_path, &playsafe_check::CheckOptions::default()) {
+        playsafe_check::Verdict::Valid => "valid".to_string(),
+        playsafe_check::Verdict::Invalid(w) => format!("invalid: {w}"),
+        playsafe_check::Verdict::Unreadable(w) => format!("unreadable: {w}"),
+    };
+    (v, started.elapsed().as_secs_f64())
+}
+
+/// Writes the report of `cert` (at `cert_path`) to `out`, comparing `sources` and including
+/// `validation`.
+pub fn build(
+    cert_path: &Path,
+    cert: &Certificate,
+    s: &Scenario,
+    sources: &[PathBuf],
+    validation: Option<&Summary>,
+    out: &Path,
+) -> Result<PathBuf, Failure> {
+    let (verdict, check_seconds) = verdict(cert_path);
+    let stats: Vec<SourceStats> =
+        crate::compare_cmd::stats(s, sources, &CertifyOptions::default())?;
+    let input = ReportInput {
+        certificate: cert,
+        cert_path,
+        scenario: s,
+        verdict: &verdict,
+        check_seconds,
+        sources: &stats,
+        validation,
+    };
+    write_report(&input, out).map_err(|e| Failure::Input(anyhow!(e)))
+}
+
+/// Runs `playsafe report`.
+pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
+    let (cert, s) = crate::validate_cmd::load(&args.cert, datasets)?;
+    let validation = (args.validate > 0 && verdict(&args.cert).0 == "valid").then(|| {
+        let (_, runs) =
+            crate::validate_cmd::fly(&cert, &s, args.validate, 0, &RunOptions::default(), true);
+        playsafe_certify::closed_loop::summarize(&runs)
+    });
+    let index = build(
+        &args.cert,
+        &cert,
+        &s,
+        &args.sources,
+        validation.as_ref(),
+        &args.out,
+    )?;
+    println!("report written to {}", index.display());
+    Ok(())
+}
