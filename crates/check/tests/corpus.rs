@@ -477,6 +477,12 @@ fn malformed_inputs_are_unreadable() {
         1,
     );
     expect_unreadable(&dup2, &["duplicate key"], "duplicate key 2");
+    // The shipped goal step, whatever trajectory the certificate uses.
+    let kg = serde_json::from_str::<serde_json::Value>(&text).unwrap()["trajectories"][0]
+        ["goal_step"]
+        .as_u64()
+        .unwrap();
+    let goal_step = format!("\"goal_step\": {kg}");
     for (from, to, words) in [
         (
             "\"playsafe-cert/1\"",
@@ -502,12 +508,12 @@ fn malformed_inputs_are_unreadable() {
             &["outside the accepted range"][..],
         ),
         (
-            "\"goal_step\": 599",
+            goal_step.as_str(),
             "\"goal_step\": 18446744073709551615",
             &["outside the accepted range"][..],
         ),
         (
-            "\"goal_step\": 599",
+            goal_step.as_str(),
             "\"goal_step\": -1",
             &["outside", "invalid"][..],
         ),
