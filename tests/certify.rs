@@ -318,7 +318,7 @@ fn the_demo_regenerates_the_shipped_certificates() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
     for name in ["rigid-object", "rigid-object-maze"] {
         let s = scenario(name);
-        let files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
+        let mut files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
             .unwrap()
             .flatten()
             .filter(|e| e.path().is_dir())
@@ -330,6 +330,8 @@ fn the_demo_regenerates_the_shipped_certificates() {
             })
             .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
             .collect();
+        // In the demo's order (sorted paths): the greedy cover breaks ties by order.
+        files.sort();
         let fresh = certify(&s, &files, &CertifyOptions::default())
             .unwrap()
             .certificate;

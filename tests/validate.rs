@@ -138,7 +138,7 @@ fn the_command_reports_and_fails_clearly() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(
-        text(&o).contains("names dataset file datasets/rigid-object/planner/rigid-object.mcap")
+        text(&o).contains("names dataset file datasets/rigid-object/")
             && text(&o).contains("missing"),
         "{}",
         text(&o)

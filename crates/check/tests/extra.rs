@@ -109,10 +109,16 @@ fn dataset_hashes() {
     }
     // A dataset directory with a different file.
     let dir = std::env::temp_dir().join(format!("playsafe-check-test-{}", std::process::id()));
-    let file = dir.join("datasets/rigid-object/planner/rigid-object.mcap");
+    let path = root().join("certificates/rigid-object.cert.json");
+    let cert: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let named = cert["trajectories"][0]["source"]["file"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let file = dir.join(named);
     std::fs::create_dir_all(file.parent().unwrap()).unwrap();
     std::fs::write(&file, b"not the dataset").unwrap();
-    let path = root().join("certificates/rigid-object.cert.json");
     let v = check_file(
         &path,
         &CheckOptions {
