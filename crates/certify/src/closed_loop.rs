@@ -123,6 +123,11 @@ pub struct Run {
     pub min_input_margin: f64,
     /// Range of the zero dynamics over the run (the rigid object's `θ`), if the plant has any.
     pub zero_dynamics: Option<(f64, f64)>,
+    /// Largest `‖T(x, z) − q̄(t)‖_∞` at the fine steps: how far the plant's linear-core state
+    /// strays from the tube's centre (≈ 0 from the nominal's own start, DESIGN.md §2).
+    pub max_core_error: f64,
+    /// The output at the end of the run (the goal step, or the violation).
+    pub end_output: [f64; 2],
 }
 
 /// The nominal at the RK4 stage times of one step: `q̄_k(i · h / (2 · substeps))`, as the
@@ -175,6 +180,8 @@ fn run_with(
         min_clearance: f64::INFINITY,
         min_input_margin: f64::INFINITY,
         zero_dynamics: None,
+        max_core_error: 0.0,
+        end_output: [f64::NAN; 2],
     };
     let c = match Controller::from_certificate(cert, scenario, &x0) {
         Ok(c) => c,
@@ -218,6 +225,7 @@ fn run_with(
         }
     };
     track(&mut out, &x0);
+    out.end_output = [x0[outc[0]], x0[outc[1]]];
     for i in 0..goal_step * sub {
         let (k, j) = (i / sub, i % sub);
         let t = i as f64 * dt;
@@ -249,6 +257,11 @@ fn run_with(
             let k4 = field(2 * j + 2, &(&xz + &k3 * dt))?;
             Ok::<_, ControllerError>((u, (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0)))
         })();
+        let (x, z) = split(&xz);
+        if let Ok(q) = transform.core_state(&x, &z) {
+            let qbar = c.nominal_with(k, &flow.zoh[2 * j]).0;
+            out.max_core_error = out.max_core_error.max((q - qbar).amax());
+        }
         let (u, step) = match stages {
             Ok(s) => s,
             Err(e) => {
@@ -270,6 +283,7 @@ fn run_with(
         let x = xz.rows(0, n).into_owned();
         track(&mut out, &x);
         let y = [x[outc[0]], x[outc[1]]];
+        out.end_output = y;
         if let Some(set) = scenario.unsafe_sets.iter().position(|u| u.contains(y)) {
             out.min_clearance = 0.0;
             out.violation = Some(Violation::Unsafe { set, t: t1 });
