@@ -1,7 +1,7 @@
 //! `playsafe play` as a process (issue 8): the printed URL serves the page and the game; a
 //! server killed with SIGKILL mid-episode loses at most that episode and leaves its dataset
-//! readable (with `--recover`); a restarted server records into a new file; Ctrl-C (SIGINT)
-//! finishes the files.
+//! readable (with `--recover`); a restarted server finishes that file and records into a new
+//! one; Ctrl-C (SIGINT) finishes the files.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -191,10 +191,13 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     assert!(status.success(), "{status:?}");
     let files = mcaps(&human);
     assert_eq!(files.len(), 2);
+    // The restarted server finished the crashed file (its complete episode kept), and SIGINT
+    // finished the new one: both read strictly, so `playsafe certify` takes the folder.
     let finished: Vec<_> = files
         .iter()
-        .filter_map(|f| playsafe_dataset::read_file(f).ok())
+        .map(|f| playsafe_dataset::read_file(f).unwrap())
         .collect();
-    assert_eq!(finished.len(), 1, "the second file was finished on SIGINT");
     assert_eq!(finished[0].episodes.len(), 1);
+    assert_eq!(finished[0].episodes[0].start.source_name, "crash-test");
+    assert_eq!(finished[1].episodes.len(), 1);
 }

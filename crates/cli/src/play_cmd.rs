@@ -96,6 +96,7 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         args.cap,
         args.countdown,
     )?;
+    let repaired = playsafe_game::server::repair_recordings(&cfg.dataset_dir);
     let rt = runtime()?;
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::bind(addr)
@@ -113,6 +114,9 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
             "recording to {}/{{human,operator-model}}/; every episode is flushed when it ends",
             cfg.dataset_dir.display()
         );
+        for line in repaired {
+            println!("{line}");
+        }
         let game = Game::new(cfg);
         let files = serve(listener, game, async {
             let _ = tokio::signal::ctrl_c().await;

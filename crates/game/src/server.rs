@@ -465,6 +465,61 @@ async fn connection(mut socket: WebSocket, game: Arc<Game>) {
     }
 }
 
+/// Finishes the recordings a killed server left in `<dataset_dir>/{human,operator-model}/`
+/// (no footer): each is read in recover mode — every complete episode kept, the one running
+/// at the crash dropped — and rewritten as a finished file (written beside it, then renamed
+/// over it, so a second crash cannot lose more). Returns one line per repaired file.
+pub fn repair_recordings(dataset_dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    for kind in [SourceKind::Human, SourceKind::OperatorModel] {
+        let dir = dataset_dir.join(kind.to_string());
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut files: Vec<PathBuf> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                p.extension().is_some_and(|x| x == "mcap")
+                    && p.file_name()
+                        .is_some_and(|n| n.to_string_lossy().starts_with("play-"))
+            })
+            .collect();
+        files.sort();
+        for file in files {
+            if playsafe_dataset::read_file(&file).is_ok() {
+                continue;
+            }
+            let opts = playsafe_dataset::ReadOptions { recover: true };
+            let line = match playsafe_dataset::read_file_with(&file, &opts) {
+                Ok(ds) => rewrite(&file, &ds).map_or_else(
+                    |e| format!("{}: could not repair: {e}", file.display()),
+                    |()| {
+                        format!(
+                            "{}: repaired after a crash, {} complete episode(s) kept",
+                            file.display(),
+                            ds.episodes.len()
+                        )
+                    },
+                ),
+                Err(e) => format!("{}: left as it is (not recoverable: {e})", file.display()),
+            };
+            out.push(line);
+        }
+    }
+    out
+}
+
+fn rewrite(file: &Path, ds: &playsafe_dataset::Dataset) -> Result<(), String> {
+    let tmp = file.with_extension("mcap.repair");
+    let mut w = DatasetWriter::create(&tmp, &ds.meta).map_err(|e| e.to_string())?;
+    for e in &ds.episodes {
+        w.write_episode(e).map_err(|e| e.to_string())?;
+    }
+    w.finish().map_err(|e| e.to_string())?;
+    std::fs::rename(&tmp, file).map_err(|e| format!("{}: {e}", file.display()))
+}
+
 /// Where `playsafe play` records for scenario `s` under the datasets folder.
 pub fn default_dataset_dir(datasets: &Path, s: &Scenario) -> PathBuf {
     datasets.join(&s.name)
