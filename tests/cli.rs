@@ -1,24 +1,11 @@
 //! End-to-end tests of the `playsafe` binary: exit codes, error messages that name the file and
 //! key, and the shipped data.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
-
-fn playsafe(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("PLAYSAFE_DATASETS")
-        .output()
-        .expect("run playsafe")
-}
+mod common;
+use common::{playsafe, repo};
 
 fn text(o: &Output) -> (String, String) {
     (

@@ -1,23 +1,7 @@
 //! `playsafe compare` (issue 9): per-source coverage of Init, as a table and as JSON.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
-
-fn playsafe(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("PLAYSAFE_DATASETS")
-        .output()
-        .expect("run playsafe")
-}
+mod common;
+use common::playsafe;
 
 #[test]
 fn sources_are_compared_as_table_and_json() {

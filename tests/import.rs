@@ -6,28 +6,15 @@
 //! and compare the imported episode's outputs with the planner's at the same times.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use nalgebra::DVector;
 use playsafe_dataset::{read_file, Episode, Outcome, SourceKind};
 use playsafe_flat::{LinearCore, Nominal, Zoh};
 use playsafe_plants::Scenario;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
-
-fn playsafe(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("PLAYSAFE_DATASETS")
-        .output()
-        .expect("run playsafe")
-}
+mod common;
+use common::{playsafe, repo};
 
 fn text(o: &Output) -> (String, String) {
     (

@@ -2,19 +2,14 @@
 //! fly without violations; the negative controls (a broken gain, Init larger than the covered
 //! ellipses) make the validator report violations; bad certificates are clear errors.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use playsafe_certify::closed_loop::{initial_states, run_all, summarize, RunOptions, SampleKind};
 use playsafe_certify::{read_certificate, Certificate};
 use playsafe_plants::Scenario;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
+mod common;
+use common::{playsafe, repo};
 
 fn shipped(name: &str) -> (Certificate, Scenario) {
     let cert = read_certificate(&repo().join(format!("certificates/{name}.cert.json"))).unwrap();
@@ -93,15 +88,6 @@ fn init_larger_than_its_cover_is_caught() {
     assert!(reasons
         .iter()
         .any(|r| r.contains("no certified trajectory serves it")));
-}
-
-fn playsafe(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .args(args)
-        .current_dir(repo())
-        .env_remove("PLAYSAFE_DATASETS")
-        .output()
-        .expect("run playsafe")
 }
 
 fn text(o: &Output) -> String {

@@ -107,3 +107,23 @@ pub fn closed_loop(s: &Scenario, cert: &playsafe_certify::Certificate, d: [f64; 
         clearance: r.min_clearance,
     }
 }
+
+/// The repository root (the folder holding `datasets/` and `certificates/`).
+#[allow(dead_code)]
+pub fn repo() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+/// Runs the `playsafe` binary in the repository root (with no `PLAYSAFE_DATASETS`).
+#[allow(dead_code)]
+pub fn playsafe(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args(args)
+        .current_dir(repo())
+        .env_remove("PLAYSAFE_DATASETS")
+        .output()
+        .expect("run playsafe")
+}
