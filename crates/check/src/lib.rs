@@ -216,29 +216,64 @@ fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
         if ids.insert(t.id, i).is_some() {
             return Err(format!("duplicate trajectory id {}", t.id));
         }
-        check_traj(s, &core, &flow, t, &bound, vq)
-            .map_err(|e| format!("trajectory {}: {e}", t.id))?;
-        if let Some(dir) = &opts.datasets {
-            check_hash(dir, t).map_err(|e| format!("trajectory {}: {e}", t.id))?;
-        }
+    }
+    // The trajectories are independent: check them in parallel, report the first failure in
+    // certificate order (the same verdict as a sequential check).
+    use rayon::prelude::*;
+    let results: Vec<R<()>> = c
+        .trajectories
+        .par_iter()
+        .map(|t| {
+            check_traj(s, &core, &flow, t, &bound, vq)
+                .map_err(|e| format!("trajectory {}: {e}", t.id))
+        })
+        .collect();
+    results.into_iter().collect::<R<()>>()?;
+    if let Some(dir) = &opts.datasets {
+        check_hashes(dir, &c.trajectories)?;
     }
     cover::check_coverage(c, &ids, vq)
 }
 
-fn check_hash(dir: &Path, t: &Traj) -> R<()> {
+/// Each dataset file named by the trajectories is hashed once (streamed, in parallel over the
+/// files) and compared with every trajectory's recorded SHA-256.
+fn check_hashes(dir: &Path, trajectories: &[Traj]) -> R<()> {
+    use rayon::prelude::*;
     use sha2::{Digest, Sha256};
-    let path = dir.join(&t.source.file);
-    let bytes = std::fs::read(&path).map_err(|e| format!("dataset {}: {e}", path.display()))?;
-    let hex: String = Sha256::digest(&bytes)
+    let mut files: Vec<&str> = trajectories
         .iter()
-        .map(|b| format!("{b:02x}"))
+        .map(|t| t.source.file.as_str())
         .collect();
-    if hex != t.source.sha256 {
-        return Err(format!(
-            "dataset hash mismatch for {}: {hex} ≠ {}",
-            path.display(),
-            t.source.sha256
-        ));
+    files.sort_unstable();
+    files.dedup();
+    let hashes: std::collections::HashMap<&str, R<String>> = files
+        .par_iter()
+        .map(|&f| {
+            let path = dir.join(f);
+            let hash = (|| {
+                let mut file = std::fs::File::open(&path)?;
+                let mut hasher = Sha256::new();
+                std::io::copy(&mut file, &mut hasher)?;
+                Ok::<_, std::io::Error>(hasher.finalize())
+            })()
+            .map(|h| h.iter().map(|b| format!("{b:02x}")).collect())
+            .map_err(|e| format!("dataset {}: {e}", path.display()));
+            (f, hash)
+        })
+        .collect();
+    for t in trajectories {
+        let path = dir.join(&t.source.file);
+        let hex = hashes[t.source.file.as_str()]
+            .as_ref()
+            .map_err(|e| format!("trajectory {}: {e}", t.id))?;
+        if *hex != t.source.sha256 {
+            return Err(format!(
+                "trajectory {}: dataset hash mismatch for {}: {hex} ≠ {}",
+                t.id,
+                path.display(),
+                t.source.sha256
+            ));
+        }
     }
     Ok(())
 }

@@ -14,6 +14,7 @@
 pub mod conic;
 pub mod global;
 pub mod scp;
+pub mod sweep;
 
 use nalgebra::DVector;
 use playsafe_flat::{LinearCore, Nominal};
