@@ -9,7 +9,8 @@ use playsafe_coverage::{greedy_cover, prove_cover, Ellipse};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
-use crate::pipeline::{domain, tubes, CertifyError, CertifyOptions};
+use crate::pipeline::{domain, CertifyError, CertifyOptions};
+use crate::survey::survey;
 
 /// The comparison numbers of one source.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -80,8 +81,8 @@ pub fn compare_source(
 ) -> Result<SourceStats, CertifyError> {
     let started = Instant::now();
     let dom = domain(scenario)?;
-    let (tubed, rejected, offered) = tubes(scenario, files, options)?;
-    let ellipses: Vec<Ellipse> = tubed.iter().map(|t| t.ellipse.clone()).collect();
+    let surveyed = survey(scenario, files, options, None, &|| {})?;
+    let ellipses: Vec<Ellipse> = surveyed.tubes.iter().map(|t| t.ellipse.clone()).collect();
     let selection = greedy_cover(&dom, &ellipses, &options.cover)?;
     let mut curve = Vec::with_capacity(selection.chosen.len());
     for n in 1..=selection.chosen.len() {
@@ -91,33 +92,30 @@ pub fn compare_source(
             .collect();
         curve.push(prove_cover(&dom, &first, &options.cover)?.covered_fraction);
     }
-    let mut radii: Vec<f64> = tubed.iter().map(|t| t.tube.tau.sqrt() * t.r0).collect();
+    let mut radii: Vec<f64> = surveyed.tubes.iter().map(|t| t.radius).collect();
     radii.sort_by(f64::total_cmp);
-    let mut alphas: Vec<f64> = tubed.iter().map(|t| t.tube.alpha).collect();
+    let mut alphas: Vec<f64> = surveyed.tubes.iter().map(|t| t.alpha).collect();
     alphas.sort_by(f64::total_cmp);
-    let mut kinds: Vec<(String, String)> = tubed
+    let mut kinds: Vec<(String, String)> = surveyed
+        .tubes
         .iter()
-        .map(|t| {
-            (
-                t.candidate.source.kind.clone(),
-                t.candidate.source.name.clone(),
-            )
-        })
+        .map(|t| (t.source.kind.clone(), t.source.name.clone()))
         .collect();
     if kinds.is_empty() {
         // No valid episode: label by the files' episodes anyway.
         kinds = files
             .iter()
-            .filter_map(|f| playsafe_dataset::read_file(f).ok())
-            .flat_map(|d| d.episodes)
+            .filter_map(|f| playsafe_dataset::EpisodeStream::open(f, &Default::default()).ok())
+            .flat_map(|s| s.filter_map(Result::ok))
             .map(|e| (e.start.source.to_string(), e.start.source_name))
             .collect();
     }
+    let (rejected, offered) = (&surveyed.rejected, surveyed.offered);
     Ok(SourceStats {
         label: label_of(&kinds),
         files: files.iter().map(|f| f.display().to_string()).collect(),
         episodes: offered,
-        valid: tubed.len(),
+        valid: surveyed.tubes.len(),
         rejections: rejected
             .iter()
             .take(5)

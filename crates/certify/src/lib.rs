@@ -7,6 +7,9 @@
 //!   per step, goal margins, input margins) or the first reason it cannot be certified;
 //! * [`pipeline`]: tubes for every valid nominal (crate `playsafe-lmi`, with the α search),
 //!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
+//! * [`survey`]: certification at scale — datasets streamed, one compact summary per tube, the
+//!   chosen tubes re-derived in a second pass;
+//! * [`shard`]: partial certificates of deterministic slices of the episodes and their merge;
 //! * [`format`]: the certificate format `playsafe-cert/1`;
 //! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
 //! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
@@ -21,6 +24,8 @@ pub mod format;
 pub mod pipeline;
 pub mod quadrotor;
 pub mod record;
+pub mod shard;
+pub mod survey;
 pub mod validate;
 
 pub use controller::{Controller, ControllerError};

@@ -7,13 +7,9 @@ use std::time::Instant;
 
 use nalgebra::DMatrix;
 use playsafe_coverage::{greedy_cover, CoverProof, CoverSettings, Domain, Ellipse, Verdict};
-use playsafe_dataset::read_bytes;
-use playsafe_dataset::ReadOptions;
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
 use playsafe_plants::{InitDomain, PlantModel, Scenario};
-use rayon::prelude::*;
-use sha2::{Digest, Sha256};
 
 use crate::format::{
     CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertSource, CertTrajectory,
@@ -65,6 +61,13 @@ pub enum CertifyError {
     /// The cover proof failed on its input.
     #[error("coverage: {0}")]
     Coverage(#[from] playsafe_coverage::CoverageError),
+    /// A dataset changed between the two passes of [`crate::survey`], or a partial
+    /// certificate does not match its datasets.
+    #[error("{0}")]
+    Changed(String),
+    /// Partial certificates that cannot be merged, or a malformed one.
+    #[error("{0}")]
+    Partial(String),
 }
 
 /// A nominal that was offered but not used, with the reason.
@@ -224,68 +227,22 @@ impl<'a> Certifier<'a> {
     }
 }
 
-/// Reads `files`, validates every episode, synthesises a tube for each valid one.
-pub fn tubes(
-    scenario: &Scenario,
-    files: &[PathBuf],
-    options: &CertifyOptions,
-) -> Result<(Vec<Tubed>, Vec<Rejected>, usize), CertifyError> {
-    let certifier = Certifier::new(scenario, options)?;
-    let mut episodes = Vec::new();
-    for file in files {
-        let bytes = std::fs::read(file).map_err(|source| CertifyError::Io {
-            file: file.display().to_string(),
-            source,
-        })?;
-        let sha256 = hex(&Sha256::digest(&bytes));
-        let ds = read_bytes(file.display().to_string(), &bytes, &ReadOptions::default())?;
-        if ds.meta.scenario_name != scenario.name {
-            return Err(CertifyError::WrongScenario {
-                file: file.display().to_string(),
-                found: ds.meta.scenario_name.clone(),
-                expected: scenario.name.clone(),
-            });
-        }
-        for e in ds.episodes {
-            let source = CertSource {
-                file: file.display().to_string(),
-                sha256: sha256.clone(),
-                episode: e.id(),
-                kind: e.start.source.to_string(),
-                name: e.start.source_name.clone(),
-            };
-            episodes.push((e, source));
-        }
-    }
-    let offered = episodes.len();
-    let results: Vec<Result<Tubed, Rejected>> = episodes
-        .into_par_iter()
-        .map(|(e, source)| certifier.tube(&e, source))
-        .collect();
-    let mut ok = Vec::new();
-    let mut rejected = Vec::new();
-    for r in results {
-        match r {
-            Ok(t) => ok.push(t),
-            Err(e) => rejected.push(e),
-        }
-    }
-    Ok((ok, rejected, offered))
-}
-
-/// Certifies `scenario` from the dataset `files`.
+/// Certifies `scenario` from the dataset `files`: the streamed first pass
+/// ([`crate::survey::survey`]) over all episodes, then the cover and the certificate
+/// ([`crate::survey::finalize`]).
 pub fn certify(
     scenario: &Scenario,
     files: &[PathBuf],
     options: &CertifyOptions,
 ) -> Result<Report, CertifyError> {
     let started = Instant::now();
-    let (tubed, rejected, offered) = tubes(scenario, files, options)?;
-    assemble(scenario, tubed, rejected, offered, options, started)
+    let survey = crate::survey::survey(scenario, files, options, None, &|| {})?;
+    crate::survey::finalize(scenario, &survey, options, started)
 }
 
-/// The cover of Init by the tubes' ellipses and the certificate (DESIGN.md §2.2, §4): the greedy
-/// set cover picks the trajectories, in a deterministic order.
+/// The cover of Init by the ellipses of `tubed` (all in memory, as the live game keeps them)
+/// and the certificate (DESIGN.md §2.2, §4): the greedy set cover picks the trajectories, in a
+/// deterministic order. [`certify`] gives the same certificate from the same episodes.
 pub fn assemble(
     scenario: &Scenario,
     tubed: Vec<Tubed>,
@@ -298,12 +255,51 @@ pub fn assemble(
     let ellipses: Vec<Ellipse> = tubed.iter().map(|t| t.ellipse.clone()).collect();
     let selection = greedy_cover(&domain, &ellipses, &options.cover)?;
     let chosen: Vec<&Tubed> = selection.chosen.iter().map(|&i| &tubed[i]).collect();
-    let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
-    let suggestion = playsafe_coverage::suggest_next(&domain, &chosen_ellipses, &selection.proof);
     let best_radius = tubed
         .iter()
         .map(|t| t.tube.tau.sqrt() * t.r0)
         .fold(0.0, f64::max);
+    let tally = Tally {
+        candidates: tubed.len(),
+        offered,
+        best_radius,
+        rejected,
+    };
+    Ok(build(
+        scenario,
+        &chosen,
+        selection.proof,
+        tally,
+        options,
+        started,
+    ))
+}
+
+/// The counts of a certification run that the certificate and report carry.
+pub(crate) struct Tally {
+    /// Valid episodes (candidates of the cover).
+    pub candidates: usize,
+    /// Episodes offered.
+    pub offered: usize,
+    /// The largest covered radius `√τ r_0`.
+    pub best_radius: f64,
+    /// The episodes without a tube.
+    pub rejected: Vec<Rejected>,
+}
+
+/// The certificate and report from the chosen tubes (in pick order) and their cover proof.
+pub(crate) fn build(
+    scenario: &Scenario,
+    chosen: &[&Tubed],
+    proof: CoverProof,
+    tally: Tally,
+    options: &CertifyOptions,
+    started: Instant,
+) -> Report {
+    let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
+    let suggestion = domain(scenario)
+        .ok()
+        .and_then(|d| playsafe_coverage::suggest_next(&d, &chosen_ellipses, &proof));
     let certificate = Certificate {
         format: CERT_FORMAT.into(),
         generator: Generator {
@@ -320,19 +316,19 @@ pub fn assemble(
             .enumerate()
             .map(|(id, t)| cert_trajectory(id, t))
             .collect(),
-        candidates_considered: tubed.len(),
-        coverage: cert_coverage(&selection.proof),
+        candidates_considered: tally.candidates,
+        coverage: cert_coverage(&proof),
     };
-    Ok(Report {
+    Report {
         certificate,
-        proof: selection.proof,
-        offered,
-        valid: tubed.len(),
-        rejected,
-        best_radius,
+        proof,
+        offered: tally.offered,
+        valid: tally.candidates,
+        rejected: tally.rejected,
+        best_radius: tally.best_radius,
         seconds: started.elapsed().as_secs_f64(),
         suggestion,
-    })
+    }
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -430,10 +426,6 @@ fn cert_coverage(proof: &CoverProof) -> CertCoverage {
             })
             .collect(),
     }
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// Writes a certificate as pretty JSON (floats in shortest round-trip form).

@@ -44,9 +44,16 @@ pub struct CertifyArgs {
     /// (default datasets/<scenario>/planner/suggested.mcap).
     #[arg(long)]
     suggested_out: Option<PathBuf>,
+    /// Certify only shard I of N: the episodes whose index over all files (in order) is
+    /// I mod N, written as a partial certificate to --out (default
+    /// certificates/<scenario>.shard-I-of-N.partial.json); `playsafe merge` combines the N
+    /// partials and redoes the cover proof.
+    #[arg(long, value_name = "I/N", conflicts_with = "until_covered")]
+    shard: Option<playsafe_certify::survey::Shard>,
 }
 
-fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
+/// The certification options of `--alpha`.
+pub fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
     let mut o = CertifyOptions::default();
     if let Some(a) = alpha {
         if !(a >= 0.0 && a.is_finite()) {
@@ -161,7 +168,12 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     if let Some(extra) = &args.suggested_out {
         files.retain(|f| f != extra);
     }
-    let mut report = certify(&s, &files, &opts).map_err(|e| Failure::Input(e.into()))?;
+    if let Some(shard) = args.shard {
+        return crate::scale_cmd::partial(&s, &files, &opts, shard, args.out);
+    }
+    let started = std::time::Instant::now();
+    let mut report = crate::scale_cmd::certify(&s, &files, &opts)?;
+    let throughput = crate::scale_cmd::throughput(report.offered, started.elapsed().as_secs_f64());
     if args.until_covered {
         let out = args.suggested_out.clone().unwrap_or_else(|| {
             datasets
@@ -177,11 +189,13 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         .unwrap_or_else(|| PathBuf::from("certificates").join(format!("{}.cert.json", s.name)));
     write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
     print_report(&s, &report);
+    println!("{throughput}");
     println!("wrote {}", out.display());
     finish(&report)
 }
 
-fn print_report(s: &Scenario, r: &Report) {
+/// Prints the summary table row and the first rejections of a certification run.
+pub fn print_report(s: &Scenario, r: &Report) {
     println!("{HEADER}");
     println!("{}", summary(s, r));
     for rej in r.rejected.iter().take(20) {
@@ -192,7 +206,8 @@ fn print_report(s: &Scenario, r: &Report) {
     }
 }
 
-fn finish(r: &Report) -> Result<(), Failure> {
+/// Exit status of a certification run: a reported failure when Init is not fully covered.
+pub fn finish(r: &Report) -> Result<(), Failure> {
     if r.proof.complete {
         return Ok(());
     }

@@ -11,6 +11,7 @@ mod plan_cmd;
 mod play_cmd;
 mod record;
 mod report_cmd;
+mod scale_cmd;
 mod scenario_cmd;
 mod simulate;
 mod validate_cmd;
@@ -70,6 +71,11 @@ enum Command {
     /// tube for each (SDP, with the search over the decay rate α), cover Init with the
     /// tubes' ellipses and write the certificate. Exit code 1 if Init is not fully covered.
     Certify(certify_cmd::CertifyArgs),
+    /// Merge the partial certificates of `playsafe certify --shard I/N` (all N shards of one
+    /// run): redo the cover proof over every shard's tubes, re-derive the chosen tubes from
+    /// the datasets (their SHA-256s must match) and write the certificate — the same one an
+    /// unsharded `playsafe certify` writes. Exit code 1 if Init is not fully covered.
+    Merge(scale_cmd::MergeArgs),
     /// Check certificates with the independent exact checker (crate playsafe-check, which
     /// shares no code with the synthesis): prints `valid` or `invalid: <first failed
     /// condition>`; exit 0 all valid, 1 some invalid, 2 unreadable.
@@ -239,6 +245,9 @@ fn main() -> ExitCode {
         Command::Plan(args) => plan_cmd::run(args, &datasets),
         Command::Import(args) => import_cmd::run(args, &datasets),
         Command::Certify(args) => certify_cmd::run(args, &datasets),
+        Command::Merge(args) => {
+            scale_cmd::run_merge(args, &datasets).and_then(|r| certify_cmd::finish(&r))
+        }
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
         Command::Validate(args) => validate_cmd::run(args, &datasets),
         Command::Compare(args) => compare_cmd::run(args, &datasets),

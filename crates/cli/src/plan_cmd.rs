@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
 use playsafe_dataset::SourceKind;
+use playsafe_planner::sweep::{Sweep, SweepSettings, SWEEP_NAME};
 use playsafe_planner::{
     grid_offsets, peak_input, plan, random_offsets, Objective, PlanSettings, PLANNER_NAME,
 };
@@ -18,7 +19,7 @@ use crate::Failure;
 
 /// Arguments of `playsafe plan`.
 #[derive(clap::Args)]
-#[command(group(clap::ArgGroup::new("starts").args(["from", "grid", "count"])))]
+#[command(group(clap::ArgGroup::new("starts").args(["from", "grid", "count", "sweep"])))]
 pub struct PlanArgs {
     /// Scenario name or path to a scenario.toml.
     #[arg(long)]
@@ -32,7 +33,15 @@ pub struct PlanArgs {
     /// Plan from N random initial offsets in Init (see --seed).
     #[arg(long, value_name = "N")]
     count: Option<usize>,
-    /// Seed of the random offsets of --count.
+    /// Sweep: N random initial offsets (see --seed), each retargeted from the nearest of
+    /// --references × --references full plans and validated on the nonlinear plant
+    /// (fast enough for 10,000 trajectories; see crates/planner/src/sweep.rs).
+    #[arg(long, value_name = "N")]
+    sweep: Option<usize>,
+    /// The grid size R of the full reference plans of --sweep.
+    #[arg(long, value_name = "R", default_value_t = 5, requires = "sweep")]
+    references: usize,
+    /// Seed of the random offsets of --count and --sweep.
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
@@ -70,6 +79,9 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
             args.out.display()
         )));
     }
+    if let Some(n) = args.sweep {
+        return sweep(&args, &scenario, n);
+    }
     let starts = match (&args.from, args.grid, args.count) {
         (Some(d), _, _) => vec![d.clone()],
         (_, Some(n), _) if n >= 1 => grid_offsets(&scenario, n),
@@ -87,16 +99,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
             scenario.init.vary_names.join(", ")
         )));
     }
-    let settings = PlanSettings {
-        objective: match args.objective {
-            ObjectiveArg::Clearance => Objective::Clearance,
-            ObjectiveArg::Energy => Objective::Energy,
-        },
-        input_fraction: args.input_fraction,
-        horizon: args.horizon,
-        clearance_decay: args.clearance_decay,
-        ..PlanSettings::default()
-    };
+    let settings = settings(&args);
     let started = Instant::now();
     let bar = ProgressBar::new(starts.len() as u64).with_style(
         ProgressStyle::with_template(
@@ -172,6 +175,113 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
             starts.len(),
             infeasible.join(", ")
         )));
+    }
+    Ok(())
+}
+
+fn settings(args: &PlanArgs) -> PlanSettings {
+    PlanSettings {
+        objective: match args.objective {
+            ObjectiveArg::Clearance => Objective::Clearance,
+            ObjectiveArg::Energy => Objective::Energy,
+        },
+        input_fraction: args.input_fraction,
+        horizon: args.horizon,
+        clearance_decay: args.clearance_decay,
+        ..PlanSettings::default()
+    }
+}
+
+/// Episodes retargeted in parallel between two writes: bounds memory whatever N is.
+const SWEEP_BATCH: usize = 512;
+
+/// `playsafe plan --sweep N`: the references in full, then N retargeted starts, written batch
+/// by batch as they are validated (memory stays bounded; a crash keeps every written batch).
+fn sweep(args: &PlanArgs, scenario: &Scenario, n: usize) -> Result<(), Failure> {
+    if n == 0 || args.references == 0 {
+        return Err(Failure::Input(anyhow!(
+            "--sweep and --references need a positive number"
+        )));
+    }
+    let started = Instant::now();
+    let settings = SweepSettings {
+        references: args.references,
+        plan: settings(args),
+        ..SweepSettings::default()
+    };
+    let sweep = Sweep::new(scenario, &settings).map_err(|e| Failure::Reported(e.into()))?;
+    println!(
+        "planned {} of {} references in {:.1} s",
+        sweep.references.len(),
+        sweep.references.len() + sweep.failed_references.len(),
+        started.elapsed().as_secs_f64()
+    );
+    for (d, e) in &sweep.failed_references {
+        println!("  reference {d:?}: {e}");
+    }
+    let starts = random_offsets(scenario, n, args.seed);
+    let meta = playsafe_dataset::FileMeta {
+        scenario_name: scenario.name.clone(),
+        scenario_toml: scenario.source_text.clone(),
+        program: "playsafe".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+    };
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| anyhow!("{}: cannot create folder: {e}", parent.display()))?;
+    }
+    let mut writer = playsafe_dataset::DatasetWriter::create(&args.out, &meta)?;
+    let bar = ProgressBar::new(n as u64).with_style(
+        ProgressStyle::with_template(
+            "sweep {bar:30} {pos}/{len} starts, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let (mut written, mut failed) = (0u64, Vec::new());
+    for batch in starts.chunks(SWEEP_BATCH) {
+        let results: Vec<_> = batch
+            .par_iter()
+            .map(|d| {
+                let r = sweep.retarget(d);
+                bar.inc(1);
+                r
+            })
+            .collect();
+        for (d, r) in batch.iter().zip(results) {
+            match r {
+                Ok(r) => {
+                    let reference = &sweep.references[r.reference];
+                    let who = Provenance {
+                        source: SourceKind::Planner,
+                        name: SWEEP_NAME,
+                        settings: serde_json::json!({
+                            "planner": SWEEP_NAME,
+                            "settings": settings,
+                            "reference_start": reference.d,
+                            "seed": args.seed,
+                            "clearance": r.rollout.min_clearance,
+                        }),
+                    };
+                    let e = record::episode(scenario, &r.rollout, written, d, who);
+                    writer.write_episode(&e)?;
+                    written += 1;
+                }
+                Err(e) => failed.push(format!("{d:?}: {e}")),
+            }
+        }
+    }
+    writer.finish()?;
+    bar.finish_and_clear();
+    println!(
+        "sweep: {written} of {n} start(s) valid in {:.1} s; wrote {}",
+        started.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    for f in failed.iter().take(10) {
+        println!("  not valid: {f}");
+    }
+    if failed.len() > 10 {
+        println!("  … and {} more not valid", failed.len() - 10);
     }
     Ok(())
 }

@@ -126,18 +126,27 @@ fn round(
     is_chosen: &[bool],
     els: &Elements,
 ) -> Vec<usize> {
+    use rayon::prelude::*;
     let mut covered = vec![false; els.elem.len()];
+    // The first gains are the bulk of the work with many candidates: computed in parallel
+    // (the values, and so the picks, are the same as sequentially).
     let mut heap: BinaryHeap<Entry> = considered
-        .iter()
+        .par_iter()
         .filter(|&&j| !is_chosen[j])
         .map(|&j| Entry {
             gain: els.gain(&prep[j], &covered),
             j,
         })
         .filter(|e| e.gain > 0.0)
-        .collect();
+        .collect::<Vec<_>>()
+        .into();
+    let mut uncovered = els.elem.len();
     let mut picks = Vec::new();
     while let Some(Entry { j, .. }) = heap.pop() {
+        if uncovered == 0 {
+            // Nothing left to gain: every remaining candidate would be popped for nothing.
+            break;
+        }
         // Gains only shrink as elements get covered: a stale gain is an upper bound.
         let gain = els.gain(&prep[j], &covered);
         if !(gain > 0.0) {
@@ -148,6 +157,7 @@ fn round(
             continue;
         }
         let newly: Vec<usize> = els.covered_by(&prep[j], &covered).collect();
+        uncovered -= newly.len();
         for i in newly {
             covered[i] = true;
         }

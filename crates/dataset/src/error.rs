@@ -33,6 +33,17 @@ impl DatasetError {
         }
     }
 
+    /// A copy of this error, for a stream that reports it twice (an I/O error is copied as
+    /// its kind and message).
+    pub(crate) fn duplicate(&self) -> Self {
+        DatasetError {
+            path: self.path.clone(),
+            episode: self.episode,
+            step: self.step,
+            kind: self.kind.duplicate(),
+        }
+    }
+
     /// Builds the error from a located [`Problem`].
     pub(crate) fn at(path: &Path, problem: Problem) -> Self {
         DatasetError {
@@ -128,6 +139,45 @@ pub enum ErrorKind {
     /// The MCAP library refused a write.
     #[error("MCAP writer: {0}")]
     Write(String),
+}
+
+impl ErrorKind {
+    fn duplicate(&self) -> Self {
+        match self {
+            ErrorKind::Io(e) => ErrorKind::Io(std::io::Error::new(e.kind(), e.to_string())),
+            ErrorKind::NotMcap(s) => ErrorKind::NotMcap(s.clone()),
+            ErrorKind::Corrupt {
+                detail,
+                recoverable,
+            } => ErrorKind::Corrupt {
+                detail: detail.clone(),
+                recoverable: *recoverable,
+            },
+            ErrorKind::Truncated {
+                detail,
+                complete_episodes,
+            } => ErrorKind::Truncated {
+                detail: detail.clone(),
+                complete_episodes: *complete_episodes,
+            },
+            ErrorKind::Metadata(s) => ErrorKind::Metadata(s.clone()),
+            ErrorKind::UnsupportedFormat { found } => ErrorKind::UnsupportedFormat {
+                found: found.clone(),
+            },
+            ErrorKind::Channel(s) => ErrorKind::Channel(s.clone()),
+            ErrorKind::Json { ty, detail } => ErrorKind::Json {
+                ty,
+                detail: detail.clone(),
+            },
+            ErrorKind::Field { field, problem } => ErrorKind::Field {
+                field: field.clone(),
+                problem: problem.clone(),
+            },
+            ErrorKind::Order(s) => ErrorKind::Order(s.clone()),
+            ErrorKind::Incomplete { samples } => ErrorKind::Incomplete { samples: *samples },
+            ErrorKind::Write(s) => ErrorKind::Write(s.clone()),
+        }
+    }
 }
 
 struct RecoverHint(Option<usize>);
@@ -249,6 +299,29 @@ mod tests {
             e.to_string(),
             "c.mcap: unsupported format `playsafe-dataset/2`: this reader supports `playsafe-dataset/1`"
         );
+    }
+
+    #[test]
+    fn duplicate_displays_the_same() {
+        let io = std::io::Error::from_raw_os_error(2);
+        let e = DatasetError {
+            episode: Some(1),
+            step: Some(2),
+            ..DatasetError::new("d.mcap", ErrorKind::Io(io))
+        };
+        let d = e.duplicate();
+        assert_eq!(d.to_string(), e.to_string());
+        assert!(
+            matches!(d.kind, ErrorKind::Io(ref io) if io.kind() == std::io::ErrorKind::NotFound)
+        );
+        let e = DatasetError::new(
+            "d.mcap",
+            ErrorKind::Json {
+                ty: "playsafe.Sample",
+                detail: "eof".into(),
+            },
+        );
+        assert_eq!(e.duplicate().to_string(), e.to_string());
     }
 
     #[test]

@@ -12,13 +12,19 @@
 //! * [`read_file`] rejects damaged, truncated or inconsistent files with a [`DatasetError`]
 //!   naming the file, episode, step, field and value; [`read_file_with`] and
 //!   [`ReadOptions::recover`] keep the complete episodes of a crashed recording.
+//! * [`EpisodeStream`] yields the episodes of a file (or any `std::io::Read`) one at a time, in
+//!   start order, holding only the episodes not yet complete, so a dataset larger than memory
+//!   can be processed; `read_file` is this stream collected.
 
 #![warn(missing_docs)]
 
 mod error;
+mod input;
 mod model;
 mod reader;
+mod records;
 mod schema;
+mod stream;
 mod validate;
 mod wire;
 mod writer;
@@ -32,6 +38,7 @@ pub use schema::{
     EPISODE_END_SCHEMA, EPISODE_START_SCHEMA, MESSAGE_ENCODING, SAMPLE_SCHEMA, SCHEMA_ENCODING,
     SCHEMA_END, SCHEMA_SAMPLE, SCHEMA_START, TOPIC_END, TOPIC_SAMPLE, TOPIC_START,
 };
+pub use stream::{EpisodeStream, StreamSummary};
 pub use validate::T_TOL;
 pub use writer::{DatasetWriter, EPISODE_GAP_NS};
 

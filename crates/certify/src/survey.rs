@@ -1,0 +1,424 @@
+//! Certification at scale (DESIGN.md §2, §2.2; BENCHMARKS.md "Throughput"): the datasets are
+//! **streamed** episode by episode, every episode is validated and tubed in parallel (rayon),
+//! and only a compact [`TubeSummary`] — its covered ellipse and where it came from — is kept per
+//! valid episode. The cover of Init is then computed from the summaries, and the few chosen
+//! tubes are re-derived by a second streaming pass over their files ([`finalize`]). Memory is
+//! bounded by the summaries (≈ 0.3 KiB per episode) and the episodes in flight, not by the
+//! dataset; a file larger than memory is fine.
+//!
+//! The first pass is a [`Survey`]. A survey of one [`Shard`] (a deterministic slice of the
+//! episodes) is a *partial certificate* ([`crate::shard`]); merging the partials of all shards
+//! gives exactly the survey of the whole input, so sharded-then-merged certification equals
+//! unsharded certification.
+
+use std::collections::HashMap;
+use std::io::{Read, Seek};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use playsafe_coverage::{greedy_cover, Ellipse};
+use playsafe_dataset::{Episode, EpisodeStream, ReadOptions};
+use playsafe_plants::Scenario;
+use rayon::iter::{ParallelBridge, ParallelIterator};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::format::CertSource;
+use crate::pipeline::{
+    build, domain, Certifier, CertifyError, CertifyOptions, Rejected, Report, Tally, Tubed,
+};
+
+/// Where an episode sits in the input: the index of its file in the list certified and its
+/// position in that file (0-based, in file order). Candidates are ordered by it, which fixes
+/// the greedy cover's tie-breaking (DESIGN.md §2.2) however the work was split.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Order {
+    /// Index of the file in the list certified.
+    pub file: usize,
+    /// Position of the episode in its file.
+    pub position: usize,
+}
+
+/// A deterministic slice of the episodes, `I/N`: the episodes whose global index `g` (counted
+/// over all files in order) has `g mod N = I`. Round-robin, so shards get equal shares of
+/// every file without knowing the episode counts in advance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// `I`, `0 ≤ I < N`.
+    pub index: usize,
+    /// `N ≥ 1`.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Whether the episode with global index `g` belongs to this shard.
+    pub fn takes(&self, g: usize) -> bool {
+        g % self.count == self.index
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    /// `"I/N"` with `0 ≤ I < N` (e.g. a Slurm array task `$SLURM_ARRAY_TASK_ID/N`).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("shard {s:?}: expected I/N with 0 ≤ I < N, e.g. 0/4");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let index: usize = i.trim().parse().map_err(|_| bad())?;
+        let count: usize = n.trim().parse().map_err(|_| bad())?;
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// What certification keeps of one valid episode: its covered ellipse of Init offsets
+/// `{d : ‖Π (d − d_i)‖_P ≤ r_0}` (DESIGN.md §2.2) and enough to find it again.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TubeSummary {
+    /// Where the episode is.
+    pub order: Order,
+    /// Its source (file, SHA-256, episode id, kind, name).
+    pub source: CertSource,
+    /// The covered ellipse.
+    pub ellipse: Ellipse,
+    /// `√τ · r_0`, the radius of the disk of offsets the tube covers.
+    pub radius: f64,
+    /// The tube's decay rate `α`.
+    pub alpha: f64,
+}
+
+/// An episode without a tube, with the first reason.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RejectedAt {
+    /// Where the episode is.
+    pub order: Order,
+    /// `file#episode`.
+    pub episode: String,
+    /// The first reason.
+    pub reason: String,
+}
+
+/// One input file as surveyed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SurveyedFile {
+    /// The path as given (relative to the working directory).
+    pub path: String,
+    /// SHA-256 of the whole file, lowercase hex.
+    pub sha256: String,
+    /// Episodes in the file (all of them, whatever the shard).
+    pub episodes: usize,
+}
+
+/// The first pass of certification: every offered episode validated and tubed, summarised.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Survey {
+    /// The input files, in order.
+    pub files: Vec<SurveyedFile>,
+    /// The slice surveyed (`None`: all episodes).
+    pub shard: Option<Shard>,
+    /// Episodes offered (in the shard).
+    pub offered: usize,
+    /// The valid episodes' summaries, ordered by [`Order`].
+    pub tubes: Vec<TubeSummary>,
+    /// The episodes without a tube, ordered by [`Order`].
+    pub rejected: Vec<RejectedAt>,
+}
+
+/// A reader that hashes what passes through it (the certificate records each dataset's
+/// SHA-256, DESIGN.md §4, computed in the same single read as the episodes).
+struct Hashing<R> {
+    inner: R,
+    state: Arc<Mutex<(Sha256, u64)>>,
+}
+
+impl<R: Read> Read for Hashing<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        s.0.update(&buf[..n]);
+        s.1 += n as u64;
+        Ok(n)
+    }
+}
+
+fn io_error(file: &Path, source: std::io::Error) -> CertifyError {
+    CertifyError::Io {
+        file: file.display().to_string(),
+        source,
+    }
+}
+
+/// What [`stream_file`] returns: the per-episode results with their positions (unordered),
+/// the file's episode count and its SHA-256.
+type Streamed<T> = (Vec<(usize, T)>, usize, String);
+
+/// Streams `file` (strictly), calling `each(position, episode)` on rayon's workers for every
+/// episode whose position `keep` accepts; returns the results (unordered), the episode count
+/// and the file's SHA-256. A damaged file, or an episode of another scenario, is an error.
+fn stream_file<T: Send>(
+    file: &Path,
+    scenario: &Scenario,
+    keep: &(dyn Fn(usize) -> bool + Sync),
+    each: &(dyn Fn(usize, Episode) -> T + Sync),
+) -> Result<Streamed<T>, CertifyError> {
+    let name = file.display().to_string();
+    let f = std::fs::File::open(file).map_err(|e| io_error(file, e))?;
+    let state = Arc::new(Mutex::new((Sha256::new(), 0u64)));
+    let reader = Hashing {
+        inner: std::io::BufReader::with_capacity(1 << 20, f),
+        state: state.clone(),
+    };
+    let mut stream = EpisodeStream::new(&name, reader, &ReadOptions::default());
+    let failed: Mutex<Option<CertifyError>> = Mutex::new(None);
+    let stop = AtomicBool::new(false);
+    let fail = |e: CertifyError| {
+        stop.store(true, AtomicOrdering::Relaxed);
+        let mut slot = failed.lock().unwrap_or_else(|e| e.into_inner());
+        slot.get_or_insert(e);
+    };
+    let results: Vec<(usize, T)> = stream
+        .by_ref()
+        .enumerate()
+        .par_bridge()
+        .filter_map(|(position, item)| {
+            if stop.load(AtomicOrdering::Relaxed) {
+                return None;
+            }
+            match item {
+                Err(e) => {
+                    fail(e.into());
+                    None
+                }
+                Ok(e) if e.start.scenario != scenario.name => {
+                    fail(CertifyError::WrongScenario {
+                        file: name.clone(),
+                        found: e.start.scenario.clone(),
+                        expected: scenario.name.clone(),
+                    });
+                    None
+                }
+                Ok(e) => keep(position).then(|| (position, each(position, e))),
+            }
+        })
+        .collect();
+    if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
+        return Err(e);
+    }
+    let summary = stream.finish().map_err(CertifyError::from)?;
+    if summary.meta.scenario_name != scenario.name {
+        return Err(CertifyError::WrongScenario {
+            file: name,
+            found: summary.meta.scenario_name,
+            expected: scenario.name.clone(),
+        });
+    }
+    // The reader may stop before the last bytes (nothing after the end magic is read): hash
+    // the rest of the file too, so the SHA-256 is the whole file's.
+    let (mut hasher, read) = {
+        let s = state.lock().unwrap_or_else(|e| e.into_inner());
+        (s.0.clone(), s.1)
+    };
+    let mut rest = std::fs::File::open(file).map_err(|e| io_error(file, e))?;
+    rest.seek(std::io::SeekFrom::Start(read))
+        .map_err(|e| io_error(file, e))?;
+    std::io::copy(&mut rest, &mut hasher).map_err(|e| io_error(file, e))?;
+    Ok((results, summary.episodes, hex(&hasher.finalize())))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The first pass (see the module docs): streams `files` in order and validates and tubes
+/// every episode of `shard` (all when `None`) in parallel; `progress` is called once per
+/// episode processed. Errors: an unreadable or damaged file, or one of another scenario.
+pub fn survey(
+    scenario: &Scenario,
+    files: &[PathBuf],
+    options: &CertifyOptions,
+    shard: Option<Shard>,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Survey, CertifyError> {
+    let certifier = Certifier::new(scenario, options)?;
+    let mut out = Survey {
+        files: Vec::with_capacity(files.len()),
+        shard,
+        offered: 0,
+        tubes: Vec::new(),
+        rejected: Vec::new(),
+    };
+    let mut before = 0usize;
+    for (fi, file) in files.iter().enumerate() {
+        let label = file.display().to_string();
+        let keep = |position: usize| shard.is_none_or(|s| s.takes(before + position));
+        let each = |position: usize, e: Episode| {
+            let source = CertSource {
+                file: label.clone(),
+                sha256: String::new(),
+                episode: e.id(),
+                kind: e.start.source.to_string(),
+                name: e.start.source_name.clone(),
+            };
+            let r = certifier
+                .tube(&e, source)
+                .map(|t| summarise(&t, fi, position));
+            progress();
+            r
+        };
+        let (results, episodes, sha256) = stream_file(file, scenario, &keep, &each)?;
+        before += episodes;
+        out.offered += results.len();
+        for (position, r) in results {
+            match r {
+                Ok(mut t) => {
+                    t.source.sha256 = sha256.clone();
+                    out.tubes.push(t);
+                }
+                Err(r) => out.rejected.push(RejectedAt {
+                    order: Order { file: fi, position },
+                    episode: r.episode,
+                    reason: r.reason,
+                }),
+            }
+        }
+        out.files.push(SurveyedFile {
+            path: label,
+            sha256,
+            episodes,
+        });
+    }
+    out.tubes.sort_by_key(|t| t.order);
+    out.rejected.sort_by_key(|r| r.order);
+    Ok(out)
+}
+
+fn summarise(t: &Tubed, file: usize, position: usize) -> TubeSummary {
+    TubeSummary {
+        order: Order { file, position },
+        source: t.candidate.source.clone(),
+        ellipse: t.ellipse.clone(),
+        radius: t.tube.tau.sqrt() * t.r0,
+        alpha: t.tube.alpha,
+    }
+}
+
+/// The second pass: the full tubes of `chosen` (indices into `survey.tubes`), re-derived by
+/// streaming their files again. The re-derived ellipse must equal the surveyed one bit for bit
+/// and the file its recorded SHA-256; anything else is an error (the data changed).
+fn rederive(
+    scenario: &Scenario,
+    survey: &Survey,
+    chosen: &[usize],
+    options: &CertifyOptions,
+) -> Result<Vec<Tubed>, CertifyError> {
+    let certifier = Certifier::new(scenario, options)?;
+    let mut by_file: HashMap<usize, HashMap<usize, usize>> = HashMap::new();
+    for &c in chosen {
+        let o = survey.tubes[c].order;
+        by_file.entry(o.file).or_default().insert(o.position, c);
+    }
+    let mut found: HashMap<usize, Tubed> = HashMap::new();
+    let mut file_indices: Vec<usize> = by_file.keys().copied().collect();
+    file_indices.sort_unstable();
+    for fi in file_indices {
+        let wanted = &by_file[&fi];
+        let meta = &survey.files[fi];
+        let path = PathBuf::from(&meta.path);
+        let keep = |position: usize| wanted.contains_key(&position);
+        let each = |position: usize, e: Episode| {
+            let s = &survey.tubes[wanted[&position]];
+            certifier.tube(&e, s.source.clone())
+        };
+        let (results, episodes, sha256) = stream_file(&path, scenario, &keep, &each)?;
+        if sha256 != meta.sha256 || episodes != meta.episodes {
+            return Err(CertifyError::Changed(format!(
+                "{}: the file changed since it was surveyed (SHA-256 {} with {} episodes, \
+                 surveyed {} with {})",
+                meta.path, sha256, episodes, meta.sha256, meta.episodes
+            )));
+        }
+        for (position, r) in results {
+            let c = wanted[&position];
+            let s = &survey.tubes[c];
+            let t = r.map_err(|r| {
+                CertifyError::Changed(format!(
+                    "{}: surveyed with a tube, re-derived without: {}",
+                    r.episode, r.reason
+                ))
+            })?;
+            if t.ellipse != s.ellipse {
+                return Err(CertifyError::Changed(format!(
+                    "{}#{}: the re-derived tube differs from the surveyed one",
+                    s.source.file, s.source.episode
+                )));
+            }
+            found.insert(c, t);
+        }
+    }
+    chosen
+        .iter()
+        .map(|c| {
+            found.remove(c).ok_or_else(|| {
+                let s = &survey.tubes[*c];
+                CertifyError::Changed(format!(
+                    "{}#{}: not found again in its file",
+                    s.source.file, s.source.episode
+                ))
+            })
+        })
+        .collect()
+}
+
+/// The cover of Init by the surveyed ellipses and the certificate (DESIGN.md §2.2, §4): the
+/// greedy set cover over the summaries in [`Order`], then the chosen tubes re-derived from the
+/// datasets. `survey` must cover all episodes (merge the shards of a partial run first).
+pub fn finalize(
+    scenario: &Scenario,
+    survey: &Survey,
+    options: &CertifyOptions,
+    started: Instant,
+) -> Result<Report, CertifyError> {
+    if let Some(s) = survey.shard {
+        return Err(CertifyError::Unsupported(format!(
+            "the survey of shard {s} is partial: merge all {} shards first",
+            s.count
+        )));
+    }
+    let dom = domain(scenario)?;
+    let ellipses: Vec<Ellipse> = survey.tubes.iter().map(|t| t.ellipse.clone()).collect();
+    let selection = greedy_cover(&dom, &ellipses, &options.cover)?;
+    let chosen = rederive(scenario, survey, &selection.chosen, options)?;
+    let best_radius = survey.tubes.iter().map(|t| t.radius).fold(0.0, f64::max);
+    let rejected = survey
+        .rejected
+        .iter()
+        .map(|r| Rejected {
+            episode: r.episode.clone(),
+            reason: r.reason.clone(),
+        })
+        .collect();
+    let tally = Tally {
+        candidates: survey.tubes.len(),
+        offered: survey.offered,
+        best_radius,
+        rejected,
+    };
+    let chosen: Vec<&Tubed> = chosen.iter().collect();
+    Ok(build(
+        scenario,
+        &chosen,
+        selection.proof,
+        tally,
+        options,
+        started,
+    ))
+}

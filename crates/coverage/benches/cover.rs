@@ -1,0 +1,64 @@
+//! Benchmarks of the cover proof (DESIGN.md §2.2): the subdivision proof of a fixed set of
+//! ellipses, and the greedy cover choosing from many candidates (as a 10,000-trajectory
+//! certification does).
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use playsafe_coverage::{greedy_cover, prove_cover, CoverSettings, Domain, Ellipse};
+
+/// A deterministic pseudo-random number in [0, 1) (no RNG dependency for a benchmark).
+fn unit(i: u64) -> f64 {
+    let x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15).rotate_left(17) ^ 0xD1B5_4A32_D192_ED03;
+    (x >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// `n` tilted ellipses with semi-axes `a`, `a / 2` centred in `[−1, 1]²`.
+fn ellipses(n: u64, a: f64) -> Vec<Ellipse> {
+    (0..n)
+        .map(|i| {
+            let c = [2.0 * unit(3 * i) - 1.0, 2.0 * unit(3 * i + 1) - 1.0];
+            let th = std::f64::consts::PI * unit(3 * i + 2);
+            let (s, co) = th.sin_cos();
+            let (l1, l2) = (1.0 / (a * a), 4.0 / (a * a));
+            let m = [
+                [l1 * co * co + l2 * s * s, (l1 - l2) * co * s],
+                [(l1 - l2) * co * s, l1 * s * s + l2 * co * co],
+            ];
+            Ellipse { center: c, m }
+        })
+        .collect()
+}
+
+fn benches(c: &mut Criterion) {
+    let domain = Domain::Box {
+        lower: [-1.0, -1.0],
+        upper: [1.0, 1.0],
+    };
+    let settings = CoverSettings::default();
+    // A grid of 8 × 8 discs of radius 0.2 covering the box with overlap: a complete proof.
+    let grid: Vec<Ellipse> = (0..64)
+        .map(|i| Ellipse {
+            center: [
+                -0.875 + 0.25 * (i % 8) as f64,
+                -0.875 + 0.25 * (i / 8) as f64,
+            ],
+            m: [[25.0, 0.0], [0.0, 25.0]],
+        })
+        .collect();
+    assert!(prove_cover(&domain, &grid, &settings).unwrap().complete);
+    c.bench_function("cover proof (64 discs, complete)", |b| {
+        b.iter(|| prove_cover(&domain, &grid, &settings).unwrap())
+    });
+    let mut group = c.benchmark_group("greedy cover");
+    group.sample_size(10);
+    for (n, a) in [(1_000u64, 0.5), (10_000, 0.5), (10_000, 2.5)] {
+        let cands = ellipses(n, a);
+        group.bench_function(format!("{n} candidates, semi-axis {a}"), |b| {
+            b.iter(|| greedy_cover(&domain, &cands, &settings).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(cover_benches, benches);
+criterion_main!(cover_benches);
