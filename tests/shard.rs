@@ -231,3 +231,29 @@ fn shard_and_merge_on_the_command_line() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("whole.cert.json"));
 }
+
+#[test]
+fn a_dataset_changed_between_survey_and_merge_is_refused() {
+    let s = scenario("rigid-object-wide");
+    let opts = CertifyOptions::default();
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy.mcap");
+    std::fs::copy(&files()[0], &copy).unwrap();
+    let sv = survey(&s, std::slice::from_ref(&copy), &opts, None, &|| {}).unwrap();
+    // Same episodes, different bytes: the SHA-256 of the file no longer matches.
+    let mut bytes = std::fs::read(&copy).unwrap();
+    bytes.extend_from_slice(b"trailing");
+    std::fs::write(&copy, &bytes).unwrap();
+    let e = finalize(&s, &sv, &opts, Instant::now())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("copy.mcap: the file changed since it was surveyed"),
+        "{e}"
+    );
+    std::fs::remove_file(&copy).unwrap();
+    let e = finalize(&s, &sv, &opts, Instant::now())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("copy.mcap"), "{e}");
+}

@@ -158,16 +158,19 @@ fn io_error(file: &Path, source: std::io::Error) -> CertifyError {
 }
 
 /// What [`stream_file`] returns: the per-episode results with their positions (unordered),
-/// the file's episode count and its SHA-256.
-type Streamed<T> = (Vec<(usize, T)>, usize, String);
+/// the file's episode count (`None` when the stream stopped early) and its SHA-256.
+type Streamed<T> = (Vec<(usize, T)>, Option<usize>, String);
 
 /// Streams `file` (strictly), calling `each(position, episode)` on rayon's workers for every
 /// episode whose position `keep` accepts; returns the results (unordered), the episode count
-/// and the file's SHA-256. A damaged file, or an episode of another scenario, is an error.
+/// and the whole file's SHA-256. A damaged file, or an episode of another scenario, is an
+/// error. With `wanted = Some(n)` the stream stops decoding after the `n`-th kept episode (the
+/// rest of the file is only hashed): for a second pass over a file whose SHA-256 is known.
 fn stream_file<T: Send>(
     file: &Path,
     scenario: &Scenario,
     keep: &(dyn Fn(usize) -> bool + Sync),
+    wanted: Option<usize>,
     each: &(dyn Fn(usize, Episode) -> T + Sync),
 ) -> Result<Streamed<T>, CertifyError> {
     let name = file.display().to_string();
@@ -185,44 +188,66 @@ fn stream_file<T: Send>(
         let mut slot = failed.lock().unwrap_or_else(|e| e.into_inner());
         slot.get_or_insert(e);
     };
-    let results: Vec<(usize, T)> = stream
-        .by_ref()
-        .enumerate()
-        .par_bridge()
-        .filter_map(|(position, item)| {
-            if stop.load(AtomicOrdering::Relaxed) {
+    let mut remaining = wanted.unwrap_or(usize::MAX);
+    let results: Vec<(usize, T)> = {
+        // Pulled (and decoded) under par_bridge's lock, one episode at a time, in file order.
+        let mut position = 0usize;
+        let pulled = std::iter::from_fn(|| {
+            if remaining == 0 {
                 return None;
             }
-            match item {
-                Err(e) => {
-                    fail(e.into());
-                    None
-                }
-                Ok(e) if e.start.scenario != scenario.name => {
-                    fail(CertifyError::WrongScenario {
-                        file: name.clone(),
-                        found: e.start.scenario.clone(),
-                        expected: scenario.name.clone(),
-                    });
-                    None
-                }
-                Ok(e) => keep(position).then(|| (position, each(position, e))),
+            let item = stream.next()?;
+            let p = position;
+            position += 1;
+            let kept = item.is_ok() && keep(p);
+            if kept {
+                remaining -= 1;
             }
-        })
-        .collect();
+            Some((p, kept, item))
+        });
+        pulled
+            .par_bridge()
+            .filter_map(|(position, kept, item)| {
+                if stop.load(AtomicOrdering::Relaxed) {
+                    return None;
+                }
+                match item {
+                    Err(e) => {
+                        fail(e.into());
+                        None
+                    }
+                    Ok(e) if e.start.scenario != scenario.name => {
+                        fail(CertifyError::WrongScenario {
+                            file: name.clone(),
+                            found: e.start.scenario.clone(),
+                            expected: scenario.name.clone(),
+                        });
+                        None
+                    }
+                    Ok(e) => kept.then(|| (position, each(position, e))),
+                }
+            })
+            .collect()
+    };
     if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }
-    let summary = stream.finish().map_err(CertifyError::from)?;
-    if summary.meta.scenario_name != scenario.name {
-        return Err(CertifyError::WrongScenario {
-            file: name,
-            found: summary.meta.scenario_name,
-            expected: scenario.name.clone(),
-        });
-    }
-    // The reader may stop before the last bytes (nothing after the end magic is read): hash
-    // the rest of the file too, so the SHA-256 is the whole file's.
+    let episodes = if remaining == 0 && wanted.is_some() {
+        None
+    } else {
+        let summary = stream.finish().map_err(CertifyError::from)?;
+        if summary.meta.scenario_name != scenario.name {
+            return Err(CertifyError::WrongScenario {
+                file: name,
+                found: summary.meta.scenario_name,
+                expected: scenario.name.clone(),
+            });
+        }
+        Some(summary.episodes)
+    };
+    // The reader may stop before the last bytes (nothing after the end magic is read, and an
+    // early stop reads no further): hash the rest of the file too, so the SHA-256 is the
+    // whole file's.
     let (mut hasher, read) = {
         let s = state.lock().unwrap_or_else(|e| e.into_inner());
         (s.0.clone(), s.1)
@@ -231,7 +256,7 @@ fn stream_file<T: Send>(
     rest.seek(std::io::SeekFrom::Start(read))
         .map_err(|e| io_error(file, e))?;
     std::io::copy(&mut rest, &mut hasher).map_err(|e| io_error(file, e))?;
-    Ok((results, summary.episodes, hex(&hasher.finalize())))
+    Ok((results, episodes, hex(&hasher.finalize())))
 }
 
 fn hex(bytes: &[u8]) -> String {
@@ -274,7 +299,8 @@ pub fn survey(
             progress();
             r
         };
-        let (results, episodes, sha256) = stream_file(file, scenario, &keep, &each)?;
+        let (results, episodes, sha256) = stream_file(file, scenario, &keep, None, &each)?;
+        let episodes = episodes.expect("a full stream counts its episodes");
         before += episodes;
         out.offered += results.len();
         for (position, r) in results {
@@ -338,12 +364,11 @@ fn rederive(
             let s = &survey.tubes[wanted[&position]];
             certifier.tube(&e, s.source.clone())
         };
-        let (results, episodes, sha256) = stream_file(&path, scenario, &keep, &each)?;
-        if sha256 != meta.sha256 || episodes != meta.episodes {
+        let (results, _, sha256) = stream_file(&path, scenario, &keep, Some(wanted.len()), &each)?;
+        if sha256 != meta.sha256 {
             return Err(CertifyError::Changed(format!(
-                "{}: the file changed since it was surveyed (SHA-256 {} with {} episodes, \
-                 surveyed {} with {})",
-                meta.path, sha256, episodes, meta.sha256, meta.episodes
+                "{}: the file changed since it was surveyed (SHA-256 {sha256}, surveyed {})",
+                meta.path, meta.sha256
             )));
         }
         for (position, r) in results {
