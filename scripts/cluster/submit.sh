@@ -1,0 +1,27 @@
+#!/bin/bash
+# Certify a scenario on a Slurm cluster: N shards as a job array, then the merge as a job that
+# starts when every shard has succeeded (README "Sharding").
+#
+#   scripts/cluster/submit.sh 16 rigid-object-wide datasets/rigid-object-wide
+#
+# PLAYSAFE names the binary if `playsafe` is not on the nodes' PATH, e.g.
+# PLAYSAFE=$PWD/target/release/playsafe. The certificate goes to certificates/<scenario>.cert.json.
+set -euo pipefail
+if [ $# -lt 2 ]; then
+    echo "usage: $0 SHARDS SCENARIO [DATASET FILES OR FOLDERS…]" >&2
+    exit 2
+fi
+n=$1
+scenario=$2
+shift 2
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+playsafe=${PLAYSAFE:-playsafe}
+mkdir -p shards certificates
+rm -f shards/"$scenario".shard-*-of-"$n".partial.json
+array=$(sbatch --parsable --array=0-$((n - 1)) --export=ALL,PLAYSAFE="$playsafe" \
+    "$here/certify-shards.sbatch" "$scenario" "$@")
+merge=$(sbatch --parsable --dependency=afterok:"$array" --job-name=playsafe-merge \
+    --output=shards/%x-%j.out --cpus-per-task=2 --mem=1G \
+    --wrap="$playsafe merge --scenario $scenario shards/$scenario.shard-*-of-$n.partial.json --out certificates/$scenario.cert.json")
+echo "submitted shards as job array $array and the merge as job $merge"
+echo "certificate: certificates/$scenario.cert.json (log: shards/playsafe-merge-$merge.out)"
