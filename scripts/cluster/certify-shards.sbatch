@@ -3,7 +3,11 @@
 #
 # Submit all shards and the merge with scripts/cluster/submit.sh, or by hand:
 #
+#   mkdir -p shards
 #   sbatch --array=0-15 scripts/cluster/certify-shards.sbatch rigid-object-wide datasets/rigid-object-wide
+#
+# (shards/ must exist before sbatch: Slurm opens the --output log below before the script runs,
+# and a task whose log cannot be opened fails without running or writing anything.)
 #
 # Every task reads the same dataset files (a shared filesystem; paths relative to the folder
 # sbatch was called from, where Slurm starts the tasks) and writes its partial certificate to

@@ -20,8 +20,10 @@ mkdir -p shards certificates
 rm -f shards/"$scenario".shard-*-of-"$n".partial.json
 array=$(sbatch --parsable --array=0-$((n - 1)) --export=ALL,PLAYSAFE="$playsafe" \
     "$here/certify-shards.sbatch" "$scenario" "$@")
-merge=$(sbatch --parsable --dependency=afterok:"$array" --job-name=playsafe-merge \
-    --output=shards/%x-%j.out --cpus-per-task=2 --mem=1G \
-    --wrap="$playsafe merge --scenario $scenario shards/$scenario.shard-*-of-$n.partial.json --out certificates/$scenario.cert.json")
+# A failed shard cancels the merge (--kill-on-invalid-dep) instead of leaving it pending.
+merge=$(sbatch --parsable --dependency=afterok:"$array" --kill-on-invalid-dep=yes \
+    --job-name=playsafe-merge --output=shards/%x-%j.out --cpus-per-task=2 --mem=1G \
+    --wrap="$(printf '%q ' "$playsafe" merge --scenario "$scenario" --out "certificates/$scenario.cert.json") shards/$(printf '%q' "$scenario").shard-*-of-$n.partial.json")
 echo "submitted shards as job array $array and the merge as job $merge"
-echo "certificate: certificates/$scenario.cert.json (log: shards/playsafe-merge-$merge.out)"
+echo "certificate: certificates/$scenario.cert.json (log: shards/playsafe-merge-$merge.out);"
+echo "a failed shard cancels the merge: see shards/playsafe-shard-${array}_*.out"
