@@ -1,9 +1,12 @@
 //! The JSON encoding of the three message types (DESIGN.md §6; `FORMAT.md` "Messages").
 //!
 //! Encoding uses serde (field order as in the JSON Schemas, shortest round-trip floats).
-//! Decoding goes through [`serde_json::Value`] and checks each field by hand, so that an error
-//! names the field and element (`x[2]`) and shows the offending value; unknown fields are
-//! rejected, every field is required, and `null` is only allowed where the schema says so.
+//! Decoding defines the accepted language in [`decode_slow`], which goes through
+//! [`serde_json::Value`] and checks each field by hand, so that an error names the field and
+//! element (`x[2]`) and shows the offending value; unknown fields are rejected, every field is
+//! required, and `null` is only allowed where the schema says so. [`decode`] first tries a typed
+//! deserialisation of sample and end messages (the `fast` module), which accepts a subset of
+//! that language with identical results, and falls back to [`decode_slow`] on any failure.
 
 use serde::Serialize;
 use serde_json::{Map, Value};
@@ -11,6 +14,11 @@ use serde_json::{Map, Value};
 use crate::error::{ErrorKind, Problem};
 use crate::model::{Dims, EpisodeEnd, EpisodeStart, Outcome, Sample, SourceKind};
 use crate::schema::MsgKind;
+
+mod fast;
+
+#[cfg(test)]
+mod equiv;
 
 /// A sample message as written: the sample plus its episode id.
 #[derive(Serialize)]
@@ -61,8 +69,18 @@ pub(crate) enum Decoded {
     End(EpisodeEnd),
 }
 
-/// Decodes one message of the given kind, checking JSON types, unknown and missing fields.
+/// Decodes one message of the given kind, checking JSON types, unknown and missing fields:
+/// the fast typed path when it succeeds, otherwise [`decode_slow`]. Both give the same result.
 pub(crate) fn decode(kind: MsgKind, data: &[u8]) -> Result<Decoded, Problem> {
+    match fast::decode(kind, data) {
+        Some(decoded) => Ok(decoded),
+        None => decode_slow(kind, data),
+    }
+}
+
+/// Decodes one message through [`serde_json::Value`], field by field: the definition of what
+/// is accepted, and the source of every decoding error.
+pub(crate) fn decode_slow(kind: MsgKind, data: &[u8]) -> Result<Decoded, Problem> {
     let value: Value = serde_json::from_slice(data).map_err(|e| {
         Problem::new(ErrorKind::Json {
             ty: kind.schema_name(),
