@@ -34,15 +34,17 @@ fn a_positive_decay_rate_beats_the_paper_tubes() {
     );
     assert!(tube.alpha > 0.0);
     assert!(tube.tau > 2.0 * t0.tau, "{} vs {}", tube.tau, t0.tau);
+    // Every grid point is solved or pruned, then golden-section.
+    let grid_solved = search.grid.len() - report.pruned.len();
     assert_eq!(
         report.evaluated.len(),
-        search.grid.len() + search.refine_iterations
+        grid_solved + search.refine_iterations
     );
     assert_eq!(report.solves, report.evaluated.len());
     // The returned tube is the best evaluated one, and golden-section did not lose the grid's.
     let taus: Vec<f64> = report.evaluated.iter().filter_map(|e| e.1).collect();
     assert!(taus.iter().all(|&t| t <= tube.tau));
-    let grid_best = report.evaluated[..search.grid.len()]
+    let grid_best = report.evaluated[..grid_solved]
         .iter()
         .filter_map(|e| e.1)
         .fold(0.0, f64::max);
@@ -205,4 +207,65 @@ fn golden_section_refines_a_coarse_grid() {
     };
     let (tube, report) = best_tube(&a, &b, &c, &pi, budgets, &single).unwrap();
     assert_eq!((tube.alpha, report.evaluated.len()), (0.25, 1));
+}
+
+/// Pruning by `τ ≤ ρ_y(α)² / λmax(CΠ(CΠ)ᵀ)` skips grid points but never changes the winner:
+/// the search's best grid τ equals the best of solving every grid point, and every pruned
+/// point's true τ is below it.
+#[test]
+fn pruned_grid_points_cannot_win() {
+    let (a, b, c, pi) = rigid_core();
+    // The output budget grows fast with α (a tight clearance early on), the input budget is
+    // ample: small α are clearance-bound and prunable once a larger α has been solved.
+    let steep = |alpha: f64| Some(((0.05 * (4.0 * alpha).exp()).min(0.6), 1.6));
+    for budgets in [&steep as &dyn Fn(f64) -> Option<(f64, f64)>, &budgets] {
+        let grid = AlphaSearch {
+            refine_iterations: 0,
+            ..AlphaSearch::default()
+        };
+        let (tube, report) = best_tube(&a, &b, &c, &pi, budgets, &grid).unwrap();
+        let solve = |alpha: f64| {
+            let (rho_y, rho_u) = budgets(alpha).unwrap();
+            solve_tube_with(
+                &TubeProblem {
+                    a: &a,
+                    b: &b,
+                    c: &c,
+                    pi: &pi,
+                    alpha,
+                    rho_y,
+                    rho_u,
+                },
+                &SolveOptions::default(),
+            )
+            .ok()
+            .map(|t| t.tau)
+        };
+        let all: Vec<Option<f64>> = grid.grid.iter().map(|&x| solve(x)).collect();
+        let best = all.iter().flatten().fold(0.0, |m: f64, &t| m.max(t));
+        assert_eq!(tube.tau, best, "pruned {:?}", report.pruned);
+        for &x in &report.pruned {
+            assert!(solve(x).is_none_or(|t| t <= best), "α = {x}");
+        }
+        assert_eq!(
+            report.evaluated.len() + report.pruned.len(),
+            grid.grid.len()
+        );
+    }
+    let (_, report) = best_tube(
+        &a,
+        &b,
+        &c,
+        &pi,
+        steep,
+        &AlphaSearch {
+            refine_iterations: 0,
+            ..AlphaSearch::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        !report.pruned.is_empty(),
+        "the steep budgets prune: {report:?}"
+    );
 }
