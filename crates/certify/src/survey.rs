@@ -189,23 +189,28 @@ fn stream_file<T: Send>(
         slot.get_or_insert(e);
     };
     let mut remaining = wanted.unwrap_or(usize::MAX);
-    let results: Vec<(usize, T)> = {
-        // Pulled (and decoded) under par_bridge's lock, one episode at a time, in file order.
-        let mut position = 0usize;
-        let pulled = std::iter::from_fn(|| {
-            if remaining == 0 {
-                return None;
+    let results: Vec<(usize, T)> = std::thread::scope(|scope| {
+        // One thread reads and decodes the file (the stream is sequential), a few episodes
+        // ahead of rayon's workers, which validate and tube them: decoding overlaps the tubes
+        // instead of taking turns with them.
+        let (tx, rx) = std::sync::mpsc::sync_channel(2 * rayon::current_num_threads());
+        let (stream, remaining, stop) = (&mut stream, &mut remaining, &stop);
+        scope.spawn(move || {
+            let mut position = 0usize;
+            while *remaining > 0 && !stop.load(AtomicOrdering::Relaxed) {
+                let Some(item) = stream.next() else { break };
+                let p = position;
+                position += 1;
+                let kept = item.is_ok() && keep(p);
+                if kept {
+                    *remaining -= 1;
+                }
+                if tx.send((p, kept, item)).is_err() {
+                    break;
+                }
             }
-            let item = stream.next()?;
-            let p = position;
-            position += 1;
-            let kept = item.is_ok() && keep(p);
-            if kept {
-                remaining -= 1;
-            }
-            Some((p, kept, item))
         });
-        pulled
+        rx.into_iter()
             .par_bridge()
             .filter_map(|(position, kept, item)| {
                 if stop.load(AtomicOrdering::Relaxed) {
@@ -228,7 +233,7 @@ fn stream_file<T: Send>(
                 }
             })
             .collect()
-    };
+    });
     if let Some(e) = failed.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e);
     }

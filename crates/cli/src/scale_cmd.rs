@@ -51,9 +51,14 @@ fn surveyed(
 pub fn throughput(episodes: usize, seconds: f64) -> String {
     let memory = peak_memory_mib().map_or(String::new(), |m| format!(", peak memory {m:.0} MiB"));
     format!(
-        "{episodes} episodes in {seconds:.2} s ({:.0} episodes/s on {} threads){memory}",
+        "{episodes} episodes in {seconds:.2} s ({:.0} episodes/s on {} thread{}){memory}",
         episodes as f64 / seconds.max(1e-9),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        if rayon::current_num_threads() == 1 {
+            ""
+        } else {
+            "s"
+        }
     )
 }
 
