@@ -14,7 +14,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::sdp::SdpSolution;
+use crate::sdp::SdpOptimum;
 
 /// How the states of `g` identical axes are laid out.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -49,7 +49,7 @@ impl AxisSplit {
     }
 
     /// Expands a one-axis solution to `Q = I_g ⊗ Q₁`, `Y = I_g ⊗ Y₁` in the full state order.
-    pub fn expand(&self, one: SdpSolution) -> SdpSolution {
+    pub fn expand(&self, one: SdpOptimum) -> SdpOptimum {
         let n = self.g * self.n1;
         let mut q = DMatrix::zeros(n, n);
         let mut y = DMatrix::zeros(self.g, n);
@@ -61,7 +61,7 @@ impl AxisSplit {
                 }
             }
         }
-        SdpSolution { q, y, ..one }
+        SdpOptimum { q, y, ..one }
     }
 }
 

@@ -28,6 +28,10 @@
 //! * the returned `P`, `K`, `σ_y`, `σ_u`, `τ` are then verified in f64 with explicit error bounds
 //!   ([`verify::check_tube`]); a tube that fails is never returned.
 //!
+//! [`sdp_data`] gives the exact normalised SDP that [`solve_tube_with`] hands to Clarabel
+//! ([`SdpData`]), and [`solve_sdp`] solves it alone (e.g. for a baseline against another
+//! modelling tool).
+//!
 //! [`best_tube`] searches `α` (grid, then golden-section around the best grid point; the objective
 //! is not concave in `α`).
 
@@ -38,11 +42,14 @@
 use openblas_src as _;
 
 mod axes;
+mod normalise;
 mod sdp;
 mod search;
 mod synth;
 pub mod verify;
 
+pub use normalise::{sdp_data, solve_sdp};
+pub use sdp::{SdpData, SdpOptimum};
 pub use search::{best_tube, AlphaSearch, SearchReport};
 pub use verify::{check_tube, claimed_gain, ellipsoid_gain, TubeCheck};
 
@@ -215,7 +222,7 @@ pub(crate) fn validate_core(
 }
 
 /// Checks `α ≥ 0`, `ρ_y > 0`, `ρ_u > 0`, all finite.
-fn validate_scalars(alpha: f64, rho_y: f64, rho_u: f64) -> Result<(), LmiError> {
+pub(crate) fn validate_scalars(alpha: f64, rho_y: f64, rho_u: f64) -> Result<(), LmiError> {
     for (name, v) in [("α", alpha), ("ρ_y", rho_y), ("ρ_u", rho_u)] {
         if !v.is_finite() {
             return Err(LmiError::NonFinite(format!("{name} = {v}")));

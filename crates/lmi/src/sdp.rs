@@ -25,39 +25,57 @@ use nalgebra::DMatrix;
 
 use crate::LmiError;
 
-/// The normalised SDP data (DESIGN.md §2.1, normalised as in the module documentation).
-pub(crate) struct NormalisedSdp<'a> {
-    /// `A`, `N × N`.
-    pub a: &'a DMatrix<f64>,
+/// The exact normalised SDP that [`crate::solve_tube_with`] hands to Clarabel (DESIGN.md §2.1,
+/// normalised as in the documentation of this module: `Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ`,
+/// `B̃ = (ρ_u/ρ_y) B`):
+///
+/// ```text
+/// maximize τ̃  s.t.  −(A Q̃ + Q̃ Aᵀ + B̃ Ỹ + Ỹᵀ B̃ᵀ + 2 alpha Q̃) − delta I ⪰ 0
+///                   budget_y² I − C Q̃ Cᵀ ⪰ 0
+///                   [budget_u² I, Ỹ; Ỹᵀ, Q̃] ⪰ 0
+///                   Q̃ − τ̃ Π Πᵀ − epsilon I ⪰ 0,  τ̃ ≥ 0
+/// ```
+///
+/// Built by [`crate::sdp_data`], solved alone by [`crate::solve_sdp`]; with the tightenings
+/// (`alpha = α + η`, `delta`, `epsilon`, budgets `1 − BUDGET_TIGHTENING`) already applied, so a
+/// third-party formulation of exactly these constraints has the same optimum `τ̃`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SdpData {
+    /// `A`, `N × N` (one axis's `A₁` when `reduced`).
+    pub a: DMatrix<f64>,
     /// `B̃ = (ρ_u/ρ_y) B`, `N × m`.
-    pub b: &'a DMatrix<f64>,
+    pub b: DMatrix<f64>,
     /// `C`, `n_y × N`.
-    pub c: &'a DMatrix<f64>,
+    pub c: DMatrix<f64>,
     /// `Π`, `N × p`.
-    pub pi: &'a DMatrix<f64>,
-    /// The tightened decay rate `α + η` the LMI is imposed with.
+    pub pi: DMatrix<f64>,
+    /// The tightened decay rate `α + η` the LMI is imposed with (`η`: [`crate::DECAY_TIGHTENING`]).
     pub alpha: f64,
-    /// The absolute tightening `δ > 0` of the decay LMI.
+    /// The absolute tightening `δ > 0` of the decay LMI ([`crate::DECAY_FLOOR_TIGHTENING`]).
     pub delta: f64,
-    /// Lower bound `ε > 0` on `Q̃`.
+    /// Lower bound `ε > 0` on `Q̃` ([`crate::Q_FLOOR`]).
     pub epsilon: f64,
-    /// Normalised output budget `b_y` (slightly below 1).
+    /// Normalised output budget `b_y` (`1 −` [`crate::BUDGET_TIGHTENING`]).
     pub budget_y: f64,
-    /// Normalised input budget `b_u` (slightly below 1).
+    /// Normalised input budget `b_u` (`1 −` [`crate::BUDGET_TIGHTENING`]).
     pub budget_u: f64,
+    /// Whether these are the one-axis data of an exact axis reduction (module `axes`); the
+    /// optimum `τ̃` is the same as the full core's.
+    pub reduced: bool,
 }
 
-/// The solution of the normalised SDP.
-pub(crate) struct SdpSolution {
-    /// `Q̃` (symmetric, read from its upper triangle).
+/// The solution of an [`SdpData`] program, in normalised units.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SdpOptimum {
+    /// `τ̃`, the optimum in normalised units (`τ = ρ_y² τ̃` before the cover is re-measured).
+    pub tau: f64,
+    /// `Q̃`, `N × N` (symmetric, read from its upper triangle).
     pub q: DMatrix<f64>,
     /// `Ỹ`, `m × N`.
     pub y: DMatrix<f64>,
-    /// `τ̃`.
-    pub tau: f64,
-    /// Interior-point iterations.
+    /// Clarabel's interior-point iterations (summed over the retry without equilibration).
     pub iterations: u32,
-    /// Clarabel's solve time in seconds.
+    /// Clarabel's own solve time in seconds (summed likewise).
     pub solve_time: f64,
 }
 
@@ -147,7 +165,7 @@ fn single_threaded_blas() {
 }
 
 /// Builds and solves the normalised SDP; only `SolverStatus::Solved` is accepted.
-pub(crate) fn solve(sdp: &NormalisedSdp) -> Result<SdpSolution, LmiError> {
+pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
     single_threaded_blas();
     let n = sdp.a.nrows();
     let m = sdp.b.ncols();
@@ -157,7 +175,7 @@ pub(crate) fn solve(sdp: &NormalisedSdp) -> Result<SdpSolution, LmiError> {
         nq: n * (n + 1) / 2,
     };
     let nvars = v.tau(m) + 1;
-    let (a, b, c, pi) = (sdp.a, sdp.b, sdp.c, sdp.pi);
+    let (a, b, c, pi) = (&sdp.a, &sdp.b, &sdp.c, &sdp.pi);
     let mut k = ConeRows::default();
 
     // Decay: −(A Q + Q Aᵀ + B Y + Yᵀ Bᵀ + 2 (α + η) Q) − δ I ⪰ 0.
@@ -259,7 +277,7 @@ pub(crate) fn solve(sdp: &NormalisedSdp) -> Result<SdpSolution, LmiError> {
         if status == SolverStatus::Solved && x.iter().all(|z| z.is_finite()) {
             let q = DMatrix::from_fn(n, n, |i, j| x[v.q(i, j)]);
             let y = DMatrix::from_fn(m, n, |l, j| x[v.y(l, j)]);
-            return Ok(SdpSolution {
+            return Ok(SdpOptimum {
                 q,
                 y,
                 tau: x[v.tau(m)],

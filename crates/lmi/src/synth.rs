@@ -1,84 +1,34 @@
-//! The synthesis pipeline behind [`crate::solve_tube`] (DESIGN.md §2.1): normalise, solve the
-//! SDP, recover `P = Q⁻¹`, `K = Y Q⁻¹`, claim the gains with margin, verify.
+//! The synthesis pipeline behind [`crate::solve_tube`] (DESIGN.md §2.1): normalise (module
+//! `normalise`), solve the SDP, recover `P = Q⁻¹`, `K = Y Q⁻¹`, claim the gains with margin,
+//! verify.
 
-use nalgebra::{Cholesky, DMatrix};
+use nalgebra::Cholesky;
 
-use crate::axes;
-use crate::sdp::{self, NormalisedSdp, SdpSolution};
+use crate::normalise::{normalise, Normalised};
+use crate::sdp::{self, SdpOptimum};
 use crate::verify::{self, check_tube, claimed_gain, ellipsoid_gain, TubeCheck};
-use crate::{
-    LmiError, SolveOptions, Tube, TubeProblem, BUDGET_TIGHTENING, DECAY_FLOOR_TIGHTENING,
-    DECAY_TIGHTENING, Q_FLOOR, TAU_SHRINK,
-};
+use crate::{LmiError, SolveOptions, Tube, TubeProblem, TAU_SHRINK};
 
 /// Largest factor by which `P` may be scaled up after the solve when a claimed gain exceeds its
 /// budget (it should not be needed: the budgets are tightened); beyond it the solve is rejected.
 const MAX_RESCALE: f64 = 1e-3;
 
-/// `‖M‖₂`, the largest singular value.
-fn spectral_norm(m: &DMatrix<f64>) -> f64 {
-    verify::lambda_max(&(m.transpose() * m)).max(0.0).sqrt()
-}
-
-/// Solves a validated problem, normalised (module `sdp`) with `Q = ρ_y² Q̃`, `Y = ρ_y ρ_u Ỹ`,
-/// `B̃ = (ρ_u/ρ_y) B` and budgets 1, on one axis when the core splits (module `axes`).
+/// Solves a validated problem, normalised (module `normalise`) with `Q = ρ_y² Q̃`,
+/// `Y = ρ_y ρ_u Ỹ`, `B̃ = (ρ_u/ρ_y) B` and budgets 1, on one axis when the core splits (module
+/// `axes`).
 pub(crate) fn solve(problem: &TubeProblem, options: &SolveOptions) -> Result<Tube, LmiError> {
-    let &TubeProblem {
-        a,
-        b,
-        c,
-        pi,
-        alpha,
-        rho_y,
-        rho_u,
-    } = problem;
-    let sb = rho_u / rho_y;
-    let bn = b * sb;
-    if !sb.is_finite() || bn.iter().any(|v| !v.is_finite()) {
-        return Err(LmiError::NonFinite("ρ_u/ρ_y overflows".into()));
-    }
-    let cc = verify::lambda_max(&(c * c.transpose()));
-    let q_scale = if cc > 0.0 { 1.0 / cc } else { 1.0 };
-    // The rate scale of the decay LMI's terms (see `DECAY_TIGHTENING`).
-    let rate = spectral_norm(a) + 2.0 * alpha + spectral_norm(&bn) / q_scale.sqrt();
-    let rate = if rate > 0.0 { rate } else { 1.0 };
-    let tight = 1.0 - BUDGET_TIGHTENING;
-    let full = NormalisedSdp {
-        a,
-        b: &bn,
-        c,
-        pi,
-        alpha: alpha + DECAY_TIGHTENING * rate,
-        delta: DECAY_FLOOR_TIGHTENING * rate * q_scale,
-        epsilon: Q_FLOOR * q_scale,
-        budget_y: tight,
-        budget_u: tight,
-    };
-    let split = if options.reduce_axes {
-        axes::split(a, b, c, pi)
-    } else {
-        None
-    };
+    let Normalised { data, split, sb } = normalise(problem, options)?;
+    let sol = sdp::solve(&data)?;
     let sol = match split {
-        // The same margins: ‖A‖₂, ‖B̃‖₂ and λmax(C Cᵀ) are those of one axis.
-        Some(s) => {
-            let b1 = &s.b1 * sb;
-            s.expand(sdp::solve(&NormalisedSdp {
-                a: &s.a1,
-                b: &b1,
-                c: &s.c1,
-                pi: &s.pi1,
-                ..full
-            })?)
-        }
-        None => sdp::solve(&full)?,
+        Some(s) => s.expand(sol),
+        None => sol,
     };
     finish(problem, &sol, sb)
 }
 
 /// From the solver's `Q̃`, `Ỹ` to a verified tube: `P = Q̃⁻¹/ρ_y²`, `K = (ρ_u/ρ_y) Ỹ Q̃⁻¹`,
 /// claimed gains, covered `τ`, f64 verification.
-fn finish(problem: &TubeProblem, sol: &SdpSolution, sb: f64) -> Result<Tube, LmiError> {
+fn finish(problem: &TubeProblem, sol: &SdpOptimum, sb: f64) -> Result<Tube, LmiError> {
     let &TubeProblem {
         a,
         b,
