@@ -5,7 +5,9 @@
 #      `playsafe plan --sweep`, cached in target/throughput/ between runs);
 #   2. certifies it with 1, 2, …, nproc rayon threads: wall time, trajectories/s, peak memory;
 #   3. checks the certificate with the independent checker, with 1 … nproc threads;
-#   4. certifies it in shards (`--shard I/S`, run with GNU parallel when installed) and
+#   4. certifies it inside a 128 MiB memory cgroup (when allowed): a dataset larger than the
+#      memory available, streamed;
+#   5. certifies it in shards (`--shard I/S`, run with GNU parallel when installed) and
 #      merges them, and compares the merged certificate with the unsharded one byte for byte.
 #
 # Usage: bash benches/throughput.sh [N] [SHARDS]     (results: target/throughput/results.md)
@@ -71,6 +73,28 @@ for t in $(seq 1 "$cores"); do
     [ "$rc" = 0 ] || { echo "check failed ($rc)"; exit 1; }
     echo "| check (with dataset SHA-256) | $t | $s | – | $mb |" >> "$results"
 done
+
+# Larger than memory: the same certification in a memory cgroup far smaller than the file (root
+# and a writable cgroup v1 memory controller or cgroup v2 needed; skipped otherwise).
+limit_mb=128
+cg=""
+if [ -w /sys/fs/cgroup/memory ]; then
+    cg=/sys/fs/cgroup/memory/playsafe-throughput
+    mkdir -p "$cg" && echo $((limit_mb << 20)) > "$cg/memory.limit_in_bytes" \
+        && echo 0 > "$cg/memory.swappiness" 2>/dev/null || true
+elif [ -w /sys/fs/cgroup/cgroup.subtree_control ]; then
+    cg=/sys/fs/cgroup/playsafe-throughput
+    mkdir -p "$cg" && echo $((limit_mb << 20)) > "$cg/memory.max" && echo 0 > "$cg/memory.swap.max" || cg=""
+fi
+if [ -n "$cg" ] && [ -w "$cg/cgroup.procs" ]; then
+    echo "== certify inside a $limit_mb MiB memory cgroup ($size_mb MiB dataset)"
+    read -r s mb rc < <(measure bash -c "echo \$\$ > $cg/cgroup.procs && exec $bin certify \
+        --scenario rigid-object-wide $data --out $out/cert-cgroup.json")
+    [ "$rc" = 0 ] || { echo "certify in the cgroup failed ($rc)"; exit 1; }
+    cmp "$out/cert-cgroup.json" "$cert" || { echo "the cgroup run changed the certificate"; exit 1; }
+    echo "| certify in a $limit_mb MiB memory cgroup | $cores | $s | $(python3 -c "print(f'{$episodes/$s:.0f}')") | $mb |" >> "$results"
+    rmdir "$cg" 2>/dev/null || true
+fi
 
 echo "== $shards shards, then merge"
 rm -f "$out"/part-*.json

@@ -152,21 +152,36 @@ impl ConeRows {
 extern "C" {
     /// OpenBLAS's thread-count setter (libopenblas, linked through `openblas-src`).
     fn openblas_set_num_threads(num_threads: std::os::raw::c_int);
+    /// OpenBLAS's threading model: 0 sequential, 1 pthreads, 2 OpenMP.
+    fn openblas_get_parallel() -> std::os::raw::c_int;
 }
 
-/// Puts OpenBLAS in single-threaded mode, once per process. The SDPs here are tiny (PSD blocks
-/// of order ≤ 10), so BLAS threads only cost spinning and oversubscribe callers that solve many
-/// tubes in parallel; no other playsafe crate uses BLAS.
-fn single_threaded_blas() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    // SAFETY: a plain setter of OpenBLAS's global thread count, called once before this crate's
-    // first BLAS use; `Once` serialises concurrent first calls.
-    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
+/// Whether the OpenBLAS in use is a sequential build, which is not safe to call from several
+/// threads at once: Debian's `libopenblas0-serial` gives wrong SDP solutions under concurrent
+/// calls (measured: `playsafe certify` on 2 threads then fails its re-derivation check).
+static SEQUENTIAL_BLAS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+
+/// Serialises the SDP solves when the BLAS is sequential (see [`SEQUENTIAL_BLAS`]).
+static SEQUENTIAL_BLAS_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Puts OpenBLAS in single-threaded mode, once per process, and returns whether its build is
+/// sequential. The SDPs here are tiny (PSD blocks of order ≤ 10), so BLAS threads only cost
+/// spinning and oversubscribe callers that solve many tubes in parallel; no other playsafe
+/// crate uses BLAS.
+fn single_threaded_blas() -> bool {
+    // SAFETY: plain getters/setters of OpenBLAS's global threading state, called once before
+    // this crate's first BLAS use; `OnceLock` serialises concurrent first calls.
+    *SEQUENTIAL_BLAS.get_or_init(|| unsafe {
+        openblas_set_num_threads(1);
+        openblas_get_parallel() == 0
+    })
 }
 
 /// Builds and solves the normalised SDP; only `SolverStatus::Solved` is accepted.
 pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
-    single_threaded_blas();
+    // A sequential OpenBLAS build is not thread-safe: solve one SDP at a time then.
+    let _serial = single_threaded_blas()
+        .then(|| SEQUENTIAL_BLAS_LOCK.lock().unwrap_or_else(|e| e.into_inner()));
     let n = sdp.a.nrows();
     let m = sdp.b.ncols();
     let ny = sdp.c.nrows();
