@@ -103,11 +103,8 @@ fn partials_that_do_not_belong_together_are_refused() {
             .to_string()
     };
 
-    assert!(
-        err(&[a.clone()]).contains("missing shard(s) 1/2"),
-        "{}",
-        err(&[a.clone()])
-    );
+    let e = err(std::slice::from_ref(&a));
+    assert!(e.contains("missing shard(s) 1/2"), "{e}");
     let e = err(&[a.clone(), a.clone()]);
     assert!(e.contains("shard 0/2 is also in shard0.json"), "{e}");
     let e = err(&[a.clone(), part(1, 3)]);

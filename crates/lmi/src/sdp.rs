@@ -180,8 +180,11 @@ fn single_threaded_blas() -> bool {
 /// Builds and solves the normalised SDP; only `SolverStatus::Solved` is accepted.
 pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
     // A sequential OpenBLAS build is not thread-safe: solve one SDP at a time then.
-    let _serial = single_threaded_blas()
-        .then(|| SEQUENTIAL_BLAS_LOCK.lock().unwrap_or_else(|e| e.into_inner()));
+    let _serial = single_threaded_blas().then(|| {
+        SEQUENTIAL_BLAS_LOCK
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+    });
     let n = sdp.a.nrows();
     let m = sdp.b.ncols();
     let ny = sdp.c.nrows();
