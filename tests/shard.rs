@@ -254,3 +254,70 @@ fn a_dataset_changed_between_survey_and_merge_is_refused() {
         .to_string();
     assert!(e.contains("copy.mcap"), "{e}");
 }
+
+#[test]
+fn a_planner_sweep_is_recorded_and_certifies() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep.mcap");
+    let out_s = out.display().to_string();
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "rigid-object-wide",
+        "--sweep",
+        "6",
+        "--references",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        &out_s,
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(text.contains("planned 4 of 4 references"), "{text}");
+    assert!(text.contains("sweep: 6 of 6 start(s) valid"), "{text}");
+    let ds = playsafe_dataset::read_file(&out).unwrap();
+    assert_eq!(ds.episodes.len(), 6);
+    for e in &ds.episodes {
+        assert_eq!(e.start.source.to_string(), "planner");
+        assert_eq!(e.start.source_name, "playsafe-planner/sweep-retarget");
+    }
+    let cert = dir.path().join("sweep.cert.json").display().to_string();
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "rigid-object-wide",
+        &out_s,
+        "--out",
+        &cert,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("6 episodes in"));
+    // Usage errors.
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "rigid-object-wide",
+        "--sweep",
+        "0",
+        "--out",
+        &out_s,
+        "--force",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "rigid-object-wide",
+        "--references",
+        "3",
+        "--out",
+        &out_s,
+    ]);
+    assert_eq!(o.status.code(), Some(2), "--references needs --sweep");
+}
