@@ -220,3 +220,39 @@ fn a_fine_grid_of_cells_checks_quickly() {
         "{v:?}"
     );
 }
+
+/// Two copies of the shipped trajectory (ids 0 and 1, the second serving no cell): valid. The
+/// trajectories are checked in parallel, but the verdict is the sequential one: with both
+/// broken, the first in certificate order is reported, and with only the second broken, it is.
+#[test]
+fn parallel_trajectory_checks_report_the_first_failure_in_order() {
+    let mut c = base();
+    let mut second = c["trajectories"][0].clone();
+    second["id"] = json!(1);
+    c["trajectories"].as_array_mut().unwrap().push(second);
+    assert_eq!(check(&c), Verdict::Valid);
+
+    let break_p = |c: &mut Value, i: usize| {
+        let p = &mut c["trajectories"][i]["P"];
+        p[0][1] = json!(p[0][1].as_f64().unwrap() + 1.0); // asymmetric P
+    };
+    let break_r0 = |c: &mut Value, i: usize| {
+        let r0 = c["trajectories"][i]["r0"].as_f64().unwrap();
+        c["trajectories"][i]["r0"] = json!(r0 * 10.0);
+    };
+    let mut both = c.clone();
+    break_r0(&mut both, 0);
+    break_p(&mut both, 1);
+    for _ in 0..20 {
+        let Verdict::Invalid(why) = check(&both) else {
+            panic!("both trajectories broken: not invalid")
+        };
+        assert!(why.starts_with("trajectory 0:"), "{why}");
+    }
+    let mut second_only = c.clone();
+    break_p(&mut second_only, 1);
+    let Verdict::Invalid(why) = check(&second_only) else {
+        panic!("the second trajectory is broken: not invalid")
+    };
+    assert!(why.starts_with("trajectory 1:"), "{why}");
+}
