@@ -252,6 +252,10 @@ fn check_hashes(dir: &Path, trajectories: &[Traj]) -> R<()> {
             let path = dir.join(f);
             let hash = (|| {
                 let mut file = std::fs::File::open(&path)?;
+                // A hostile certificate could name a device (`/dev/zero`) that never ends.
+                if !file.metadata()?.is_file() {
+                    return Err(std::io::Error::other("not a regular file"));
+                }
                 let mut hasher = Sha256::new();
                 std::io::copy(&mut file, &mut hasher)?;
                 Ok::<_, std::io::Error>(hasher.finalize())

@@ -256,3 +256,22 @@ fn parallel_trajectory_checks_report_the_first_failure_in_order() {
     };
     assert!(why.starts_with("trajectory 1:"), "{why}");
 }
+
+/// A certificate naming a device or a folder as its dataset: a clear error, not an endless read.
+#[test]
+fn a_dataset_that_is_no_regular_file_is_refused() {
+    let mut c = base();
+    for (file, dir) in [("zero", "/dev"), ("certificates", root().to_str().unwrap())] {
+        c["trajectories"][0]["source"]["file"] = json!(file);
+        let v = check_str(
+            &c.to_string(),
+            &CheckOptions {
+                datasets: Some(PathBuf::from(dir)),
+            },
+        );
+        assert!(
+            matches!(&v, Verdict::Invalid(e) if e.contains("not a regular file")),
+            "{file}: {v:?}"
+        );
+    }
+}
