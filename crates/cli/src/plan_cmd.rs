@@ -220,17 +220,7 @@ fn sweep(args: &PlanArgs, scenario: &Scenario, n: usize) -> Result<(), Failure> 
         println!("  reference {d:?}: {e}");
     }
     let starts = random_offsets(scenario, n, args.seed);
-    let meta = playsafe_dataset::FileMeta {
-        scenario_name: scenario.name.clone(),
-        scenario_toml: scenario.source_text.clone(),
-        program: "playsafe".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-    };
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .map_err(|e| anyhow!("{}: cannot create folder: {e}", parent.display()))?;
-    }
-    let mut writer = playsafe_dataset::DatasetWriter::create(&args.out, &meta)?;
+    let mut writer = record::create_dataset(&args.out, scenario)?;
     let bar = ProgressBar::new(n as u64).with_style(
         ProgressStyle::with_template(
             "sweep {bar:30} {pos}/{len} starts, {elapsed} elapsed, eta {eta}",
