@@ -5,6 +5,8 @@
 //!
 //! * [`validate`]: dataset episode → [`validate::Candidate`] nominal (defects, swept clearance
 //!   per step, goal margins, input margins) or the first reason it cannot be certified;
+//! * [`consistency`]: the recorded `x`, `y`, `u` of an episode against its `q`, `ω` (part of
+//!   validation);
 //! * [`pipeline`]: tubes for every valid nominal (crate `playsafe-lmi`, with the α search),
 //!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
 //! * [`survey`]: certification at scale — datasets streamed, one compact summary per tube, the
@@ -19,6 +21,7 @@
 
 pub mod closed_loop;
 pub mod compare;
+pub mod consistency;
 pub mod controller;
 pub mod format;
 pub mod pipeline;

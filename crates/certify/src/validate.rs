@@ -11,6 +11,7 @@ use playsafe_flat::{LinearCore, Nominal, Zoh};
 use playsafe_plants::geometry::Point;
 use playsafe_plants::{InputBound, PlantModel, Scenario};
 
+use crate::consistency::{check_episode, Tolerances};
 use crate::format::CertSource;
 
 /// Largest accepted one-step defect `‖d_k‖_∞`, relative to `max(1, ‖q*_{k+1}‖_∞)`: recorded
@@ -124,7 +125,10 @@ fn nearest_unsafe(scenario: &Scenario, a: Point, b: Point) -> (f64, usize) {
 }
 
 /// Validates one episode as a nominal of `scenario`; the error is the first reason it
-/// cannot be certified, e.g. "enters unsafe[2] during step 171 (t = 3.42 s)".
+/// cannot be certified, e.g. "enters unsafe[2] during step 171 (t = 3.42 s)". Besides the
+/// nominal `(q, ω)` itself, the recorded `x`, `y`, `u` must agree with it
+/// ([`crate::consistency`]), e.g. "step 17: recorded y = [5.0, 0.1] ≠ C q = [0.02, 0.1] (y must
+/// be the output of q)".
 pub fn validate(
     scenario: &Scenario,
     core: &LinearCore,
@@ -186,11 +190,28 @@ pub fn validate(
         max_defect = max_defect.max(size);
         if !(size <= DEFECT_TOLERANCE * nominal.q[k + 1].amax().max(1.0)) {
             return Err(format!(
-                "is not a trajectory of the linear core: defect {size:.3e} at step {k} (t = {:.2} s)",
-                k as f64 * scenario.h
+                "is not a trajectory of the linear core: defect {size:.3e} at step {k} (t = {:.2} s): \
+                 the recorded q at step {} is not the exact flow of q, ω at step {k}",
+                k as f64 * scenario.h,
+                k + 1
             ));
         }
     }
+    // x_0 must be x0(d) (θ, θ̇ of the rigid object are not in q, so the q_0 check above does
+    // not see them), and the recorded x, y, u must be what q and ω say (FORMAT.md §4–§6).
+    let x0 = scenario.init.state(&d);
+    let recorded = &episode.samples[0].x;
+    if let Some(i) = (0..x0.len()).find(|&i| {
+        recorded.len() != x0.len() || !((recorded[i] - x0[i]).abs() <= 1e-9 * x0[i].abs().max(1.0))
+    }) {
+        return Err(format!(
+            "its first plant state x = {recorded:?} is not x0(d) = {:?} of its recorded offset \
+             {d:?}: x[{i}] ({}) differs",
+            x0.as_slice(),
+            plant.state_names()[i]
+        ));
+    }
+    check_episode(scenario, core, episode, &Tolerances::CERTIFY)?;
     let half = Zoh::new(core, scenario.h / 2.0);
     let y = |q: &DVector<f64>| {
         let v = &core.cy * q;

@@ -1,8 +1,8 @@
 //! The playsafe MCAP trajectory format: writer and reader (DESIGN.md §6).
 //!
 //! A dataset file is an MCAP file holding episodes of one scenario. Each episode is a start
-//! message, the samples `k = 0..=K` (state at `t_k = k·h`, inputs held on `[t_k, t_{k+1})`),
-//! and an end message; the file's `playsafe` metadata record carries the scenario file and the
+//! message, the samples `k = 0..=K` (state at `t_k = k·h`, the core input `ω_k` held on
+//! `[t_k, t_{k+1})` and the plant input `u_k` at `t_k`), and an end message; the file's `playsafe` metadata record carries the scenario file and the
 //! program version. `FORMAT.md` next to this crate is the full specification, written so that a
 //! recorder can be implemented in any language.
 //!

@@ -140,8 +140,12 @@ pub struct EpisodeStart {
 
 /// One sample of an episode (topic `/playsafe/sample`).
 ///
-/// Sample `k` holds the state at `t_k = k·h` and, for `k < K`, the inputs held constant on
-/// `[t_k, t_{k+1})` (zero-order hold). The terminal sample `k = K` has no inputs.
+/// Sample `k` holds the state at `t_k = k·h` and, for `k < K`, the core input `ω_k`, held
+/// constant on `[t_k, t_{k+1})` (zero-order hold), and the plant input `u_k` *at* `t_k`. The
+/// hold is on `ω`: along the step the plant input is the plant's transform of the current state
+/// and `ω_k` (rigid object `F(t) = R(θ(t)) ω_k`; quadrotor `Υ(q(t), ω_k)` with the dynamic
+/// extension; point mass `u = ω_k`), so a replaying tool holds `ω_k`, not `u_k` (`FORMAT.md`
+/// §6). The terminal sample `k = K` has no inputs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
     /// Step index, `0..=K`, consecutive.
@@ -154,9 +158,11 @@ pub struct Sample {
     pub q: Vec<f64>,
     /// Output `y = C q` at `t_k` (length `m`).
     pub y: Vec<f64>,
-    /// Plant input on `[t_k, t_{k+1})` (length `m`); `None` exactly at the terminal sample.
+    /// Plant input at `t_k`, the plant input of `(x_k, ω_k)` (length `m`; not held over the
+    /// step, see the type's docs); `None` exactly at the terminal sample.
     pub u: Option<Vec<f64>>,
-    /// Core input `ω` on `[t_k, t_{k+1})` (length `m`); `None` exactly at the terminal sample.
+    /// Core input `ω_k`, held on `[t_k, t_{k+1})` (length `m`); `None` exactly at the terminal
+    /// sample.
     pub omega: Option<Vec<f64>>,
 }
 

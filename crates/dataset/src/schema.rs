@@ -52,6 +52,11 @@ pub const EPISODE_START_SCHEMA: &str = r#"{
 }"#;
 
 /// JSON Schema of `playsafe.Sample`.
+///
+/// Its `description` strings are historical: they call both inputs "held on [t_k, t_k+1)",
+/// which is true of `omega` only; `u` is the plant input *at* `t_k` (`FORMAT.md` §4 and §6 are
+/// normative, §10 says so). The text is kept byte for byte: it is part of every file written,
+/// and shipped files are byte-reproducible with recorded SHA-256s.
 pub const SAMPLE_SCHEMA: &str = r#"{
   "$schema": "https://json-schema.org/draft/2020-12/schema",
   "$id": "urn:playsafe:dataset:1:Sample",
