@@ -14,7 +14,7 @@ use playsafe_flat::{LinearCore, Nominal, Zoh};
 use playsafe_plants::Scenario;
 
 mod common;
-use common::{playsafe, repo};
+use common::{playsafe, playsafe_in, repo};
 
 fn text(o: &Output) -> (String, String) {
     (
@@ -122,14 +122,18 @@ fn single_episode(path: &Path) -> Episode {
 /// Init, and the independent checker accepts the certificate.
 fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
     let cert = dir.join(format!("{name}.cert.json"));
-    let o = playsafe(&[
-        "certify",
-        "--scenario",
-        name,
-        dataset.to_str().unwrap(),
-        "--out",
-        cert.to_str().unwrap(),
-    ]);
+    // Made in `dir`, which holds the dataset: the certificate names it relative to `dir`.
+    let o = playsafe_in(
+        dir,
+        &[
+            "certify",
+            "--scenario",
+            name,
+            dataset.to_str().unwrap(),
+            "--out",
+            cert.to_str().unwrap(),
+        ],
+    );
     let (certified, err) = text(&o);
     assert_eq!(code(&o), 0, "{certified}\n{err}");
     let row = certified
@@ -139,10 +143,22 @@ fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
     let cols: Vec<&str> = row.split_whitespace().collect();
     // offered, valid, used, covered
     assert_eq!(&cols[1..5], ["1", "1", "1", "100.00%"], "{certified}");
-    let o = playsafe(&["check", cert.to_str().unwrap()]);
+    let o = playsafe_in(dir, &["check", "--strict", cert.to_str().unwrap()]);
     let (checked, err) = text(&o);
     assert_eq!(code(&o), 0, "{checked}{err}");
-    assert!(checked.contains(": valid"), "{checked}");
+    assert!(checked.contains(": valid (scenario"), "{checked}");
+    // Made elsewhere, the dataset is outside the folder a certificate names its data in.
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        name,
+        dataset.to_str().unwrap(),
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 2, "{out}\n{err}");
+    assert!(err.contains("outside the current folder"), "{err}");
 }
 
 /// CSV round trip of the quadrotor's planner episode 0, then the same from the MCAP directly;

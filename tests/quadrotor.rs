@@ -122,7 +122,7 @@ fn min_nominal_thrust(cert: &serde_json::Value) -> f64 {
 #[test]
 fn the_checker_accepts_the_quadrotor_and_rejects_its_mutations() {
     let cert = shipped();
-    assert_eq!(check(&cert), playsafe_check::Verdict::Valid);
+    assert!(matches!(check(&cert), playsafe_check::Verdict::Valid(_)));
 
     // Thrust floor just below the nominal's smallest thrust: the nominal keeps it, the tube
     // does not.
@@ -157,7 +157,7 @@ fn the_checker_accepts_the_quadrotor_and_rejects_its_mutations() {
         .as_object_mut()
         .unwrap()
         .remove("sigma_q");
-    assert!(!matches!(check(&m), playsafe_check::Verdict::Valid));
+    assert!(!matches!(check(&m), playsafe_check::Verdict::Valid(_)));
 
     // P not exactly symmetric (an entry coupling X and Ẋ).
     let mut m = cert.clone();

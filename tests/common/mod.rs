@@ -120,9 +120,15 @@ pub fn repo() -> std::path::PathBuf {
 /// Runs the `playsafe` binary in the repository root (with no `PLAYSAFE_DATASETS`).
 #[allow(dead_code)]
 pub fn playsafe(args: &[&str]) -> std::process::Output {
+    playsafe_in(&repo(), args)
+}
+
+/// Runs the `playsafe` binary in `dir` (with no `PLAYSAFE_DATASETS`).
+#[allow(dead_code)]
+pub fn playsafe_in(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_playsafe"))
         .args(args)
-        .current_dir(repo())
+        .current_dir(dir)
         .env_remove("PLAYSAFE_DATASETS")
         .output()
         .expect("run playsafe")

@@ -173,3 +173,26 @@ pub struct CertCell {
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub trajectory: Option<usize>,
 }
+
+/// The name a certificate gives the dataset file at `path` (DESIGN.md §4.1): relative to the
+/// current folder, the dataset root the certificate is made in, without `.` or `..` — the
+/// checker resolves names inside one root and refuses absolute ones and `..`. A file outside
+/// the current folder is an error that says so.
+pub fn source_file(path: &std::path::Path) -> Result<std::path::PathBuf, String> {
+    let cwd = std::env::current_dir().map_err(|e| format!("the current folder: {e}"))?;
+    let root = cwd
+        .canonicalize()
+        .map_err(|e| format!("{}: {e}", cwd.display()))?;
+    let full = path
+        .canonicalize()
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    full.strip_prefix(&root)
+        .map(std::path::Path::to_path_buf)
+        .map_err(|_| {
+            format!(
+                "{}: outside the current folder {}: a certificate names its datasets relative to the folder it is made in (DESIGN.md §4.1), so run playsafe from a folder that contains them (the checker then takes that folder as --datasets)",
+                path.display(),
+                root.display()
+            )
+        })
+}

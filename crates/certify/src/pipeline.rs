@@ -211,7 +211,10 @@ impl<'a> Certifier<'a> {
             }
             _ => (R0, Vec::new()),
         };
-        let m = pi.transpose() * &tube.p * pi / (r0 * r0);
+        // The stated ellipse must lie inside the proved one, exactly (DESIGN.md §4.1: the
+        // checker requires `S ⪯ m ⪯ (1 + 1e-9) S`, `S = ΠᵀPΠ / r_0²`): the f64 quotient is
+        // within a few ulps of `S`, so a relative 1e-12 more is on the safe side.
+        let m = pi.transpose() * &tube.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
         let ellipse = Ellipse {
             center: [cand.d[0], cand.d[1]],
             m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
@@ -226,6 +229,10 @@ impl<'a> Certifier<'a> {
         })
     }
 }
+
+/// Relative inflation of the stated ellipse matrix `m` over the f64 `ΠᵀPΠ / r_0²`, so that the
+/// stated covered set lies exactly inside the proved one despite rounding.
+pub const ELLIPSE_INFLATION: f64 = 1e-12;
 
 /// Certifies `scenario` from the dataset `files`: the streamed first pass
 /// ([`crate::survey::survey`]) over all episodes, then the cover and the certificate

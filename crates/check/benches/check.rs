@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use playsafe_check::{check_str, CheckOptions, Verdict};
+use playsafe_check::{check_str, CheckOptions};
 
 fn shipped(c: &mut Criterion) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
@@ -24,7 +24,7 @@ fn shipped(c: &mut Criterion) {
         let text = std::fs::read_to_string(path).unwrap();
         let opts = CheckOptions::default();
         group.bench_function(name, |b| {
-            b.iter(|| assert_eq!(check_str(&text, &opts), Verdict::Valid))
+            b.iter(|| assert!(check_str(&text, &opts).is_valid()))
         });
     }
     group.finish();

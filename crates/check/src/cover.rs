@@ -21,6 +21,21 @@ pub fn check_coverage(
     if cov.cells.is_empty() {
         return Err("Init not fully covered: no cells".into());
     }
+    // Derived fields (DESIGN.md §4.1): a complete cover covers all of D, and the cover was
+    // chosen from at least the trajectories it uses.
+    if cov.covered_fraction != 1.0 {
+        return Err(format!(
+            "coverage.covered_fraction = {} but the cover is complete (it must be 1)",
+            cov.covered_fraction
+        ));
+    }
+    if c.candidates_considered < c.trajectories.len() as u64 {
+        return Err(format!(
+            "candidates_considered = {} is less than the {} trajectories used",
+            c.candidates_considered,
+            c.trajectories.len()
+        ));
+    }
     let (blo, bhi, disk) = match &c.scenario.init.domain {
         Domain::Box { lower, upper } => ([lower[0], lower[1]], [upper[0], upper[1]], None),
         Domain::Disk { center, radius } => {

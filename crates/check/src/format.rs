@@ -3,7 +3,7 @@
 //! numbers outside the sane range before anything is built from them.
 
 use serde::de::{self, Deserializer, MapAccess, SeqAccess, Visitor};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 use std::fmt;
 
@@ -97,7 +97,7 @@ pub struct Generator {
 }
 
 /// The scenario.
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]
 pub struct Scenario {
@@ -113,7 +113,7 @@ pub struct Scenario {
 }
 
 /// Init: `x0(d)` = `base_state` with `x[vary[j]] = d_j`, `d ∈ domain`.
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Init {
     pub vary: Vec<usize>,
@@ -123,7 +123,7 @@ pub struct Init {
 }
 
 /// The domain `D` of Init offsets.
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Domain {
     /// A box.
@@ -133,7 +133,7 @@ pub enum Domain {
 }
 
 /// A closed convex output set.
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(tag = "shape", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Set {
     /// `‖y − center‖ ≤ radius`.
@@ -143,7 +143,7 @@ pub enum Set {
 }
 
 /// The input bound.
-#[derive(Deserialize)]
+#[derive(Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 #[allow(dead_code)]
 pub enum Input {
@@ -190,7 +190,8 @@ pub struct Traj {
     pub ellipse: Ellipse,
 }
 
-/// The stated covered ellipse (only its centre is used; `M` is derived).
+/// The stated covered ellipse `{d : (d − center)ᵀ m (d − center) ≤ 1}`: both fields are
+/// checked against what they derive from (`init_offset`; `ΠᵀPΠ / r_0²`).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 #[allow(dead_code)]

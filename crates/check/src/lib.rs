@@ -29,17 +29,23 @@
 //! in `{d : (d − d_i)ᵀ P[v][v] (d − d_i) ≤ r0²}`, `v` the `q` indices of the varied coordinates.
 #![warn(missing_docs)]
 
+mod binding;
 mod cover;
 mod exact;
+mod files;
 mod format;
 mod geometry;
 mod interval;
+mod lmi;
 mod plant;
+mod provenance;
+mod scenario;
 mod tube;
 
-use exact::{ldl, mul, q, qi, Q};
+pub use binding::{Binding, CheckOptions, DataBound, ScenarioBound, ScenarioSource, Verdict};
+use exact::{q, qi};
 use format::{Cert, Domain, Input, Sane, Scenario, Set, Traj};
-use geometry::check_sets;
+use geometry::{check_sets, Budget};
 use interval::{up_add, I};
 use plant::Core;
 use std::path::Path;
@@ -53,40 +59,27 @@ pub const MAX_TRAJECTORIES: usize = 10_000;
 pub const MAX_SAMPLES: usize = 1_000_000;
 /// Largest number of coverage cells.
 pub const MAX_CELLS: usize = 2_000_000;
-/// Largest number of samples × (unsafe-set vertices + the plant's per-sample cost, 1 for a
-/// 4-state plant and 6 for the quadrotor): the work of the swept-set checks.
-pub const MAX_WORK: usize = 20_000_000;
+/// Work units of one sample of a 4-state plant: its 64 sub-intervals' interval enclosures cost
+/// about as much as 200 unsafe-vertex tests (measured: ~60 µs against ~0.3 µs per vertex on
+/// one core of the reference machine).
+pub const SAMPLE_UNITS: usize = 200;
+/// Largest amount of work, in units of one unsafe-vertex test on one sample: samples ×
+/// (`SAMPLE_UNITS` × the plant's per-sample cost, 1 for a 4-state plant and 6 for the
+/// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × goal vertices
+/// for the goal checks, plus every polygon vertex once for the convexity checks. At the limit
+/// a check takes about 8 s on one core of the reference machine (2 vCPU); more is refused.
+pub const MAX_WORK: usize = 25_000_000;
 
-/// Options of a check.
-#[derive(Clone, Debug, Default)]
-pub struct CheckOptions {
-    /// If set, the directory the dataset files are resolved against; their SHA-256 are checked.
-    pub datasets: Option<std::path::PathBuf>,
-}
-
-/// The verdict on one certificate.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Verdict {
-    /// Every condition holds.
-    Valid,
-    /// The first failed condition, with trajectory, step and numbers.
-    Invalid(String),
-    /// The input is not a readable `playsafe-cert/1` certificate.
-    Unreadable(String),
-}
-
-/// Reads and checks a certificate file.
+/// Reads and checks a certificate file: only a regular file is read (a device, FIFO or
+/// folder is refused without blocking), and at most [`MAX_BYTES`] bytes are read.
 pub fn check_file(path: &Path, opts: &CheckOptions) -> Verdict {
-    match std::fs::metadata(path) {
-        Ok(m) if m.len() > MAX_BYTES as u64 => {
-            return Verdict::Unreadable(format!("file larger than {MAX_BYTES} bytes"))
-        }
-        Err(e) => return Verdict::Unreadable(format!("cannot read {}: {e}", path.display())),
-        _ => {}
-    }
-    match std::fs::read_to_string(path) {
+    let bytes = match files::read_capped(path, MAX_BYTES as u64) {
+        Ok(b) => b,
+        Err(e) => return Verdict::Unreadable(e),
+    };
+    match String::from_utf8(bytes) {
         Ok(s) => check_str(&s, opts),
-        Err(e) => Verdict::Unreadable(format!("cannot read {}: {e}", path.display())),
+        Err(_) => Verdict::Unreadable(format!("{}: not UTF-8 text", path.display())),
     }
 }
 
@@ -105,47 +98,61 @@ pub fn check_str(json: &str, opts: &CheckOptions) -> Verdict {
     if cert.format != "playsafe-cert/1" {
         return Verdict::Unreadable(format!("unsupported format \"{}\"", cert.format));
     }
+    if let Err(e) = within_limits(&cert) {
+        return Verdict::Unreadable(e);
+    }
+    let scenario = match binding::bind_scenario(&cert.scenario, &opts.scenario) {
+        Ok(Ok(b)) => b,
+        Ok(Err(mismatch)) => return Verdict::Invalid(mismatch),
+        Err(e) => return Verdict::Unreadable(e),
+    };
+    if let Err(e) = check_cert(&cert) {
+        return Verdict::Invalid(e);
+    }
+    match binding::bind_data(&cert.trajectories, cert.scenario.h, opts) {
+        Ok(data) => Verdict::Valid(Binding { scenario, data }),
+        Err(e) => Verdict::Invalid(e),
+    }
+}
+
+/// The size limits, before any work: counts, and the geometric work of [`MAX_WORK`].
+fn within_limits(cert: &Cert) -> R<()> {
     let samples: usize = cert.trajectories.iter().map(|t| t.q.len()).sum();
     if cert.trajectories.len() > MAX_TRAJECTORIES
         || samples > MAX_SAMPLES
         || cert.coverage.cells.len() > MAX_CELLS
     {
-        return Verdict::Unreadable(format!(
+        return Err(format!(
             "limits exceeded: {} trajectories (≤ {MAX_TRAJECTORIES}), {samples} samples (≤ {MAX_SAMPLES}), {} cells (≤ {MAX_CELLS})",
             cert.trajectories.len(),
             cert.coverage.cells.len()
         ));
     }
-    let verts: usize = cert
-        .scenario
-        .unsafe_sets
-        .iter()
-        .map(|u| match u {
-            Set::Disk { .. } => 1,
-            Set::Polygon { vertices } => vertices.len(),
-        })
-        .sum();
+    let size = |u: &Set| match u {
+        Set::Disk { .. } => 1,
+        Set::Polygon { vertices } => vertices.len(),
+    };
+    let verts: usize = cert.scenario.unsafe_sets.iter().map(size).sum();
+    let goal = size(&cert.scenario.goal);
     let cost = plant::sample_cost(&cert.scenario.plant);
-    if samples.saturating_mul(verts.saturating_add(cost)) > MAX_WORK {
-        return Verdict::Unreadable(format!(
-            "limits exceeded: {samples} samples × ({verts} unsafe vertices + {cost}) > {MAX_WORK}"
+    let work = samples
+        .saturating_mul(verts.saturating_add(cost.saturating_mul(SAMPLE_UNITS)))
+        .saturating_add(cert.trajectories.len().saturating_mul(goal))
+        .saturating_add(verts)
+        .saturating_add(goal);
+    if work > MAX_WORK {
+        return Err(format!(
+            "limits exceeded: {samples} samples × ({verts} unsafe vertices + {}) + {} trajectories × {goal} goal vertices > {MAX_WORK} work units",
+            cost * SAMPLE_UNITS,
+            cert.trajectories.len()
         ));
     }
-    match check_cert(&cert, opts) {
-        Ok(()) => Verdict::Valid,
-        Err(e) => Verdict::Invalid(e),
-    }
+    Ok(())
 }
 
 type R<T> = Result<T, String>;
 
-fn qm(m: &[Vec<f64>]) -> Vec<Vec<Q>> {
-    m.iter()
-        .map(|r| r.iter().map(|&x| q(x)).collect())
-        .collect()
-}
-
-fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
+fn check_cert(c: &Cert) -> R<()> {
     let s = &c.scenario;
     let core = plant::core(&s.plant)?;
     if !(s.h > 0.0 && s.t_max > 0.0) {
@@ -219,67 +226,20 @@ fn check_cert(c: &Cert, opts: &CheckOptions) -> R<()> {
     }
     // The trajectories are independent: check them in parallel, report the first failure in
     // certificate order (the same verdict as a sequential check).
+    // (The exact polygon fallback draws on one shared budget: when it runs out, which
+    // trajectory reports it may vary, the refusal does not.)
     use rayon::prelude::*;
+    let budget = Budget::new();
     let results: Vec<R<()>> = c
         .trajectories
         .par_iter()
         .map(|t| {
-            check_traj(s, &core, &flow, t, &bound, vq)
+            check_traj(s, &core, &flow, t, &bound, vq, &budget)
                 .map_err(|e| format!("trajectory {}: {e}", t.id))
         })
         .collect();
     results.into_iter().collect::<R<()>>()?;
-    if let Some(dir) = &opts.datasets {
-        check_hashes(dir, &c.trajectories)?;
-    }
     cover::check_coverage(c, &ids, vq)
-}
-
-/// Each dataset file named by the trajectories is hashed once (streamed, in parallel over the
-/// files) and compared with every trajectory's recorded SHA-256.
-fn check_hashes(dir: &Path, trajectories: &[Traj]) -> R<()> {
-    use rayon::prelude::*;
-    use sha2::{Digest, Sha256};
-    let mut files: Vec<&str> = trajectories
-        .iter()
-        .map(|t| t.source.file.as_str())
-        .collect();
-    files.sort_unstable();
-    files.dedup();
-    let hashes: std::collections::HashMap<&str, R<String>> = files
-        .par_iter()
-        .map(|&f| {
-            let path = dir.join(f);
-            let hash = (|| {
-                let mut file = std::fs::File::open(&path)?;
-                // A hostile certificate could name a device (`/dev/zero`) that never ends.
-                if !file.metadata()?.is_file() {
-                    return Err(std::io::Error::other("not a regular file"));
-                }
-                let mut hasher = Sha256::new();
-                std::io::copy(&mut file, &mut hasher)?;
-                Ok::<_, std::io::Error>(hasher.finalize())
-            })()
-            .map(|h| h.iter().map(|b| format!("{b:02x}")).collect())
-            .map_err(|e| format!("dataset {}: {e}", path.display()));
-            (f, hash)
-        })
-        .collect();
-    for t in trajectories {
-        let path = dir.join(&t.source.file);
-        let hex = hashes[t.source.file.as_str()]
-            .as_ref()
-            .map_err(|e| format!("trajectory {}: {e}", t.id))?;
-        if *hex != t.source.sha256 {
-            return Err(format!(
-                "trajectory {}: dataset hash mismatch for {}: {hex} ≠ {}",
-                t.id,
-                path.display(),
-                t.source.sha256
-            ));
-        }
-    }
-    Ok(())
 }
 
 fn check_traj(
@@ -289,10 +249,12 @@ fn check_traj(
     t: &Traj,
     bound: &Bound,
     vq: [usize; 2],
+    budget: &Budget,
 ) -> R<()> {
     check_shape(s, core, t)?;
     let eps = check_start(s, core, t, vq)?;
-    check_lmis(core, t)?;
+    lmi::check_lmis(core, t)?;
+    lmi::check_ellipse(t, vq)?;
     let r = match eps {
         None => t.r0,
         Some(eps) => {
@@ -306,7 +268,7 @@ fn check_traj(
             up_add(t.r0, en)
         }
     };
-    check_tube(s, core, flow, t, bound, r)
+    check_tube(s, core, flow, t, bound, r, budget)
 }
 
 /// Shapes and scalars (check 1).
@@ -423,77 +385,6 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<
     ))
 }
 
-/// The LMIs, exactly (check 3).
-fn check_lmis(core: &Core, t: &Traj) -> R<()> {
-    let n = core.n;
-    let p = qm(&t.p);
-    let k = qm(&t.k);
-    ldl(p.clone(), true)
-        .map_err(|e| format!("P not positive definite: pivot {} = {:e}", e.index, e.value))?;
-    let mut acl = qm(&core.a);
-    for (j, &row) in core.b.iter().enumerate() {
-        for i in 0..n {
-            acl[row][i] += &k[j][i];
-        }
-    }
-    let pa = mul(&p, &acl);
-    let two_alpha = qi(2) * q(t.alpha);
-    let lmi: Vec<Vec<Q>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| -(&pa[i][j] + &pa[j][i] + &two_alpha * &p[i][j]))
-                .collect()
-        })
-        .collect();
-    ldl(lmi, false).map_err(|e| {
-        format!(
-            "decay LMI −((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0 fails (α = {}): pivot {} = {:e}",
-            t.alpha, e.index, e.value
-        )
-    })?;
-    let unit = |i: usize| -> Vec<Q> { (0..n).map(|j| qi((j == i) as i64)).collect() };
-    let cm: Vec<Vec<Q>> = core.out.iter().map(|&o| unit(o)).collect();
-    schur(t.sigma_y, &cm, &p).map_err(|e| {
-        format!(
-            "σ_y = {} too small: [σ_y² I, C; Cᵀ, P] ⪰ 0 fails: {e}",
-            t.sigma_y
-        )
-    })?;
-    schur(t.sigma_u, &k, &p).map_err(|e| {
-        format!(
-            "σ_u = {} too small: [σ_u² I, K; Kᵀ, P] ⪰ 0 fails: {e}",
-            t.sigma_u
-        )
-    })?;
-    for (i, &sq) in t.sigma_q.iter().enumerate() {
-        schur(sq, &[unit(i)], &p).map_err(|e| {
-            format!("σ_q[{i}] = {sq} too small: [σ_q[i]², e_iᵀ; e_i, P] ⪰ 0 fails: {e}")
-        })?;
-    }
-    Ok(())
-}
-
-/// `[σ² I, M; Mᵀ, P] ⪰ 0` exactly (`M` is `m × N`, `P` is `N × N`): by the Schur complement,
-/// `‖M e‖ ≤ σ r` whenever `‖e‖_P ≤ r`.
-fn schur(sigma: f64, m: &[Vec<Q>], p: &[Vec<Q>]) -> Result<(), String> {
-    let s2 = q(sigma) * q(sigma);
-    let (k, n) = (m.len(), p.len());
-    let mut big = vec![vec![qi(0); k + n]; k + n];
-    for i in 0..k {
-        big[i][i] = s2.clone();
-        for j in 0..n {
-            big[i][k + j] = m[i][j].clone();
-            big[k + j][i] = m[i][j].clone();
-        }
-    }
-    for i in 0..n {
-        for j in 0..n {
-            big[k + i][k + j] = p[i][j].clone();
-        }
-    }
-    ldl(big, false).map_err(|e| format!("pivot {} = {:e}", e.index, e.value))
-}
-
 fn in_domain(dom: &Domain, d: &[f64]) -> R<bool> {
     Ok(match dom {
         Domain::Box { lower, upper } => {
@@ -510,57 +401,4 @@ fn in_domain(dom: &Domain, d: &[f64]) -> R<bool> {
             &dx * &dx + &dy * &dy <= q(*radius) * q(*radius)
         }
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn proposition_3_counterexample_is_rejected() {
-        // DESIGN.md §5: P = [1 0.9; 0.9 1], C = [1 0]: σ² = λmax(C P Cᵀ) = 1 is wrong, the
-        // true σ² = (P⁻¹)₁₁ = 1/0.19.
-        let p = qm(&[vec![1.0, 0.9], vec![0.9, 1.0]]);
-        let schur2 = |s: f64| {
-            let s2 = q(s) * q(s);
-            let m = vec![
-                vec![s2, qi(1), qi(0)],
-                vec![qi(1), p[0][0].clone(), p[0][1].clone()],
-                vec![qi(0), p[1][0].clone(), p[1][1].clone()],
-            ];
-            ldl(m, false).is_ok()
-        };
-        assert!(!schur2(1.0));
-        assert!(!schur2((1.0f64 / 0.19).sqrt() * (1.0 - 1e-12)));
-        assert!(schur2((1.0f64 / 0.19).sqrt() * (1.0 + 1e-12)));
-    }
-
-    #[test]
-    fn sigma_q_is_verified_exactly() {
-        // An SPD 8×8 P = MᵀM + I (exactly symmetric in f64); σ_q[i]² must reach (P⁻¹)_ii.
-        let m: Vec<Vec<f64>> = (0..8)
-            .map(|i| {
-                (0..8)
-                    .map(|j| f64::from((i * 7 + j * 3 + i * j) % 11) / 5.0 - 1.0)
-                    .collect()
-            })
-            .collect();
-        let p: Vec<Vec<f64>> = (0..8)
-            .map(|i| {
-                (0..8)
-                    .map(|j| (0..8).fold(f64::from(u8::from(i == j)), |s, k| s + m[k][i] * m[k][j]))
-                    .collect()
-            })
-            .collect();
-        let inv = nalgebra::DMatrix::from_fn(8, 8, |i, j| p[i][j])
-            .try_inverse()
-            .unwrap();
-        let pq = qm(&p);
-        for i in 0..8 {
-            let sel = vec![(0..8).map(|j| qi(i64::from(j == i))).collect::<Vec<Q>>()];
-            let sigma = inv[(i, i)].sqrt();
-            assert!(schur(sigma * (1.0 + 1e-9), &sel, &pq).is_ok(), "{i}");
-            assert!(schur(sigma * (1.0 - 1e-6), &sel, &pq).is_err(), "{i}");
-        }
-    }
 }

@@ -4,7 +4,7 @@
 
 use crate::exact::q;
 use crate::format::{Scenario, Traj};
-use crate::geometry::{inside_goal, separated};
+use crate::geometry::{inside_goal, separated, Budget};
 use crate::interval::{exp_enclosure, matvec, up_add, up_mul, Mat, I};
 use crate::plant::{Core, Quad};
 use num_traits::Signed;
@@ -79,6 +79,7 @@ pub fn check_tube(
     t: &Traj,
     bound: &Bound,
     mut r: f64,
+    budget: &Budget,
 ) -> R<()> {
     let kg = t.goal_step as usize;
     let [o0, o1] = core.out;
@@ -124,7 +125,9 @@ pub fn check_tube(
                 })?;
             }
             for (u, set) in s.unsafe_sets.iter().enumerate() {
-                if !separated(set, qb[o0], qb[o1], g) {
+                if !separated(set, qb[o0], qb[o1], g, budget)
+                    .map_err(|e| format!("step {step}, unsafe[{u}]: {e}"))?
+                {
                     return Err(format!(
                         "swept output of step {step} grown by r σ_y = {g} meets unsafe[{u}]: box x ∈ [{}, {}], y ∈ [{}, {}]",
                         qb[o0].lo, qb[o0].hi, qb[o1].lo, qb[o1].hi

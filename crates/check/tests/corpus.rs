@@ -37,7 +37,7 @@ fn shipped_certificates_are_valid() {
         let t = Instant::now();
         let v = check_str(&text, &CheckOptions::default());
         eprintln!("{name}: {v:?} in {:.3} s", t.elapsed().as_secs_f64());
-        assert_eq!(v, Verdict::Valid, "{name}");
+        assert!(matches!(v, Verdict::Valid(_)), "{name}");
     }
 }
 
@@ -206,7 +206,7 @@ fn mutation_corpus_is_rejected() {
                 let r = &mut c["trajectories"][0]["r0"];
                 *r = json!(f(r) * 1.01);
             }),
-            &["goal", "unsafe", "input", "coverage"],
+            &["goal", "unsafe", "input", "coverage", "ellipse.m"],
             format!("{name}: r0 × 1.01"),
         );
         // Ellipse centre not the init offset.
@@ -246,11 +246,8 @@ fn mutation_corpus_is_rejected() {
         // Sanity: the exact split is still valid.
         let mut ok = base.clone();
         ok["coverage"]["cells"] = Value::Array(split(None, false));
-        assert_eq!(
-            check_str(&ok.to_string(), &CheckOptions::default()),
-            Verdict::Valid,
-            "{name}: split"
-        );
+        let v = check_str(&ok.to_string(), &CheckOptions::default());
+        assert!(v.is_valid(), "{name}: split: {v:?}");
         for skip in 0..4 {
             run(
                 &m(&|c| c["coverage"]["cells"] = Value::Array(split(Some(skip), false))),

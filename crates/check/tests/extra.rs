@@ -1,5 +1,5 @@
 //! A disk-shaped Init with "outside" cells, and the dataset hashes.
-use playsafe_check::{check_file, check_str, CheckOptions, Verdict};
+use playsafe_check::{check_file, check_str, CheckOptions, DataBound, Verdict};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -43,8 +43,8 @@ fn check(c: &Value) -> Verdict {
 
 #[test]
 fn disk_domain_with_outside_cells() {
-    assert_eq!(check(&disk_cert(true)), Verdict::Valid);
-    assert_eq!(check(&disk_cert(false)), Verdict::Valid);
+    assert!(matches!(check(&disk_cert(true)), Verdict::Valid(_)));
+    assert!(matches!(check(&disk_cert(false)), Verdict::Valid(_)));
     // An "outside" cell that meets the disk.
     let mut c = disk_cert(true);
     let cells = c["coverage"]["cells"].as_array_mut().unwrap();
@@ -84,65 +84,49 @@ fn disk_domain_with_outside_cells() {
 
 #[test]
 fn dataset_hashes() {
-    let certs = [
+    let opts = CheckOptions {
+        data_root: Some(root()),
+        ..Default::default()
+    };
+    for name in [
         "rigid-object",
         "point-mass",
         "rigid-object-wide",
         "rigid-object-maze",
-    ];
-    let opts = CheckOptions {
-        datasets: Some(root()),
-    };
-    for name in certs {
+    ] {
         let path = root().join(format!("certificates/{name}.cert.json"));
-        let c: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        let file = root().join(c["trajectories"][0]["source"]["file"].as_str().unwrap());
         let v = check_file(&path, &opts);
-        if file.exists() {
-            eprintln!("{name}: with datasets: {v:?}");
-            assert!(
-                v == Verdict::Valid
-                    || matches!(&v, Verdict::Invalid(e) if e.contains("hash mismatch")),
-                "{v:?}"
-            );
-        }
+        assert!(
+            matches!(&v, Verdict::Valid(b) if matches!(b.data, DataBound::Checked { .. })),
+            "{name}: {v:?}"
+        );
     }
-    // A dataset directory with a different file.
-    let dir = std::env::temp_dir().join(format!("playsafe-check-test-{}", std::process::id()));
+    // A dataset root with a different file under the cited name.
+    let dir = tempfile::tempdir().unwrap();
     let path = root().join("certificates/rigid-object.cert.json");
-    let cert: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    let named = cert["trajectories"][0]["source"]["file"]
-        .as_str()
-        .unwrap()
-        .to_string();
-    let file = dir.join(named);
+    let cert: Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let named = cert["trajectories"][0]["source"]["file"].as_str().unwrap();
+    let file = dir.path().join(named);
     std::fs::create_dir_all(file.parent().unwrap()).unwrap();
     std::fs::write(&file, b"not the dataset").unwrap();
-    let v = check_file(
-        &path,
-        &CheckOptions {
-            datasets: Some(dir.clone()),
-        },
-    );
+    let opts = CheckOptions {
+        data_root: Some(dir.path().to_path_buf()),
+        ..Default::default()
+    };
+    let v = check_file(&path, &opts);
     assert!(
-        matches!(&v, Verdict::Invalid(e) if e.contains("hash mismatch")),
+        matches!(&v, Verdict::Invalid(e) if e.contains(named)),
         "{v:?}"
     );
+    // Missing: valid about the math, but provenance not checked.
     std::fs::remove_file(&file).unwrap();
-    let v = check_file(
-        &path,
-        &CheckOptions {
-            datasets: Some(dir.clone()),
-        },
-    );
+    let v = check_file(&path, &opts);
     assert!(
-        matches!(&v, Verdict::Invalid(e) if e.contains("dataset")),
+        matches!(&v, Verdict::Valid(b) if matches!(&b.data, DataBound::NotChecked(w) if w.contains("not found"))),
         "{v:?}"
     );
-    let _ = std::fs::remove_dir_all(&dir);
     // Unreadable files.
-    let v = check_file(&dir.join("nope.json"), &CheckOptions::default());
+    let v = check_file(&dir.path().join("nope.json"), &CheckOptions::default());
     assert!(matches!(v, Verdict::Unreadable(_)), "{v:?}");
 }
 
@@ -150,20 +134,56 @@ fn dataset_hashes() {
 fn binary_exit_codes() {
     let bin = env!("CARGO_BIN_EXE_playsafe-check");
     let cert = root().join("certificates/rigid-object.cert.json");
-    let out = std::process::Command::new(bin).arg(&cert).output().unwrap();
-    assert_eq!(out.status.code(), Some(0));
-    assert!(String::from_utf8_lossy(&out.stdout).ends_with(": valid\n"));
-    let mut c = base();
-    c["trajectories"][0]["alpha"] = json!(10.0);
-    let bad = std::env::temp_dir().join(format!("playsafe-check-bad-{}.json", std::process::id()));
-    std::fs::write(&bad, c.to_string()).unwrap();
-    let out = std::process::Command::new(bin).arg(&bad).output().unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stdout).contains(": invalid: trajectory 0: decay LMI"));
+    let run = |dir: &Path, args: &[&str]| {
+        let out = std::process::Command::new(bin)
+            .current_dir(dir)
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).to_string(),
+        )
+    };
+    let c = cert.to_str().unwrap();
+    // From the repository: bound to the scenario file and the data.
+    let (code, out) = run(&root(), &[c]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains(": valid (scenario") && out.contains("provenance checked"),
+        "{out}"
+    );
+    // From elsewhere: valid, with the caveats said; --strict makes them an error.
+    let elsewhere = std::env::temp_dir();
+    let (code, out) = run(&elsewhere, &[c]);
+    assert_eq!(code, Some(0), "{out}");
+    assert!(
+        out.contains(": valid, with caveats: scenario NOT BOUND"),
+        "{out}"
+    );
+    assert!(out.contains("provenance NOT CHECKED"), "{out}");
+    let (code, _) = run(&elsewhere, &[c, "--strict"]);
+    assert_eq!(code, Some(1));
+    let r = root();
+    let (code, out) = run(
+        &elsewhere,
+        &[c, "--datasets", r.to_str().unwrap(), "--strict"],
+    );
+    assert_eq!(code, Some(0), "{out}");
+    let (code, out) = run(&root(), &[c, "--no-data"]);
+    assert_eq!(code, Some(0));
+    assert!(out.contains("provenance NOT CHECKED"), "{out}");
+    let mut v = base();
+    v["trajectories"][0]["alpha"] = json!(10.0);
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let (code, out) = run(&root(), &[bad.to_str().unwrap()]);
+    assert_eq!(code, Some(1));
+    assert!(out.contains(": invalid: trajectory 0: decay LMI"), "{out}");
     std::fs::write(&bad, "{").unwrap();
-    let out = std::process::Command::new(bin).arg(&bad).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let _ = std::fs::remove_file(&bad);
+    assert_eq!(run(&root(), &[bad.to_str().unwrap()]).0, Some(2));
+    assert_eq!(run(&root(), &[c, "--bogus"]).0, Some(2));
 }
 
 #[test]
@@ -201,7 +221,7 @@ fn a_fine_grid_of_cells_checks_quickly() {
     let mut c = base();
     c["coverage"]["cells"] = Value::Array(cells);
     let t = std::time::Instant::now();
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
     eprintln!(
         "{} cells checked in {:.2} s",
         n * n,
@@ -230,7 +250,7 @@ fn parallel_trajectory_checks_report_the_first_failure_in_order() {
     let mut second = c["trajectories"][0].clone();
     second["id"] = json!(1);
     c["trajectories"].as_array_mut().unwrap().push(second);
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
 
     let break_p = |c: &mut Value, i: usize| {
         let p = &mut c["trajectories"][i]["P"];
@@ -266,7 +286,8 @@ fn a_dataset_that_is_no_regular_file_is_refused() {
         let v = check_str(
             &c.to_string(),
             &CheckOptions {
-                datasets: Some(PathBuf::from(dir)),
+                data_root: Some(PathBuf::from(dir)),
+                ..Default::default()
             },
         );
         assert!(

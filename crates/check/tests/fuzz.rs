@@ -65,7 +65,7 @@ proptest! {
         let edited = format!("{}{}{}", &text[..a], junk, &text[b..]);
         let v = check_str(&edited, &CheckOptions::default());
         if edited == text {
-            prop_assert_eq!(v, Verdict::Valid);
+            prop_assert!(matches!(v, Verdict::Valid(_)));
         }
     }
 }

@@ -94,6 +94,7 @@ fn cert_with(w: f64, acc: f64) -> Value {
         .sqrt()
         * margin;
     let (q, omega) = nominal(w, acc);
+    let em = |i: usize, j: usize| p[(i, j)] / (r0 * r0) * (1.0 + 1e-12);
     json!({
         "format": "playsafe-cert/1",
         "generator": {"program": "tests/quadrotor.rs", "version": "0", "options": ""},
@@ -126,7 +127,8 @@ fn cert_with(w: f64, acc: f64) -> Value {
             "sigma_y": sigma_y,
             "sigma_u": sigma_u,
             "sigma_q": sigma_q,
-            "ellipse": {"center": [0.0, 0.0], "m": [[p[(0, 0)], 0.0], [0.0, p[(1, 1)]]]}
+            // m = ΠᵀPΠ / r0², a relative 1e-12 inside (as the synthesis writes it).
+            "ellipse": {"center": [0.0, 0.0], "m": [[em(0, 0), em(0, 1)], [em(1, 0), em(1, 1)]]}
         }],
         "candidates_considered": 1,
         "coverage": {
@@ -155,9 +157,9 @@ fn expect_invalid(c: &Value, words: &[&str]) {
 
 #[test]
 fn hover_and_a_gentle_push_are_valid() {
-    assert_eq!(check(&cert(0.0)), Verdict::Valid);
-    assert_eq!(check(&cert(1.0)), Verdict::Valid);
-    assert_eq!(check(&cert(-3.0)), Verdict::Valid);
+    assert!(matches!(check(&cert(0.0)), Verdict::Valid(_)));
+    assert!(matches!(check(&cert(1.0)), Verdict::Valid(_)));
+    assert!(matches!(check(&cert(-3.0)), Verdict::Valid(_)));
     // The tube's thrust band reaches below 9.8 (the premise of the thrust mutation below).
     let c = cert(0.0);
     let t = &c["trajectories"][0];
@@ -205,7 +207,7 @@ fn the_input_bands_are_checked_along_the_tube() {
     let mut c = base.clone();
     c["scenario"]["input"]["lower"][1] = json!(-0.06);
     c["scenario"]["input"]["upper"][1] = json!(0.06);
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
     let mut c = cert(1.0);
     c["scenario"]["input"]["lower"][1] = json!(-0.06);
     c["scenario"]["input"]["upper"][1] = json!(0.06);
@@ -258,14 +260,14 @@ fn sigma_q_is_required_and_verified() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../certificates/rigid-object.cert.json");
     let mut c: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
     c["trajectories"][0]["sigma_q"] = json!([1.0, 1.0, 1.0, 1.0]);
     expect_invalid(
         &c,
         &["sigma_q has 4 entries: it must be absent for rigid-object"],
     );
     c["trajectories"][0]["sigma_q"] = json!([]);
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
 }
 
 #[test]
@@ -301,7 +303,7 @@ fn the_initial_state_is_checked() {
     // A tiny mismatch ε (1e-9 in Ẍ) only widens the tube: still valid.
     let mut c = base.clone();
     c["trajectories"][0]["q"][0][4] = json!(1e-9);
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
     // A position must match exactly.
     let mut c = base.clone();
     c["trajectories"][0]["q"][0][1] = json!(1e-12);
@@ -321,7 +323,7 @@ fn the_initial_state_is_checked() {
     // vary = [1, 0]: the offsets are (Y, X); the nominal at the origin is still consistent.
     let mut c = base.clone();
     c["scenario"]["init"]["vary"] = json!([1, 0]);
-    assert_eq!(check(&c), Verdict::Valid);
+    assert!(matches!(check(&c), Verdict::Valid(_)));
 }
 
 #[test]
@@ -333,13 +335,16 @@ fn the_initial_mismatch_widens_the_tube() {
         c["scenario"]["goal"]["radius"] = json!(radius);
         c
     };
-    assert_eq!(check(&tight(cert(0.0))), Verdict::Valid);
+    assert!(matches!(check(&tight(cert(0.0))), Verdict::Valid(_)));
     // q*_0 with Ẍ = 1e-9: ‖ε‖_P ≈ 1.7e-9 is less than the tube's shrinking, still valid.
-    assert_eq!(check(&tight(cert_with(0.0, 1e-9))), Verdict::Valid);
+    assert!(matches!(
+        check(&tight(cert_with(0.0, 1e-9))),
+        Verdict::Valid(_)
+    ));
     // Ẍ = 4e-4 (a consistent nominal, no defects): ‖ε‖_P ≈ 7e-4 < 1e-3 is accepted as a
     // mismatch, but the radius r0 + ‖ε‖_P no longer fits the Goal.
     expect_invalid(&tight(cert_with(0.0, 4e-4)), &["not inside Goal"]);
-    assert_eq!(check(&cert_with(0.0, 4e-4)), Verdict::Valid);
+    assert!(matches!(check(&cert_with(0.0, 4e-4)), Verdict::Valid(_)));
     // Ẍ = 1e-3: ‖ε‖_P ≈ 1.7e-3 is rejected as a wrong q_0.
     expect_invalid(&cert_with(0.0, 1e-3), &["is not Ξ⁻¹", "‖ε‖_P ≤ 1.7"]);
 }
@@ -449,11 +454,15 @@ fn plant_tube_and_goal_mutations_are_rejected() {
         &m(&|c| c["scenario"]["goal"]["center"] = json!([1.0, 0.0])),
         &["not inside Goal"],
     );
-    // Coverage uses P[0..2][0..2]: r0 too small for the cell.
+    // Coverage uses P[0..2][0..2]: r0 too small for the cell (the stated ellipse scaled
+    // with it, so that the cover is what fails).
     expect_invalid(
         &m(&|c| {
-            let r = &mut c["trajectories"][0]["r0"];
-            *r = json!(f(r) * 0.99);
+            let t = &mut c["trajectories"][0];
+            t["r0"] = json!(f(&t["r0"]) * 0.99);
+            for i in 0..2 {
+                t["ellipse"]["m"][i][i] = json!(f(&t["ellipse"]["m"][i][i]) / (0.99 * 0.99));
+            }
         }),
         &["coverage: vertex"],
     );
@@ -473,7 +482,7 @@ proptest! {
         let edited = format!("{}{}{}", &text[..a], junk, &text[b..]);
         let v = check_str(&edited, &CheckOptions::default());
         if edited == *text {
-            prop_assert_eq!(v, Verdict::Valid);
+            prop_assert!(matches!(v, Verdict::Valid(_)));
         }
     }
 
@@ -484,7 +493,7 @@ proptest! {
         c["scenario"]["init"]["base_state"][5] = json!(spin);
         c["scenario"]["init"]["extension"] = json!([u1, du1]);
         c["scenario"]["plant"]["mass"] = json!(mass);
-        prop_assert!(!matches!(check(&c), Verdict::Valid) || (theta - HOVER_THETA).abs() < 1e-6);
+        prop_assert!(!matches!(check(&c), Verdict::Valid(_)) || (theta - HOVER_THETA).abs() < 1e-6);
     }
 }
 
@@ -498,7 +507,10 @@ fn the_shipped_quadrotor_certificate_if_present() {
         eprintln!("{} absent: skipped", path.display());
         return;
     };
-    assert_eq!(check_str(&text, &CheckOptions::default()), Verdict::Valid);
+    assert!(matches!(
+        check_str(&text, &CheckOptions::default()),
+        Verdict::Valid(_)
+    ));
     let base: Value = serde_json::from_str(&text).unwrap();
     let m = |fun: &dyn Fn(&mut Value)| {
         let mut c = base.clone();

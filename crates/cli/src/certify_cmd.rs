@@ -6,8 +6,7 @@ use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::closed_loop::{summarize, RunOptions};
 use playsafe_certify::{
-    certify, read_certificate, write_certificate, CertifyOptions, Controller, ControllerError,
-    Report,
+    certify, write_certificate, CertifyOptions, Controller, ControllerError, Report,
 };
 use playsafe_dataset::SourceKind;
 use playsafe_lmi::AlphaSearch;
@@ -247,29 +246,29 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         let started = std::time::Instant::now();
         let verdict = playsafe_check::check_file(
             &out,
-            &playsafe_check::CheckOptions {
-                datasets: Some(PathBuf::from(".")),
-            },
+            &check_options(Some(PathBuf::from(".")), None, datasets),
         );
         let secs = started.elapsed().as_secs_f64();
+        // Valid and bound to the scenario file and the recorded episodes it cites.
+        let bound = matches!(&verdict, playsafe_check::Verdict::Valid(b) if b.complete());
         let shown = match &verdict {
-            playsafe_check::Verdict::Valid => "valid".to_string(),
+            playsafe_check::Verdict::Valid(_) if bound => "valid".to_string(),
+            playsafe_check::Verdict::Valid(b) => format!("NOT BOUND: {b}"),
             playsafe_check::Verdict::Invalid(w) => format!("INVALID: {w}"),
             playsafe_check::Verdict::Unreadable(w) => format!("UNREADABLE: {w}"),
         };
         // Fly the certified controller on the nonlinear plant (issue 7).
-        let validation =
-            (verdict == playsafe_check::Verdict::Valid && report.proof.complete).then(|| {
-                let (_, runs) = crate::validate_cmd::fly(
-                    &report.certificate,
-                    &s,
-                    DEMO_VALIDATION_SAMPLES,
-                    0,
-                    &RunOptions::default(),
-                    false,
-                );
-                summarize(&runs)
-            });
+        let validation = (bound && report.proof.complete).then(|| {
+            let (_, runs) = crate::validate_cmd::fly(
+                &report.certificate,
+                &s,
+                DEMO_VALIDATION_SAMPLES,
+                0,
+                &RunOptions::default(),
+                false,
+            );
+            summarize(&runs)
+        });
         let flown = match &validation {
             Some(v) => format!(
                 "{:>6} {:>9.4} {:>9.4}",
@@ -302,6 +301,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             &sources,
             validation.as_ref(),
             &reports.join(name),
+            datasets,
         )?;
         written.push(page);
         if let Some(v) = validation.filter(|v| v.violations > 0) {
@@ -310,7 +310,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
                 v.violations, v.runs
             ));
         }
-        if verdict != playsafe_check::Verdict::Valid {
+        if !bound {
             incomplete.push(format!("{name} (checker: {shown})"));
         } else if !report.proof.complete {
             incomplete.push(format!(
@@ -332,21 +332,62 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
     Ok(())
 }
 
+/// Arguments of `playsafe check`.
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    /// Certificate files.
+    #[arg(required = true, value_name = "CERT")]
+    certs: Vec<PathBuf>,
+    /// The dataset root: the certificate's `source.file` names are resolved inside it
+    /// (default: the current folder) and every cited episode is compared with its recording.
+    #[arg(long, value_name = "DIR", conflicts_with = "no_data")]
+    datasets: Option<PathBuf>,
+    /// Do not read the cited datasets: the verdict then says "provenance NOT CHECKED".
+    #[arg(long)]
+    no_data: bool,
+    /// Compare the embedded scenario with this scenario file (default:
+    /// `<datasets folder>/<name>/scenario.toml`).
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Exit 1 unless every certificate is valid AND bound to its scenario file and its data.
+    #[arg(long)]
+    strict: bool,
+}
+
+/// The checker's options as the CLI resolves them: data under `root` (None: not read), the
+/// scenario file given or `<scenarios>/<name>/scenario.toml`.
+pub fn check_options(
+    root: Option<PathBuf>,
+    scenario: Option<PathBuf>,
+    scenarios: &Path,
+) -> playsafe_check::CheckOptions {
+    playsafe_check::CheckOptions {
+        data_root: root,
+        scenario: match scenario {
+            Some(f) => playsafe_check::ScenarioSource::File(f),
+            None => playsafe_check::ScenarioSource::Folder(scenarios.to_path_buf()),
+        },
+    }
+}
+
 /// `playsafe check CERT…`.
-pub fn check(certs: &[PathBuf], datasets: Option<PathBuf>) -> Result<(), Failure> {
-    let opts = playsafe_check::CheckOptions { datasets };
-    let (mut invalid, mut unreadable) = (0, 0);
-    for c in certs {
-        match playsafe_check::check_file(c, &opts) {
-            playsafe_check::Verdict::Valid => println!("{}: valid", c.display()),
-            playsafe_check::Verdict::Invalid(why) => {
-                println!("{}: invalid: {why}", c.display());
-                invalid += 1;
-            }
-            playsafe_check::Verdict::Unreadable(why) => {
-                println!("{}: unreadable: {why}", c.display());
-                unreadable += 1;
-            }
+pub fn check(args: CheckArgs, scenarios: &Path) -> Result<(), Failure> {
+    // An explicit data root also holds the scenario files the certificate names.
+    let scenarios = match &args.datasets {
+        Some(root) if root.join("datasets").is_dir() => root.join("datasets"),
+        _ => scenarios.to_path_buf(),
+    };
+    let root = (!args.no_data).then(|| args.datasets.clone().unwrap_or_else(|| PathBuf::from(".")));
+    let opts = check_options(root, args.scenario.clone(), &scenarios);
+    let (mut invalid, mut unreadable, mut caveats) = (0, 0, 0);
+    for c in &args.certs {
+        let v = playsafe_check::check_file(c, &opts);
+        println!("{}: {v}", c.display());
+        match v {
+            playsafe_check::Verdict::Valid(b) if !b.complete() => caveats += 1,
+            playsafe_check::Verdict::Valid(_) => {}
+            playsafe_check::Verdict::Invalid(_) => invalid += 1,
+            playsafe_check::Verdict::Unreadable(_) => unreadable += 1,
         }
     }
     if unreadable > 0 {
@@ -357,6 +398,11 @@ pub fn check(certs: &[PathBuf], datasets: Option<PathBuf>) -> Result<(), Failure
     if invalid > 0 {
         return Err(Failure::Reported(anyhow!(
             "{invalid} certificate(s) invalid"
+        )));
+    }
+    if args.strict && caveats > 0 {
+        return Err(Failure::Reported(anyhow!(
+            "{caveats} certificate(s) valid but not bound to their scenario file and data (--strict)"
         )));
     }
     Ok(())
@@ -375,8 +421,8 @@ pub struct ControllerArgs {
 
 /// `playsafe controller`: which trajectory serves x0, and the feedback law.
 pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> {
-    let cert = read_certificate(&args.cert).map_err(|e| Failure::Input(anyhow!(e)))?;
-    let s = Scenario::resolve(&cert.scenario.name, datasets)?;
+    // The scenario file must still say what the certificate was made for.
+    let (cert, s) = crate::validate_cmd::load(&args.cert, datasets)?;
     let x0 = DVector::from_vec(args.x0.clone());
     let c = Controller::from_certificate(&cert, &s, &x0).map_err(|e| match e {
         ControllerError::Uncovered(_) => Failure::Reported(e.into()),

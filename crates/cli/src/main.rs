@@ -77,16 +77,12 @@ enum Command {
     /// unsharded `playsafe certify` writes. Exit code 1 if Init is not fully covered.
     Merge(scale_cmd::MergeArgs),
     /// Check certificates with the independent exact checker (crate playsafe-check, which
-    /// shares no code with the synthesis): prints `valid` or `invalid: <first failed
-    /// condition>`; exit 0 all valid, 1 some invalid, 2 unreadable.
-    Check {
-        /// Certificate files.
-        #[arg(required = true, value_name = "CERT")]
-        certs: Vec<PathBuf>,
-        /// Also check the SHA-256 of the dataset files, resolved against this folder.
-        #[arg(long, value_name = "DIR")]
-        datasets: Option<PathBuf>,
-    },
+    /// shares no code with the synthesis): the proof, the scenario file the certificate names
+    /// (compared key by key) and the recorded episodes it cites (bit for bit, with the files'
+    /// SHA-256). Prints `valid (…)`, `valid, with caveats: …` when the scenario or the data
+    /// could not be compared, or `invalid: <first failed condition>`; exit 0 valid (1 with
+    /// caveats under --strict), 1 some invalid, 2 unreadable.
+    Check(certify_cmd::CheckArgs),
     /// Show which certified trajectory serves an initial state, and its feedback law.
     Controller(certify_cmd::ControllerArgs),
     /// Fly the certified controller on the nonlinear plant from many initial states (Init's
@@ -254,7 +250,7 @@ fn main() -> ExitCode {
         Command::Report(args) => report_cmd::run(args, &datasets),
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),
-        Command::Check { certs, datasets } => certify_cmd::check(&certs, datasets),
+        Command::Check(args) => certify_cmd::check(args, &datasets),
         Command::Demo { out, reports } => certify_cmd::demo(&datasets, &out, &reports),
     };
     match result {

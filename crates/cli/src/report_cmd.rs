@@ -30,14 +30,14 @@ pub struct ReportArgs {
 }
 
 /// The checker's verdict on a certificate file, as the report shows it, and its time.
-pub fn verdict(cert_path: &Path) -> (String, f64) {
+/// The dataset files are resolved against the current folder and the scenario is `s`'s file.
+pub fn verdict(cert_path: &Path, s: &Scenario, datasets: &Path) -> (String, bool, f64) {
     let started = Instant::now();
-    let v = match playsafe_check::check_file(cert_path, &playsafe_check::CheckOptions::default()) {
-        playsafe_check::Verdict::Valid => "valid".to_string(),
-        playsafe_check::Verdict::Invalid(w) => format!("invalid: {w}"),
-        playsafe_check::Verdict::Unreadable(w) => format!("unreadable: {w}"),
-    };
-    (v, started.elapsed().as_secs_f64())
+    let opts =
+        crate::certify_cmd::check_options(Some(PathBuf::from(".")), s.file.clone(), datasets);
+    let v = playsafe_check::check_file(cert_path, &opts);
+    let bound = matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete());
+    (v.to_string(), bound, started.elapsed().as_secs_f64())
 }
 
 /// Writes the report of `cert` (at `cert_path`) to `out`, comparing `sources` and including
@@ -49,8 +49,9 @@ pub fn build(
     sources: &[PathBuf],
     validation: Option<&Summary>,
     out: &Path,
+    datasets: &Path,
 ) -> Result<PathBuf, Failure> {
-    let (verdict, check_seconds) = verdict(cert_path);
+    let (verdict, _, check_seconds) = verdict(cert_path, s, datasets);
     let stats: Vec<SourceStats> =
         crate::compare_cmd::stats(s, sources, &CertifyOptions::default())?;
     let input = ReportInput {
@@ -68,7 +69,7 @@ pub fn build(
 /// Runs `playsafe report`.
 pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
     let (cert, s) = crate::validate_cmd::load(&args.cert, datasets)?;
-    let validation = (args.validate > 0 && verdict(&args.cert).0 == "valid").then(|| {
+    let validation = (args.validate > 0 && verdict(&args.cert, &s, datasets).1).then(|| {
         let (_, runs) =
             crate::validate_cmd::fly(&cert, &s, args.validate, 0, &RunOptions::default(), true);
         playsafe_certify::closed_loop::summarize(&runs)
@@ -80,6 +81,7 @@ pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
         &args.sources,
         validation.as_ref(),
         &args.out,
+        datasets,
     )?;
     println!("report written to {}", index.display());
     Ok(())

@@ -41,8 +41,13 @@ fn surveyed(
     opts: &CertifyOptions,
     shard: Option<Shard>,
 ) -> Result<Survey, Failure> {
+    // The certificate names each file relative to the current folder (DESIGN.md §4.1).
+    let files = files
+        .iter()
+        .map(|f| playsafe_certify::format::source_file(f).map_err(|e| Failure::Input(anyhow!(e))))
+        .collect::<Result<Vec<PathBuf>, Failure>>()?;
     let bar = spinner("certifying");
-    let result = survey(s, files, opts, shard, &|| bar.inc(1));
+    let result = survey(s, &files, opts, shard, &|| bar.inc(1));
     bar.finish_and_clear();
     result.map_err(|e| Failure::Input(e.into()))
 }

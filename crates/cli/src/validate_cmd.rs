@@ -48,7 +48,12 @@ pub struct ValidateArgs {
 /// Checks that the certificate's dataset files exist and that the certificate is valid (the
 /// independent checker with the dataset hashes): validating a controller without a proof
 /// would test the wrong thing.
-pub fn precheck(path: &Path, cert: &Certificate, root: &Path) -> Result<(), Failure> {
+pub fn precheck(
+    path: &Path,
+    cert: &Certificate,
+    root: &Path,
+    datasets: &Path,
+) -> Result<(), Failure> {
     for t in &cert.trajectories {
         let file = root.join(&t.source.file);
         if !file.is_file() {
@@ -62,11 +67,13 @@ pub fn precheck(path: &Path, cert: &Certificate, root: &Path) -> Result<(), Fail
             )));
         }
     }
-    let opts = playsafe_check::CheckOptions {
-        datasets: Some(root.to_path_buf()),
-    };
+    let opts = crate::certify_cmd::check_options(Some(root.to_path_buf()), None, datasets);
     match playsafe_check::check_file(path, &opts) {
-        playsafe_check::Verdict::Valid => Ok(()),
+        playsafe_check::Verdict::Valid(b) if b.complete() => Ok(()),
+        playsafe_check::Verdict::Valid(b) => Err(Failure::Reported(anyhow!(
+            "{}: the proof holds but is not bound ({b}); not validating a controller for an unbound certificate",
+            path.display()
+        ))),
         playsafe_check::Verdict::Invalid(why) => Err(Failure::Reported(anyhow!(
             "{}: the checker rejects the certificate ({why}); not validating a controller without a proof",
             path.display()
@@ -133,7 +140,7 @@ pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
         }
     }
     let (cert, s) = load(&args.cert, datasets)?;
-    precheck(&args.cert, &cert, &args.root)?;
+    precheck(&args.cert, &cert, &args.root, datasets)?;
     let disturbance = (args.disturbance.is_some() || args.noise.is_some()).then(|| Disturbance {
         input: args.disturbance.unwrap_or(0.0),
         noise: args.noise.unwrap_or(0.0),

@@ -124,7 +124,12 @@ impl Game {
             .map_err(|e| e.to_string())?;
         let bytes = std::fs::read(&rec.path).map_err(|e| format!("{}: {e}", rec.path.display()))?;
         let source = CertSource {
-            file: rec.path.display().to_string(),
+            // Relative to the current folder where it can be (DESIGN.md §4.1); a recording
+            // folder outside it gives a name the checker refuses.
+            file: playsafe_certify::format::source_file(&rec.path)
+                .unwrap_or_else(|_| rec.path.clone())
+                .display()
+                .to_string(),
             sha256: sha256_hex(&bytes),
             episode: episode.id(),
             kind: kind.to_string(),

@@ -36,11 +36,11 @@ pub fn shipped(name: &str) -> Fixture {
     let certificate = read_certificate(&cert_path).unwrap();
     let scenario = Scenario::resolve(&certificate.scenario.name, &repo.join("datasets")).unwrap();
     let started = std::time::Instant::now();
-    let verdict = match playsafe_check::check_file(&cert_path, &Default::default()) {
-        playsafe_check::Verdict::Valid => "valid".to_string(),
-        playsafe_check::Verdict::Invalid(m) => format!("invalid: {m}"),
-        playsafe_check::Verdict::Unreadable(m) => format!("unreadable: {m}"),
+    let opts = playsafe_check::CheckOptions {
+        data_root: Some(repo.clone()),
+        scenario: playsafe_check::ScenarioSource::Folder(repo.join("datasets")),
     };
+    let verdict = playsafe_check::check_file(&cert_path, &opts).to_string();
     Fixture {
         cert_path,
         certificate,
