@@ -642,3 +642,92 @@ fn check_accepts_the_shipped_certificates_and_rejects_a_forgery() {
     let o = playsafe(&["check", junk.to_str().unwrap()]);
     assert_eq!(code(&o), 2, "{}", text(&o).0);
 }
+
+/// DESIGN.md §4.1 from the command line: a certificate bound to its scenario file and its
+/// data is `valid (…)`; edited, it is invalid with the key or the episode named; elsewhere it
+/// is valid only with caveats; `controller` refuses a certificate whose scenario changed.
+#[test]
+fn check_binds_the_scenario_file_and_the_data() {
+    let good = std::fs::read_to_string(repo().join("certificates/rigid-object.cert.json")).unwrap();
+    let o = playsafe(&["check", "--strict", "certificates/rigid-object.cert.json"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(
+        out.contains(": valid (scenario datasets/rigid-object/scenario.toml; provenance checked (1 trajectory in 1 dataset file))"),
+        "{out}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+        f(&mut v);
+        let p = dir.path().join("edited.json");
+        std::fs::write(&p, v.to_string()).unwrap();
+        p
+    };
+    type Edit<'a> = &'a dyn Fn(&mut serde_json::Value);
+    let cases: [(Edit, &str); 4] = [
+        (
+            &|v| v["scenario"]["unsafe"][0]["radius"] = serde_json::json!(0.31),
+            "invalid: scenario.unsafe[0].radius: the certificate says 0.31, the scenario file 0.3",
+        ),
+        (
+            &|v| v["trajectories"][0]["source"]["kind"] = serde_json::json!("human"),
+            "source kind \"human\" in the certificate, \"operator-model\" recorded",
+        ),
+        (
+            &|v| v["trajectories"][0]["source"]["file"] = serde_json::json!("/etc/passwd"),
+            "absolute",
+        ),
+        (
+            &|v| v["trajectories"][0]["source"]["episode"] = serde_json::json!(999),
+            "episode 999 is not in the file",
+        ),
+    ];
+    for (f, want) in cases {
+        let p = edit(f);
+        let o = playsafe(&["check", p.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 1, "{want}: {out}{err}");
+        assert!(out.contains(want), "{want}: {out}");
+    }
+    // A scenario edited by hand: the controller refuses to serve from it.
+    let p = edit(&|v| v["scenario"]["goal"]["radius"] = serde_json::json!(0.2));
+    let o = playsafe(&[
+        "controller",
+        "--cert",
+        p.to_str().unwrap(),
+        "--x0=0,0,0,1,0,0",
+    ]);
+    assert_eq!(code(&o), 2, "{}", text(&o).0);
+    assert!(
+        text(&o).1.contains("its scenario differs"),
+        "{}",
+        text(&o).1
+    );
+    // Without the data: valid, with the caveat said; --strict makes it a failure.
+    let o = playsafe(&["check", "--no-data", "certificates/rigid-object.cert.json"]);
+    assert_eq!(code(&o), 0);
+    assert!(
+        text(&o).0.contains("valid, with caveats") && text(&o).0.contains("provenance NOT CHECKED")
+    );
+    let o = playsafe(&[
+        "check",
+        "--no-data",
+        "--strict",
+        "certificates/rigid-object.cert.json",
+    ]);
+    assert_eq!(code(&o), 1);
+    // Another scenario file given explicitly.
+    let o = playsafe(&[
+        "check",
+        "--scenario",
+        "datasets/rigid-object-wide/scenario.toml",
+        "certificates/rigid-object.cert.json",
+    ]);
+    assert_eq!(code(&o), 1);
+    assert!(
+        text(&o).0.contains("invalid: scenario.name"),
+        "{}",
+        text(&o).0
+    );
+}

@@ -3,7 +3,7 @@
 //! equals unsharded, bit for bit, and partials that do not belong together are refused.
 
 mod common;
-use common::{playsafe, repo};
+use common::{playsafe, playsafe_in, repo};
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -288,14 +288,18 @@ fn a_planner_sweep_is_recorded_and_certifies() {
         assert_eq!(e.start.source_name, "playsafe-planner/sweep-retarget");
     }
     let cert = dir.path().join("sweep.cert.json").display().to_string();
-    let o = playsafe(&[
-        "certify",
-        "--scenario",
-        "rigid-object-wide",
-        &out_s,
-        "--out",
-        &cert,
-    ]);
+    // Certified where the data are: the certificate names them relative to that folder.
+    let o = playsafe_in(
+        dir.path(),
+        &[
+            "certify",
+            "--scenario",
+            "rigid-object-wide",
+            &out_s,
+            "--out",
+            &cert,
+        ],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
     assert!(String::from_utf8_lossy(&o.stdout).contains("6 episodes in"));
     // Usage errors.

@@ -26,7 +26,11 @@ fn svg_count(html: &str) -> usize {
 /// Writes the full report of `name` and checks the page and the figure files.
 fn check_full(name: &str) {
     let f = full(name);
-    assert_eq!(f.verdict, "valid", "{name}");
+    assert!(
+        f.verdict.starts_with("valid (scenario "),
+        "{name}: {}",
+        f.verdict
+    );
     let dir = tempfile::tempdir().unwrap();
     let started = Instant::now();
     let index = write_report(&f.input(), dir.path()).unwrap();
