@@ -368,3 +368,44 @@ fn the_demo_regenerates_the_shipped_certificates() {
         assert_eq!(fresh.coverage.complete, shipped.coverage.complete, "{msg}");
     }
 }
+
+/// A scenario file whose Unsafe set is given by half-planes: the synthesis embeds it as a
+/// polygon, and the independent checker binds that polygon to the file's half-planes by
+/// exact containment (DESIGN.md §4.1).
+#[test]
+fn a_half_plane_scenario_binds_through_the_synthesis_embedding() {
+    let maze = repo_path("datasets/rigid-object-maze/scenario.toml");
+    let text = std::fs::read_to_string(&maze).unwrap();
+    // The first outer wall, [-0.6, 2.6] × [-0.6, -0.45], as four half-planes.
+    let wall = "[[unsafe]]\nshape = \"box\"\nlower = [-0.6, -0.6]\nupper = [2.6, -0.45]\n";
+    assert!(text.contains(wall));
+    let planes = "[[unsafe]]\nshape = \"halfplanes\"\nnormals = [[0, -1], [1, 0], [0, 1], [-1, 0]]\noffsets = [0.6, 2.6, -0.45, 0.6]\n";
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("scenario.toml");
+    std::fs::write(&file, text.replace(wall, planes)).unwrap();
+    let s = Scenario::load(&file).unwrap();
+    let cert_text =
+        std::fs::read_to_string(repo_path("certificates/rigid-object-maze.cert.json")).unwrap();
+    let mut cert: serde_json::Value = serde_json::from_str(&cert_text).unwrap();
+    cert["scenario"] = serde_json::to_value(playsafe_certify::pipeline::cert_scenario(&s)).unwrap();
+    let opts = playsafe_check::CheckOptions {
+        data_root: None,
+        scenario: playsafe_check::ScenarioSource::File(file.clone()),
+    };
+    let v = playsafe_check::check_str(&cert.to_string(), &opts);
+    assert!(
+        matches!(&v, playsafe_check::Verdict::Valid(b) if matches!(b.scenario, playsafe_check::ScenarioBound::File { .. })),
+        "{v:?}"
+    );
+    // The wall moved in the file: the embedded polygon no longer contains it.
+    std::fs::write(&file, text.replace(wall, &planes.replace("-0.45", "-0.44"))).unwrap();
+    let v = playsafe_check::check_str(&cert.to_string(), &opts);
+    assert!(
+        matches!(&v, playsafe_check::Verdict::Invalid(e) if e.contains("scenario.unsafe[0]")),
+        "{v:?}"
+    );
+}
+
+fn repo_path(p: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
+}

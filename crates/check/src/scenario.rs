@@ -432,3 +432,107 @@ fn canonical(v: &Value, out: &mut String) {
         other => out.push_str(&other.to_string()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+name = "t"
+h = 0.02
+t_max = 10
+[plant]
+kind = "point-mass"
+bias = 1
+stiffness = 1.0
+damping = 0.1
+[init]
+vary = ["X", "Y"]
+shape = "box"
+lower = [-0.1, -0.1]
+upper = [0.1, 0.1]
+fixed = { Xdot = 0.0, Ydot = 1.0 }
+[goal]
+shape = "disk"
+center = [2.0, 0.0]
+radius = 0.1
+[input]
+kind = "norm"
+max = 2
+"#;
+
+    fn with(extra: &str) -> Value {
+        embed(&format!("{BASE}{extra}")).unwrap()
+    }
+
+    #[test]
+    fn the_embedded_form_follows_the_synthesis_rules() {
+        let v = with("[[unsafe]]\nshape = \"box\"\nlower = [0.9, 0.9]\nupper = [1.1, 1.2]\n");
+        assert_eq!(v["init"]["vary"], json!([0, 2]));
+        assert_eq!(v["init"]["base_state"], json!([0.0, 0.0, 0.0, 1.0]));
+        assert_eq!(v["plant"]["bias"], json!(1.0));
+        assert_eq!(
+            v["unsafe"][0],
+            json!({"shape": "polygon", "vertices": [[0.9, 0.9], [1.1, 0.9], [1.1, 1.2], [0.9, 1.2]]})
+        );
+        // A clockwise polygon with its first vertex repeated at the end is reversed, closed.
+        let v =
+            with("[[unsafe]]\nshape = \"polygon\"\nvertices = [[0, 0], [0, 1], [1, 0], [0, 0]]\n");
+        assert_eq!(
+            v["unsafe"][0]["vertices"],
+            json!([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+        );
+        assert!(embed("name = 1").is_err());
+        assert!(embed(&BASE.replace("\"X\", \"Y\"", "\"X\", \"Z\"")).is_err());
+    }
+
+    #[test]
+    fn half_planes_are_compared_by_containment() {
+        let file = with(
+            "[[unsafe]]\nshape = \"halfplanes\"\nnormals = [[1, 0], [-1, 0], [0, 1], [0, -1]]\noffsets = [1.1, -0.9, 1.1, -0.9]\n",
+        );
+        let mut cert = file.clone();
+        let square = |lo: f64, hi: f64| json!({"shape": "polygon", "vertices": [[lo, lo], [hi, lo], [hi, hi], [lo, hi]]});
+        cert["unsafe"][0] = square(0.9, 1.1);
+        compare(&cert, &file).unwrap();
+        // A larger polygon is a conservative Unsafe set; a smaller one is refused.
+        cert["unsafe"][0] = square(0.8, 1.2);
+        compare(&cert, &file).unwrap();
+        cert["unsafe"][0] = square(0.95, 1.1);
+        let e = compare(&cert, &file).unwrap_err();
+        assert!(
+            e.contains("scenario.unsafe[0]") && e.contains("does not contain"),
+            "{e}"
+        );
+        // Goal: the polygon must lie inside the half-planes.
+        let file = with("").as_object().unwrap().clone();
+        let mut file = Value::Object(file);
+        file["goal"] = json!({"shape": "halfplanes", "normals": [[1, 0], [-1, 0], [0, 1], [0, -1]], "offsets": [2.1, -1.9, 0.1, 0.1]});
+        let mut cert = file.clone();
+        cert["goal"] = json!({"shape": "polygon", "vertices": [[1.9, -0.1], [2.1, -0.1], [2.1, 0.1], [1.9, 0.1]]});
+        compare(&cert, &file).unwrap();
+        cert["goal"]["vertices"][1][0] = json!(2.1000001);
+        let e = compare(&cert, &file).unwrap_err();
+        assert!(e.contains("scenario.goal.vertices[1]"), "{e}");
+        cert["goal"] = json!({"shape": "disk", "center": [2.0, 0.0], "radius": 0.1});
+        assert!(compare(&cert, &file).is_err());
+    }
+
+    #[test]
+    fn the_first_difference_is_named_and_the_hash_ignores_spelling() {
+        let file = with("");
+        let mut cert = file.clone();
+        cert["input"]["max"] = json!(2.5);
+        cert["h"] = json!(0.03);
+        let e = compare(&cert, &file).unwrap_err();
+        assert!(
+            e.starts_with("scenario.h: the certificate says 0.03"),
+            "{e}"
+        );
+        let mut a = file.clone();
+        a["input"]["max"] = json!(2);
+        assert_eq!(sha256(&a), sha256(&file));
+        a["input"]["max"] = json!(2.0000000000000004);
+        assert_ne!(sha256(&a), sha256(&file));
+    }
+}
