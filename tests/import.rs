@@ -122,18 +122,10 @@ fn single_episode(path: &Path) -> Episode {
 /// Init, and the independent checker accepts the certificate.
 fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
     let cert = dir.join(format!("{name}.cert.json"));
+    let (data, out) = (dataset.to_str().unwrap(), cert.to_str().unwrap());
+    let args = ["certify", "--scenario", name, data, "--out", out];
     // Made in `dir`, which holds the dataset: the certificate names it relative to `dir`.
-    let o = playsafe_in(
-        dir,
-        &[
-            "certify",
-            "--scenario",
-            name,
-            dataset.to_str().unwrap(),
-            "--out",
-            cert.to_str().unwrap(),
-        ],
-    );
+    let o = playsafe_in(dir, &args);
     let (certified, err) = text(&o);
     assert_eq!(code(&o), 0, "{certified}\n{err}");
     let row = certified
@@ -148,14 +140,7 @@ fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
     assert_eq!(code(&o), 0, "{checked}{err}");
     assert!(checked.contains(": valid (scenario"), "{checked}");
     // Made elsewhere, the dataset is outside the folder a certificate names its data in.
-    let o = playsafe(&[
-        "certify",
-        "--scenario",
-        name,
-        dataset.to_str().unwrap(),
-        "--out",
-        cert.to_str().unwrap(),
-    ]);
+    let o = playsafe(&args);
     let (out, err) = text(&o);
     assert_eq!(code(&o), 2, "{out}\n{err}");
     assert!(err.contains("outside the current folder"), "{err}");
