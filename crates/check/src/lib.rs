@@ -16,7 +16,8 @@
 //!    the radius recursion then starts at `r0 + ‖ε‖_P`;
 //! 3. exactly: `P ≻ 0`, `−((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0`, `[σ_y² I, C; Cᵀ, P] ⪰ 0`,
 //!    `[σ_u² I, K; Kᵀ, P] ⪰ 0`, and for the quadrotor `[σ_q[i]², e_iᵀ; e_i, P] ⪰ 0` for each `i`
-//!    (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`);
+//!    (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`); the stated ellipse `S ⪯ m ⪯ (1 + 10⁻⁹) S`,
+//!    `S = ΠᵀPΠ / r0²` (module `lmi`);
 //! 4. per step `k` with radius `r_k`: the input bound — `‖ω*_k‖ + r_k σ_u ≤ max` for the
 //!    4-state plants; for the quadrotor, on each sub-interval, the plant input `Υ` over the
 //!    swept nominal box grown by `r_k σ_q` and `ω*_k ± r_k σ_u` lies inside the thrust and `u2`
@@ -27,6 +28,13 @@
 //!
 //! Then the cover proof: the cells tile the box of `D` and every vertex of a covered cell lies
 //! in `{d : (d − d_i)ᵀ P[v][v] (d − d_i) ≤ r0²}`, `v` the `q` indices of the varied coordinates.
+//!
+//! Around the proof, what it is bound to (DESIGN.md §4.1, module `binding`): first the
+//! embedded scenario against the scenario file it names (module `scenario`, the checker's own
+//! reading of the TOML), last each cited episode against its recording and each dataset
+//! file's SHA-256 (module `provenance`, with its own MCAP reading). Every file is opened
+//! through module `files` (names confined to the dataset root, regular files only, reads
+//! capped), and every count and amount of work is bounded before the work starts.
 #![warn(missing_docs)]
 
 mod binding;
