@@ -73,8 +73,8 @@ pub const MAX_CELLS: usize = 2_000_000;
 pub const SAMPLE_UNITS: usize = 200;
 /// Largest amount of work, in units of one unsafe-vertex test on one sample: samples ×
 /// (`SAMPLE_UNITS` × the plant's per-sample cost, 1 for a 4-state plant and 6 for the
-/// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × goal vertices
-/// for the goal checks, plus every polygon vertex once for the convexity checks. At the limit
+/// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × (their exact
+/// LMIs, `plant::trajectory_units`, + goal vertices), plus every polygon vertex once for the convexity checks. At the limit
 /// a check takes about 8 s on one core of the reference machine (2 vCPU); more is refused.
 pub const MAX_WORK: usize = 25_000_000;
 
@@ -143,14 +143,19 @@ fn within_limits(cert: &Cert) -> R<()> {
     let verts: usize = cert.scenario.unsafe_sets.iter().map(size).sum();
     let goal = size(&cert.scenario.goal);
     let cost = plant::sample_cost(&cert.scenario.plant);
+    let per_trajectory = plant::trajectory_units(&cert.scenario.plant);
     let work = samples
         .saturating_mul(verts.saturating_add(cost.saturating_mul(SAMPLE_UNITS)))
-        .saturating_add(cert.trajectories.len().saturating_mul(goal))
+        .saturating_add(
+            cert.trajectories
+                .len()
+                .saturating_mul(goal + per_trajectory),
+        )
         .saturating_add(verts)
         .saturating_add(goal);
     if work > MAX_WORK {
         return Err(format!(
-            "limits exceeded: {samples} samples × ({verts} unsafe vertices + {}) + {} trajectories × {goal} goal vertices > {MAX_WORK} work units",
+            "limits exceeded: {samples} samples × ({verts} unsafe vertices + {}) + {} trajectories × ({goal} goal vertices + {per_trajectory}) > {MAX_WORK} work units (about 8 s of checking)",
             cost * SAMPLE_UNITS,
             cert.trajectories.len()
         ));

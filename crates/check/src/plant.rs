@@ -71,6 +71,16 @@ pub fn sample_cost(p: &Map<String, Value>) -> usize {
     }
 }
 
+/// The work units (see `MAX_WORK`) of one trajectory's exact LMIs: measured ~1.1 ms on one
+/// core for the 4-state plants (4×4 to 6×6 rational LDLᵀ), ~13 ms for the quadrotor (`P`, the
+/// decay LMI, `σ_y`, `σ_u` and eight `σ_q` Schur complements, 8×8 to 10×10).
+pub fn trajectory_units(p: &Map<String, Value>) -> usize {
+    match p.get("kind").and_then(Value::as_str) {
+        Some("quadrotor-2d") => 50_000,
+        _ => 4_000,
+    }
+}
+
 /// The linear core of the plant described by `p` (DESIGN.md §3); rejects unknown kinds and
 /// unknown, missing or out-of-range parameters.
 pub fn core(p: &Map<String, Value>) -> R<Core> {

@@ -125,3 +125,34 @@ fn the_work_limit_counts_goal_and_unsafe_vertices() {
         "{v:?}"
     );
 }
+
+/// Many short trajectories: each costs its exact LMIs (a quadrotor's ~13 ms), so the work
+/// limit counts trajectories too (10,000 took 137 s of CPU before it did).
+#[test]
+fn the_work_limit_counts_each_trajectorys_exact_lmis() {
+    for (name, n, refused) in [
+        ("quadrotor-2d", 10_000, true),
+        ("rigid-object", 10_000, true),
+        ("rigid-object", 500, false),
+    ] {
+        let mut c = load(name);
+        let mut t = c["trajectories"][0].clone();
+        t["q"] = json!(t["q"].as_array().unwrap()[..2]);
+        t["omega"] = json!(t["omega"].as_array().unwrap()[..1]);
+        t["goal_step"] = json!(1);
+        c["trajectories"] = Value::Array(
+            (0..n)
+                .map(|i| {
+                    let mut u = t.clone();
+                    u["id"] = json!(i);
+                    u
+                })
+                .collect(),
+        );
+        c["candidates_considered"] = json!(n);
+        let (v, secs) = timed(&c);
+        eprintln!("{n} short {name} trajectories: {v:?} in {secs:.2} s");
+        let limit = matches!(&v, Verdict::Unreadable(e) if e.contains("limits exceeded"));
+        assert_eq!(limit, refused, "{name} × {n}: {v:?}");
+    }
+}
