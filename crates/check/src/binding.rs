@@ -101,13 +101,19 @@ impl fmt::Display for Binding {
                 files,
                 trajectories,
             } => {
-                let plural =
-                    |n: &usize, w: &str| format!("{n} {w}{}", if *n == 1 { "" } else { "s" });
+                let t = if *trajectories == 1 {
+                    "trajectory"
+                } else {
+                    "trajectories"
+                };
+                let d = if *files == 1 {
+                    "dataset file"
+                } else {
+                    "dataset files"
+                };
                 write!(
                     f,
-                    "; provenance checked ({} in {})",
-                    plural(trajectories, "trajectory").replace("trajectorys", "trajectories"),
-                    plural(files, "dataset file")
+                    "; provenance checked ({trajectories} {t} in {files} {d})"
                 )
             }
             DataBound::NotChecked(why) => write!(f, "; provenance NOT CHECKED ({why})"),

@@ -74,8 +74,9 @@ pub const SAMPLE_UNITS: usize = 200;
 /// Largest amount of work, in units of one unsafe-vertex test on one sample: samples ×
 /// (`SAMPLE_UNITS` × the plant's per-sample cost, 1 for a 4-state plant and 6 for the
 /// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × (their exact
-/// LMIs, `plant::trajectory_units`, + goal vertices), plus every polygon vertex once for the convexity checks. At the limit
-/// a check takes about 8 s on one core of the reference machine (2 vCPU); more is refused.
+/// LMIs, `plant::trajectory_units`, + goal vertices), plus every polygon vertex once for the
+/// convexity checks. At the limit a check takes about 8 s on one core of the reference
+/// machine (2 vCPU); more is refused.
 pub const MAX_WORK: usize = 25_000_000;
 
 /// Reads and checks a certificate file: only a regular file is read (a device, FIFO or

@@ -229,7 +229,7 @@ fn area2(v: &[[f64; 2]]) -> Q {
 /// Compares the certificate's embedded scenario `cert` with the file's embedded form `file`;
 /// the first difference names its key path (`scenario.unsafe[2].radius`) and both values.
 pub fn compare(cert: &Value, file: &Value) -> R<()> {
-    diff("scenario", cert, file, None)
+    diff("scenario", cert, file)
 }
 
 fn show(v: &Value) -> String {
@@ -244,7 +244,7 @@ fn show(v: &Value) -> String {
     }
 }
 
-fn diff(path: &str, c: &Value, f: &Value, role: Option<Role>) -> R<()> {
+fn diff(path: &str, c: &Value, f: &Value) -> R<()> {
     let differ = || {
         Err(format!(
             "{path}: the certificate says {}, the scenario file {}",
@@ -269,20 +269,17 @@ fn diff(path: &str, c: &Value, f: &Value, role: Option<Role>) -> R<()> {
                 ));
             }
             for (i, (x, y)) in a.iter().zip(b).enumerate() {
-                let role = match path {
-                    "scenario.unsafe" => Some(Role::Unsafe),
-                    _ => role,
-                };
-                diff(&format!("{path}[{i}]"), x, y, role)?;
+                diff(&format!("{path}[{i}]"), x, y)?;
             }
             Ok(())
         }
         (Value::Object(a), Value::Object(b)) => {
             if b.get("shape") == Some(&json!("halfplanes")) {
+                // Half-planes stand only in Goal and the Unsafe list.
                 let role = if path == "scenario.goal" {
                     Role::Goal
                 } else {
-                    role.unwrap_or(Role::Unsafe)
+                    Role::Unsafe
                 };
                 return halfplanes(path, c, b, role);
             }
@@ -295,7 +292,7 @@ fn diff(path: &str, c: &Value, f: &Value, role: Option<Role>) -> R<()> {
             keys.dedup();
             for k in keys {
                 match (a.get(k), b.get(k)) {
-                    (Some(x), Some(y)) => diff(&format!("{path}.{k}"), x, y, role)?,
+                    (Some(x), Some(y)) => diff(&format!("{path}.{k}"), x, y)?,
                     (None, _) => {
                         return Err(format!(
                             "{path}.{k}: missing in the certificate, {} in the scenario file",

@@ -250,7 +250,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         );
         let secs = started.elapsed().as_secs_f64();
         // Valid and bound to the scenario file and the recorded episodes it cites.
-        let bound = matches!(&verdict, playsafe_check::Verdict::Valid(b) if b.complete());
+        let bound = crate::report_cmd::bound(&verdict);
         let shown = match &verdict {
             playsafe_check::Verdict::Valid(_) if bound => "valid".to_string(),
             playsafe_check::Verdict::Valid(b) => format!("NOT BOUND: {b}"),
@@ -301,7 +301,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             &sources,
             validation.as_ref(),
             &reports.join(name),
-            datasets,
+            (&verdict, secs),
         )?;
         written.push(page);
         if let Some(v) = validation.filter(|v| v.violations > 0) {

@@ -29,19 +29,23 @@ pub struct ReportArgs {
     out: PathBuf,
 }
 
-/// The checker's verdict on a certificate file, as the report shows it, and its time.
-/// The dataset files are resolved against the current folder and the scenario is `s`'s file.
-pub fn verdict(cert_path: &Path, s: &Scenario, datasets: &Path) -> (String, bool, f64) {
+/// The checker's verdict on a certificate file and its time. The dataset files are resolved
+/// against the current folder and the scenario is `s`'s file.
+pub fn verdict(cert_path: &Path, s: &Scenario, datasets: &Path) -> (playsafe_check::Verdict, f64) {
     let started = Instant::now();
     let opts =
         crate::certify_cmd::check_options(Some(PathBuf::from(".")), s.file.clone(), datasets);
     let v = playsafe_check::check_file(cert_path, &opts);
-    let bound = matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete());
-    (v.to_string(), bound, started.elapsed().as_secs_f64())
+    (v, started.elapsed().as_secs_f64())
 }
 
-/// Writes the report of `cert` (at `cert_path`) to `out`, comparing `sources` and including
-/// `validation`.
+/// Whether a verdict is valid and bound to the scenario file and the data.
+pub fn bound(v: &playsafe_check::Verdict) -> bool {
+    matches!(v, playsafe_check::Verdict::Valid(b) if b.complete())
+}
+
+/// Writes the report of `cert` (at `cert_path`, with the checker's `verdict` and its time) to
+/// `out`, comparing `sources` and including `validation`.
 pub fn build(
     cert_path: &Path,
     cert: &Certificate,
@@ -49,9 +53,9 @@ pub fn build(
     sources: &[PathBuf],
     validation: Option<&Summary>,
     out: &Path,
-    datasets: &Path,
+    (verdict, check_seconds): (&playsafe_check::Verdict, f64),
 ) -> Result<PathBuf, Failure> {
-    let (verdict, _, check_seconds) = verdict(cert_path, s, datasets);
+    let verdict = verdict.to_string();
     let stats: Vec<SourceStats> =
         crate::compare_cmd::stats(s, sources, &CertifyOptions::default())?;
     let input = ReportInput {
@@ -69,7 +73,8 @@ pub fn build(
 /// Runs `playsafe report`.
 pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
     let (cert, s) = crate::validate_cmd::load(&args.cert, datasets)?;
-    let validation = (args.validate > 0 && verdict(&args.cert, &s, datasets).1).then(|| {
+    let (checked, seconds) = verdict(&args.cert, &s, datasets);
+    let validation = (args.validate > 0 && bound(&checked)).then(|| {
         let (_, runs) =
             crate::validate_cmd::fly(&cert, &s, args.validate, 0, &RunOptions::default(), true);
         playsafe_certify::closed_loop::summarize(&runs)
@@ -81,7 +86,7 @@ pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
         &args.sources,
         validation.as_ref(),
         &args.out,
-        datasets,
+        (&checked, seconds),
     )?;
     println!("report written to {}", index.display());
     Ok(())
