@@ -1,0 +1,10 @@
+//! The integration tests of `playsafe-check`, one binary (ripgrep's `tests/integration` layout:
+//! one link step per crate instead of one per file).
+
+mod binding;
+mod corpus;
+mod extra;
+mod fuzz;
+mod hostile;
+mod independence;
+mod quadrotor;

@@ -1,0 +1,4 @@
+//! The integration tests of `playsafe-flat`, one binary (ripgrep's `tests/integration` layout:
+//! one link step per crate instead of one per file).
+
+mod exactness;

@@ -1,0 +1,6 @@
+//! The integration tests of `playsafe-game`, one binary (ripgrep's `tests/integration` layout:
+//! one link step per crate instead of one per file).
+
+mod bot;
+mod load;
+mod protocol;

@@ -1,0 +1,268 @@
+//! The shipped scenario files load, carry the numbers of DESIGN.md §3, and bad scenario files
+//! are rejected with the file, the key and the value.
+
+use std::path::{Path, PathBuf};
+
+use playsafe_plants::{InitDomain, InputBound, PlantModel, Region, Scenario, ScenarioError};
+
+fn datasets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+}
+
+fn shipped(name: &str) -> Scenario {
+    Scenario::resolve(name, &datasets()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn all_shipped_scenarios_load() {
+    let names = Scenario::list(&datasets());
+    for expected in [
+        "point-mass",
+        "quadrotor-2d",
+        "rigid-object",
+        "rigid-object-maze",
+        "rigid-object-wide",
+    ] {
+        assert!(names.contains(&expected.to_string()), "{names:?}");
+    }
+    for name in names {
+        let s = shipped(&name);
+        assert_eq!(s.name, name, "the name key matches the folder");
+        assert!(!s.description.is_empty());
+    }
+}
+
+#[test]
+fn rigid_object_has_the_paper_numbers() {
+    let s = shipped("rigid-object");
+    let PlantModel::RigidObject(p) = s.plant else {
+        panic!("plant kind")
+    };
+    assert_eq!((p.a, p.b, p.inertia), (0.25, 0.25, 0.5));
+    assert_eq!(s.t_max, 15.0);
+    assert_eq!(
+        s.init.state(&[0.05, -0.1]).as_slice(),
+        &[0.05, 0.0, -0.1, 1.0, 0.0, 0.0]
+    );
+    assert_eq!(
+        s.init.domain,
+        InitDomain::Box {
+            lower: vec![-0.1, -0.1],
+            upper: vec![0.1, 0.1]
+        }
+    );
+    assert_eq!(
+        s.goal,
+        Region::Disk {
+            center: [2.0, 0.0],
+            radius: 0.1
+        }
+    );
+    assert_eq!(
+        s.unsafe_sets,
+        vec![Region::Disk {
+            center: [1.0, 1.0],
+            radius: 0.3
+        }]
+    );
+    assert_eq!(s.input, InputBound::Norm { max: 2.0 });
+    let wide = shipped("rigid-object-wide");
+    assert_eq!(
+        wide.init.domain,
+        InitDomain::Box {
+            lower: vec![-0.5, -0.5],
+            upper: vec![0.5, 0.5]
+        }
+    );
+}
+
+#[test]
+fn quadrotor_starts_in_hover() {
+    let s = shipped("quadrotor-2d");
+    let PlantModel::Quadrotor2d(p) = s.plant else {
+        panic!("plant kind")
+    };
+    assert_eq!(
+        s.init.domain,
+        InitDomain::Disk {
+            center: vec![0.0, 0.0],
+            radius: 0.3
+        }
+    );
+    let x0 = s.init.state(&[0.2, -0.1]);
+    // The hover angle and thrust written in the file are the exact equilibrium.
+    let a = [-p.drag * p.wind[0], -p.drag * p.wind[1] + p.gravity];
+    assert!((x0[2] - (-a[0]).atan2(a[1])).abs() < 1e-15);
+    assert!((s.init.extension[0] - p.mass * a[0].hypot(a[1])).abs() < 1e-12);
+    let q0 = s.transform().core_state(&x0, &s.init.extension).unwrap();
+    assert!(q0.rows(2, 6).amax() < 1e-14, "starts at rest: {q0}");
+    assert_eq!(
+        s.input,
+        InputBound::Box {
+            lower: vec![1.962, -10.0],
+            upper: vec![19.62, 10.0]
+        }
+    );
+}
+
+#[test]
+fn maze_has_ten_obstacles_and_a_narrow_passage() {
+    let s = shipped("rigid-object-maze");
+    assert!(s.unsafe_sets.len() >= 10);
+    // The passage through the first wall: a point in it is clear, by less than 0.13 m.
+    let c = s.clearance([0.675, 1.325]);
+    assert!(c > 0.0 && c < 0.13, "clearance {c}");
+    // Init's centre and the Goal's centre are clear.
+    assert!(s.clearance([0.0, 0.0]) > 0.3);
+    assert!(s.clearance([2.05, 2.0]) > 0.2);
+}
+
+const GOOD: &str = include_str!("../../../../datasets/rigid-object/scenario.toml");
+
+fn parse_err(text: &str) -> String {
+    match Scenario::parse(text, "bad.toml") {
+        Ok(_) => panic!("accepted a bad scenario:\n{text}"),
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(msg.starts_with("bad.toml:"), "names the file: {msg}");
+            msg
+        }
+    }
+}
+
+fn with(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "test edits an existing line: {from}");
+    GOOD.replacen(from, to, 1)
+}
+
+#[test]
+fn bad_scenarios_are_rejected_with_key_and_value() {
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            with("radius = 0.3", "radius = -0.3"),
+            &["unsafe[0].radius", "-0.3", "positive"],
+        ),
+        (
+            with("radius = 0.1", "radius = 0.0"),
+            &["goal.radius", "positive"],
+        ),
+        (with("h = 0.02", "h = nan"), &["h", "NaN"]),
+        (with("t_max = 15.0", "t_max = 0.01"), &["h", "t_max"]),
+        (
+            with("inertia = 0.5", "inertia = 0.0"),
+            &["plant.inertia", "positive"],
+        ),
+        (
+            with("lower = [-0.1, -0.1]", "lower = [-0.1]"),
+            &["init.lower", "2 entries"],
+        ),
+        (
+            with("upper = [0.1, 0.1]", "upper = [0.1, -0.2]"),
+            &["init.upper[1]", "-0.2", "init.lower[1]"],
+        ),
+        (
+            with(r#"vary = ["X", "Y"]"#, r#"vary = ["X", "Z"]"#),
+            &["init.vary[1]", "Z", "unknown coordinate", "thetadot"],
+        ),
+        (with("Ydot = 1.0, ", ""), &["init.fixed.Ydot", "missing"]),
+        (
+            with("theta = 0.0,", "theta = 0.0, X = 1.0,"),
+            &["init.fixed.X", "also in init.vary"],
+        ),
+        (
+            with(r#"shape = "box""#, r#"shape = "ellipse""#),
+            &["init.shape", "ellipse"],
+        ),
+        (
+            with(r#"kind = "norm""#, r#"kind = "l1""#),
+            &["input.kind", "l1"],
+        ),
+        (with("max = 2.0", "max = -2.0"), &["input.max", "-2"]),
+        (
+            with("center = [1.0, 1.0]", "center = [0.0, 0.0]"),
+            &["unsafe[0]", "intersects the output image of Init"],
+        ),
+        (
+            with("center = [1.0, 1.0]", "center = [0.1, 0.35]"),
+            &["unsafe[0]", "intersects"],
+        ),
+        (
+            with("center = [2.0, 0.0]", "center = [2.0, 0.0, 1.0]"),
+            &["goal.center", "2 entries"],
+        ),
+        (
+            with(r#"kind = "rigid-object""#, r#"kind = "hovercraft""#),
+            &["hovercraft"],
+        ),
+        (
+            with("damping = 0.1", "damping = 0.1\nfriction = 0.3"),
+            &["friction"],
+        ),
+        (with("bias = 1.0 ", "bias = \"one\" "), &["bias"]),
+        (
+            with(r#"name = "rigid-object""#, r#"name = "Rigid Object""#),
+            &["name", "Rigid Object"],
+        ),
+        (
+            with(
+                "shape = \"disk\"\ncenter = [1.0, 1.0]\nradius = 0.3",
+                "shape = \"polygon\"\nvertices = [[1.0, 1.0], [2.0, 1.0], [1.5, 1.2], [1.5, 2.0]]",
+            ),
+            &["unsafe[0].vertices", "not strictly convex"],
+        ),
+        (
+            with(
+                "shape = \"disk\"\ncenter = [1.0, 1.0]\nradius = 0.3",
+                "shape = \"halfplanes\"\nnormals = [[1.0, 0.0], [0.0, 1.0]]\noffsets = [1.0, 1.0]",
+            ),
+            &["unsafe[0].normals", "half-planes"],
+        ),
+        (
+            with(
+                "shape = \"disk\"\ncenter = [1.0, 1.0]\nradius = 0.3",
+                "shape = \"box\"\ncenter = [1.0, 1.0]\nlower = [0.9, 0.9]\nupper = [1.1, 1.1]",
+            ),
+            &["unsafe[0].center", "not used by shape \"box\""],
+        ),
+        (GOOD.replace("[input]", "[inputs]"), &["inputs"]),
+        ("not toml at all = = =".to_string(), &["bad.toml"]),
+    ];
+    for (text, needles) in cases {
+        let msg = parse_err(&text);
+        for n in needles {
+            assert!(msg.contains(n), "error `{msg}` should mention `{n}`");
+        }
+    }
+}
+
+#[test]
+fn other_set_shapes_are_expressible() {
+    // Several Unsafe sets, a polygon Goal, per-component input bounds, half-planes.
+    let text = with(
+        "[goal]\nshape = \"disk\"\ncenter = [2.0, 0.0]\nradius = 0.1",
+        "[goal]\nshape = \"polygon\"\nvertices = [[1.9, -0.1], [2.1, -0.1], [2.1, 0.1], [1.9, 0.1]]",
+    )
+    .replace(
+        "[input]",
+        "[[unsafe]]\nshape = \"halfplanes\"\nnormals = [[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]]\noffsets = [3.0, 3.0, -5.0]\n\n[input]",
+    )
+    .replace("kind = \"norm\"\nmax = 2.0", "kind = \"box\"\nlower = [-1.0, -2.0]\nupper = [1.0, 2.0]");
+    let s = Scenario::parse(&text, "ok.toml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.unsafe_sets.len(), 2);
+    assert!(matches!(s.goal, Region::Polygon(_)));
+    assert!(s.unsafe_sets[1].contains([2.9, 2.9]) && !s.unsafe_sets[1].contains([2.4, 2.4]));
+    assert!(s.input.contains(&[0.9, -1.9]) && !s.input.contains(&[1.1, 0.0]));
+}
+
+#[test]
+fn missing_files_and_names_are_clear() {
+    let e = Scenario::resolve("no-such-scenario", &datasets()).unwrap_err();
+    assert!(matches!(e, ScenarioError::NotFound { .. }));
+    let msg = e.to_string();
+    assert!(
+        msg.contains("no-such-scenario") && msg.contains("rigid-object"),
+        "{msg}"
+    );
+    let e = Scenario::load(Path::new("/nonexistent/scenario.toml")).unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/scenario.toml"));
+}
