@@ -157,11 +157,9 @@ impl StageFlow {
     }
 }
 
+/// The angle of the plant's zero dynamics (the rigid object's `θ`), if it has any.
 fn zero_dynamics(plant: &PlantModel, x: &DVector<f64>) -> Option<f64> {
-    match plant {
-        PlantModel::RigidObject(_) => Some(x[4]),
-        _ => None,
-    }
+    plant.seam().zero_dynamics().map(|zd| x[zd.coords()[0]])
 }
 
 fn run_with(

@@ -32,8 +32,7 @@
 use nalgebra::DVector;
 use playsafe_dataset::{Episode, Sample};
 use playsafe_flat::LinearCore;
-use playsafe_plants::model::thrust_map;
-use playsafe_plants::{PlantModel, RigidObject, Scenario};
+use playsafe_plants::{Scenario, StateCheck, ZeroDynamics};
 
 /// Largest recorded value accepted in any field (SI units: m, m/s, …, N).
 pub const MAX_MAGNITUDE: f64 = 1e6;
@@ -224,12 +223,10 @@ pub fn check_sample(
     // The plant state against q.
     let q = DVector::from_column_slice(&s.q);
     let x = DVector::from_column_slice(&s.x);
-    match &scenario.plant {
-        PlantModel::PointMass(_) | PlantModel::RigidObject(_) => {
-            let (tx, what) = match &scenario.plant {
-                PlantModel::PointMass(_) => (&s.x[..], "q = x for the point mass"),
-                _ => (&s.x[..4], "q = (X, Ẋ, Y, Ẏ) = x[0..4] for the rigid object"),
-            };
+    let seam = scenario.plant.seam();
+    match seam.state_check() {
+        StateCheck::CoreOfState { what } => {
+            let tx = &s.x[..s.q.len().min(s.x.len())];
             let (r, i) = residual(&s.q, tx);
             out.state = r;
             if !(r <= tol.state) {
@@ -244,13 +241,13 @@ pub fn check_sample(
                 ));
             }
         }
-        PlantModel::Quadrotor2d(quad) => {
-            let xi = quad
-                .xi(&q)
+        StateCheck::StateOfCore { angles } => {
+            let (xi, _) = seam
+                .plant_state(&q)
                 .map_err(|e| format!("step {k}: recorded q = {:?}: {e}", s.q))?;
             let mut worst = (0.0, 0);
             for i in 0..n {
-                let r = if i == 2 {
+                let r = if angles.contains(&i) {
                     // θ is an angle: Ξ gives it in (−π, π], the plant may have turned further.
                     relative(xi[i] + wrap(s.x[i] - xi[i]), xi[i])
                 } else {
@@ -293,24 +290,9 @@ pub fn check_sample(
         return Ok(out);
     };
     let w = DVector::from_column_slice(omega);
-    let (expected, what) = match &scenario.plant {
-        PlantModel::PointMass(_) => (w.clone(), "ω (u = ω for the point mass)"),
-        PlantModel::RigidObject(_) => {
-            let f = scenario
-                .transform()
-                .plant_input(&x, &DVector::zeros(0), &w)
-                .map_err(|e| format!("step {k}: {e}"))?
-                .0;
-            (f, "R(θ_k) ω_k (F = R(θ) w at the recorded θ)")
-        }
-        PlantModel::Quadrotor2d(quad) => {
-            let u = quad
-                .upsilon(&q, &w)
-                .map_err(|e| format!("step {k}: recorded q = {:?}: {e}", s.q))?
-                .0;
-            (u, "Υ(q_k, ω_k)")
-        }
-    };
+    let (expected, what) = seam
+        .recorded_input(&x, &q, &w)
+        .map_err(|e| format!("step {k}: recorded q = {:?}: {e}", s.q))?;
     let (r, _) = residual(u, expected.as_slice());
     out.input = r;
     if !(r <= tol.input) {
@@ -323,17 +305,9 @@ pub fn check_sample(
     Ok(out)
 }
 
-/// `(θ̇, θ̈)` of the rigid object with `F = R(θ) ω` (paper eq. (10): `θ̈ = (a F1 − b F2)/I`).
-fn zero_dynamics_field(p: &RigidObject, z: [f64; 2], omega: [f64; 2]) -> [f64; 2] {
-    let r = thrust_map(z[0]);
-    let f1 = r[0][0] * omega[0] + r[0][1] * omega[1];
-    let f2 = r[1][0] * omega[0] + r[1][1] * omega[1];
-    [z[1], (p.a * f1 - p.b * f2) / p.inertia]
-}
-
-/// The rigid object's `(θ, θ̇)` after a step `h` from `z` with `ω` held (RK4, `substeps`).
+/// The zero dynamics' `(θ, θ̇)` after a step `h` from `z` with `ω` held (RK4, `substeps`).
 pub fn integrate_zero_dynamics(
-    p: &RigidObject,
+    p: &dyn ZeroDynamics,
     z: [f64; 2],
     omega: [f64; 2],
     h: f64,
@@ -343,10 +317,10 @@ pub fn integrate_zero_dynamics(
     let add = |z: [f64; 2], d: [f64; 2], s: f64| [z[0] + s * d[0], z[1] + s * d[1]];
     let mut z = z;
     for _ in 0..substeps {
-        let k1 = zero_dynamics_field(p, z, omega);
-        let k2 = zero_dynamics_field(p, add(z, k1, dt / 2.0), omega);
-        let k3 = zero_dynamics_field(p, add(z, k2, dt / 2.0), omega);
-        let k4 = zero_dynamics_field(p, add(z, k3, dt), omega);
+        let k1 = p.field(z, omega);
+        let k2 = p.field(add(z, k1, dt / 2.0), omega);
+        let k3 = p.field(add(z, k2, dt / 2.0), omega);
+        let k4 = p.field(add(z, k3, dt), omega);
         for i in 0..2 {
             z[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
@@ -362,14 +336,16 @@ pub fn check_zero_dynamics(
     episode: &Episode,
     tol: &Tolerances,
 ) -> Result<f64, String> {
-    let PlantModel::RigidObject(p) = &scenario.plant else {
+    let Some(p) = scenario.plant.seam().zero_dynamics() else {
         return Ok(0.0);
     };
+    let [c0, c1] = p.coords();
+    let n = scenario.plant.plant().state_dim();
     let mut worst: f64 = 0.0;
     for pair in episode.samples.windows(2) {
         let (a, b) = (&pair[0], &pair[1]);
         let Some(omega) = &a.omega else { break };
-        if a.x.len() != 6 || b.x.len() != 6 || omega.len() != 2 {
+        if a.x.len() != n || b.x.len() != n || omega.len() != 2 {
             return Err(format!(
                 "step {}: recorded x or ω has the wrong length",
                 a.k
@@ -377,24 +353,24 @@ pub fn check_zero_dynamics(
         }
         let next = integrate_zero_dynamics(
             p,
-            [a.x[4], a.x[5]],
+            [a.x[c0], a.x[c1]],
             [omega[0], omega[1]],
             scenario.h,
             ZERO_DYNAMICS_SUBSTEPS,
         );
-        let (r, i) = residual(&b.x[4..6], &next);
+        let (r, i) = residual(&[b.x[c0], b.x[c1]], &next);
         worst = worst.max(r);
         if !(r <= tol.zero_dynamics) {
             return Err(format!(
                 "step {}: recorded {} = {:?} ≠ {:?}, the zero dynamics integrated over step {} \
-                 from the recorded (θ, θ̇) = {:?} (θ, θ̇ must follow θ̈ = (a F1 − b F2)/I with \
-                 F = R(θ) ω_k, ω_k = {omega:?} held)",
+                 from the recorded (θ, θ̇) = {:?} (θ, θ̇ must follow {}, ω_k = {omega:?} held)",
                 b.k,
-                component(scenario, "x", 4 + i),
-                b.x[4 + i],
+                component(scenario, "x", [c0, c1][i]),
+                b.x[[c0, c1][i]],
                 next[i],
                 a.k,
-                &a.x[4..6]
+                [a.x[c0], a.x[c1]],
+                p.law()
             ));
         }
     }
@@ -407,7 +383,7 @@ mod tests {
     use crate::record::{episode, Provenance};
     use playsafe_dataset::SourceKind;
     use playsafe_plants::rollout::{rollout, Drive, StopAt};
-    use playsafe_plants::Plant;
+    use playsafe_plants::{Plant, PlantModel};
     use std::path::Path;
 
     fn scenario(name: &str) -> Scenario {
@@ -592,7 +568,7 @@ mod tests {
                 .plant_input(&x, &DVector::zeros(0), &w)
                 .unwrap();
             let dx = p.dynamics(&x, &f);
-            let z = zero_dynamics_field(p, [theta, thetadot], [w[0], w[1]]);
+            let z = p.field([theta, thetadot], [w[0], w[1]]);
             assert!((z[0] - dx[4]).abs() < 1e-15 && (z[1] - dx[5]).abs() < 1e-15);
         }
     }

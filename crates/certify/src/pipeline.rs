@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 use playsafe_coverage::{greedy_cover, CoverProof, CoverSettings, Domain, Ellipse, Verdict};
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
-use playsafe_plants::{InitDomain, PlantModel, Scenario};
+use playsafe_plants::{InitDomain, InputRule, Scenario};
 
 use crate::format::{
     CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertSource, CertTrajectory,
@@ -195,8 +195,13 @@ impl<'a> Certifier<'a> {
             .budgets(tube.alpha)
             .map(|b| b.2)
             .ok_or_else(|| reject("no goal step supports the tube".into()))?;
-        let (r0, sigma_q) = match &scenario.plant {
-            PlantModel::Quadrotor2d(quad) => {
+        let rule = scenario
+            .plant
+            .seam()
+            .input_rule(&scenario.input)
+            .map_err(reject)?;
+        let (r0, sigma_q) = match &rule {
+            InputRule::FlatBand { quad, .. } => {
                 let band = InputBand::of(&scenario.input).map_err(reject)?;
                 let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
                 let bounds = TubeBounds {

@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DVector};
 use playsafe_dataset::Episode;
 use playsafe_flat::{LinearCore, Nominal, Zoh};
 use playsafe_plants::geometry::Point;
-use playsafe_plants::{InputBound, PlantModel, Scenario};
+use playsafe_plants::{InputRule, Scenario};
 
 use crate::consistency::{check_episode, Tolerances};
 use crate::format::CertSource;
@@ -99,19 +99,18 @@ fn input_margin(
             Err(format!("margin {m:.4}"))
         }
     };
-    match (&scenario.plant, &scenario.input) {
-        (PlantModel::Quadrotor2d(quad), bound) => {
-            let band = crate::quadrotor::InputBand::of(bound)?;
-            Ok(crate::quadrotor::omega_budget(quad, &band, ends, omega))
+    match scenario.plant.seam().input_rule(&scenario.input)? {
+        InputRule::FlatBand { quad, .. } => {
+            let band = crate::quadrotor::InputBand::of(&scenario.input)?;
+            Ok(crate::quadrotor::omega_budget(&quad, &band, ends, omega))
         }
         // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
-        (_, InputBound::Norm { max }) => Ok(margin(max - omega.norm())),
-        (PlantModel::PointMass(_), InputBound::Box { .. }) => {
-            Ok(margin(scenario.input.margin(omega.as_slice())))
-        }
-        (PlantModel::RigidObject(_), InputBound::Box { .. }) => {
-            Err("a box bound on the rigid object's thrusts is not certifiable on w".into())
-        }
+        InputRule::CoreNorm { max } => Ok(margin(max - omega.norm())),
+        InputRule::CoreBox { .. } => Ok(margin(scenario.input.margin(omega.as_slice()))),
+        InputRule::InscribedBall { .. } => Err(format!(
+            "a box bound on the {} plant's inputs is not certifiable on ω (only a norm bound is)",
+            scenario.plant.plant().kind()
+        )),
     }
 }
 

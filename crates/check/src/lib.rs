@@ -52,12 +52,14 @@ mod tube;
 
 pub use binding::{Binding, CheckOptions, DataBound, ScenarioBound, ScenarioSource, Verdict};
 use exact::{q, qi};
-use format::{Cert, Domain, Input, Sane, Scenario, Set, Traj};
+use format::{Cert, Domain, Sane, Scenario, Set, Traj};
 use geometry::{check_sets, Budget};
 use interval::{up_add, I};
+use plant::Bound;
 use plant::Core;
+pub use plant::{state_names, KINDS as PLANT_KINDS};
 use std::path::Path;
-use tube::{check_tube, flow, im, p_norm_upper, Bound, Flow};
+use tube::{check_tube, flow, im, p_norm_upper, Flow};
 
 /// Largest certificate file accepted (bytes).
 pub const MAX_BYTES: usize = 64 << 20;
@@ -199,28 +201,7 @@ fn check_cert(c: &Cert) -> R<()> {
         // u1 > 0 and |θ| ≤ 4, reported once for the scenario.
         quad.core_state(&init.base_state, &init.extension)?;
     }
-    let bound = match (&core.quad, &s.input) {
-        (None, Input::Norm { max }) if *max > 0.0 => Bound::Norm(*max),
-        (None, Input::Norm { max }) => {
-            return Err(format!("input bound max = {max} must be positive"))
-        }
-        (None, Input::Box { .. }) => {
-            return Err("input bound kind box unsupported for this plant".into())
-        }
-        (Some(quad), Input::Box { lower, upper }) => match (&lower[..], &upper[..]) {
-            (&[l1, l2], &[h1, h2]) if 0.0 < l1 && l1 < h1 && l2 < h2 => {
-                Bound::Band(*quad, [l1, l2], [h1, h2])
-            }
-            _ => {
-                return Err(format!(
-                    "input box lower {lower:?}, upper {upper:?}: need [l1, l2], [h1, h2] with 0 < l1 < h1 (thrust u1) and l2 < h2 (u2)"
-                ))
-            }
-        },
-        (Some(_), Input::Norm { .. }) => {
-            return Err("input bound kind norm unsupported for quadrotor-2d: give the box of the thrust and u2 bands".into())
-        }
-    };
+    let bound = plant::bound(&core, &s.input)?;
     match &init.domain {
         Domain::Box { lower, upper } if lower.len() == 2 && upper.len() == 2 => {}
         Domain::Disk { center, radius } if center.len() == 2 && *radius > 0.0 => {}

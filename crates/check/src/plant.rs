@@ -4,10 +4,77 @@
 //! dynamic-extension state) and `Υ` (plant input of a core state and input), with interval
 //! `sin` and `cos`.
 
+use crate::format::Input;
 use crate::interval::{up_mul, I};
 use serde_json::{Map, Value};
 
 type R<T> = Result<T, String>;
+
+/// Every plant kind the checker knows, with the input bounds it checks for each:
+/// `(plant.kind, norm bound, box bound)`. The synthesis side's seam (`playsafe_plants::kinds`)
+/// must offer the same (a test compares them).
+pub const KINDS: &[(&str, bool, bool)] = &[
+    ("point-mass", true, true),
+    ("rigid-object", true, false),
+    ("quadrotor-2d", false, true),
+];
+
+/// The state coordinate names of a plant kind (`datasets/README.md`, DESIGN.md §3), as
+/// scenario files' `init.vary` and `init.fixed` name them.
+pub fn state_names(kind: &str) -> R<&'static [&'static str]> {
+    Ok(match kind {
+        "point-mass" => &["X", "Xdot", "Y", "Ydot"],
+        "rigid-object" => &["X", "Xdot", "Y", "Ydot", "theta", "thetadot"],
+        "quadrotor-2d" => &["X", "Y", "theta", "Xdot", "Ydot", "thetadot"],
+        k => return Err(format!("plant.kind = {k:?}: unknown plant")),
+    })
+}
+
+/// The input bound of a scenario, per plant kind (DESIGN.md §2 condition 3).
+pub enum Bound {
+    /// `‖ω‖ ≤ max`: the 4-state plants, whose input map is the identity (point mass) or
+    /// orthogonal (the rigid object's `F = R(θ) ω`).
+    Norm(f64),
+    /// `lower ≤ ω ≤ upper` componentwise: the point mass, whose input is `u = ω`.
+    Box([f64; 2], [f64; 2]),
+    /// The quadrotor: `lower ≤ Υ(q, ω) ≤ upper` componentwise (thrust band, `u2` band).
+    Band(Quad, [f64; 2], [f64; 2]),
+}
+
+/// The input bound the checker enforces for the scenario's `input` on this plant; an error
+/// for a bound the plant kind does not support (see [`KINDS`]).
+pub fn bound(core: &Core, input: &Input) -> R<Bound> {
+    let pair = |v: &[f64]| match v {
+        &[a, b] if a.is_finite() && b.is_finite() => Some([a, b]),
+        _ => None,
+    };
+    match (core.kind, &core.quad, input) {
+        ("quadrotor-2d", Some(quad), Input::Box { lower, upper }) => {
+            match (pair(lower), pair(upper)) {
+                (Some([l1, l2]), Some([h1, h2])) if 0.0 < l1 && l1 < h1 && l2 < h2 => {
+                    Ok(Bound::Band(*quad, [l1, l2], [h1, h2]))
+                }
+                _ => Err(format!(
+                    "input box lower {lower:?}, upper {upper:?}: need [l1, l2], [h1, h2] with 0 < l1 < h1 (thrust u1) and l2 < h2 (u2)"
+                )),
+            }
+        }
+        ("quadrotor-2d", _, Input::Norm { .. }) => Err(
+            "input bound kind norm unsupported for quadrotor-2d: give the box of the thrust and u2 bands".into(),
+        ),
+        (_, _, Input::Norm { max }) if *max > 0.0 && max.is_finite() => Ok(Bound::Norm(*max)),
+        (_, _, Input::Norm { max }) => Err(format!("input bound max = {max} must be positive")),
+        ("point-mass", _, Input::Box { lower, upper }) => match (pair(lower), pair(upper)) {
+            (Some(lo), Some(hi)) if lo[0] < hi[0] && lo[1] < hi[1] => Ok(Bound::Box(lo, hi)),
+            _ => Err(format!(
+                "input box lower {lower:?}, upper {upper:?}: need two finite pairs with lower < upper"
+            )),
+        },
+        (kind, _, Input::Box { .. }) => {
+            Err(format!("input bound kind box unsupported for {kind}"))
+        }
+    }
+}
 
 /// Largest `|θ|` the interval `sin`/`cos` accept.
 pub const MAX_ANGLE: f64 = 4.0;

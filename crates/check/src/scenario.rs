@@ -25,16 +25,6 @@ pub const MAX_HALFPLANES: usize = 64;
 /// Largest scenario file read (bytes).
 pub const MAX_SCENARIO_BYTES: u64 = 1 << 20;
 
-/// The state coordinate names of a plant kind (`datasets/README.md`, DESIGN.md §3).
-fn state_names(kind: &str) -> R<&'static [&'static str]> {
-    Ok(match kind {
-        "point-mass" => &["X", "Xdot", "Y", "Ydot"],
-        "rigid-object" => &["X", "Xdot", "Y", "Ydot", "theta", "thetadot"],
-        "quadrotor-2d" => &["X", "Y", "theta", "Xdot", "Ydot", "thetadot"],
-        k => return Err(format!("plant.kind = {k:?}: unknown plant")),
-    })
-}
-
 fn number(key: &str, v: Option<&toml::Value>) -> R<f64> {
     match v {
         Some(toml::Value::Float(f)) if f.is_finite() => Ok(*f),
@@ -79,7 +69,7 @@ pub fn embed(text: &str) -> R<Value> {
     let name = string("name", doc.get("name"))?;
     let plant_t = table("plant", doc.get("plant"))?;
     let kind = string("plant.kind", plant_t.get("kind"))?;
-    let names = state_names(kind)?;
+    let names = crate::plant::state_names(kind)?;
     let mut plant = Map::new();
     for (k, v) in plant_t {
         let key = format!("plant.{k}");

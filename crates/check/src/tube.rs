@@ -6,7 +6,7 @@ use crate::exact::q;
 use crate::format::{Scenario, Traj};
 use crate::geometry::{inside_goal, separated, Budget};
 use crate::interval::{exp_enclosure, matvec, up_add, up_mul, Mat, I};
-use crate::plant::{Core, Quad};
+use crate::plant::{Bound, Core, Quad};
 use num_traits::Signed;
 
 type R<T> = Result<T, String>;
@@ -21,14 +21,6 @@ pub fn im(m: &[Vec<f64>]) -> Mat {
     m.iter()
         .map(|r| r.iter().map(|&x| I::pt(x)).collect())
         .collect()
-}
-
-/// The input bound of a scenario, per plant.
-pub enum Bound {
-    /// `‖ω‖ ≤ max` (the 4-state plants, whose input map is orthogonal).
-    Norm(f64),
-    /// The quadrotor: `lower ≤ Υ(q, ω) ≤ upper` componentwise (thrust band, `u2` band).
-    Band(Quad, [f64; 2], [f64; 2]),
 }
 
 /// Enclosures of `(Φ(s), Γ(s))` at `s = h` and over each of the `SUBSTEPS` sub-intervals of
@@ -107,6 +99,19 @@ pub fn check_tube(
                     "input bound exceeded at step {step}: ‖ω‖ = {} + r σ_u = {rs} > {umax}",
                     w[0].hypot(w[1])
                 ));
+            }
+        }
+        // Input, the point mass' box (u = ω): lower_j ≤ ω*_kj ± r σ_u ≤ upper_j (exact), since
+        // |(K e)_j| ≤ ‖K e‖₂ ≤ r σ_u.
+        if let Bound::Box(lo, hi) = bound {
+            let rs = up_mul(r, t.sigma_u);
+            for j in 0..2 {
+                if q(w[j]) - q(rs) < q(lo[j]) || q(w[j]) + q(rs) > q(hi[j]) {
+                    return Err(format!(
+                        "input bound exceeded at step {step}: ω_{j} = {} ± r σ_u = {rs} leaves [{}, {}]",
+                        w[j], lo[j], hi[j]
+                    ));
+                }
             }
         }
         // The quadrotor's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.

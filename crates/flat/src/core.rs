@@ -1,7 +1,7 @@
 //! The linear core `dq/dt = A q + c + B ω`, `y = C q` of every plant (DESIGN.md §2).
 
 use nalgebra::{DMatrix, DVector};
-use playsafe_plants::PlantModel;
+use playsafe_plants::{CoreLayout, PlantModel};
 
 /// The linear core of a plant: `dq/dt = A q + c + B ω`, `y = C q` (DESIGN.md §2).
 #[derive(Clone, Debug, PartialEq)]
@@ -60,10 +60,9 @@ impl LinearCore {
     ///   with `q = (X, Ẋ, Y, Ẏ)` (paper eq. (17));
     /// * planar quadrotor: the chain integrator with `ℓ = 3`, `m = 2`, `q ∈ R⁸`.
     pub fn for_plant(model: &PlantModel) -> Self {
-        let drift = match model {
-            PlantModel::PointMass(p) => p.axis_drift(),
-            PlantModel::RigidObject(p) => p.axis_drift(),
-            PlantModel::Quadrotor2d(_) => return Self::chain(3, 2),
+        let drift = match model.seam().core_layout() {
+            CoreLayout::Axes(drift) => drift,
+            CoreLayout::Chain { order, outputs } => return Self::chain(order, outputs),
         };
         let mut a = DMatrix::zeros(4, 4);
         let mut b = DMatrix::zeros(4, 2);

@@ -341,7 +341,8 @@ async fn connection(mut socket: WebSocket, game: Arc<Game>) {
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .coverage();
-    let assist = player.assist || matches!(s.plant, playsafe_plants::PlantModel::Quadrotor2d(_));
+    let assist =
+        player.assist || s.plant.seam().game_command() == playsafe_plants::GameCommand::Velocity;
     let welcome = ServerMsg::Welcome {
         player: player.id,
         scenario: serde_json::to_value(playsafe_certify::pipeline::cert_scenario(s))

@@ -9,7 +9,7 @@ use playsafe_dataset::{Episode, SourceKind};
 use playsafe_flat::LinearCore;
 use playsafe_plants::rollout::{rollout, Drive, StopAt};
 use playsafe_plants::sim::simulate_through_transform;
-use playsafe_plants::{InputBound, PlantModel, Scenario};
+use playsafe_plants::{GameCommand, InputBound, Scenario};
 
 /// Velocity damping of the rigid-object family's assist, 1/s: with the assist the command is an
 /// acceleration command, `p'' = cap · u_max · c − ASSIST_DAMPING · p'` per axis.
@@ -80,7 +80,7 @@ pub struct Step {
 impl Session {
     /// An episode of `scenario` from Init offset `d`.
     pub fn new(scenario: &Scenario, d: &[f64], assist: bool, cap: f64) -> Self {
-        let assist = assist || matches!(scenario.plant, PlantModel::Quadrotor2d(_));
+        let assist = assist || scenario.plant.seam().game_command() == GameCommand::Velocity;
         Self {
             core: LinearCore::for_plant(&scenario.plant),
             scenario: scenario.clone(),
@@ -117,15 +117,16 @@ impl Session {
         } else {
             c
         };
-        let mut w = match &self.scenario.plant {
-            PlantModel::Quadrotor2d(_) => {
+        let command = self.scenario.plant.seam().game_command();
+        let mut w = match command {
+            GameCommand::Velocity => {
                 // q = (η, η', η'', η'''): track v_cmd per axis.
                 let [k1, k2, k3] = QUAD_GAINS;
                 DVector::from_fn(2, |j, _| {
                     -k1 * (q[2 + j] - QUAD_SPEED * c[j]) - k2 * q[4 + j] - k3 * q[6 + j]
                 })
             }
-            _ => {
+            GameCommand::CoreInput => {
                 let umax = match &self.scenario.input {
                     InputBound::Norm { max } => *max,
                     InputBound::Box { upper, .. } => {
@@ -150,17 +151,13 @@ impl Session {
         // feedback needs the rest as its input margin.
         let limit = NOMINAL_LIMIT.max(self.cap);
         match &self.scenario.input {
-            InputBound::Norm { max }
-                if !matches!(self.scenario.plant, PlantModel::Quadrotor2d(_)) =>
-            {
+            InputBound::Norm { max } if command == GameCommand::CoreInput => {
                 let n = w.norm();
                 if n > limit * max {
                     w *= limit * max / n;
                 }
             }
-            InputBound::Box { lower, upper }
-                if !matches!(self.scenario.plant, PlantModel::Quadrotor2d(_)) =>
-            {
+            InputBound::Box { lower, upper } if command == GameCommand::CoreInput => {
                 for j in 0..2 {
                     w[j] = w[j].clamp(limit * lower[j], limit * upper[j]);
                 }
@@ -248,7 +245,7 @@ impl Session {
             "game": "playsafe play",
             "assist": self.assist,
             "cap": self.cap,
-            "command": if matches!(self.scenario.plant, PlantModel::Quadrotor2d(_)) {
+            "command": if self.scenario.plant.seam().game_command() == GameCommand::Velocity {
                 "velocity"
             } else if self.assist {
                 "acceleration (drift cancelled, damping 1/s)"

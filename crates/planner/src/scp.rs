@@ -14,7 +14,7 @@
 use nalgebra::DVector;
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_plants::geometry::{point_segment_distance, Point, Region};
-use playsafe_plants::{InputBound, PlantModel, Scenario};
+use playsafe_plants::{InputRule, Scenario};
 
 use crate::conic::{Affine, ConicProgram, SolveError};
 use crate::{Objective, PlanSettings};
@@ -457,8 +457,13 @@ fn obstacle_constraints(
 /// Input constraints on a fraction `f` of the bound (DESIGN.md §2.1: `ρ_u` is the margin).
 fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Result<(), ScpError> {
     let (m, steps) = (lay.m, lay.k);
-    match (&scenario.plant, &scenario.input) {
-        (PlantModel::Quadrotor2d(quad), InputBound::Box { lower, upper }) => {
+    let rule = scenario
+        .plant
+        .seam()
+        .input_rule(&scenario.input)
+        .map_err(ScpError::Unsupported)?;
+    match &rule {
+        InputRule::FlatBand { quad, lower, upper } => {
             // u1 = m‖a‖ with a affine in q; u2 = θ'' bounded through ‖a'‖ and ‖a''‖:
             // |θ''| ≤ ‖a''‖/‖a‖ + 2‖a'‖²/‖a‖² (DESIGN.md §3).
             let (lo1, hi1) = shrink(lower[0], upper[0], f);
@@ -493,12 +498,7 @@ fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Re
                 }
             }
         }
-        (PlantModel::Quadrotor2d(_), InputBound::Norm { .. }) => {
-            return Err(ScpError::Unsupported(
-                "a norm bound on the quadrotor's (thrust, angular acceleration)".into(),
-            ))
-        }
-        (_, InputBound::Norm { max }) => {
+        InputRule::CoreNorm { max } => {
             // ‖F‖ = ‖w‖ for the rigid object (R(θ) is orthogonal); u = ω for the point mass.
             for k in 0..steps {
                 let mut cone = vec![Affine::constant(f * max)];
@@ -506,7 +506,7 @@ fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Re
                 p.soc(cone);
             }
         }
-        (PlantModel::PointMass(_), InputBound::Box { lower, upper }) => {
+        InputRule::CoreBox { lower, upper } => {
             for k in 0..steps {
                 for j in 0..m {
                     let (lo, hi) = shrink(lower[j], upper[j], f);
@@ -515,7 +515,7 @@ fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Re
                 }
             }
         }
-        (PlantModel::RigidObject(_), InputBound::Box { lower, upper }) => {
+        InputRule::InscribedBall { lower, upper } => {
             // F = R(θ) w with θ free: use the ball inscribed in the box around 0.
             let r = (0..m)
                 .map(|j| (-lower[j]).min(upper[j]))

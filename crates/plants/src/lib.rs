@@ -3,6 +3,9 @@
 //! The nonlinear plants of playsafe and everything that is specific to one plant
 //! (DESIGN.md §3):
 //!
+//! * [`kinds`]: the plant seam, one file per plant kind (its model, transform, scenario
+//!   parameters and the facts the planner, the synthesis and the game need), dispatched by
+//!   [`PlantModel`] alone;
 //! * [`model`]: the plant models `dx/dt = f(x) + g(x) u`, `y = h(x)` behind the [`Plant`] trait
 //!   (rigid object, paper eqs. (8)–(11); point mass; planar quadrotor, eqs. (32)–(34));
 //! * [`transform`]: each plant's exact transform to its linear core (feedback linearization
@@ -17,6 +20,7 @@
 //! lives in the `playsafe-flat` crate, which depends on this one.
 
 pub mod geometry;
+pub mod kinds;
 pub mod model;
 pub mod rollout;
 pub mod scenario;
@@ -24,6 +28,7 @@ pub mod sim;
 pub mod transform;
 
 pub use geometry::{ConvexPolygon, Point, Region};
+pub use kinds::{CoreLayout, GameCommand, InputRule, PlantKind, StateCheck, ZeroDynamics};
 pub use model::{Plant, PlantModel, PointMass, Quadrotor2d, RigidObject};
 pub use scenario::{InitDomain, InitSet, InputBound, Scenario, ScenarioError};
 pub use transform::{CoreTransform, TransformError};

@@ -3,6 +3,10 @@
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
+use crate::kinds::PlantKind;
+pub use crate::kinds::{PointMass, Quadrotor2d, RigidObject};
+use crate::transform::CoreTransform;
+
 /// A control-affine plant `dx/dt = f(x) + g(x) u`, `y = h(x)` (DESIGN.md §1).
 pub trait Plant: Send + Sync {
     /// Plant kind as written in scenario files, e.g. `"rigid-object"`.
@@ -48,199 +52,11 @@ impl AxisDrift {
     }
 }
 
-/// Point mass: the rigid object's linear core used directly as the plant.
-/// `x = (X, Ẋ, Y, Ẏ)`, `u = ω = w`, `y = (X, Y)` (DESIGN.md §3).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct PointMass {
-    /// Constant force field term of each axis (see [`AxisDrift`]).
-    pub bias: f64,
-    /// Restoring coefficient of each axis.
-    pub stiffness: f64,
-    /// Velocity coefficient of each axis.
-    pub damping: f64,
-}
-
-impl PointMass {
-    /// The per-axis drift.
-    pub fn axis_drift(&self) -> AxisDrift {
-        AxisDrift {
-            bias: self.bias,
-            stiffness: self.stiffness,
-            damping: self.damping,
-        }
-    }
-}
-
-impl Plant for PointMass {
-    fn kind(&self) -> &'static str {
-        "point-mass"
-    }
-    fn state_dim(&self) -> usize {
-        4
-    }
-    fn input_dim(&self) -> usize {
-        2
-    }
-    fn output_dim(&self) -> usize {
-        2
-    }
-    fn state_names(&self) -> &'static [&'static str] {
-        &["X", "Xdot", "Y", "Ydot"]
-    }
-    fn drift(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![
-            x[1],
-            self.axis_drift().accel(x[0], x[1]),
-            x[3],
-            self.axis_drift().accel(x[2], x[3]),
-        ])
-    }
-    fn input_matrix(&self, _x: &DVector<f64>) -> DMatrix<f64> {
-        DMatrix::from_row_slice(4, 2, &[0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-    }
-    fn output(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![x[0], x[2]])
-    }
-    fn output_coords(&self) -> &'static [usize] {
-        &[0, 2]
-    }
-}
-
-/// Rigid object pushed by two off-centre thrusters, paper eqs. (8)–(11).
-/// `x = (X, Ẋ, Y, Ẏ, θ, θ̇)`, `u = F = (F1, F2)`, `y = (X, Y)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct RigidObject {
-    /// Lever arm of thruster 1 (paper `a`).
-    pub a: f64,
-    /// Lever arm of thruster 2 (paper `b`).
-    pub b: f64,
-    /// Moment of inertia (paper `I`).
-    pub inertia: f64,
-    /// Constant force field term of each translational axis (paper: 1).
-    pub bias: f64,
-    /// Restoring coefficient of each translational axis (paper: 1).
-    pub stiffness: f64,
-    /// Velocity coefficient of each translational axis (paper: 0.1).
-    pub damping: f64,
-}
-
-impl RigidObject {
-    /// The per-axis drift of the translational axes.
-    pub fn axis_drift(&self) -> AxisDrift {
-        AxisDrift {
-            bias: self.bias,
-            stiffness: self.stiffness,
-            damping: self.damping,
-        }
-    }
-}
-
 /// The rotation-like matrix `R(θ) = [−sin θ, cos θ; cos θ, sin θ]` of paper eq. (15).
 /// It is symmetric and orthogonal, so `R = Rᵀ = R⁻¹` and `w = R(θ) F ⇔ F = R(θ) w`.
 pub fn thrust_map(theta: f64) -> [[f64; 2]; 2] {
     let (s, c) = theta.sin_cos();
     [[-s, c], [c, s]]
-}
-
-impl Plant for RigidObject {
-    fn kind(&self) -> &'static str {
-        "rigid-object"
-    }
-    fn state_dim(&self) -> usize {
-        6
-    }
-    fn input_dim(&self) -> usize {
-        2
-    }
-    fn output_dim(&self) -> usize {
-        2
-    }
-    fn state_names(&self) -> &'static [&'static str] {
-        &["X", "Xdot", "Y", "Ydot", "theta", "thetadot"]
-    }
-    fn drift(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![
-            x[1],
-            self.axis_drift().accel(x[0], x[1]),
-            x[3],
-            self.axis_drift().accel(x[2], x[3]),
-            x[5],
-            0.0,
-        ])
-    }
-    fn input_matrix(&self, x: &DVector<f64>) -> DMatrix<f64> {
-        let r = thrust_map(x[4]);
-        let mut g = DMatrix::zeros(6, 2);
-        g[(1, 0)] = r[0][0];
-        g[(1, 1)] = r[0][1];
-        g[(3, 0)] = r[1][0];
-        g[(3, 1)] = r[1][1];
-        g[(5, 0)] = self.a / self.inertia;
-        g[(5, 1)] = -self.b / self.inertia;
-        g
-    }
-    fn output(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![x[0], x[2]])
-    }
-    fn output_coords(&self) -> &'static [usize] {
-        &[0, 2]
-    }
-}
-
-/// Planar quadrotor in a constant wind, paper eqs. (32)–(34).
-/// `x = (X, Y, θ, Ẋ, Ẏ, θ̇)`, `u = (u1, u2)` (thrust, angular acceleration), `y = (X, Y)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Quadrotor2d {
-    /// Mass `m`.
-    pub mass: f64,
-    /// Gravitational acceleration `g`.
-    pub gravity: f64,
-    /// Friction coefficient `μ` of the wind drag.
-    pub drag: f64,
-    /// Wind velocity `(w_X, w_Y)`.
-    pub wind: [f64; 2],
-}
-
-impl Plant for Quadrotor2d {
-    fn kind(&self) -> &'static str {
-        "quadrotor-2d"
-    }
-    fn state_dim(&self) -> usize {
-        6
-    }
-    fn input_dim(&self) -> usize {
-        2
-    }
-    fn output_dim(&self) -> usize {
-        2
-    }
-    fn state_names(&self) -> &'static [&'static str] {
-        &["X", "Y", "theta", "Xdot", "Ydot", "thetadot"]
-    }
-    fn drift(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![
-            x[3],
-            x[4],
-            x[5],
-            self.drag * (self.wind[0] - x[3]),
-            self.drag * (self.wind[1] - x[4]) - self.gravity,
-            0.0,
-        ])
-    }
-    fn input_matrix(&self, x: &DVector<f64>) -> DMatrix<f64> {
-        let (s, c) = x[2].sin_cos();
-        let mut g = DMatrix::zeros(6, 2);
-        g[(3, 0)] = -s / self.mass;
-        g[(4, 0)] = c / self.mass;
-        g[(5, 1)] = 1.0;
-        g
-    }
-    fn output(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_vec(vec![x[0], x[1]])
-    }
-    fn output_coords(&self) -> &'static [usize] {
-        &[0, 1]
-    }
 }
 
 /// A plant with its parameters, as named in a scenario's `[plant]` table (DESIGN.md §3).
@@ -259,6 +75,17 @@ pub enum PlantModel {
 impl PlantModel {
     /// The model as a [`Plant`] trait object.
     pub fn plant(&self) -> &dyn Plant {
+        self.seam()
+    }
+
+    /// The plant's exact transform to its linear core (DESIGN.md §2).
+    pub fn transform(&self) -> &dyn CoreTransform {
+        self.seam()
+    }
+
+    /// The plant's seam: the facts of its kind (core layout, input rule, state check, zero
+    /// dynamics, game command; [`crate::kinds`]). The one `match` on the plant kind.
+    pub fn seam(&self) -> &dyn PlantKind {
         match self {
             PlantModel::PointMass(p) => p,
             PlantModel::RigidObject(p) => p,

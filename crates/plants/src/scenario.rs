@@ -12,7 +12,7 @@ use nalgebra::DVector;
 use serde::Deserialize;
 
 use crate::geometry::{ConvexPolygon, Point, Region};
-use crate::model::{PlantModel, PointMass, Quadrotor2d, RigidObject};
+use crate::model::PlantModel;
 use crate::transform::CoreTransform;
 
 /// A scenario file could not be read or is not a valid scenario.
@@ -284,6 +284,51 @@ struct RawInput {
 /// Validation context: the file name for error messages.
 struct Ctx<'a> {
     file: &'a str,
+}
+
+/// The `[plant]` table of a scenario, read for a plant kind's [`crate::kinds::KindEntry`].
+struct PlantParams<'a> {
+    cx: &'a Ctx<'a>,
+    table: &'a toml::Table,
+    kind: &'a str,
+}
+
+impl PlantParams<'_> {
+    fn value(&self, key: &str, v: Option<&toml::Value>) -> Result<f64, ScenarioError> {
+        let kind = self.kind;
+        let v = match v {
+            Some(toml::Value::Float(f)) => *f,
+            Some(toml::Value::Integer(i)) => *i as f64,
+            Some(other) => return Err(self.cx.err(key, other, "must be a number")),
+            None => {
+                return Err(self
+                    .cx
+                    .err(key, "(missing)", format!("the {kind} plant needs it")))
+            }
+        };
+        self.cx.finite(key, v)
+    }
+}
+
+impl crate::kinds::Params for PlantParams<'_> {
+    fn number(&self, name: &str) -> Result<f64, ScenarioError> {
+        self.value(&format!("plant.{name}"), self.table.get(name))
+    }
+    fn positive(&self, name: &str) -> Result<f64, ScenarioError> {
+        self.cx
+            .positive(&format!("plant.{name}"), self.number(name)?)
+    }
+    fn pair(&self, name: &str, shape: &str) -> Result<[f64; 2], ScenarioError> {
+        match self.table.get(name) {
+            Some(toml::Value::Array(a)) if a.len() == 2 => Ok([
+                self.value(&format!("plant.{name}[0]"), a.first())?,
+                self.value(&format!("plant.{name}[1]"), a.get(1))?,
+            ]),
+            other => Err(self
+                .cx
+                .err(format!("plant.{name}"), other, format!("must be {shape}"))),
+        }
+    }
 }
 
 impl Ctx<'_> {
@@ -581,18 +626,18 @@ impl Scenario {
             Some(other) => return Err(cx.err("plant.kind", other, "must be a string")),
             None => return Err(cx.err("plant.kind", "(missing)", "name the plant kind")),
         };
-        let params: &[&str] = match kind {
-            "point-mass" => &["bias", "stiffness", "damping"],
-            "rigid-object" => &["a", "b", "inertia", "bias", "stiffness", "damping"],
-            "quadrotor-2d" => &["mass", "gravity", "drag", "wind"],
-            other => {
-                return Err(cx.err(
-                    "plant.kind",
-                    other,
-                    "unknown plant; known: \"point-mass\", \"rigid-object\", \"quadrotor-2d\"",
-                ))
-            }
+        let Some(entry) = crate::kinds::entry(kind) else {
+            let known: Vec<String> = crate::kinds::KINDS
+                .iter()
+                .map(|k| format!("{:?}", k.name))
+                .collect();
+            return Err(cx.err(
+                "plant.kind",
+                kind,
+                format!("unknown plant; known: {}", known.join(", ")),
+            ));
         };
+        let params = entry.params;
         for key in table.keys() {
             if key != "kind" && !params.contains(&key.as_str()) {
                 return Err(cx.err(
@@ -605,49 +650,7 @@ impl Scenario {
                 ));
             }
         }
-        let number = |key: &str, v: Option<&toml::Value>| -> Result<f64, ScenarioError> {
-            let v = match v {
-                Some(toml::Value::Float(f)) => *f,
-                Some(toml::Value::Integer(i)) => *i as f64,
-                Some(other) => return Err(cx.err(key, other, "must be a number")),
-                None => return Err(cx.err(key, "(missing)", format!("the {kind} plant needs it"))),
-            };
-            cx.finite(key, v)
-        };
-        let num = |name: &str| number(&format!("plant.{name}"), table.get(name));
-        let positive = |name: &str| cx.positive(&format!("plant.{name}"), num(name)?);
-        Ok(match kind {
-            "point-mass" => PlantModel::PointMass(PointMass {
-                bias: num("bias")?,
-                stiffness: num("stiffness")?,
-                damping: num("damping")?,
-            }),
-            "rigid-object" => PlantModel::RigidObject(RigidObject {
-                a: num("a")?,
-                b: num("b")?,
-                inertia: positive("inertia")?,
-                bias: num("bias")?,
-                stiffness: num("stiffness")?,
-                damping: num("damping")?,
-            }),
-            _ => {
-                let wind = match table.get("wind") {
-                    Some(toml::Value::Array(a)) if a.len() == 2 => [
-                        number("plant.wind[0]", a.first())?,
-                        number("plant.wind[1]", a.get(1))?,
-                    ],
-                    other => {
-                        return Err(cx.err("plant.wind", other, "must be [w_X, w_Y]"));
-                    }
-                };
-                PlantModel::Quadrotor2d(Quadrotor2d {
-                    mass: positive("mass")?,
-                    gravity: positive("gravity")?,
-                    drag: num("drag")?,
-                    wind,
-                })
-            }
-        })
+        (entry.parse)(&PlantParams { cx, table, kind })
     }
 
     fn init(cx: &Ctx, raw: &RawInit, model: &PlantModel) -> Result<InitSet, ScenarioError> {

@@ -10,8 +10,6 @@
 
 use nalgebra::DVector;
 
-use crate::model::{thrust_map, PlantModel, PointMass, Quadrotor2d, RigidObject};
-
 /// Why a transform cannot be evaluated.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum TransformError {
@@ -84,18 +82,11 @@ pub trait CoreTransform: Send + Sync {
         -> Result<(DVector<f64>, DVector<f64>), TransformError>;
 }
 
-impl PlantModel {
-    /// The plant's exact transform to its linear core.
-    pub fn transform(&self) -> &dyn CoreTransform {
-        match self {
-            PlantModel::PointMass(p) => p,
-            PlantModel::RigidObject(p) => p,
-            PlantModel::Quadrotor2d(p) => p,
-        }
-    }
-}
-
-fn check_len(what: &'static str, v: &DVector<f64>, expected: usize) -> Result<(), TransformError> {
+pub(crate) fn check_len(
+    what: &'static str,
+    v: &DVector<f64>,
+    expected: usize,
+) -> Result<(), TransformError> {
     if v.len() == expected {
         Ok(())
     } else {
@@ -107,273 +98,14 @@ fn check_len(what: &'static str, v: &DVector<f64>, expected: usize) -> Result<()
     }
 }
 
-fn empty() -> DVector<f64> {
+pub(crate) fn empty() -> DVector<f64> {
     DVector::zeros(0)
-}
-
-impl CoreTransform for PointMass {
-    fn core_dim(&self) -> usize {
-        4
-    }
-    fn extension_dim(&self) -> usize {
-        0
-    }
-    fn core_state(
-        &self,
-        x: &DVector<f64>,
-        _z: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        check_len("x", x, 4)?;
-        Ok(x.clone())
-    }
-    fn plant_input(
-        &self,
-        x: &DVector<f64>,
-        _z: &DVector<f64>,
-        omega: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        check_len("x", x, 4)?;
-        check_len("omega", omega, 2)?;
-        Ok((omega.clone(), empty()))
-    }
-    fn core_input(
-        &self,
-        x: &DVector<f64>,
-        _z: &DVector<f64>,
-        u: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        check_len("x", x, 4)?;
-        check_len("u", u, 2)?;
-        Ok(u.clone())
-    }
-    fn plant_state(
-        &self,
-        q: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        check_len("q", q, 4)?;
-        Ok((q.clone(), empty()))
-    }
-}
-
-impl CoreTransform for RigidObject {
-    fn core_dim(&self) -> usize {
-        4
-    }
-    fn extension_dim(&self) -> usize {
-        0
-    }
-    fn core_state(
-        &self,
-        x: &DVector<f64>,
-        _z: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        check_len("x", x, 6)?;
-        Ok(x.rows(0, 4).into_owned())
-    }
-    /// `F = R(θ) w`, paper eq. (15) inverted (`R` is its own inverse).
-    fn plant_input(
-        &self,
-        x: &DVector<f64>,
-        _z: &DVector<f64>,
-        omega: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        check_len("x", x, 6)?;
-        check_len("omega", omega, 2)?;
-        let r = thrust_map(x[4]);
-        let f = DVector::from_vec(vec![
-            r[0][0] * omega[0] + r[0][1] * omega[1],
-            r[1][0] * omega[0] + r[1][1] * omega[1],
-        ]);
-        Ok((f, empty()))
-    }
-    /// `w = R(θ) F`, paper eq. (15).
-    fn core_input(
-        &self,
-        x: &DVector<f64>,
-        z: &DVector<f64>,
-        u: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        check_len("u", u, 2)?;
-        // R(θ) is its own inverse, so the same map takes F to w.
-        Ok(self.plant_input(x, z, u)?.0)
-    }
-    fn plant_state(
-        &self,
-        _q: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        Err(TransformError::NotFlat("rigid object (θ, θ̇)"))
-    }
-}
-
-/// The flat-output derivatives of the quadrotor at one instant, in the specific-force form of
-/// DESIGN.md §3: `a = (Ẍ − μ(w_X − Ẋ), Ÿ − μ(w_Y − Ẏ) + g)` and its first derivative.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SpecificForce {
-    /// `a`, the thrust per unit mass as a vector: `u1/m · (−sin θ, cos θ)`.
-    pub a: [f64; 2],
-    /// `a'`.
-    pub da: [f64; 2],
-}
-
-impl Quadrotor2d {
-    /// Smallest thrust the flat maps accept: `10⁻⁶ m g`. Below it `θ` is numerically undefined.
-    pub fn singular_thrust(&self) -> f64 {
-        1e-6 * self.mass * self.gravity
-    }
-
-    /// `a` and `a'` from `q = (η, η', η'', η''')`.
-    pub fn specific_force(&self, q: &DVector<f64>) -> SpecificForce {
-        let mu = self.drag;
-        let a = [
-            q[4] - mu * (self.wind[0] - q[2]),
-            q[5] - mu * (self.wind[1] - q[3]) + self.gravity,
-        ];
-        let da = [q[6] + mu * q[4], q[7] + mu * q[5]];
-        SpecificForce { a, da }
-    }
-
-    fn check_thrust(&self, a: [f64; 2]) -> Result<f64, TransformError> {
-        let thrust = self.mass * a[0].hypot(a[1]);
-        let limit = self.singular_thrust();
-        // `!(>)` also rejects NaN.
-        if !(thrust > limit) {
-            return Err(TransformError::ThrustSingular {
-                thrust,
-                limit,
-                accel: a,
-            });
-        }
-        Ok(thrust)
-    }
-
-    /// `Ξ`: the plant state `x = (X, Y, θ, Ẋ, Ẏ, θ̇)` of a flat state `q` (paper eq. (19)).
-    pub fn xi(&self, q: &DVector<f64>) -> Result<DVector<f64>, TransformError> {
-        check_len("q", q, 8)?;
-        let SpecificForce { a, da } = self.specific_force(q);
-        self.check_thrust(a)?;
-        let n2 = a[0] * a[0] + a[1] * a[1];
-        let theta = (-a[0]).atan2(a[1]);
-        let dtheta = (a[0] * da[1] - da[0] * a[1]) / n2;
-        Ok(DVector::from_vec(vec![
-            q[0], q[1], theta, q[2], q[3], dtheta,
-        ]))
-    }
-
-    /// The dynamic-extension state `z = (u1, u1')` along a flat state `q`.
-    pub fn extension_state(&self, q: &DVector<f64>) -> Result<DVector<f64>, TransformError> {
-        check_len("q", q, 8)?;
-        let SpecificForce { a, da } = self.specific_force(q);
-        let u1 = self.check_thrust(a)?;
-        let na = u1 / self.mass;
-        Ok(DVector::from_vec(vec![
-            u1,
-            self.mass * (a[0] * da[0] + a[1] * da[1]) / na,
-        ]))
-    }
-
-    /// `Υ`: the plant input `u = (u1, u2)` that makes the flat output follow `q` with
-    /// `η'''' = ω` (paper eq. (20)), together with `u1''` for the dynamic extension.
-    /// Returns `(u, u1'')`.
-    pub fn upsilon(
-        &self,
-        q: &DVector<f64>,
-        omega: &DVector<f64>,
-    ) -> Result<(DVector<f64>, f64), TransformError> {
-        check_len("q", q, 8)?;
-        check_len("omega", omega, 2)?;
-        let SpecificForce { a, da } = self.specific_force(q);
-        let u1 = self.check_thrust(a)?;
-        let mu = self.drag;
-        let dda = [omega[0] + mu * q[6], omega[1] + mu * q[7]];
-        let n2 = a[0] * a[0] + a[1] * a[1];
-        let dn2 = 2.0 * (a[0] * da[0] + a[1] * da[1]);
-        let num = a[0] * da[1] - da[0] * a[1];
-        let dnum = a[0] * dda[1] - dda[0] * a[1];
-        let u2 = (dnum * n2 - num * dn2) / (n2 * n2);
-        let na = n2.sqrt();
-        let a_da = a[0] * da[0] + a[1] * da[1];
-        let dd_norm = (da[0] * da[0] + da[1] * da[1] + a[0] * dda[0] + a[1] * dda[1]) / na
-            - a_da * a_da / (na * na * na);
-        Ok((DVector::from_vec(vec![u1, u2]), self.mass * dd_norm))
-    }
-}
-
-impl CoreTransform for Quadrotor2d {
-    fn core_dim(&self) -> usize {
-        8
-    }
-    fn extension_dim(&self) -> usize {
-        2
-    }
-    /// `Ξ⁻¹(x, z)`: with `e(θ) = (−sin θ, cos θ)`, `a = u1/m · e`,
-    /// `a' = u1'/m · e + u1/m · θ̇ · e'(θ)`, then `η'' = a + drag − g`, `η''' = a' − μ η''`.
-    fn core_state(
-        &self,
-        x: &DVector<f64>,
-        z: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        check_len("x", x, 6)?;
-        check_len("z (u1, u1')", z, 2)?;
-        let (u1, du1) = (z[0], z[1]);
-        let (s, c) = x[2].sin_cos();
-        let e = [-s, c];
-        let de = [-c, -s];
-        let a = [u1 / self.mass * e[0], u1 / self.mass * e[1]];
-        // The thrust is the controller state u1 itself: it must be positive, not only |u1|.
-        if !(u1 > self.singular_thrust()) {
-            return Err(TransformError::ThrustSingular {
-                thrust: u1,
-                limit: self.singular_thrust(),
-                accel: a,
-            });
-        }
-        let da = [
-            du1 / self.mass * e[0] + u1 / self.mass * x[5] * de[0],
-            du1 / self.mass * e[1] + u1 / self.mass * x[5] * de[1],
-        ];
-        let mu = self.drag;
-        let ddx = a[0] + mu * (self.wind[0] - x[3]);
-        let ddy = a[1] + mu * (self.wind[1] - x[4]) - self.gravity;
-        Ok(DVector::from_vec(vec![
-            x[0],
-            x[1],
-            x[3],
-            x[4],
-            ddx,
-            ddy,
-            da[0] - mu * ddx,
-            da[1] - mu * ddy,
-        ]))
-    }
-    fn plant_input(
-        &self,
-        x: &DVector<f64>,
-        z: &DVector<f64>,
-        omega: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        let q = self.core_state(x, z)?;
-        let (u, dd_u1) = self.upsilon(&q, omega)?;
-        Ok((u, DVector::from_vec(vec![z[1], dd_u1])))
-    }
-    fn core_input(
-        &self,
-        _x: &DVector<f64>,
-        _z: &DVector<f64>,
-        _u: &DVector<f64>,
-    ) -> Result<DVector<f64>, TransformError> {
-        Err(TransformError::NotStatic("planar quadrotor"))
-    }
-    fn plant_state(
-        &self,
-        q: &DVector<f64>,
-    ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
-        Ok((self.xi(q)?, self.extension_state(q)?))
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Quadrotor2d;
     use proptest::prelude::*;
 
     fn quad() -> Quadrotor2d {

@@ -1,7 +1,8 @@
 //! The integration tests of `playsafe-certify`, one binary (ripgrep's `tests/integration` layout:
 //! one link step per crate instead of one per file).
 
-mod common;
 mod certify;
-mod quadrotor;
+mod common;
 mod consistency;
+mod quadrotor;
+mod seam;

@@ -1,11 +1,11 @@
 //! The integration tests of `playsafe-cli`, one binary (ripgrep's `tests/integration` layout:
 //! one link step per crate instead of one per file).
 
-mod common;
+mod browser;
 mod cli;
+mod common;
 mod compare;
+mod game;
 mod import;
 mod shard;
 mod validate;
-mod game;
-mod browser;

@@ -1,6 +1,5 @@
 //! Greedy selection of covering trajectories (DESIGN.md §2.2).
 
-
 use std::time::Instant;
 
 use crate::common::{assert_disjoint, ellipse, exact_check, Rng};

@@ -1,7 +1,6 @@
 //! Property tests: every verdict holds (exactly and on interior points) and the covered fraction
 //! is a lower bound (DESIGN.md §2.2, §4).
 
-
 use crate::common::{assert_disjoint, ellipse, exact_check, exact_value, q, sampled_fraction};
 use playsafe_coverage::{
     greedy_cover, prove_cover, suggest_next, CoverSettings, Domain, Ellipse, Verdict,

@@ -1,6 +1,5 @@
 //! Cover proofs on hand-made cases (DESIGN.md §2.2), each re-checked exactly.
 
-
 use std::time::Instant;
 
 use crate::common::{assert_disjoint, ellipse, exact_check, sampled_fraction};

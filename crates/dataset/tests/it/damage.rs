@@ -2,7 +2,6 @@
 //! Strict mode must reject; recover mode must return exactly the complete episodes; nothing
 //! may panic.
 
-
 use crate::common::*;
 use playsafe_dataset::*;
 

@@ -1,7 +1,6 @@
 //! FORMAT.md stays in step with the code: the schemas it prints are the ones written, and its
 //! example episode is valid.
 
-
 use crate::common::*;
 use playsafe_dataset::*;
 

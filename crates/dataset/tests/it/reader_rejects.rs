@@ -1,7 +1,6 @@
 //! The reader rejects hostile files (built with the mcap crate directly) with errors that name
 //! the file and, where known, the episode, step, field and value.
 
-
 use crate::common::*;
 use playsafe_dataset::*;
 use serde_json::{json, Value};

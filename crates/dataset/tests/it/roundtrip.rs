@@ -1,6 +1,5 @@
 //! Round trips, determinism and the on-disk layout of files the writer produces.
 
-
 use std::collections::BTreeSet;
 
 use crate::common::*;

@@ -1,7 +1,6 @@
 //! `EpisodeStream`: the same episodes, warnings and errors as `read_file`, from any `Read`, in
 //! pieces, holding only the episodes not yet complete.
 
-
 use std::cell::Cell;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};

@@ -1,7 +1,6 @@
 //! The writer validates each episode before writing anything, and names the episode, step and
 //! field in its errors.
 
-
 use crate::common::*;
 use playsafe_dataset::*;
 

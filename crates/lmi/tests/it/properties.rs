@@ -1,7 +1,6 @@
 //! Property tests: every returned tube satisfies its claims in f64 (plain eigenvalues) and in
 //! exact rational arithmetic (DESIGN.md §2.1, §4). Few cases each: an SDP costs ~ms.
 
-
 use crate::common::{exact_check, quadrotor_chain, rigid_a_exact, rigid_core, rmat};
 use nalgebra::{DMatrix, SymmetricEigen};
 use playsafe_lmi::{solve_tube, solve_tube_with, LmiError, SolveOptions, Tube, TubeProblem};

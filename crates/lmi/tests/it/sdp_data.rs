@@ -1,7 +1,6 @@
 //! `sdp_data` / `solve_sdp` (the normalised tube SDP of DESIGN.md §2.1, exported for the CVXPY
 //! baseline) agree with `solve_tube_with`, reduced and full, and reject bad data.
 
-
 use crate::common::rigid_core;
 use nalgebra::DMatrix;
 use playsafe_lmi::{

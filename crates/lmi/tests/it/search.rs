@@ -1,6 +1,5 @@
 //! The α search (DESIGN.md §2.1): grid, then golden-section.
 
-
 use crate::common::{exact_check, quadrotor_chain, rigid_a_exact, rigid_core};
 use playsafe_lmi::{best_tube, solve_tube_with, AlphaSearch, LmiError, SolveOptions, TubeProblem};
 use std::time::Instant;

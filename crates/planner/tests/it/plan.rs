@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-
 use crate::common::independent_check;
 use playsafe_planner::{plan, Objective, PlanError, PlanSettings};
 use playsafe_plants::Scenario;

@@ -1,7 +1,6 @@
 //! The shipped planner datasets (`datasets/<scenario>/planner/`) are honest and valid: every
 //! episode is labelled `planner`, reaches Goal, and passes the independent re-simulation.
 
-
 use std::path::{Path, PathBuf};
 
 use crate::common::independent_check;

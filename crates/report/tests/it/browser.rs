@@ -7,7 +7,6 @@
 //! Without them the test is skipped with a message on a developer machine, and fails in CI
 //! (`CI` set) — the policy of the root `tests/browser.rs`.
 
-
 use std::path::PathBuf;
 use std::process::Command;
 

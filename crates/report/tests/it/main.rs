@@ -1,6 +1,6 @@
 //! The integration tests of `playsafe-report`, one binary (ripgrep's `tests/integration` layout:
 //! one link step per crate instead of one per file).
 
-mod common;
 mod browser;
+mod common;
 mod report;

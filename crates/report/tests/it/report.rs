@@ -2,7 +2,6 @@
 //! and a short closed-loop validation; escaping; uncovered and unproved cells; the reduced
 //! report without sources or validation; errors naming the file.
 
-
 use std::path::Path;
 use std::time::Instant;
 
