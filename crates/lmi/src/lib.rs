@@ -45,6 +45,7 @@ mod axes;
 mod normalise;
 mod sdp;
 mod search;
+pub mod solve;
 mod synth;
 pub mod verify;
 

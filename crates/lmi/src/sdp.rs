@@ -18,11 +18,10 @@
 //! entries scaled by √2 (DESIGN.md §2.1, clarabel's `example_sdp`).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
 
+use crate::solve::Policy;
 use crate::LmiError;
 
 /// The exact normalised SDP that [`crate::solve_tube_with`] hands to Clarabel (DESIGN.md §2.1,
@@ -273,59 +272,41 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
     let pmat = CscMatrix::zeros((nvars, nvars));
     let mut cost = vec![0.0; nvars];
     cost[v.tau(m)] = -1.0;
-    let mut iterations = 0;
-    let mut solve_time = 0.0;
-    let mut statuses = Vec::new();
     // Clarabel with its defaults first; on an inaccurate ending (not on a certificate of
     // infeasibility) once more without equilibration, which rescues most of those.
-    for equilibrate in [true, false] {
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(200)
-            .equilibrate_enable(equilibrate)
-            .build()
-            .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
-        let mut solver = DefaultSolver::new(&pmat, &cost, &amat, &k.b, &k.cones, settings)
-            .map_err(|e| LmiError::Setup(format!("{e:?}")))?;
-        solver.solve();
-        let status = solver.solution.status;
-        iterations += solver.info.iterations;
-        solve_time += solver.info.solve_time;
-        let x = &solver.solution.x;
-        if status == SolverStatus::Solved && x.iter().all(|z| z.is_finite()) {
+    let out = crate::solve::with_retry(&pmat, &cost, &amat, &k.b, &k.cones, Policy::TUBE_SDP)
+        .map_err(LmiError::Setup)?;
+    let (iterations, solve_time) = (out.iterations(), out.solve_time());
+    match out.x {
+        Some(x) => {
             let q = DMatrix::from_fn(n, n, |i, j| x[v.q(i, j)]);
             let y = DMatrix::from_fn(m, n, |l, j| x[v.y(l, j)]);
-            return Ok(SdpOptimum {
+            Ok(SdpOptimum {
                 q,
                 y,
                 tau: x[v.tau(m)],
                 iterations,
                 solve_time,
-            });
+            })
         }
-        statuses.push(if status == SolverStatus::Solved {
-            "Solved with a non-finite solution".to_string()
-        } else {
-            format!("{status:?}")
-        });
-        let retry = matches!(
-            status,
-            SolverStatus::AlmostSolved
-                | SolverStatus::AlmostPrimalInfeasible
-                | SolverStatus::AlmostDualInfeasible
-                | SolverStatus::MaxIterations
-                | SolverStatus::MaxTime
-                | SolverStatus::NumericalError
-                | SolverStatus::InsufficientProgress
-        );
-        if !retry {
-            break;
+        None => {
+            let statuses: Vec<String> = out
+                .attempts
+                .iter()
+                .map(|a| {
+                    if a.status == SolverStatus::Solved {
+                        "Solved with a non-finite solution".to_string()
+                    } else {
+                        format!("{:?}", a.status)
+                    }
+                })
+                .collect();
+            Err(LmiError::Solver {
+                status: statuses.join("; without equilibration: "),
+                iterations,
+            })
         }
     }
-    Err(LmiError::Solver {
-        status: statuses.join("; without equilibration: "),
-        iterations,
-    })
 }
 
 #[cfg(test)]

@@ -5,9 +5,8 @@
 //! stacks them as zero, nonnegative and second-order cones (in that order).
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::SupportedConeT;
+use playsafe_lmi::solve::{with_retry, Policy};
 
 /// An affine expression `Σ coef·x[col] + constant`.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -143,7 +142,7 @@ impl ConicProgram {
         self.eq.len() + self.ge.len() + self.soc.iter().map(Vec::len).sum::<usize>()
     }
 
-    /// Solves with Clarabel; only status `Solved` is accepted.
+    /// Solves with Clarabel under [`Policy::PLANNER`]; only status `Solved` is accepted.
     pub fn solve(&self) -> Result<ConicSolution, SolveError> {
         let n = self.vars;
         // Rows of A x + s = b: for an expression e = a·x + c held in a cone, s = e means
@@ -176,37 +175,20 @@ impl ConicProgram {
         }
         // An inaccurate end (AlmostSolved, InsufficientProgress, …) is retried once without
         // equilibration, which often rescues badly scaled iterations; infeasibility is final.
-        let mut last = None;
-        for equilibrate in [true, false] {
-            let settings = DefaultSettingsBuilder::default()
-                .verbose(false)
-                .max_iter(200)
-                .equilibrate_enable(equilibrate)
-                .build()
-                .map_err(|e| SolveError::Data(format!("{e:?}")))?;
-            let mut solver = DefaultSolver::new(&p, &self.linear, &a, &b, &cones, settings)
-                .map_err(|e| SolveError::Data(format!("{e:?}")))?;
-            solver.solve();
-            let status = solver.solution.status;
-            if status == SolverStatus::Solved {
-                return Ok(ConicSolution {
-                    x: solver.solution.x.clone(),
-                    iterations: solver.info.iterations,
-                    solve_time: solver.info.solve_time,
-                });
-            }
-            last = Some(SolveError::Status {
-                status: format!("{status:?}"),
-                iterations: solver.info.iterations,
-            });
-            if matches!(
-                status,
-                SolverStatus::PrimalInfeasible | SolverStatus::DualInfeasible
-            ) {
-                break;
-            }
+        let out = with_retry(&p, &self.linear, &a, &b, &cones, Policy::PLANNER)
+            .map_err(SolveError::Data)?;
+        match (out.x, out.attempts.last()) {
+            (Some(x), Some(last)) => Ok(ConicSolution {
+                x,
+                iterations: last.iterations,
+                solve_time: last.solve_time,
+            }),
+            (_, Some(last)) => Err(SolveError::Status {
+                status: format!("{:?}", last.status),
+                iterations: last.iterations,
+            }),
+            (_, None) => Err(SolveError::Data("no solve ran".into())),
         }
-        Err(last.unwrap_or_else(|| SolveError::Data("no solve ran".into())))
     }
 }
 
