@@ -9,8 +9,9 @@ use playsafe_coverage::{greedy_cover, prove_cover, Ellipse};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
-use crate::pipeline::{domain, CertifyError, CertifyOptions};
+use crate::error::CertifyError;
 use crate::survey::survey;
+use crate::tube::{domain, CertifyOptions};
 
 /// The comparison numbers of one source.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -174,6 +174,18 @@ pub struct CertCell {
     pub trajectory: Option<usize>,
 }
 
+/// Lowercase hex of `bytes`, two digits a byte (how certificates write SHA-256 digests).
+pub fn lower_hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// SHA-256 of `bytes` in lowercase hex, as [`CertSource::sha256`] records a dataset file (and
+/// a partial certificate its scenario text).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    lower_hex(&Sha256::digest(bytes))
+}
+
 /// The name a certificate gives the dataset file at `path` (DESIGN.md §4.1): relative to the
 /// current folder, the dataset root the certificate is made in, without `.` or `..` — the
 /// checker resolves names inside one root and refuses absolute ones and `..`. A file outside
@@ -195,4 +207,23 @@ pub fn source_file(path: &std::path::Path) -> Result<std::path::PathBuf, String>
                 root.display()
             )
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sha256_hex_is_lowercase_hex_of_the_digest() {
+        // FIPS 180-2's examples.
+        assert_eq!(
+            sha256_hex(b""),
+            "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"
+        );
+        assert_eq!(
+            sha256_hex(b"abc"),
+            "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
+        );
+        assert_eq!(lower_hex(&[0x00, 0x0f, 0xa0, 0xff]), "000fa0ff");
+    }
 }

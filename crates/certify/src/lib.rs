@@ -3,36 +3,103 @@
 //! The heart of playsafe (DESIGN.md §2, §2.1, §2.2, §4): from datasets of nominal trajectories
 //! to a certified controller covering Init.
 //!
-//! * [`validate`]: dataset episode → [`validate::Candidate`] nominal (defects, swept clearance
-//!   per step, goal margins, input margins) or the first reason it cannot be certified;
+//! The modules form a DAG, bottom to top (the private ones are re-exported at the root):
+//!
 //! * [`consistency`]: the recorded `x`, `y`, `u` of an episode against its `q`, `ω` (part of
 //!   validation);
-//! * [`pipeline`]: tubes for every valid nominal (crate `playsafe-lmi`, with the α search),
-//!   the greedy cover of Init (crate `playsafe-coverage`) and the [`Certificate`];
-//! * [`survey`]: certification at scale — datasets streamed, one compact summary per tube, the
-//!   chosen tubes re-derived in a second pass;
-//! * [`shard`]: partial certificates of deterministic slices of the episodes and their merge;
-//! * [`format`]: the certificate format `playsafe-cert/1`;
+//! * [`validate`]: dataset episode → [`validate::Candidate`] nominal (defects, swept clearance
+//!   per step, goal margins, input margins) or the first reason it cannot be certified;
 //! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
+//! * `tube`: tubing — [`Certifier`] validates one episode and synthesises its tube
+//!   ([`Tubed`], or [`Rejected`] with the first reason), the α search of `playsafe-lmi`;
+//! * `split`: [`Order`] (the cover's deterministic tie-breaking) and [`Shard`] (a slice of the
+//!   episodes);
+//! * `survey`: certification at scale — datasets streamed, one [`TubeSummary`] per tube
+//!   ([`survey()`]), the chosen tubes re-derived in a second pass;
+//! * `certificate`: the [`Certificate`] and [`Report`] from the chosen tubes and their cover
+//!   proof, and reading and writing certificate files;
+//! * `pipeline`: [`certify`] (survey, then [`finalize`]: greedy cover of Init, crate
+//!   `playsafe-coverage`, and the certificate) and [`assemble`] (the cover of tubes already in
+//!   memory, as the live game keeps them);
+//! * `shard`: [`PartialCertificate`]s of deterministic slices and their [`merge`];
+//! * `error`: [`CertifyError`], [`PartialError`], [`CertificateError`];
+//! * [`format`]: the certificate format `playsafe-cert/1`;
 //! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the
-//!   quadrotor).
+//!   quadrotor);
+//! * [`record`]: episodes recorded from rollouts, with their provenance.
+//!
+//! Architecture invariant: the chain split/tube → survey → certificate → pipeline → shard has
+//! no edge back (a test reads the `use crate::` lines), and nothing here prints.
 
+mod certificate;
 pub mod closed_loop;
 pub mod compare;
 pub mod consistency;
 pub mod controller;
+mod error;
 pub mod format;
-pub mod pipeline;
+mod pipeline;
 pub mod quadrotor;
 pub mod record;
-pub mod shard;
-pub mod survey;
+mod shard;
+mod split;
+mod survey;
+mod tube;
 pub mod validate;
 
+pub use certificate::{cert_scenario, read_certificate, write_certificate, Report};
 pub use controller::{Controller, ControllerError};
+pub use error::{CertificateError, CertifyError, PartialError};
 pub use format::{Certificate, CERT_FORMAT};
-pub use pipeline::{
-    certify, read_certificate, write_certificate, CertifyError, CertifyOptions, Report,
+pub use pipeline::{assemble, certify, finalize};
+pub use shard::{
+    merge, options_key, read_partial, write_partial, PartialCertificate, PARTIAL_FORMAT,
 };
+pub use split::{Order, Shard};
+pub use survey::{survey, RejectedAt, Survey, SurveyedFile, TubeSummary};
+pub use tube::{domain, Certifier, CertifyOptions, Rejected, Tubed, ELLIPSE_INFLATION, R0};
+
+#[cfg(test)]
+mod dag {
+    /// Each module of the chain with the modules it must not use.
+    const FORBIDDEN: &[(&str, &str, &[&str])] = &[
+        (
+            "split",
+            include_str!("split.rs"),
+            &["tube", "survey", "certificate", "pipeline", "shard"],
+        ),
+        (
+            "tube",
+            include_str!("tube.rs"),
+            &["survey", "certificate", "pipeline", "shard"],
+        ),
+        (
+            "survey",
+            include_str!("survey.rs"),
+            &["certificate", "pipeline", "shard"],
+        ),
+        (
+            "certificate",
+            include_str!("certificate.rs"),
+            &["survey", "pipeline", "shard"],
+        ),
+        ("pipeline", include_str!("pipeline.rs"), &["shard"]),
+    ];
+
+    #[test]
+    fn the_certify_modules_form_a_chain() {
+        for (name, text, forbidden) in FORBIDDEN {
+            for line in text.lines().filter(|l| l.contains("crate::")) {
+                for f in *forbidden {
+                    assert!(
+                        !line.contains(&format!("crate::{f}::"))
+                            && !line.contains(&format!("crate::{f};")),
+                        "{name}.rs uses {f}: {line}"
+                    );
+                }
+            }
+        }
+    }
+}

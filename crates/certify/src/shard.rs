@@ -14,8 +14,11 @@ use std::path::Path;
 use playsafe_plants::Scenario;
 use serde::{Deserialize, Serialize};
 
-use crate::pipeline::{CertifyError, CertifyOptions};
-use crate::survey::{Shard, Survey};
+use crate::error::{CertifyError, PartialError};
+use crate::format::sha256_hex;
+use crate::split::Shard;
+use crate::survey::Survey;
+use crate::tube::CertifyOptions;
 
 /// The format tag of partial certificates.
 pub const PARTIAL_FORMAT: &str = "playsafe-partial/1";
@@ -42,14 +45,6 @@ pub fn options_key(options: &CertifyOptions) -> String {
     format!("{:?} {:?}", options.alpha, options.cover)
 }
 
-fn sha256_hex(text: &str) -> String {
-    use sha2::{Digest, Sha256};
-    Sha256::digest(text.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
-
 impl PartialCertificate {
     /// The partial certificate of `survey`, which must be of one shard.
     pub fn new(
@@ -58,14 +53,12 @@ impl PartialCertificate {
         survey: Survey,
     ) -> Result<Self, CertifyError> {
         if survey.shard.is_none() {
-            return Err(CertifyError::Partial(
-                "a partial certificate is the survey of one shard (--shard I/N)".into(),
-            ));
+            return Err(PartialError::NotAShard.into());
         }
         Ok(Self {
             format: PARTIAL_FORMAT.into(),
             scenario: scenario.name.clone(),
-            scenario_sha256: sha256_hex(&scenario.source_text),
+            scenario_sha256: sha256_hex(scenario.source_text.as_bytes()),
             options: options_key(options),
             survey,
         })
@@ -90,20 +83,24 @@ pub fn read_partial(path: &Path) -> Result<PartialCertificate, CertifyError> {
         file: path.display().to_string(),
         source,
     })?;
-    let p: PartialCertificate = serde_json::from_str(&text)
-        .map_err(|e| CertifyError::Partial(format!("{}: {e}", path.display())))?;
+    let p: PartialCertificate =
+        serde_json::from_str(&text).map_err(|e| PartialError::Unreadable {
+            path: path.to_path_buf(),
+            why: e.to_string(),
+        })?;
     if p.format != PARTIAL_FORMAT {
-        return Err(CertifyError::Partial(format!(
-            "{}: format `{}`, expected `{PARTIAL_FORMAT}`",
-            path.display(),
-            p.format
-        )));
+        return Err(PartialError::Format {
+            path: path.to_path_buf(),
+            found: p.format,
+            expected: PARTIAL_FORMAT,
+        }
+        .into());
     }
     if p.survey.shard.is_none() {
-        return Err(CertifyError::Partial(format!(
-            "{}: a partial certificate without a shard",
-            path.display()
-        )));
+        return Err(PartialError::NoShard {
+            path: path.to_path_buf(),
+        }
+        .into());
     }
     Ok(p)
 }
@@ -118,15 +115,18 @@ pub fn merge(
     partials: &[PartialCertificate],
     names: &[String],
 ) -> Result<Survey, CertifyError> {
-    let bad = |i: usize, why: String| CertifyError::Partial(format!("{}: {why}", names[i]));
+    let bad = |i: usize, why: String| {
+        CertifyError::from(PartialError::Mismatch {
+            name: names[i].clone(),
+            why,
+        })
+    };
     let Some(first) = partials.first() else {
-        return Err(CertifyError::Partial(
-            "no partial certificates to merge".into(),
-        ));
+        return Err(PartialError::Empty.into());
     };
     let count = first.survey.shard.map_or(0, |s| s.count);
     let key = options_key(options);
-    let scenario_sha = sha256_hex(&scenario.source_text);
+    let scenario_sha = sha256_hex(scenario.source_text.as_bytes());
     let mut seen: Vec<Option<usize>> = vec![None; count];
     for (i, p) in partials.iter().enumerate() {
         if p.scenario != scenario.name || p.scenario_sha256 != scenario_sha {
@@ -201,10 +201,11 @@ pub fn merge(
         .map(|(i, _)| format!("{i}/{count}"))
         .collect();
     if !missing.is_empty() {
-        return Err(CertifyError::Partial(format!(
-            "missing shard(s) {} of {count}",
-            missing.join(", ")
-        )));
+        return Err(PartialError::Missing {
+            missing: missing.join(", "),
+            count,
+        }
+        .into());
     }
     let mut merged = Survey {
         files: first.survey.files.clone(),
@@ -224,17 +225,19 @@ pub fn merge(
     orders.extend(merged.rejected.iter().map(|r| r.order));
     orders.sort_unstable();
     if let Some(w) = orders.windows(2).find(|w| w[0] == w[1]) {
-        return Err(CertifyError::Partial(format!(
-            "episode {} of file {} appears twice in the shards",
-            w[0].position, w[0].file
-        )));
+        return Err(PartialError::Duplicate {
+            file: w[0].file,
+            position: w[0].position,
+        }
+        .into());
     }
     let total: usize = merged.files.iter().map(|f| f.episodes).sum();
     if merged.offered != total {
-        return Err(CertifyError::Partial(format!(
-            "the shards offered {} episodes, the files hold {total}",
-            merged.offered
-        )));
+        return Err(PartialError::Count {
+            offered: merged.offered,
+            total,
+        }
+        .into());
     }
     Ok(merged)
 }

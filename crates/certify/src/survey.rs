@@ -16,69 +16,18 @@ use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
 
-use playsafe_coverage::{greedy_cover, Ellipse};
+use playsafe_coverage::Ellipse;
 use playsafe_dataset::{Episode, EpisodeStream, ReadOptions};
 use playsafe_plants::Scenario;
 use rayon::iter::{ParallelBridge, ParallelIterator};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::format::CertSource;
-use crate::pipeline::{
-    build, domain, Certifier, CertifyError, CertifyOptions, Rejected, Report, Tally, Tubed,
-};
-
-/// Where an episode sits in the input: the index of its file in the list certified and its
-/// position in that file (0-based, in file order). Candidates are ordered by it, which fixes
-/// the greedy cover's tie-breaking (DESIGN.md §2.2) however the work was split.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub struct Order {
-    /// Index of the file in the list certified.
-    pub file: usize,
-    /// Position of the episode in its file.
-    pub position: usize,
-}
-
-/// A deterministic slice of the episodes, `I/N`: the episodes whose global index `g` (counted
-/// over all files in order) has `g mod N = I`. Round-robin, so shards get equal shares of
-/// every file without knowing the episode counts in advance.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Shard {
-    /// `I`, `0 ≤ I < N`.
-    pub index: usize,
-    /// `N ≥ 1`.
-    pub count: usize,
-}
-
-impl Shard {
-    /// Whether the episode with global index `g` belongs to this shard.
-    pub fn takes(&self, g: usize) -> bool {
-        g % self.count == self.index
-    }
-}
-
-impl std::fmt::Display for Shard {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}/{}", self.index, self.count)
-    }
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-    /// `"I/N"` with `0 ≤ I < N` (e.g. a Slurm array task `$SLURM_ARRAY_TASK_ID/N`).
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("shard {s:?}: expected I/N with 0 ≤ I < N, e.g. 0/4");
-        let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let index: usize = i.trim().parse().map_err(|_| bad())?;
-        let count: usize = n.trim().parse().map_err(|_| bad())?;
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Shard { index, count })
-    }
-}
+use crate::error::CertifyError;
+use crate::format::{lower_hex, CertSource};
+use crate::split::{Order, Shard};
+use crate::tube::{Certifier, CertifyOptions, Tubed};
 
 /// What certification keeps of one valid episode: its covered ellipse of Init offsets
 /// `{d : ‖Π (d − d_i)‖_P ≤ r_0}` (DESIGN.md §2.2) and enough to find it again.
@@ -261,11 +210,7 @@ fn stream_file<T: Send>(
     rest.seek(std::io::SeekFrom::Start(read))
         .map_err(|e| io_error(file, e))?;
     std::io::copy(&mut rest, &mut hasher).map_err(|e| io_error(file, e))?;
-    Ok((results, episodes, hex(&hasher.finalize())))
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
+    Ok((results, episodes, lower_hex(&hasher.finalize())))
 }
 
 /// The first pass (see the module docs): streams `files` in order and validates and tubes
@@ -345,7 +290,7 @@ fn summarise(t: &Tubed, file: usize, position: usize) -> TubeSummary {
 /// The second pass: the full tubes of `chosen` (indices into `survey.tubes`), re-derived by
 /// streaming their files again. The re-derived ellipse must equal the surveyed one bit for bit
 /// and the file its recorded SHA-256; anything else is an error (the data changed).
-fn rederive(
+pub(crate) fn rederive(
     scenario: &Scenario,
     survey: &Survey,
     chosen: &[usize],
@@ -371,25 +316,24 @@ fn rederive(
         };
         let (results, _, sha256) = stream_file(&path, scenario, &keep, Some(wanted.len()), &each)?;
         if sha256 != meta.sha256 {
-            return Err(CertifyError::Changed(format!(
-                "{}: the file changed since it was surveyed (SHA-256 {sha256}, surveyed {})",
-                meta.path, meta.sha256
-            )));
+            return Err(CertifyError::FileChanged {
+                file: meta.path.clone(),
+                now: sha256,
+                surveyed: meta.sha256.clone(),
+            });
         }
         for (position, r) in results {
             let c = wanted[&position];
             let s = &survey.tubes[c];
-            let t = r.map_err(|r| {
-                CertifyError::Changed(format!(
-                    "{}: surveyed with a tube, re-derived without: {}",
-                    r.episode, r.reason
-                ))
+            let t = r.map_err(|r| CertifyError::TubeLost {
+                episode: r.episode,
+                reason: r.reason,
             })?;
             if t.ellipse != s.ellipse {
-                return Err(CertifyError::Changed(format!(
-                    "{}#{}: the re-derived tube differs from the surveyed one",
-                    s.source.file, s.source.episode
-                )));
+                return Err(CertifyError::TubeDiffers {
+                    file: s.source.file.clone(),
+                    episode: s.source.episode,
+                });
             }
             found.insert(c, t);
         }
@@ -399,56 +343,11 @@ fn rederive(
         .map(|c| {
             found.remove(c).ok_or_else(|| {
                 let s = &survey.tubes[*c];
-                CertifyError::Changed(format!(
-                    "{}#{}: not found again in its file",
-                    s.source.file, s.source.episode
-                ))
+                CertifyError::EpisodeLost {
+                    file: s.source.file.clone(),
+                    episode: s.source.episode,
+                }
             })
         })
         .collect()
-}
-
-/// The cover of Init by the surveyed ellipses and the certificate (DESIGN.md §2.2, §4): the
-/// greedy set cover over the summaries in [`Order`], then the chosen tubes re-derived from the
-/// datasets. `survey` must cover all episodes (merge the shards of a partial run first).
-pub fn finalize(
-    scenario: &Scenario,
-    survey: &Survey,
-    options: &CertifyOptions,
-    started: Instant,
-) -> Result<Report, CertifyError> {
-    if let Some(s) = survey.shard {
-        return Err(CertifyError::Unsupported(format!(
-            "the survey of shard {s} is partial: merge all {} shards first",
-            s.count
-        )));
-    }
-    let dom = domain(scenario)?;
-    let ellipses: Vec<Ellipse> = survey.tubes.iter().map(|t| t.ellipse.clone()).collect();
-    let selection = greedy_cover(&dom, &ellipses, &options.cover)?;
-    let chosen = rederive(scenario, survey, &selection.chosen, options)?;
-    let best_radius = survey.tubes.iter().map(|t| t.radius).fold(0.0, f64::max);
-    let rejected = survey
-        .rejected
-        .iter()
-        .map(|r| Rejected {
-            episode: r.episode.clone(),
-            reason: r.reason.clone(),
-        })
-        .collect();
-    let tally = Tally {
-        candidates: survey.tubes.len(),
-        offered: survey.offered,
-        best_radius,
-        rejected,
-    };
-    let chosen: Vec<&Tubed> = chosen.iter().collect();
-    Ok(build(
-        scenario,
-        &chosen,
-        selection.proof,
-        tally,
-        options,
-        started,
-    ))
 }

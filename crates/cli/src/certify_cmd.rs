@@ -48,7 +48,7 @@ pub struct CertifyArgs {
     /// certificates/<scenario>.shard-I-of-N.partial.json); `playsafe merge` combines the N
     /// partials and redoes the cover proof.
     #[arg(long, value_name = "I/N", conflicts_with = "until_covered")]
-    shard: Option<playsafe_certify::survey::Shard>,
+    shard: Option<playsafe_certify::Shard>,
 }
 
 /// The certification options of `--alpha`.

@@ -57,7 +57,7 @@ fn config(
             "--countdown {countdown}: must be ≥ 0"
         )));
     }
-    if let Err(e) = playsafe_certify::pipeline::domain(&scenario) {
+    if let Err(e) = playsafe_certify::domain(&scenario) {
         return Err(Failure::Input(anyhow!(
             "{}: not playable: {e}",
             scenario.name

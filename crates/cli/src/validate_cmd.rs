@@ -90,7 +90,7 @@ pub fn precheck(
 pub fn load(path: &Path, datasets: &Path) -> Result<(Certificate, Scenario), Failure> {
     let cert = read_certificate(path).map_err(|e| Failure::Input(anyhow!(e)))?;
     let s = Scenario::resolve(&cert.scenario.name, datasets)?;
-    if playsafe_certify::pipeline::cert_scenario(&s) != cert.scenario {
+    if playsafe_certify::cert_scenario(&s) != cert.scenario {
         return Err(Failure::Input(anyhow!(
             "{}: its scenario differs from {}/{}/scenario.toml (edited since certification?)",
             path.display(),

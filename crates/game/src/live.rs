@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use playsafe_certify::format::CertSource;
-use playsafe_certify::pipeline::{assemble, domain, Certifier, Rejected, Report, Tubed};
+use playsafe_certify::{assemble, domain, Certifier, Rejected, Report, Tubed};
 use playsafe_certify::{write_certificate, CertifyOptions};
 use playsafe_dataset::Episode;
 use playsafe_plants::Scenario;
@@ -75,8 +75,8 @@ impl Live {
                 let started = Instant::now();
                 match assemble(
                     &self.scenario,
-                    self.tubed.clone(),
-                    self.rejected.clone(),
+                    &self.tubed,
+                    &self.rejected,
                     self.episodes,
                     &self.options,
                     started,

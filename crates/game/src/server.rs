@@ -14,11 +14,10 @@ use axum::extract::State;
 use axum::response::{Html, IntoResponse};
 use axum::routing::get;
 use axum::Router;
-use playsafe_certify::format::CertSource;
+use playsafe_certify::format::{sha256_hex, CertSource};
 use playsafe_dataset::{DatasetWriter, Episode, FileMeta, SourceKind};
 use playsafe_plants::Scenario;
 use rand::{Rng, SeedableRng};
-use sha2_free::sha256_hex;
 use tokio::sync::broadcast;
 use tokio::time::Instant;
 
@@ -345,7 +344,7 @@ async fn connection(mut socket: WebSocket, game: Arc<Game>) {
         player.assist || s.plant.seam().game_command() == playsafe_plants::GameCommand::Velocity;
     let welcome = ServerMsg::Welcome {
         player: player.id,
-        scenario: serde_json::to_value(playsafe_certify::pipeline::cert_scenario(s))
+        scenario: serde_json::to_value(playsafe_certify::cert_scenario(s))
             .unwrap_or_default(),
         h: s.h,
         rate_hz: game.config.speed / s.h,
@@ -529,15 +528,4 @@ fn rewrite(file: &Path, ds: &playsafe_dataset::Dataset) -> Result<(), String> {
 /// Where `playsafe play` records for scenario `s` under the datasets folder.
 pub fn default_dataset_dir(datasets: &Path, s: &Scenario) -> PathBuf {
     datasets.join(&s.name)
-}
-
-mod sha2_free {
-    //! SHA-256 of a dataset file for its certificate source.
-    pub fn sha256_hex(bytes: &[u8]) -> String {
-        use sha2::{Digest, Sha256};
-        Sha256::digest(bytes)
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect()
-    }
 }

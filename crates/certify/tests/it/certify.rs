@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
-use playsafe_certify::pipeline::domain;
+use playsafe_certify::domain;
 use playsafe_certify::validate::offset_map;
 use playsafe_certify::{
     certify, read_certificate, write_certificate, Certificate, CertifyOptions, Controller,
@@ -70,7 +70,7 @@ fn recheck(s: &Scenario, cert: &Certificate) {
         );
         // The stated ellipse is ΠᵀPΠ / r0², a relative ELLIPSE_INFLATION inside.
         let m = pi.transpose() * &p * &pi / (t.r0 * t.r0)
-            * (1.0 + playsafe_certify::pipeline::ELLIPSE_INFLATION);
+            * (1.0 + playsafe_certify::ELLIPSE_INFLATION);
         for i in 0..2 {
             for j in 0..2 {
                 assert!((m[(i, j)] - t.ellipse.m[i][j]).abs() <= 1e-15 * m[(i, j)].abs().max(1.0));
@@ -386,7 +386,7 @@ fn a_half_plane_scenario_binds_through_the_synthesis_embedding() {
     let cert_text =
         std::fs::read_to_string(repo_path("certificates/rigid-object-maze.cert.json")).unwrap();
     let mut cert: serde_json::Value = serde_json::from_str(&cert_text).unwrap();
-    cert["scenario"] = serde_json::to_value(playsafe_certify::pipeline::cert_scenario(&s)).unwrap();
+    cert["scenario"] = serde_json::to_value(playsafe_certify::cert_scenario(&s)).unwrap();
     let opts = playsafe_check::CheckOptions {
         data_root: None,
         scenario: playsafe_check::ScenarioSource::File(file.clone()),

@@ -7,8 +7,8 @@ use crate::common::{playsafe, playsafe_in, repo};
 use std::path::PathBuf;
 use std::time::Instant;
 
-use playsafe_certify::shard::{merge, read_partial, write_partial, PartialCertificate};
-use playsafe_certify::survey::{finalize, survey, Shard};
+use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
+use playsafe_certify::{finalize, survey, Shard};
 use playsafe_certify::{certify, CertifyOptions};
 use playsafe_plants::Scenario;
 

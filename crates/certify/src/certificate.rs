@@ -1,0 +1,224 @@
+//! Building the certificate (DESIGN.md §4, format `playsafe-cert/1`) from the chosen tubes
+//! and their cover proof, and reading and writing certificate files.
+
+use std::path::Path;
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use playsafe_coverage::{CoverProof, Ellipse, Verdict};
+use playsafe_plants::{InitDomain, Scenario};
+
+use crate::error::CertificateError;
+use crate::format::{
+    CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertTrajectory, Certificate,
+    Generator, CERT_FORMAT,
+};
+use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
+
+/// The result of [`certify`].
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The certificate (its coverage may be incomplete).
+    pub certificate: Certificate,
+    /// The cover proof behind it.
+    pub proof: CoverProof,
+    /// Episodes offered.
+    pub offered: usize,
+    /// Episodes that passed validation and got a tube.
+    pub valid: usize,
+    /// Episodes rejected, with their first reason.
+    pub rejected: Vec<Rejected>,
+    /// The largest `√τ` (radius of the disk of offsets one tube covers) over all tubes.
+    pub best_radius: f64,
+    /// Wall time in seconds.
+    pub seconds: f64,
+    /// The suggested next initial offset when coverage is incomplete.
+    pub suggestion: Option<[f64; 2]>,
+}
+
+/// The counts of a certification run that the certificate and report carry.
+pub(crate) struct Tally {
+    /// Valid episodes (candidates of the cover).
+    pub candidates: usize,
+    /// Episodes offered.
+    pub offered: usize,
+    /// The largest covered radius `√τ r_0`.
+    pub best_radius: f64,
+    /// The episodes without a tube.
+    pub rejected: Vec<Rejected>,
+}
+
+/// The certificate and report from the chosen tubes (in pick order) and their cover proof.
+pub(crate) fn build(
+    scenario: &Scenario,
+    chosen: &[&Tubed],
+    proof: CoverProof,
+    tally: Tally,
+    options: &CertifyOptions,
+    started: Instant,
+) -> Report {
+    let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
+    let suggestion = domain(scenario)
+        .ok()
+        .and_then(|d| playsafe_coverage::suggest_next(&d, &chosen_ellipses, &proof));
+    let certificate = Certificate {
+        format: CERT_FORMAT.into(),
+        generator: Generator {
+            program: "playsafe".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            options: match options.alpha.fixed {
+                Some(a) => format!("alpha fixed at {a}"),
+                None => "alpha searched".into(),
+            },
+        },
+        scenario: cert_scenario(scenario),
+        trajectories: chosen
+            .iter()
+            .enumerate()
+            .map(|(id, t)| cert_trajectory(id, t))
+            .collect(),
+        candidates_considered: tally.candidates,
+        coverage: cert_coverage(&proof),
+    };
+    Report {
+        certificate,
+        proof,
+        offered: tally.offered,
+        valid: tally.candidates,
+        rejected: tally.rejected,
+        best_radius: tally.best_radius,
+        seconds: started.elapsed().as_secs_f64(),
+        suggestion,
+    }
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    m.row_iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+fn json<T: serde::Serialize>(v: &T) -> serde_json::Value {
+    serde_json::to_value(v).unwrap_or(serde_json::Value::Null)
+}
+
+/// The scenario part of a certificate.
+pub fn cert_scenario(s: &Scenario) -> CertScenario {
+    let domain = match &s.init.domain {
+        InitDomain::Box { lower, upper } => {
+            serde_json::json!({"shape": "box", "lower": lower, "upper": upper})
+        }
+        InitDomain::Disk { center, radius } => {
+            serde_json::json!({"shape": "disk", "center": center, "radius": radius})
+        }
+    };
+    let input = match &s.input {
+        playsafe_plants::InputBound::Norm { max } => {
+            serde_json::json!({"kind": "norm", "max": max})
+        }
+        playsafe_plants::InputBound::Box { lower, upper } => {
+            serde_json::json!({"kind": "box", "lower": lower, "upper": upper})
+        }
+    };
+    CertScenario {
+        name: s.name.clone(),
+        plant: json(&s.plant),
+        h: s.h,
+        t_max: s.t_max,
+        init: CertInit {
+            vary: s.init.vary.clone(),
+            domain,
+            base_state: s.init.base_state.as_slice().to_vec(),
+            extension: s.init.extension.as_slice().to_vec(),
+        },
+        goal: json(&s.goal),
+        unsafe_sets: s.unsafe_sets.iter().map(json).collect(),
+        input,
+    }
+}
+
+fn cert_trajectory(id: usize, t: &Tubed) -> CertTrajectory {
+    let k_g = t.goal_step;
+    let nominal = &t.candidate.nominal;
+    CertTrajectory {
+        id,
+        source: t.candidate.source.clone(),
+        init_offset: t.candidate.d.clone(),
+        q: nominal.q[..=k_g]
+            .iter()
+            .map(|q| q.as_slice().to_vec())
+            .collect(),
+        omega: nominal.omega[..k_g]
+            .iter()
+            .map(|w| w.as_slice().to_vec())
+            .collect(),
+        goal_step: k_g,
+        k: rows(&t.tube.k),
+        p: rows(&t.tube.p),
+        alpha: t.tube.alpha,
+        r0: t.r0,
+        sigma_y: t.tube.sigma_y,
+        sigma_u: t.tube.sigma_u,
+        sigma_q: t.sigma_q.clone(),
+        ellipse: CertEllipse {
+            center: t.ellipse.center.to_vec(),
+            m: t.ellipse.m.iter().map(|r| r.to_vec()).collect(),
+        },
+    }
+}
+
+fn cert_coverage(proof: &CoverProof) -> CertCoverage {
+    CertCoverage {
+        covered_fraction: proof.covered_fraction,
+        complete: proof.complete,
+        cells: proof
+            .cells
+            .iter()
+            .map(|(cell, verdict)| {
+                let (v, trajectory) = match verdict {
+                    Verdict::Covered(i) => ("covered", Some(*i)),
+                    Verdict::Outside => ("outside", None),
+                    Verdict::Unproved => ("unproved", None),
+                };
+                CertCell {
+                    lower: cell.lower,
+                    upper: cell.upper,
+                    verdict: v.into(),
+                    trajectory,
+                }
+            })
+            .collect(),
+    }
+}
+
+/// Writes a certificate as pretty JSON (floats in shortest round-trip form).
+pub fn write_certificate(cert: &Certificate, path: &Path) -> std::io::Result<()> {
+    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let text = serde_json::to_string_pretty(cert).map_err(std::io::Error::other)?;
+    // Write to a temporary file and rename, so a crash never leaves half a certificate.
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text + "\n")?;
+    std::fs::rename(&tmp, path)
+}
+
+/// Reads a certificate written by [`write_certificate`] (the synthesis' own reader; the
+/// independent checker parses certificates itself).
+pub fn read_certificate(path: &Path) -> Result<Certificate, CertificateError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CertificateError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let cert: Certificate =
+        serde_json::from_str(&text).map_err(|source| CertificateError::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    if cert.format != CERT_FORMAT {
+        return Err(CertificateError::Format {
+            path: path.to_path_buf(),
+            found: cert.format,
+            expected: CERT_FORMAT,
+        });
+    }
+    Ok(cert)
+}

@@ -1,0 +1,175 @@
+//! Tubing (DESIGN.md §2, §2.1): one episode → a validated nominal with its tube (the SDP with
+//! the α search), its claimed initial radius and its covered ellipse of Init offsets; or the
+//! first reason it cannot be certified. The bottom of certify's DAG: the survey, the
+//! in-memory cover of the game and the pipeline are built on [`Certifier`].
+
+use nalgebra::DMatrix;
+use playsafe_coverage::{CoverSettings, Domain, Ellipse};
+use playsafe_flat::{LinearCore, Zoh};
+use playsafe_lmi::{best_tube, AlphaSearch, Tube};
+use playsafe_plants::{InitDomain, InputRule, Scenario};
+
+use crate::error::CertifyError;
+use crate::format::CertSource;
+use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
+use crate::validate::{offset_map, validate, Candidate};
+
+/// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate
+/// claims a relative `10⁻⁶` less, a margin for exact re-checking.
+pub const R0: f64 = 1.0 - 1e-6;
+
+/// Options of a certification run.
+#[derive(Clone, Debug, Default)]
+pub struct CertifyOptions {
+    /// The α search (`fixed: Some(0.0)` reproduces the paper's non-increasing tubes).
+    pub alpha: AlphaSearch,
+    /// The cover proof's settings.
+    pub cover: CoverSettings,
+}
+
+/// A nominal that was offered but not used, with the reason.
+#[derive(Clone, Debug)]
+pub struct Rejected {
+    /// `file#episode`.
+    pub episode: String,
+    /// The first reason.
+    pub reason: String,
+}
+
+/// The certification domain `D` of a scenario's Init.
+pub fn domain(scenario: &Scenario) -> Result<Domain, CertifyError> {
+    if scenario.init.dim() != 2 {
+        return Err(CertifyError::InitDimension {
+            dim: scenario.init.dim(),
+        });
+    }
+    Ok(match &scenario.init.domain {
+        InitDomain::Box { lower, upper } => Domain::Box {
+            lower: [lower[0], lower[1]],
+            upper: [upper[0], upper[1]],
+        },
+        InitDomain::Disk { center, radius } => Domain::Disk {
+            center: [center[0], center[1]],
+            radius: *radius,
+        },
+    })
+}
+
+/// One validated nominal with its tube.
+#[derive(Clone, Debug)]
+pub struct Tubed {
+    /// The nominal.
+    pub candidate: Candidate,
+    /// Its tube.
+    pub tube: Tube,
+    /// The goal step for the tube's α.
+    pub goal_step: usize,
+    /// The initial radius `r_0` claimed: [`R0`], or less where the quadrotor's input band
+    /// binds over the tube ([`crate::quadrotor::largest_r0`]).
+    pub r0: f64,
+    /// Per-coordinate gains `σ_q` (quadrotor only, else empty).
+    pub sigma_q: Vec<f64>,
+    /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}`.
+    pub ellipse: Ellipse,
+}
+
+/// Validates one episode and synthesises its tube (DESIGN.md §2, §2.1): what [`tubes`] does for
+/// every episode, and what the game does live for each finished one.
+pub struct Certifier<'a> {
+    /// The scenario.
+    pub scenario: &'a Scenario,
+    /// Its linear core.
+    pub core: LinearCore,
+    /// The ZOH flow of one step `h`.
+    pub zoh: Zoh,
+    /// The offset map `Π`.
+    pub pi: DMatrix<f64>,
+    /// The α search and cover settings.
+    pub options: &'a CertifyOptions,
+}
+
+impl<'a> Certifier<'a> {
+    /// The certifier of `scenario`; an error if its Init offsets do not map linearly to the core.
+    pub fn new(scenario: &'a Scenario, options: &'a CertifyOptions) -> Result<Self, CertifyError> {
+        let core = LinearCore::for_plant(&scenario.plant);
+        let zoh = Zoh::new(&core, scenario.h);
+        let pi = offset_map(scenario).map_err(CertifyError::OffsetMap)?;
+        Ok(Self {
+            scenario,
+            core,
+            zoh,
+            pi,
+            options,
+        })
+    }
+
+    /// The tube of one episode, or the first reason it has none.
+    pub fn tube(
+        &self,
+        episode: &playsafe_dataset::Episode,
+        source: CertSource,
+    ) -> Result<Tubed, Rejected> {
+        let (scenario, core, zoh, pi, options) =
+            (self.scenario, &self.core, &self.zoh, &self.pi, self.options);
+        let label = format!("{}#{}", source.file, source.episode);
+        let reject = |reason: String| Rejected {
+            episode: label.clone(),
+            reason,
+        };
+        let cand = validate(scenario, core, zoh, episode, source).map_err(reject)?;
+        let (tube, _) = best_tube(
+            &core.a,
+            &core.b,
+            &core.cy,
+            pi,
+            |a| cand.budgets(a).map(|b| (b.0, b.1)),
+            &options.alpha,
+        )
+        .map_err(|err| reject(format!("no tube: {err}")))?;
+        let goal_step = cand
+            .budgets(tube.alpha)
+            .map(|b| b.2)
+            .ok_or_else(|| reject("no goal step supports the tube".into()))?;
+        let rule = scenario
+            .plant
+            .seam()
+            .input_rule(&scenario.input)
+            .map_err(reject)?;
+        let (r0, sigma_q) = match &rule {
+            InputRule::FlatBand { quad, .. } => {
+                let band = InputBand::of(&scenario.input).map_err(reject)?;
+                let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
+                let bounds = TubeBounds {
+                    alpha: tube.alpha,
+                    sigma_q: &sigma_q,
+                    sigma_u: tube.sigma_u,
+                    goal_step,
+                };
+                let r0 = largest_r0(quad, &band, core, &cand.nominal, &bounds, R0)
+                    .map_err(|e| reject(format!("input band over the tube: {e}")))?;
+                (r0, sigma_q)
+            }
+            _ => (R0, Vec::new()),
+        };
+        // The stated ellipse must lie inside the proved one, exactly (DESIGN.md §4.1: the
+        // checker requires `S ⪯ m ⪯ (1 + 1e-9) S`, `S = ΠᵀPΠ / r_0²`): the f64 quotient is
+        // within a few ulps of `S`, so a relative 1e-12 more is on the safe side.
+        let m = pi.transpose() * &tube.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
+        let ellipse = Ellipse {
+            center: [cand.d[0], cand.d[1]],
+            m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
+        };
+        Ok(Tubed {
+            candidate: cand,
+            tube,
+            goal_step,
+            r0,
+            sigma_q,
+            ellipse,
+        })
+    }
+}
+
+/// Relative inflation of the stated ellipse matrix `m` over the f64 `ΠᵀPΠ / r_0²`, so that the
+/// stated covered set lies exactly inside the proved one despite rounding.
+pub const ELLIPSE_INFLATION: f64 = 1e-12;
