@@ -5,13 +5,17 @@ use playsafe_plants::Region;
 use plotters::prelude::*;
 
 use super::{
-    legend_label, series_colour, text, tick_formatter, title, DrawResult, GOAL, INK, MAX_LEGEND,
-    NEUTRAL,
+    chart, legend_label, series_colour, text, title, DrawResult, Frame, Ticks, GOAL, INK,
+    MAX_LEGEND, NEUTRAL,
 };
 use crate::geom::{TrajView, TITLE};
 
 /// Size of the two charts (pixels).
 const SIZE: (u32, u32) = (780, 420);
+/// Margin right of the plot area (pixels; the legends are inside the plot).
+const MARGIN_RIGHT: u32 = 24;
+/// Tick label area left of the plot (pixels).
+const Y_LABELS: u32 = 62;
 
 /// Draws figure 3: `r_k σ_y` against `t = k h` up to each trajectory's goal step, with the
 /// Goal disk's radius for reference.
@@ -40,26 +44,19 @@ pub fn tube_radii(trajs: &[TrajView], goal: &Region) -> DrawResult<String> {
         root.fill(&WHITE)?;
         let (top, body) = root.split_vertically(TITLE);
         title(&top, "Output-tube radius r_k·σ_y over time")?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(14)
-            .margin_right(24)
-            .x_label_area_size(44)
-            .y_label_area_size(62)
-            .build_cartesian_2d(0.0..x1, 0.0..y1)?;
-        let (fx, fy) = (tick_formatter(x1), tick_formatter(y1));
-        chart
-            .configure_mesh()
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .max_light_lines(1)
-            .light_line_style(RGBColor(244, 245, 247))
-            .bold_line_style(RGBColor(226, 229, 234))
-            .axis_style(RGBColor(150, 155, 165))
-            .label_style(text(13, INK))
-            .axis_desc_style(text(14, INK))
-            .x_desc("t = k·h (s)")
-            .y_desc("radius (m)")
-            .draw()?;
+        let mut chart = chart(
+            &body,
+            &Frame {
+                x: 0.0..x1,
+                y: 0.0..y1,
+                margin_right: MARGIN_RIGHT,
+                y_labels: Y_LABELS,
+                x_ticks: Ticks::Auto,
+                y_ticks: Ticks::Auto,
+                x_desc: "t = k·h (s)",
+                y_desc: "radius (m)",
+            },
+        )?;
         if let Some(r) = goal_radius {
             chart
                 .draw_series(DashedLineSeries::new(
@@ -132,33 +129,33 @@ pub fn coverage_curves(sources: &[SourceStats]) -> DrawResult<String> {
             &top,
             "Coverage curves: covered fraction of Init by trajectories used",
         )?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(14)
-            .margin_right(24)
-            .x_label_area_size(44)
-            .y_label_area_size(62)
-            .build_cartesian_2d(0.5..x1, 0.0..1.06)?;
-        chart
-            .configure_mesh()
-            .max_light_lines(1)
-            .light_line_style(RGBColor(244, 245, 247))
-            .bold_line_style(RGBColor(226, 229, 234))
-            .axis_style(RGBColor(150, 155, 165))
-            .label_style(text(13, INK))
-            .axis_desc_style(text(14, INK))
-            .x_labels(n_max.min(12) + 1)
-            .x_label_formatter(&|x| {
-                if (x - x.round()).abs() < 1e-9 && *x >= 1.0 {
-                    format!("{}", x.round() as i64)
-                } else {
-                    String::new()
-                }
-            })
-            .y_labels(7)
-            .y_label_formatter(&|y| format!("{:.0} %", y * 100.0))
-            .x_desc("trajectories used (greedy order, best first)")
-            .y_desc("covered fraction of Init")
-            .draw()?;
+        let whole = |x: &f64| {
+            if (x - x.round()).abs() < 1e-9 && *x >= 1.0 {
+                format!("{}", x.round() as i64)
+            } else {
+                String::new()
+            }
+        };
+        let percent = |y: &f64| format!("{:.0} %", y * 100.0);
+        let mut chart = chart(
+            &body,
+            &Frame {
+                x: 0.5..x1,
+                y: 0.0..1.06,
+                margin_right: MARGIN_RIGHT,
+                y_labels: Y_LABELS,
+                x_ticks: Ticks::Fixed {
+                    count: n_max.min(12) + 1,
+                    format: &whole,
+                },
+                y_ticks: Ticks::Fixed {
+                    count: 7,
+                    format: &percent,
+                },
+                x_desc: "trajectories used (greedy order, best first)",
+                y_desc: "covered fraction of Init",
+            },
+        )?;
         chart.draw_series(DashedLineSeries::new(
             [(0.5, 1.0), (x1, 1.0)],
             6,

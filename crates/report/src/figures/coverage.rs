@@ -9,12 +9,11 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::{
-    legend_label, series_colour, side_legend, text, tick_formatter, title, DrawResult, Mark, INK,
-    NEUTRAL, UNSAFE,
+    chart, legend_label, series_colour, side_legend, text, title, DrawResult, Frame, Mark, Ticks,
+    INK, NEUTRAL, UNSAFE,
 };
 use crate::geom::{
-    circle, clip_closed, clip_segment, plane_layout, Pt, Rect, TrajView, MARGIN, TITLE, X_LABELS,
-    Y_LABELS,
+    circle, clip_closed, clip_segment, plane_layout, Pt, Rect, TrajView, MARGIN, TITLE, Y_LABELS,
 };
 
 /// Width of the legend band right of the plot (pixels).
@@ -104,26 +103,20 @@ pub fn coverage_map(
         root.fill(&WHITE)?;
         let (top, body) = root.split_vertically(TITLE);
         title(&top, "Init coverage: the cover proof's cells")?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(MARGIN)
-            .margin_right(MARGIN + LEGEND)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS)
-            .build_cartesian_2d(v.x0..v.x1, v.y0..v.y1)?;
-        let (fx, fy) = (tick_formatter(v.x1 - v.x0), tick_formatter(v.y1 - v.y0));
-        chart
-            .configure_mesh()
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .max_light_lines(1)
-            .light_line_style(RGBColor(244, 245, 247))
-            .bold_line_style(RGBColor(226, 229, 234))
-            .axis_style(RGBColor(150, 155, 165))
-            .label_style(text(13, INK))
-            .axis_desc_style(text(14, INK))
-            .x_desc(axis(0))
-            .y_desc(axis(1))
-            .draw()?;
+        let (x_desc, y_desc) = (axis(0), axis(1));
+        let mut chart = chart(
+            &body,
+            &Frame {
+                x: v.x0..v.x1,
+                y: v.y0..v.y1,
+                margin_right: MARGIN + LEGEND,
+                y_labels: Y_LABELS,
+                x_ticks: Ticks::Auto,
+                y_ticks: Ticks::Auto,
+                x_desc: &x_desc,
+                y_desc: &y_desc,
+            },
+        )?;
 
         let corners = |r: &Rect| [(r.x0, r.y0), (r.x1, r.y1)];
         let edge = RGBColor(255, 255, 255).mix(0.7).stroke_width(1);

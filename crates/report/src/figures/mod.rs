@@ -13,6 +13,7 @@ pub use charts::{coverage_curves, tube_radii};
 pub use coverage::coverage_map;
 pub use scene::scene;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -58,6 +59,83 @@ where
     area.draw_text(s, &style, (16, 17))
         .map_err(|e| e.to_string())?;
     Ok(())
+}
+
+/// A chart's plot area in data coordinates `f64 × f64`.
+pub type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// How the ticks of one axis of a [`Frame`] are labelled.
+#[derive(Clone, Copy)]
+pub enum Ticks<'f> {
+    /// plotters' own tick count, written by [`tick_formatter`] for the axis' range.
+    Auto,
+    /// `count` ticks, written by `format`.
+    Fixed {
+        /// The number of ticks plotters aims at.
+        count: usize,
+        /// The tick label of a value.
+        format: &'f dyn Fn(&f64) -> String,
+    },
+}
+
+/// What differs between the frames [`chart`] draws.
+pub struct Frame<'f> {
+    /// The data range of the x axis.
+    pub x: std::ops::Range<f64>,
+    /// The data range of the y axis.
+    pub y: std::ops::Range<f64>,
+    /// Pixels right of the plot area: the outer margin, plus any legend band beside the plot.
+    pub margin_right: u32,
+    /// Width of the tick label area left of the plot (pixels).
+    pub y_labels: u32,
+    /// The x axis' ticks.
+    pub x_ticks: Ticks<'f>,
+    /// The y axis' ticks.
+    pub y_ticks: Ticks<'f>,
+    /// The x axis' title.
+    pub x_desc: &'f str,
+    /// The y axis' title.
+    pub y_desc: &'f str,
+}
+
+/// The frame every figure is drawn in: the chart of `frame` on `body` (outer margin
+/// [`MARGIN`](crate::geom::MARGIN), `frame.margin_right` on the right, a bottom tick label area
+/// of [`X_LABELS`](crate::geom::X_LABELS)) with its grid (one light line between bold ones),
+/// axes, tick labels and axis titles drawn; the figure's content goes on the returned chart.
+pub fn chart<'a, DB: DrawingBackend>(
+    body: &'a DrawingArea<DB, plotters::coord::Shift>,
+    frame: &Frame<'_>,
+) -> DrawResult<Chart<'a, DB>>
+where
+    DB::ErrorType: 'static,
+{
+    let mut chart = ChartBuilder::on(body)
+        .margin(crate::geom::MARGIN)
+        .margin_right(frame.margin_right)
+        .x_label_area_size(crate::geom::X_LABELS)
+        .y_label_area_size(frame.y_labels)
+        .build_cartesian_2d(frame.x.clone(), frame.y.clone())?;
+    let fx = tick_formatter(frame.x.end - frame.x.start);
+    let fy = tick_formatter(frame.y.end - frame.y.start);
+    let mut mesh = chart.configure_mesh();
+    mesh.max_light_lines(1)
+        .light_line_style(RGBColor(244, 245, 247))
+        .bold_line_style(RGBColor(226, 229, 234))
+        .axis_style(RGBColor(150, 155, 165))
+        .label_style(text(13, INK))
+        .axis_desc_style(text(14, INK))
+        .x_desc(frame.x_desc)
+        .y_desc(frame.y_desc);
+    match frame.x_ticks {
+        Ticks::Auto => mesh.x_label_formatter(&fx),
+        Ticks::Fixed { count, format } => mesh.x_labels(count).x_label_formatter(format),
+    };
+    match frame.y_ticks {
+        Ticks::Auto => mesh.y_label_formatter(&fy),
+        Ticks::Fixed { count, format } => mesh.y_labels(count).y_label_formatter(format),
+    };
+    mesh.draw()?;
+    Ok(chart)
 }
 
 /// A legend swatch.

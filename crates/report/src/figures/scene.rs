@@ -5,12 +5,10 @@ use playsafe_plants::{Region, Scenario};
 use plotters::prelude::*;
 
 use super::{
-    group, legend_label, marker, series_colour, side_legend, text, tick_formatter, title,
-    DrawResult, Mark, GOAL, INK, NEUTRAL, UNSAFE,
+    chart, group, legend_label, marker, series_colour, side_legend, text, title, DrawResult, Frame,
+    Mark, Ticks, GOAL, INK, NEUTRAL, UNSAFE,
 };
-use crate::geom::{
-    plane_layout, region_polygon, Pt, Rect, TrajView, MARGIN, TITLE, X_LABELS, Y_LABELS,
-};
+use crate::geom::{plane_layout, region_polygon, Pt, Rect, TrajView, MARGIN, TITLE, Y_LABELS};
 
 /// Width of the legend band right of the plot (pixels).
 pub const LEGEND: u32 = 170;
@@ -73,26 +71,19 @@ pub fn scene(scenario: &Scenario, trajs: &[TrajView]) -> DrawResult<String> {
         root.fill(&WHITE)?;
         let (top, body) = root.split_vertically(TITLE);
         title(&top, "Output plane: sets, nominal paths and output tubes")?;
-        let mut chart = ChartBuilder::on(&body)
-            .margin(MARGIN)
-            .margin_right(MARGIN + LEGEND)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS)
-            .build_cartesian_2d(v.x0..v.x1, v.y0..v.y1)?;
-        let (fx, fy) = (tick_formatter(v.x1 - v.x0), tick_formatter(v.y1 - v.y0));
-        chart
-            .configure_mesh()
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .max_light_lines(1)
-            .light_line_style(RGBColor(244, 245, 247))
-            .bold_line_style(RGBColor(226, 229, 234))
-            .axis_style(RGBColor(150, 155, 165))
-            .label_style(text(13, INK))
-            .axis_desc_style(text(14, INK))
-            .x_desc("X (m)")
-            .y_desc("Y (m)")
-            .draw()?;
+        let mut chart = chart(
+            &body,
+            &Frame {
+                x: v.x0..v.x1,
+                y: v.y0..v.y1,
+                margin_right: MARGIN + LEGEND,
+                y_labels: Y_LABELS,
+                x_ticks: Ticks::Auto,
+                y_ticks: Ticks::Auto,
+                x_desc: "X (m)",
+                y_desc: "Y (m)",
+            },
+        )?;
 
         let mut legend: Vec<(Mark, String)> = Vec::new();
         let unsafe_fill = UNSAFE.mix(0.72);
