@@ -15,7 +15,7 @@ use crate::format::{
 };
 use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
 
-/// The result of [`certify`].
+/// The result of [`crate::certify`].
 #[derive(Clone, Debug)]
 pub struct Report {
     /// The certificate (its coverage may be incomplete).

@@ -23,7 +23,7 @@
 //!   memory, as the live game keeps them);
 //! * `shard`: [`PartialCertificate`]s of deterministic slices and their [`merge`];
 //! * `error`: [`CertifyError`], [`PartialError`], [`CertificateError`];
-//! * [`format`]: the certificate format `playsafe-cert/1`;
+//! * [`format`](mod@format): the certificate format `playsafe-cert/1`;
 //! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the

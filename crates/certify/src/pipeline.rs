@@ -63,7 +63,7 @@ pub fn assemble(
 }
 
 /// The cover of Init by the surveyed ellipses and the certificate (DESIGN.md §2.2, §4): the
-/// greedy set cover over the summaries in [`Order`], then the chosen tubes re-derived from the
+/// greedy set cover over the summaries in [`crate::Order`], then the chosen tubes re-derived from the
 /// datasets. `survey` must cover all episodes (merge the shards of a partial run first).
 pub fn finalize(
     scenario: &Scenario,

@@ -73,7 +73,7 @@ pub struct Tubed {
     pub ellipse: Ellipse,
 }
 
-/// Validates one episode and synthesises its tube (DESIGN.md §2, §2.1): what [`tubes`] does for
+/// Validates one episode and synthesises its tube (DESIGN.md §2, §2.1): what the survey does for
 /// every episode, and what the game does live for each finished one.
 pub struct Certifier<'a> {
     /// The scenario.

@@ -124,7 +124,7 @@ fn nearest_unsafe(scenario: &Scenario, a: Point, b: Point) -> (f64, usize) {
 }
 
 /// Validates one episode as a nominal of `scenario`; the error is the first reason it
-/// cannot be certified, e.g. "enters unsafe[2] during step 171 (t = 3.42 s)". Besides the
+/// cannot be certified, e.g. "enters `unsafe[2]` during step 171 (t = 3.42 s)". Besides the
 /// nominal `(q, ω)` itself, the recorded `x`, `y`, `u` must agree with it
 /// ([`crate::consistency`]), e.g. "step 17: recorded y = [5.0, 0.1] ≠ C q = [0.02, 0.1] (y must
 /// be the output of q)".

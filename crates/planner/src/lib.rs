@@ -176,12 +176,7 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
     if !run.ends_in_goal(scenario) {
         return Err(PlanError::Invalid("does not end in Goal".into()));
     }
-    let tracking_error = run
-        .samples
-        .iter()
-        .zip(&nominal.q)
-        .map(|(s, q)| (&s.q - q).amax())
-        .fold(0.0, f64::max);
+    let tracking_error = run.tracking_error(&nominal.q);
     Ok(Plan {
         d: d.to_vec(),
         nominal,

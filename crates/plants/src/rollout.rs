@@ -82,6 +82,17 @@ pub struct Rollout {
 }
 
 impl Rollout {
+    /// The tracking error of the run against a nominal's core states: the largest
+    /// `‖q_k − q*_k‖_∞` over the samples both have (the nonlinear plant through its exact
+    /// transform against the linear-core prediction, DESIGN.md §2).
+    pub fn tracking_error(&self, nominal_q: &[DVector<f64>]) -> f64 {
+        self.samples
+            .iter()
+            .zip(nominal_q)
+            .map(|(s, q)| (&s.q - q).amax())
+            .fold(0.0, f64::max)
+    }
+
     /// Whether the last sample's output lies in Goal.
     pub fn ends_in_goal(&self, scenario: &Scenario) -> bool {
         self.samples
