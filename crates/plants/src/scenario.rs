@@ -540,17 +540,29 @@ impl Scenario {
         })
     }
 
-    /// Names of the scenarios in a datasets folder (sub-folders with a `scenario.toml`).
+    /// Names of the scenarios in a datasets folder (sub-folders with a `scenario.toml`), sorted;
+    /// none if the folder cannot be read ([`Scenario::discover`] says why).
     pub fn list(datasets: &Path) -> Vec<String> {
-        let mut names: Vec<String> = std::fs::read_dir(datasets)
-            .into_iter()
-            .flatten()
+        Self::discover(datasets).unwrap_or_default()
+    }
+
+    /// The scenarios of a datasets folder: the names of its sub-folders that hold a
+    /// `scenario.toml` (DESIGN.md §3: `datasets/<scenario>/scenario.toml`), sorted by name, so
+    /// that every command that walks all scenarios (`playsafe demo`, `scenario list`) sees the
+    /// same ones in the same order. An unreadable folder is an error; a folder without
+    /// scenarios gives none.
+    pub fn discover(datasets: &Path) -> Result<Vec<String>, ScenarioError> {
+        let entries = std::fs::read_dir(datasets).map_err(|source| ScenarioError::Io {
+            file: datasets.display().to_string(),
+            source,
+        })?;
+        let mut names: Vec<String> = entries
             .flatten()
             .filter(|e| e.path().join("scenario.toml").is_file())
             .filter_map(|e| e.file_name().to_str().map(str::to_string))
             .collect();
         names.sort();
-        names
+        Ok(names)
     }
 
     /// Parses and validates scenario text; `origin` names it in error messages.
@@ -833,3 +845,6 @@ impl Scenario {
             .fold(f64::INFINITY, f64::min)
     }
 }
+
+#[cfg(test)]
+mod tests;
