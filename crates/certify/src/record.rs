@@ -1,7 +1,16 @@
 //! Turning a validated run ([`Rollout`]) into a dataset episode with honest provenance
-//! (DESIGN.md §6): shared by `playsafe plan`, `simulate`, `import` and the game.
+//! (DESIGN.md §6): shared by `playsafe plan`, `simulate`, `import` and the game; and writing
+//! such episodes as a new dataset file ([`create_dataset`], [`write_dataset`]), as `plan`,
+//! `simulate`, `import` and `until_covered` do.
 
-use playsafe_dataset::{Dims, Episode, EpisodeEnd, EpisodeStart, Outcome, Sample, SourceKind};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use playsafe_dataset::{
+    DatasetError, DatasetWriter, Dims, Episode, EpisodeEnd, EpisodeStart, FileMeta, Outcome,
+    Sample, SourceKind,
+};
 use playsafe_plants::rollout::{Ending, Rollout};
 use playsafe_plants::Scenario;
 
@@ -68,4 +77,56 @@ pub fn episode(scenario: &Scenario, run: &Rollout, id: u64, d: &[f64], who: Prov
             steps,
         },
     }
+}
+
+/// A dataset file could not be created or written.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The folder of the dataset file could not be created.
+    #[error("{}: cannot create folder: {error}", .folder.display())]
+    Folder {
+        /// The folder.
+        folder: PathBuf,
+        /// Why not.
+        error: std::io::Error,
+    },
+    /// The dataset writer failed (it names the file, episode and step).
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+}
+
+/// Creates a new dataset file of `scenario` at `path` (and its folder), with the file-level
+/// metadata of DESIGN.md §6 (program `playsafe`, this version); episodes are then written one
+/// by one.
+pub fn create_dataset(
+    path: &Path,
+    scenario: &Scenario,
+) -> Result<DatasetWriter<BufWriter<File>>, RecordError> {
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|error| RecordError::Folder {
+            folder: parent.to_path_buf(),
+            error,
+        })?;
+    }
+    let meta = FileMeta {
+        scenario_name: scenario.name.clone(),
+        scenario_toml: scenario.source_text.clone(),
+        program: "playsafe".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+    };
+    Ok(DatasetWriter::create(path, &meta)?)
+}
+
+/// Writes `episodes` of `scenario` as a new dataset file at `path` ([`create_dataset`]).
+pub fn write_dataset(
+    path: &Path,
+    scenario: &Scenario,
+    episodes: &[Episode],
+) -> Result<(), RecordError> {
+    let mut writer = create_dataset(path, scenario)?;
+    for e in episodes {
+        writer.write_episode(e)?;
+    }
+    writer.finish()?;
+    Ok(())
 }
