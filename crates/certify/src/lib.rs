@@ -40,6 +40,7 @@ pub mod consistency;
 pub mod controller;
 mod error;
 pub mod format;
+pub mod import;
 mod pipeline;
 pub mod quadrotor;
 pub mod record;
