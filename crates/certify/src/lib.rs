@@ -48,6 +48,7 @@ mod shard;
 mod split;
 mod survey;
 mod tube;
+pub mod until_covered;
 pub mod validate;
 
 pub use certificate::{cert_scenario, read_certificate, write_certificate, Report};
@@ -61,6 +62,7 @@ pub use shard::{
 pub use split::{Order, Shard};
 pub use survey::{survey, RejectedAt, Survey, SurveyedFile, TubeSummary};
 pub use tube::{domain, Certifier, CertifyOptions, Rejected, Tubed, ELLIPSE_INFLATION, R0};
+pub use until_covered::{until_covered, Suggestion, UntilCoveredError};
 
 #[cfg(test)]
 mod dag {
