@@ -6,15 +6,13 @@ use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::closed_loop::{summarize, RunOptions};
 use playsafe_certify::{
-    certify, write_certificate, CertifyOptions, Controller, ControllerError, Report,
+    certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError, Report,
+    Suggestion,
 };
-use playsafe_dataset::SourceKind;
 use playsafe_lmi::AlphaSearch;
-use playsafe_planner::{plan, PlanSettings, PLANNER_NAME};
 use playsafe_plants::Scenario;
 
 use crate::dataset_cmd::expand;
-use crate::record::{self, Provenance};
 use crate::Failure;
 
 /// Arguments of `playsafe certify`.
@@ -107,54 +105,6 @@ const DEMO_HEADER: &str =
 /// Closed-loop runs per scenario in `playsafe demo` (`playsafe validate` defaults to 10,000).
 pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
 
-fn plan_suggestions(
-    s: &Scenario,
-    report: &mut Report,
-    files: &mut Vec<PathBuf>,
-    opts: &CertifyOptions,
-    budget: usize,
-    out: &Path,
-) -> Result<usize, Failure> {
-    let mut episodes = Vec::new();
-    let mut planned = 0;
-    while !report.proof.complete && planned < budget {
-        let Some(d) = report.suggestion else { break };
-        planned += 1;
-        match plan(s, &d, &PlanSettings::default()) {
-            Ok(p) => {
-                let who = Provenance {
-                    source: SourceKind::Planner,
-                    name: PLANNER_NAME,
-                    settings: serde_json::json!({"planner": PLANNER_NAME, "settings": PlanSettings::default(), "suggested_by": "coverage"}),
-                };
-                episodes.push(record::episode(
-                    s,
-                    &p.rollout,
-                    episodes.len() as u64,
-                    &d,
-                    who,
-                ));
-                println!(
-                    "  planned from the suggested offset {d:?} ({} valid new trajectories)",
-                    episodes.len()
-                );
-            }
-            Err(e) => println!("  the suggested offset {d:?} is infeasible: {e}"),
-        }
-        if episodes.is_empty() {
-            continue;
-        }
-        record::write_dataset(out, s, &episodes)?;
-        let mut all = files.clone();
-        if !all.contains(&out.to_path_buf()) {
-            all.push(out.to_path_buf());
-        }
-        *report = certify(s, &all, opts).map_err(|e| Failure::Input(e.into()))?;
-        *files = all;
-    }
-    Ok(planned)
-}
-
 /// `playsafe certify`.
 pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
@@ -180,7 +130,26 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
                 .join("planner")
                 .join("suggested.mcap")
         });
-        let planned = plan_suggestions(&s, &mut report, &mut files, &opts, args.budget, &out)?;
+        let planned = until_covered(
+            &s,
+            &mut report,
+            &mut files,
+            &opts,
+            args.budget,
+            &out,
+            &mut |event| match event {
+                Suggestion::Planned {
+                    offset,
+                    trajectories,
+                } => println!(
+                    "  planned from the suggested offset {offset:?} ({trajectories} valid new trajectories)"
+                ),
+                Suggestion::Infeasible { offset, error } => {
+                    println!("  the suggested offset {offset:?} is infeasible: {error}")
+                }
+            },
+        )
+        .map_err(|e| Failure::Input(e.into()))?;
         println!("--until-covered planned {planned} new trajectory(ies)");
     }
     let out = args
@@ -220,21 +189,21 @@ pub fn finish(r: &Report) -> Result<(), Failure> {
     )))
 }
 
-/// The scenarios `playsafe demo` certifies.
-pub const DEMO_SCENARIOS: [&str; 5] = [
-    "point-mass",
-    "rigid-object",
-    "rigid-object-wide",
-    "rigid-object-maze",
-    "quadrotor-2d",
-];
-
-/// `playsafe demo`: certify every shipped scenario from its shipped datasets.
+/// `playsafe demo`: certify every scenario of the datasets folder (its sub-folders with a
+/// `scenario.toml`, by name) from its shipped datasets.
 pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failure> {
+    // The I/O error is in the message already (`{e:#}` would repeat it).
+    let names = Scenario::discover(datasets).map_err(|e| Failure::Input(anyhow!("{e}")))?;
+    if names.is_empty() {
+        return Err(Failure::Input(anyhow!(
+            "{}: no scenarios (no sub-folder holds a scenario.toml)",
+            datasets.display()
+        )));
+    }
     println!("{DEMO_HEADER}");
     let mut incomplete = Vec::new();
     let mut written = Vec::new();
-    for name in DEMO_SCENARIOS {
+    for name in &names {
         let s = Scenario::resolve(name, datasets)?;
         let files = expand(&default_files(&s, datasets))?;
         let report = certify(&s, &files, &CertifyOptions::default())

@@ -197,7 +197,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         runs.push((path, run, episode));
     }
     let episodes: Vec<_> = runs.iter().map(|(_, _, e)| e.clone()).collect();
-    crate::record::write_dataset(&args.out, &scenario, &episodes)?;
+    playsafe_certify::record::write_dataset(&args.out, &scenario, &episodes)?;
     let mut failures = Vec::new();
     for (path, run, e) in &runs {
         println!(

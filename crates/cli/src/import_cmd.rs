@@ -1,27 +1,25 @@
-//! `playsafe import`: a new nominal of the scenario's linear core fitted to sampled flat outputs
-//! (positions only: a motion-capture log, another planner's trajectory), recorded as a dataset
-//! episode with source kind `external` so that `playsafe certify` validates it like any other
-//! (DESIGN.md §2, §6; the fit is `playsafe_flat::spline`).
+//! `playsafe import`: reads sampled flat outputs (positions only: a motion-capture log, another
+//! planner's trajectory) and records the nominals that `playsafe_certify::import` fits to them
+//! as dataset episodes with source kind `external`, so that `playsafe certify` validates them
+//! like any other (DESIGN.md §2, §6).
 //!
 //! Input: a CSV file with a header `t,<output>,<output>` and one row per sample (times strictly
 //! increasing, not necessarily uniform), or an MCAP dataset whose episodes' `(t, y)` are used
-//! (one output episode per input episode). The first sample's position is the Init offset `d`;
-//! the nominal starts exactly at `q0 = T(x0(d), z0)` and is run on the nonlinear plant
-//! (`plants::rollout`) before it is recorded, exactly as `playsafe plan` records its plans.
+//! (one output episode per input episode); every error names the file and the row or sample.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
 use nalgebra::DVector;
-use playsafe_dataset::SourceKind;
-use playsafe_flat::spline::{self, ImportSettings, DEGREE, PENALTY_ORDER};
-use playsafe_flat::{LinearCore, SplineSettings, Tracking};
-use playsafe_plants::rollout::{rollout, Drive, Ending, StopAt};
-use playsafe_plants::sim::substeps;
-use playsafe_plants::{InitDomain, Scenario};
+use playsafe_certify::import::{import, output_names, ImportOptions, Track};
+use playsafe_certify::record;
+use playsafe_dataset::Episode;
+use playsafe_flat::spline::ImportSettings;
+use playsafe_flat::{SplineSettings, Tracking};
+use playsafe_plants::rollout::StopAt;
+use playsafe_plants::Scenario;
 
-use crate::record::{self, Provenance};
 use crate::Failure;
 
 /// The MCAP magic bytes at the start of every MCAP file.
@@ -74,18 +72,6 @@ enum StopArg {
     Goal,
 }
 
-/// One sampled output track: the times and outputs of a CSV file or of one MCAP episode.
-struct Track {
-    /// `FILE` or `FILE, episode E`, for messages.
-    label: String,
-    /// The MCAP episode id, if any.
-    input_episode: Option<u64>,
-    times: Vec<f64>,
-    outputs: Vec<DVector<f64>>,
-    /// Where each sample came from (`line 7` or `sample 3`), for messages.
-    whence: Vec<String>,
-}
-
 /// Runs `playsafe import`.
 pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     let scenario = Scenario::resolve(&args.scenario, datasets)?;
@@ -102,13 +88,6 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
             scenario.h
         )));
     }
-    let settings = ImportSettings {
-        spline: SplineSettings {
-            smoothing: args.smoothing,
-            knot_spacing: args.knot_spacing,
-        },
-        tracking: Tracking::default(),
-    };
     if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
         return Err(Failure::Input(anyhow!(
             "--smoothing {}: must be a finite number ≥ 0",
@@ -122,96 +101,36 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
         )));
     }
     let tracks = read_tracks(&args.flat_output, &scenario, args.episode)?;
-    let core = LinearCore::for_plant(&scenario.plant);
-    let transform = scenario.transform();
-    let stop = match args.stop_at {
-        StopArg::End => StopAt::InputsEnd,
-        StopArg::Goal => StopAt::FirstGoalSample,
+    let input_file = args.flat_output.display().to_string();
+    let opts = ImportOptions {
+        settings: ImportSettings {
+            spline: SplineSettings {
+                smoothing: args.smoothing,
+                knot_spacing: args.knot_spacing,
+            },
+            tracking: Tracking::default(),
+        },
+        stop: match args.stop_at {
+            StopArg::End => StopAt::InputsEnd,
+            StopArg::Goal => StopAt::FirstGoalSample,
+        },
+        max_step: args.rk4_step,
+        name: &args.name,
+        input_file: &input_file,
     };
-    let rk4_step = scenario.h / substeps(scenario.h, args.rk4_step) as f64;
 
     // Everything is computed before anything is written: bad input leaves no file.
-    let mut episodes = Vec::new();
-    let mut lines = Vec::new();
+    let imported = import(&scenario, &tracks, &opts).map_err(|e| Failure::Input(e.into()))?;
+    let episodes: Vec<Episode> = imported.iter().map(|i| i.episode.clone()).collect();
+    record::write_dataset(&args.out, &scenario, &episodes)?;
     let mut failures = Vec::new();
-    for track in &tracks {
-        let d = initial_offset(&scenario, track).map_err(Failure::Input)?;
-        let x0 = scenario.init.state(&d);
-        let q0 = transform
-            .core_state(&x0, &scenario.init.extension)
-            .map_err(|e| {
-                anyhow!(
-                    "{}: the initial state x0(d) = {:?}: {e}",
-                    track.label,
-                    x0.as_slice()
-                )
-            })?;
-        let imported = spline::import(
-            &core,
-            &track.times,
-            &track.outputs,
-            &q0,
-            scenario.h,
-            &settings,
-        )
-        .map_err(|e| match e.sample().and_then(|i| track.whence.get(i)) {
-            Some(at) => anyhow!("{}: {at}: {e}", track.label),
-            None => anyhow!("{}: {e}", track.label),
-        })?;
-        let nominal = &imported.nominal;
-        let run = rollout(
-            &scenario,
-            &d,
-            Drive::Core(&nominal.omega),
-            args.rk4_step,
-            stop,
-        )
-        .map_err(|e| anyhow!("{}: {e}", track.label))?;
-        let tracking_error = run
-            .samples
-            .iter()
-            .zip(&nominal.q)
-            .map(|(s, q)| (&s.q - q).amax())
-            .fold(0.0, f64::max);
-        let r = &imported.report;
-        let info = serde_json::json!({
-            "program": "playsafe import",
-            "input_file": args.flat_output.display().to_string(),
-            "input_format": if track.input_episode.is_some() { "mcap" } else { "csv" },
-            "input_episode": track.input_episode,
-            "input_samples": r.samples,
-            "input_t0": imported.spline.start(),
-            "spline": {
-                "degree": DEGREE,
-                "penalty_order": PENALTY_ORDER,
-                "smoothing": imported.spline.smoothing(),
-                "knot_spacing": imported.spline.knot_spacing(),
-            },
-            "tracking_poles": [-settings.tracking.slowest, -settings.tracking.fastest],
-            "fit_max_error": r.max_residual,
-            "fit_rms_error": r.rms_residual,
-            "nominal_vs_spline": r.max_nominal_vs_spline,
-            "nominal_vs_data": r.max_nominal_vs_data,
-            "tracking_error": tracking_error,
-            "stop_at": match args.stop_at { StopArg::End => "end", StopArg::Goal => "goal" },
-            "rk4_step": rk4_step,
-        });
-        let id = episodes.len() as u64;
-        let episode = record::episode(
-            &scenario,
-            &run,
-            id,
-            &d,
-            Provenance {
-                source: SourceKind::External,
-                name: &args.name,
-                settings: info,
-            },
-        );
-        let mut line = format!(
-            "episode {id} ({}): {} samples in, {} steps out ({:.2} s); fit max {:.3e} m, RMS {:.3e} m; \
+    for i in &imported {
+        let (r, episode) = (&i.fit, &i.episode);
+        println!(
+            "episode {} ({}): {} samples in, {} steps out ({:.2} s); fit max {:.3e} m, RMS {:.3e} m; \
              nominal vs spline {:.3e} m, vs data {:.3e} m; outcome {}",
-            track.label,
+            episode.id(),
+            i.label,
             r.samples,
             episode.steps(),
             episode.steps() as f64 * scenario.h,
@@ -221,24 +140,16 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
             r.max_nominal_vs_data,
             episode.end.outcome,
         );
-        if let Err(why) = run.is_valid(&scenario) {
-            line.push_str(&format!(
-                "\n  not a valid trajectory of the scenario: {why}"
-            ));
+        if let Some(why) = &i.invalid {
+            println!("  not a valid trajectory of the scenario: {why}");
         }
-        if let Ending::Singular(e) = &run.ending {
+        if let Some(e) = &i.singular {
             failures.push(format!(
                 "{}: the nonlinear run stopped at t = {:.3} s: {e}",
-                track.label,
+                i.label,
                 episode.steps() as f64 * scenario.h
             ));
         }
-        lines.push(line);
-        episodes.push(episode);
-    }
-    record::write_dataset(&args.out, &scenario, &episodes)?;
-    for line in &lines {
-        println!("{line}");
     }
     println!(
         "wrote {} episode(s) to {}",
@@ -272,13 +183,6 @@ fn read_tracks(
         }
         Ok(vec![read_csv(path, scenario)?])
     }
-}
-
-/// The plant's output names (`X`, `Y`), from its state names.
-fn output_names(scenario: &Scenario) -> Vec<&'static str> {
-    let plant = scenario.plant.plant();
-    let names = plant.state_names();
-    plant.output_coords().iter().map(|&i| names[i]).collect()
 }
 
 /// Reads `t,<out>,<out>` rows. Output columns named after the plant's outputs are matched by
@@ -429,105 +333,4 @@ fn read_mcap(path: &Path, scenario: &Scenario, only: Option<u64>) -> Result<Vec<
         });
     }
     Ok(tracks)
-}
-
-/// How `D` is described in messages.
-fn describe_init(scenario: &Scenario) -> String {
-    let names = scenario.init.vary_names.join(", ");
-    match &scenario.init.domain {
-        InitDomain::Box { lower, upper } => {
-            format!("({names}) in the box from {lower:?} to {upper:?}")
-        }
-        InitDomain::Disk { center, radius } => {
-            format!("({names}) within {radius} of {center:?}")
-        }
-    }
-}
-
-/// The Init offset `d` of a track: its first position. Init must vary output coordinates only,
-/// and outputs Init fixes must match the first sample.
-fn initial_offset(scenario: &Scenario, track: &Track) -> Result<Vec<f64>, anyhow::Error> {
-    let plant = scenario.plant.plant();
-    let out = plant.output_coords();
-    let names = plant.state_names();
-    let y0 = &track.outputs[0];
-    let at = &track.whence[0];
-    let mut d = Vec::with_capacity(scenario.init.dim());
-    for (&v, name) in scenario.init.vary.iter().zip(&scenario.init.vary_names) {
-        match out.iter().position(|&o| o == v) {
-            Some(j) => d.push(y0[j]),
-            None => {
-                return Err(anyhow!(
-                    "{}: the scenario's Init varies {name}, which is not an output: sampled \
-                     outputs cannot say where it starts",
-                    track.label
-                ))
-            }
-        }
-    }
-    for (j, &o) in out.iter().enumerate() {
-        let fixed = scenario.init.base_state[o];
-        if !scenario.init.vary.contains(&o) && (y0[j] - fixed).abs() > 1e-9 {
-            return Err(anyhow!(
-                "{}: {at}: the first sample has {} = {}, but Init fixes it at {fixed}",
-                track.label,
-                names[o],
-                y0[j]
-            ));
-        }
-    }
-    if !scenario.init.contains(&d) {
-        let pos: Vec<String> = scenario
-            .init
-            .vary_names
-            .iter()
-            .zip(&d)
-            .map(|(n, v)| format!("{n} = {v}"))
-            .collect();
-        return Err(anyhow!(
-            "{}: {at}: the first sample, {}, is outside Init: {}",
-            track.label,
-            pos.join(", "),
-            describe_init(scenario)
-        ));
-    }
-    Ok(d)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn scenario(name: &str) -> Scenario {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
-        Scenario::resolve(name, &dir).unwrap()
-    }
-
-    fn track(y0: [f64; 2]) -> Track {
-        Track {
-            label: "f.csv".into(),
-            input_episode: None,
-            times: vec![0.0],
-            outputs: vec![DVector::from_row_slice(&y0)],
-            whence: vec!["line 2".into()],
-        }
-    }
-
-    #[test]
-    fn the_first_position_is_the_init_offset() {
-        let s = scenario("rigid-object");
-        assert_eq!(
-            initial_offset(&s, &track([0.05, -0.1])).unwrap(),
-            vec![0.05, -0.1]
-        );
-        let e = initial_offset(&s, &track([0.5, 0.0])).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "f.csv: line 2: the first sample, X = 0.5, Y = 0, is outside Init: (X, Y) in the box \
-             from [-0.1, -0.1] to [0.1, 0.1]"
-        );
-        let q = scenario("quadrotor-2d");
-        let e = initial_offset(&q, &track([0.3, 0.3])).unwrap_err();
-        assert!(e.to_string().contains("within 0.3 of [0.0, 0.0]"), "{e}");
-    }
 }

@@ -9,7 +9,6 @@ mod dataset_cmd;
 mod import_cmd;
 mod plan_cmd;
 mod play_cmd;
-mod record;
 mod report_cmd;
 mod scale_cmd;
 mod scenario_cmd;
@@ -204,6 +203,12 @@ impl From<playsafe_plants::ScenarioError> for Failure {
 
 impl From<playsafe_dataset::DatasetError> for Failure {
     fn from(e: playsafe_dataset::DatasetError) -> Self {
+        Failure::Input(e.into())
+    }
+}
+
+impl From<playsafe_certify::record::RecordError> for Failure {
+    fn from(e: playsafe_certify::record::RecordError) -> Self {
         Failure::Input(e.into())
     }
 }

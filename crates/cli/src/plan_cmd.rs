@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
+use playsafe_certify::record::{self, Provenance};
 use playsafe_dataset::SourceKind;
 use playsafe_planner::sweep::{Sweep, SweepSettings, SWEEP_NAME};
 use playsafe_planner::{
@@ -14,7 +15,6 @@ use playsafe_planner::{
 use playsafe_plants::Scenario;
 use rayon::prelude::*;
 
-use crate::record::{self, Provenance};
 use crate::Failure;
 
 /// Arguments of `playsafe plan`.

@@ -5,12 +5,11 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use nalgebra::DVector;
+use playsafe_certify::record::{self, Provenance};
 use playsafe_dataset::{Episode, SourceKind};
 use playsafe_plants::rollout::{rollout, Drive, Rollout, StopAt};
 use playsafe_plants::sim::substeps;
 use playsafe_plants::Scenario;
-
-use crate::record::{self, Provenance};
 
 /// What the numbers in an input file are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
