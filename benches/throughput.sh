@@ -69,7 +69,7 @@ cert="$out/cert-$cores.json"
 
 for t in $(seq 1 "$cores"); do
     echo "== check, $t thread(s)"
-    read -r s mb rc < <(RAYON_NUM_THREADS=$t measure "$bin" check "$cert" --datasets .)
+    read -r s mb rc < <(RAYON_NUM_THREADS=$t measure "$bin" check "$cert" --data-root .)
     [ "$rc" = 0 ] || { echo "check failed ($rc)"; exit 1; }
     echo "| check (with dataset SHA-256) | $t | $s | – | $mb |" >> "$results"
 done

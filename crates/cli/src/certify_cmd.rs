@@ -309,8 +309,10 @@ pub struct CheckArgs {
     certs: Vec<PathBuf>,
     /// The dataset root: the certificate's `source.file` names are resolved inside it
     /// (default: the current folder) and every cited episode is compared with its recording.
+    /// Its `datasets/` folder, if it has one, also holds the scenario files (unless the global
+    /// --datasets names their folder).
     #[arg(long, value_name = "DIR", conflicts_with = "no_data")]
-    datasets: Option<PathBuf>,
+    data_root: Option<PathBuf>,
     /// Do not read the cited datasets: the verdict then says "provenance NOT CHECKED".
     #[arg(long)]
     no_data: bool,
@@ -339,14 +341,16 @@ pub fn check_options(
     }
 }
 
-/// `playsafe check CERT…`.
-pub fn check(args: CheckArgs, scenarios: &Path) -> Result<(), Failure> {
+/// `playsafe check CERT…`; `scenarios` is the datasets folder, `explicit` whether `--datasets`
+/// named it.
+pub fn check(args: CheckArgs, scenarios: &Path, explicit: bool) -> Result<(), Failure> {
     // An explicit data root also holds the scenario files the certificate names.
-    let scenarios = match &args.datasets {
-        Some(root) if root.join("datasets").is_dir() => root.join("datasets"),
+    let scenarios = match &args.data_root {
+        Some(root) if !explicit && root.join("datasets").is_dir() => root.join("datasets"),
         _ => scenarios.to_path_buf(),
     };
-    let root = (!args.no_data).then(|| args.datasets.clone().unwrap_or_else(|| PathBuf::from(".")));
+    let root =
+        (!args.no_data).then(|| args.data_root.clone().unwrap_or_else(|| PathBuf::from(".")));
     let opts = check_options(root, args.scenario.clone(), &scenarios);
     let (mut invalid, mut unreadable, mut caveats) = (0, 0, 0);
     for c in &args.certs {

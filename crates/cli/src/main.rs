@@ -229,6 +229,7 @@ fn datasets_dir(flag: Option<PathBuf>) -> PathBuf {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let explicit = cli.datasets.is_some();
     let datasets = datasets_dir(cli.datasets);
     let result = match cli.command {
         Command::Scenario { command } => match command {
@@ -255,7 +256,7 @@ fn main() -> ExitCode {
         Command::Report(args) => report_cmd::run(args, &datasets),
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),
-        Command::Check(args) => certify_cmd::check(args, &datasets),
+        Command::Check(args) => certify_cmd::check(args, &datasets, explicit),
         Command::Demo { out, reports } => certify_cmd::demo(&datasets, &out, &reports),
     };
     match result {

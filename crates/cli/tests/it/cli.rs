@@ -618,7 +618,7 @@ fn check_accepts_the_shipped_certificates_and_rejects_a_forgery() {
     .iter()
     .map(|s| format!("certificates/{s}.cert.json"))
     .collect();
-    let mut args = vec!["check", "--datasets", "."];
+    let mut args = vec!["check", "--data-root", "."];
     args.extend(certs.iter().map(String::as_str));
     let o = playsafe(&args);
     let (out, err) = text(&o);
@@ -728,5 +728,46 @@ fn check_binds_the_scenario_file_and_the_data() {
         text(&o).0.contains("invalid: scenario.name"),
         "{}",
         text(&o).0
+    );
+}
+
+/// `check --data-root DIR` is where the cited data are; the global `--datasets DIR` is, as for
+/// every command, the folder of the scenario files: the two are set apart.
+#[test]
+fn check_takes_the_data_root_and_the_scenario_folder_apart() {
+    let cert = "certificates/rigid-object.cert.json";
+    let o = playsafe(&[
+        "--datasets",
+        "/nonexistent",
+        "check",
+        "--data-root",
+        ".",
+        cert,
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(
+        out.contains(
+            "scenario NOT BOUND (no scenario file /nonexistent/rigid-object/scenario.toml)"
+        ) && out.contains("provenance checked (1 trajectory in 1 dataset file)"),
+        "{out}"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let o = playsafe(&[
+        "check",
+        "--datasets",
+        "datasets",
+        "--data-root",
+        dir.path().to_str().unwrap(),
+        cert,
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(
+        out.contains(
+            ": valid, with caveats: scenario datasets/rigid-object/scenario.toml; provenance NOT \
+             CHECKED"
+        ),
+        "{out}"
     );
 }

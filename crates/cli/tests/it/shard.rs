@@ -203,7 +203,7 @@ fn shard_and_merge_on_the_command_line() {
         "sharded-then-merged certificate differs from the unsharded one"
     );
     // And the checker accepts it.
-    let o = playsafe(&["check", &merged_path, "--datasets", "."]);
+    let o = playsafe(&["check", &merged_path, "--data-root", "."]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 
     // Bad shards are usage errors naming the problem.
