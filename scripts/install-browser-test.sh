@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs what the headless-browser test of the game page needs (tests/browser.rs, issue 8):
+# Installs what the headless-browser test of the game page needs (crates/cli/tests/it/browser.rs, issue 8):
 # Debian's chromium and nodejs/npm, and playwright-core (pinned in tests/browser/package.json,
 # no browser download) into tests/browser/node_modules. Does nothing already present.
 set -euo pipefail

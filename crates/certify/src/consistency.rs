@@ -26,7 +26,7 @@
 //!
 //! Every residual is relative: `|recorded − expected| / max(1, |expected|)` per component. The
 //! tolerances are far above what the shipped datasets show (rounding, and the recorder's own
-//! RK4 error for `θ̇`; measured by `crates/certify/tests/consistency.rs`) and far below any
+//! RK4 error for `θ̇`; measured by `crates/certify/tests/it/consistency.rs`) and far below any
 //! error that matters.
 
 use nalgebra::DVector;

@@ -28,7 +28,12 @@
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the
 //!   quadrotor);
-//! * [`record`]: episodes recorded from rollouts, with their provenance.
+//! * [`record`]: episodes recorded from rollouts, with their provenance, and dataset files
+//!   written from them;
+//! * [`import`]: sampled flat outputs of an external source → spline fit → exact ZOH nominal →
+//!   the nonlinear run → an `external` episode (`playsafe import`);
+//! * [`until_covered`]: while Init is not covered, plan from the suggested offset, record and
+//!   certify again (`playsafe certify --until-covered`; on `playsafe-planner`).
 //!
 //! Architecture invariant: the chain split/tube → survey → certificate → pipeline → shard has
 //! no edge back (a test reads the `use crate::` lines), and nothing here prints.

@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
-use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
 use playsafe_certify::{finalize, survey, Shard, Survey};
+use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
 use playsafe_certify::{CertifyOptions, Report};
 use playsafe_plants::Scenario;
 

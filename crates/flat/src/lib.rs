@@ -11,7 +11,7 @@
 //!   them ([`spline::import`]), for trajectories known only by their outputs.
 //!
 //! The plant-side maps (`x ↦ q`, `F = R(θ) w`, the quadrotor's `Ξ`, `Υ`) are in
-//! `playsafe-plants`; the tests in `tests/exactness.rs` prove that the two agree.
+//! `playsafe-plants`; the tests in `tests/it/exactness.rs` prove that the two agree.
 
 pub mod core;
 pub mod nominal;

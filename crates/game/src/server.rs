@@ -344,8 +344,7 @@ async fn connection(mut socket: WebSocket, game: Arc<Game>) {
         player.assist || s.plant.seam().game_command() == playsafe_plants::GameCommand::Velocity;
     let welcome = ServerMsg::Welcome {
         player: player.id,
-        scenario: serde_json::to_value(playsafe_certify::cert_scenario(s))
-            .unwrap_or_default(),
+        scenario: serde_json::to_value(playsafe_certify::cert_scenario(s)).unwrap_or_default(),
         h: s.h,
         rate_hz: game.config.speed / s.h,
         cap: game.config.cap,

@@ -69,8 +69,8 @@ fn recheck(s: &Scenario, cert: &Certificate) {
             "claimed σ bound the true ones"
         );
         // The stated ellipse is ΠᵀPΠ / r0², a relative ELLIPSE_INFLATION inside.
-        let m = pi.transpose() * &p * &pi / (t.r0 * t.r0)
-            * (1.0 + playsafe_certify::ELLIPSE_INFLATION);
+        let m =
+            pi.transpose() * &p * &pi / (t.r0 * t.r0) * (1.0 + playsafe_certify::ELLIPSE_INFLATION);
         for i in 0..2 {
             for j in 0..2 {
                 assert!((m[(i, j)] - t.ellipse.m[i][j]).abs() <= 1e-15 * m[(i, j)].abs().max(1.0));

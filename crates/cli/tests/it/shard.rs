@@ -7,9 +7,9 @@ use crate::common::{playsafe, playsafe_in, repo};
 use std::path::PathBuf;
 use std::time::Instant;
 
-use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
-use playsafe_certify::{finalize, survey, Shard};
 use playsafe_certify::{certify, CertifyOptions};
+use playsafe_certify::{finalize, survey, Shard};
+use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
 use playsafe_plants::Scenario;
 
 fn scenario(name: &str) -> Scenario {
