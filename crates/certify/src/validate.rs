@@ -89,6 +89,7 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
 /// the thrust band is enforced over the tube box after the SDP).
 fn input_margin(
     scenario: &Scenario,
+    rule: &InputRule,
     ends: [&DVector<f64>; 2],
     omega: &DVector<f64>,
 ) -> Result<Result<f64, String>, String> {
@@ -99,10 +100,10 @@ fn input_margin(
             Err(format!("margin {m:.4}"))
         }
     };
-    match scenario.plant.seam().input_rule(&scenario.input)? {
+    match rule {
         InputRule::FlatBand { quad, .. } => {
             let band = crate::quadrotor::InputBand::of(&scenario.input)?;
-            Ok(crate::quadrotor::omega_budget(&quad, &band, ends, omega))
+            Ok(crate::quadrotor::omega_budget(quad, &band, ends, omega))
         }
         // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
         InputRule::CoreNorm { max } => Ok(margin(max - omega.norm())),
@@ -232,6 +233,7 @@ pub fn validate(
         .iter()
         .position(|&g| g > 0.0)
         .ok_or_else(|| format!("does not reach Goal by T_max = {} s", scenario.t_max))?;
+    let rule = scenario.plant.seam().input_rule(&scenario.input)?;
     let mut step_clearance = Vec::with_capacity(nominal.steps());
     let mut input = Vec::with_capacity(nominal.steps());
     for k in 0..nominal.steps() {
@@ -253,7 +255,7 @@ pub fn validate(
             ));
         }
         step_clearance.push(c);
-        let margin = match input_margin(scenario, [qa, qb], w)? {
+        let margin = match input_margin(scenario, &rule, [qa, qb], w)? {
             Ok(m) => m,
             Err(why) if k < first_goal => {
                 return Err(format!(

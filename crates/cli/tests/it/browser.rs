@@ -7,16 +7,10 @@
 //! `scripts/install-browser-test.sh`). Without them the test is skipped with a message on a
 //! developer machine, and fails in CI (`CI` set).
 
+use crate::common::repo;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
 
 fn chromium() -> PathBuf {
     std::env::var_os("PLAYSAFE_CHROMIUM")

@@ -3,6 +3,7 @@
 //! readable (with `--recover`); a restarted server finishes that file and records into a new
 //! one; Ctrl-C (SIGINT) finishes the files.
 
+use crate::common::repo;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -11,13 +12,6 @@ use std::time::Duration;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .canonicalize()
-        .unwrap()
-}
 
 /// Starts `playsafe play` on an ephemeral loopback port; returns the child and its address.
 fn spawn_server(dataset: &Path) -> (Child, String) {
