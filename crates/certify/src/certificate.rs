@@ -66,9 +66,13 @@ pub(crate) fn build(
         generator: Generator {
             program: "playsafe".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            options: match options.alpha.fixed {
-                Some(a) => format!("alpha fixed at {a}"),
-                None => "alpha searched".into(),
+            options: match (&options.sampled, options.alpha.fixed) {
+                (Some(s), _) => format!(
+                    "sampled-data (DESIGN.md §4.2): D = {}, E = {}; λ and the floor searched",
+                    s.disturbance, s.state_error
+                ),
+                (None, Some(a)) => format!("alpha fixed at {a}"),
+                (None, None) => "alpha searched".into(),
             },
         },
         scenario: cert_scenario(scenario),
@@ -79,6 +83,7 @@ pub(crate) fn build(
             .collect(),
         candidates_considered: tally.candidates,
         coverage: cert_coverage(&proof),
+        sampled: options.sampled.as_ref().map(|s| s.cert(scenario.h)),
     };
     Report {
         certificate,
@@ -162,6 +167,7 @@ fn cert_trajectory(id: usize, t: &Tubed) -> CertTrajectory {
             center: t.ellipse.center.to_vec(),
             m: t.ellipse.m.iter().map(|r| r.to_vec()).collect(),
         },
+        sampled: t.sampled.clone(),
     }
 }
 

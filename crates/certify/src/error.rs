@@ -37,6 +37,9 @@ pub enum CertifyError {
     /// The Init offsets do not map linearly to the linear core (`Π`, DESIGN.md §2).
     #[error("{0}")]
     OffsetMap(String),
+    /// The scenario or the options admit no sampled-data certificate (DESIGN.md §4.2).
+    #[error("sampled-data certificate: {0}")]
+    Sampled(String),
     /// The cover proof failed on its input.
     #[error("coverage: {0}")]
     Coverage(#[from] playsafe_coverage::CoverageError),

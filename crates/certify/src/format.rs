@@ -28,6 +28,55 @@ pub struct Certificate {
     pub candidates_considered: usize,
     /// The cover proof of Init (DESIGN.md §2.2).
     pub coverage: CertCoverage,
+    /// The sampled-data loop the certificate covers (DESIGN.md §4.2); absent for a
+    /// continuous-time certificate (§4). When present, every trajectory has its
+    /// [`CertTrajectory::sampled`] constants.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampled: Option<CertSampled>,
+}
+
+/// The sampled-data loop of a robust certificate (DESIGN.md §4.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertSampled {
+    /// The control period (s); equal to the scenario's `h`.
+    pub period: f64,
+    /// How the plant input is held between samples: always `"zero-order"`.
+    pub hold: String,
+    /// `D`: the disturbance bound `‖δ_d(t)‖ ≤ D` on the plant input, in its units.
+    pub disturbance: f64,
+    /// `E`: the state-error bound `‖q̂ − q‖ ≤ E` (and `|θ̂ − θ| ≤ E` for the rigid object).
+    pub state_error: f64,
+    /// `J`: the number of grid points in `[0, h)` on which `μ` is checked.
+    pub grid: usize,
+}
+
+/// The per-trajectory constants of a sampled tube (DESIGN.md §4.2, the table of claims).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CertSampledTube {
+    /// `a ≥ 0` with `PA + AᵀP ⪯ 2aP`: `‖Φ(s)‖_{P→P} ≤ e^{as}`.
+    pub growth: f64,
+    /// `‖BK‖_{P→P}`.
+    pub bk_pp: f64,
+    /// `‖BK‖_{2→P}`.
+    pub bk_2p: f64,
+    /// `‖B‖_{2→P}`.
+    pub b_2p: f64,
+    /// `‖K‖₂`.
+    pub k_norm: f64,
+    /// `λ ≥ ‖Φ(h) + Γ(h)BK‖_{P→P}`: the contraction per sample.
+    pub lambda: f64,
+    /// `μ ≥ sup_{s ∈ [0, h]} ‖Φ(s) + Γ(s)BK‖_{P→P}`: the growth between samples.
+    pub mu: f64,
+    /// `β ≥ h e^{ah} ‖BK‖_{2→P}`: the state-error gain.
+    pub beta: f64,
+    /// `γ ≥ h e^{ah} ‖B‖_{2→P}`: the mismatch gain.
+    pub gamma: f64,
+    /// The rigid object's bound on `|θ̇|` over the tube (its zero-dynamics enclosure); absent
+    /// for plants without zero dynamics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thetadot_max: Option<f64>,
 }
 
 /// Who wrote the certificate.
@@ -134,6 +183,10 @@ pub struct CertTrajectory {
     pub sigma_q: Vec<f64>,
     /// The covered initial offsets `{d : (d − c)ᵀ M (d − c) ≤ 1}`, `M = ΠᵀPΠ / r_0²`.
     pub ellipse: CertEllipse,
+    /// The sampled tube's constants (DESIGN.md §4.2), present exactly when the certificate
+    /// has [`Certificate::sampled`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampled: Option<CertSampledTube>,
 }
 
 /// An ellipse of Init offsets.

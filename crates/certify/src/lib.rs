@@ -49,6 +49,7 @@ pub mod import;
 mod pipeline;
 pub mod quadrotor;
 pub mod record;
+pub mod sampled;
 mod shard;
 mod split;
 mod survey;

@@ -42,7 +42,10 @@ pub struct PartialCertificate {
 
 /// The options as one comparable string (the α search and the cover settings).
 pub fn options_key(options: &CertifyOptions) -> String {
-    format!("{:?} {:?}", options.alpha, options.cover)
+    match &options.sampled {
+        None => format!("{:?} {:?}", options.alpha, options.cover),
+        Some(s) => format!("{:?} {:?} {s:?}", options.alpha, options.cover),
+    }
 }
 
 impl PartialCertificate {

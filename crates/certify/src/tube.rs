@@ -10,7 +10,8 @@ use playsafe_lmi::{best_tube, AlphaSearch, Tube};
 use playsafe_plants::{InitDomain, InputRule, Scenario};
 
 use crate::error::CertifyError;
-use crate::format::CertSource;
+use crate::format::{CertSampledTube, CertSource};
+use crate::sampled::SampledSpec;
 use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
 use crate::validate::{offset_map, validate, Candidate};
 
@@ -25,6 +26,9 @@ pub struct CertifyOptions {
     pub alpha: AlphaSearch,
     /// The cover proof's settings.
     pub cover: CoverSettings,
+    /// A robust sampled-data certificate for this loop (DESIGN.md §4.2) instead of the
+    /// continuous-time one.
+    pub sampled: Option<SampledSpec>,
 }
 
 /// A nominal that was offered but not used, with the reason.
@@ -71,6 +75,8 @@ pub struct Tubed {
     pub sigma_q: Vec<f64>,
     /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}`.
     pub ellipse: Ellipse,
+    /// The sampled tube's constants (DESIGN.md §4.2) when certifying a sampled loop.
+    pub sampled: Option<CertSampledTube>,
 }
 
 /// Validates one episode and synthesises its tube (DESIGN.md §2, §2.1): what the survey does for
@@ -94,6 +100,9 @@ impl<'a> Certifier<'a> {
         let core = LinearCore::for_plant(&scenario.plant);
         let zoh = Zoh::new(&core, scenario.h);
         let pi = offset_map(scenario).map_err(CertifyError::OffsetMap)?;
+        if let Some(spec) = &options.sampled {
+            crate::sampled::refuse(scenario, spec).map_err(CertifyError::Sampled)?;
+        }
         Ok(Self {
             scenario,
             core,
@@ -117,6 +126,9 @@ impl<'a> Certifier<'a> {
             reason,
         };
         let cand = validate(scenario, core, zoh, episode, source).map_err(reject)?;
+        if let Some(spec) = &options.sampled {
+            return sampled_tube(scenario, core, zoh, pi, cand, spec).map_err(reject);
+        }
         let (tube, _) = best_tube(
             &core.a,
             &core.b,
@@ -166,6 +178,7 @@ impl<'a> Certifier<'a> {
             r0,
             sigma_q,
             ellipse,
+            sampled: None,
         })
     }
 }
@@ -173,3 +186,49 @@ impl<'a> Certifier<'a> {
 /// Relative inflation of the stated ellipse matrix `m` over the f64 `ΠᵀPΠ / r_0²`, so that the
 /// stated covered set lies exactly inside the proved one despite rounding.
 pub const ELLIPSE_INFLATION: f64 = 1e-12;
+
+/// The sampled-data tube of one validated nominal (DESIGN.md §4.2, [`crate::sampled::search`]).
+fn sampled_tube(
+    scenario: &Scenario,
+    core: &LinearCore,
+    zoh: &Zoh,
+    pi: &DMatrix<f64>,
+    cand: Candidate,
+    spec: &SampledSpec,
+) -> Result<Tubed, String> {
+    let fit = crate::sampled::search(scenario, core, zoh, pi, &cand, spec)?;
+    let r0 = fit.r0;
+    let m = pi.transpose() * &fit.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
+    let ellipse = Ellipse {
+        center: [cand.d[0], cand.d[1]],
+        m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
+    };
+    let tube = Tube {
+        alpha: 0.0,
+        k: fit.k,
+        p: fit.p,
+        tau: fit.tau,
+        sigma_y: fit.sigma_y,
+        sigma_u: fit.sigma_u,
+        rho_y: 0.0,
+        rho_u: 0.0,
+        iterations: 0,
+        solve_time: 0.0,
+        check: playsafe_lmi::TubeCheck {
+            p: 0.0,
+            decay: 0.0,
+            output: 0.0,
+            input: 0.0,
+            cover: 0.0,
+        },
+    };
+    Ok(Tubed {
+        candidate: cand,
+        tube,
+        goal_step: fit.goal_step,
+        r0,
+        sigma_q: Vec::new(),
+        ellipse,
+        sampled: Some(fit.constants),
+    })
+}

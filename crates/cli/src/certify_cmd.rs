@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::closed_loop::{summarize, RunOptions};
+use playsafe_certify::sampled::SampledSpec;
 use playsafe_certify::{
     certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError, Report,
     Suggestion,
@@ -47,6 +48,51 @@ pub struct CertifyArgs {
     /// partials and redoes the cover proof.
     #[arg(long, value_name = "I/N", conflicts_with = "until_covered")]
     shard: Option<playsafe_certify::Shard>,
+    /// Certify the sampled-data loop (DESIGN.md §4.2) against a disturbance `‖d(t)‖ ≤ D` on
+    /// the plant input, in its units (a force on the rigid object, an acceleration on the
+    /// point mass): the state sampled every h, the plant input computed there and held.
+    #[arg(long, value_name = "D")]
+    disturbance: Option<f64>,
+    /// The state-error bound E of a sampled-data certificate: `‖q̂ − q‖ ≤ E` (and
+    /// `|θ̂ − θ| ≤ E` for the rigid object) at every sample (default 0).
+    #[arg(long, value_name = "E")]
+    state_error: Option<f64>,
+    /// Find the largest disturbance D (bisection, to 1 %) for which Init is still fully
+    /// covered by a sampled-data certificate, print it and write that certificate.
+    #[arg(long, conflicts_with_all = ["disturbance", "shard"])]
+    max_disturbance: bool,
+}
+
+/// The certification options of `--alpha`, and of `--disturbance` / `--state-error` (a
+/// sampled-data certificate, DESIGN.md §4.2).
+pub fn sampled_options(
+    alpha: Option<f64>,
+    disturbance: Option<f64>,
+    state_error: Option<f64>,
+) -> Result<CertifyOptions, Failure> {
+    let mut o = options(alpha)?;
+    if disturbance.is_some() || state_error.is_some() {
+        if alpha.is_some() {
+            return Err(Failure::Input(anyhow!(
+                "--alpha is for continuous-time certificates; a sampled-data certificate \
+                 (--disturbance, --state-error) searches its contraction per sample itself"
+            )));
+        }
+        for (name, v) in [("--disturbance", disturbance), ("--state-error", state_error)] {
+            if let Some(v) = v {
+                if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+                    return Err(Failure::Input(anyhow!(
+                        "{name} {v}: must be a number in [0, 1e6]"
+                    )));
+                }
+            }
+        }
+        o.sampled = Some(SampledSpec::new(
+            disturbance.unwrap_or(0.0),
+            state_error.unwrap_or(0.0),
+        ));
+    }
+    Ok(o)
 }
 
 /// The certification options of `--alpha`.
@@ -108,7 +154,11 @@ pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
 /// `playsafe certify`.
 pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
-    let opts = options(args.alpha)?;
+    let state_error = args.state_error;
+    let disturbance = args
+        .disturbance
+        .or((args.max_disturbance).then_some(0.0));
+    let mut opts = sampled_options(args.alpha, disturbance, state_error)?;
     let mut files = expand(&if args.files.is_empty() {
         default_files(&s, datasets)
     } else {
@@ -121,7 +171,13 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         return crate::scale_cmd::partial(&s, &files, &opts, shard, args.out);
     }
     let started = std::time::Instant::now();
-    let mut report = crate::scale_cmd::certify(&s, &files, &opts)?;
+    let mut report = if args.max_disturbance {
+        let (d, report) = max_disturbance(&s, &files, &mut opts)?;
+        println!("largest certified disturbance: D = {d} (to 1 %)");
+        report
+    } else {
+        crate::scale_cmd::certify(&s, &files, &opts)?
+    };
     let throughput = crate::scale_cmd::throughput(report.offered, started.elapsed().as_secs_f64());
     if args.until_covered {
         let out = args.suggested_out.clone().unwrap_or_else(|| {
@@ -152,14 +208,77 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         .map_err(|e| Failure::Input(e.into()))?;
         println!("--until-covered planned {planned} new trajectory(ies)");
     }
-    let out = args
-        .out
-        .unwrap_or_else(|| PathBuf::from("certificates").join(format!("{}.cert.json", s.name)));
+    let out = args.out.unwrap_or_else(|| {
+        let kind = if opts.sampled.is_some() { ".sampled" } else { "" };
+        PathBuf::from("certificates").join(format!("{}{kind}.cert.json", s.name))
+    });
     write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
     print_report(&s, &report);
     println!("{throughput}");
     println!("wrote {}", out.display());
     finish(&report)
+}
+
+/// Relative precision of `--max-disturbance`.
+pub const MAX_DISTURBANCE_TOLERANCE: f64 = 0.01;
+
+/// The largest `D` (to [`MAX_DISTURBANCE_TOLERANCE`]) whose sampled-data certificate covers Init
+/// fully (DESIGN.md §4.2), with that certificate's report; `opts.sampled` ends at that `D`.
+/// Coverage shrinks as `D` grows, so the bisection brackets the threshold.
+pub fn max_disturbance(
+    s: &Scenario,
+    files: &[PathBuf],
+    opts: &mut CertifyOptions,
+) -> Result<(f64, Report), Failure> {
+    let e = opts.sampled.map(|x| x.state_error).unwrap_or(0.0);
+    let at = |d: f64, opts: &mut CertifyOptions| -> Result<Report, Failure> {
+        opts.sampled = Some(SampledSpec::new(d, e));
+        let r = crate::scale_cmd::certify(s, files, opts)?;
+        println!(
+            "  D = {d:<10.5} covered {:>7.3}%  ({} trajectories)",
+            100.0 * r.proof.covered_fraction,
+            r.certificate.trajectories.len()
+        );
+        Ok(r)
+    };
+    let base = at(0.0, opts)?;
+    if !base.proof.complete {
+        return Err(Failure::Reported(anyhow!(
+            "{}: Init is not fully covered by a sampled-data certificate even with D = 0 \
+             ({:.3}% covered)",
+            s.name,
+            100.0 * base.proof.covered_fraction
+        )));
+    }
+    let (mut lo, mut best) = (0.0, base);
+    let mut hi = 0.05;
+    // Grow until coverage breaks (at most up to 1e3: beyond, an input bound is meaningless).
+    loop {
+        let r = at(hi, opts)?;
+        if !r.proof.complete {
+            break;
+        }
+        (lo, best) = (hi, r);
+        hi *= 2.0;
+        if hi > 1e3 {
+            break;
+        }
+    }
+    while hi - lo > MAX_DISTURBANCE_TOLERANCE * lo.max(1e-6) && lo < 1e3 {
+        let mid = 0.5 * (lo + hi);
+        let r = at(mid, opts)?;
+        if r.proof.complete {
+            (lo, best) = (mid, r);
+        } else {
+            hi = mid;
+        }
+    }
+    opts.sampled = Some(SampledSpec::new(lo, e));
+    best.certificate.generator.options = format!(
+        "sampled-data; --max-disturbance: D = {lo} is the largest fully covered D to {} %",
+        100.0 * MAX_DISTURBANCE_TOLERANCE
+    );
+    Ok((lo, best))
 }
 
 /// Prints the summary table row and the first rejections of a certification run.

@@ -32,6 +32,9 @@
 //! ([`SdpData`]), and [`solve_sdp`] solves it alone (e.g. for a baseline against another
 //! modelling tool).
 //!
+//! [`solve_sampled`] is the sampled-data program of DESIGN.md §4.2 (module `sampled`): the
+//! discrete contraction LMI with a disturbance-gain bound.
+//!
 //! [`best_tube`] searches `α` (grid, then golden-section around the best grid point; the objective
 //! is not concave in `α`).
 
@@ -43,6 +46,7 @@ use openblas_src as _;
 
 mod axes;
 mod normalise;
+mod sampled;
 mod sdp;
 mod search;
 pub mod solve;
@@ -50,6 +54,7 @@ mod synth;
 pub mod verify;
 
 pub use normalise::{sdp_data, solve_sdp};
+pub use sampled::{solve_sampled, SampledProblem, SampledTube, SAMPLED_TIGHTENING};
 pub use sdp::{SdpData, SdpOptimum};
 pub use search::{best_tube, AlphaSearch, SearchReport};
 pub use verify::{check_tube, claimed_gain, ellipsoid_gain, TubeCheck};

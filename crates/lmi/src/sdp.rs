@@ -85,26 +85,33 @@ fn tri(i: usize, j: usize) -> usize {
 }
 
 /// The variable vector `x = [upper triangle of Q̃; Ỹ row by row; τ̃]`.
-struct Vars {
-    n: usize,
-    nq: usize,
+pub(crate) struct Vars {
+    pub n: usize,
+    pub nq: usize,
 }
 
 impl Vars {
-    fn q(&self, i: usize, j: usize) -> usize {
+    /// The variables of an `n`-state core.
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            nq: n * (n + 1) / 2,
+        }
+    }
+    pub fn q(&self, i: usize, j: usize) -> usize {
         tri(i.min(j), i.max(j))
     }
-    fn y(&self, l: usize, j: usize) -> usize {
+    pub fn y(&self, l: usize, j: usize) -> usize {
         self.nq + l * self.n + j
     }
-    fn tau(&self, m: usize) -> usize {
+    pub fn tau(&self, m: usize) -> usize {
         self.nq + m * self.n
     }
 }
 
 /// Rows `A x + s = b` with `s` in a product of PSD triangle cones.
 #[derive(Default)]
-struct ConeRows {
+pub(crate) struct ConeRows {
     rows: Vec<usize>,
     cols: Vec<usize>,
     vals: Vec<f64>,
@@ -114,7 +121,7 @@ struct ConeRows {
 
 impl ConeRows {
     /// Opens a PSD block of size `n`; returns its first row.
-    fn block(&mut self, n: usize) -> usize {
+    pub fn block(&mut self, n: usize) -> usize {
         let first = self.b.len();
         self.b.resize(first + n * (n + 1) / 2, 0.0);
         self.cones.push(SupportedConeT::PSDTriangleConeT(n));
@@ -122,7 +129,7 @@ impl ConeRows {
     }
 
     /// The symmetric matrix of the block at `first` gets `coef · x[var]` at `(i, j)` and `(j, i)`.
-    fn coef(&mut self, first: usize, i: usize, j: usize, var: usize, coef: f64) {
+    pub fn coef(&mut self, first: usize, i: usize, j: usize, var: usize, coef: f64) {
         if coef == 0.0 {
             return;
         }
@@ -138,7 +145,7 @@ impl ConeRows {
     }
 
     /// The symmetric matrix of the block at `first` gets the constant `v` at `(i, j)`, `(j, i)`.
-    fn constant(&mut self, first: usize, i: usize, j: usize, v: f64) {
+    pub fn constant(&mut self, first: usize, i: usize, j: usize, v: f64) {
         let scale = if i == j {
             1.0
         } else {
@@ -178,20 +185,9 @@ fn single_threaded_blas() -> bool {
 
 /// Builds and solves the normalised SDP; only `SolverStatus::Solved` is accepted.
 pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
-    // A sequential OpenBLAS build is not thread-safe: solve one SDP at a time then.
-    let _serial = single_threaded_blas().then(|| {
-        SEQUENTIAL_BLAS_LOCK
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-    });
     let n = sdp.a.nrows();
     let m = sdp.b.ncols();
-    let ny = sdp.c.nrows();
-    let v = Vars {
-        n,
-        nq: n * (n + 1) / 2,
-    };
-    let nvars = v.tau(m) + 1;
+    let v = Vars::new(n);
     let (a, b, c, pi) = (&sdp.a, &sdp.b, &sdp.c, &sdp.pi);
     let mut k = ConeRows::default();
 
@@ -216,6 +212,26 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
         }
     }
 
+    common_blocks(&mut k, &v, sdp.budget_y, sdp.budget_u, c, pi, sdp.epsilon, m);
+    solve_rows(k, &v, m)
+}
+
+/// The blocks the continuous (DESIGN.md §2.1) and sampled (§4.2) programs share: output
+/// `b_y² I − C Q Cᵀ ⪰ 0`, input `[b_u² I, Y; Yᵀ, Q] ⪰ 0`, cover and floor
+/// `Q − τ Π Πᵀ − ε I ⪰ 0`, and `τ ≥ 0`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn common_blocks(
+    k: &mut ConeRows,
+    v: &Vars,
+    budget_y: f64,
+    budget_u: f64,
+    c: &DMatrix<f64>,
+    pi: &DMatrix<f64>,
+    epsilon: f64,
+    m: usize,
+) {
+    let n = v.n;
+    let ny = c.nrows();
     // Output: b_y² I − C Q Cᵀ ⪰ 0.
     let f = k.block(ny);
     for col in 0..ny {
@@ -226,7 +242,7 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
                 }
             }
             if row == col {
-                k.constant(f, row, col, sdp.budget_y * sdp.budget_y);
+                k.constant(f, row, col, budget_y * budget_y);
             }
         }
     }
@@ -234,7 +250,7 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
     // Input: [b_u² I, Y; Yᵀ, Q] ⪰ 0.
     let f = k.block(m + n);
     for l in 0..m {
-        k.constant(f, l, l, sdp.budget_u * sdp.budget_u);
+        k.constant(f, l, l, budget_u * budget_u);
         for j in 0..n {
             k.coef(f, l, m + j, v.y(l, j), 1.0);
         }
@@ -254,7 +270,7 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
             k.coef(f, row, col, v.q(row, col), 1.0);
             k.coef(f, row, col, v.tau(m), -ppt[(row, col)]);
             if row == col {
-                k.constant(f, row, col, -sdp.epsilon);
+                k.constant(f, row, col, -epsilon);
             }
         }
     }
@@ -266,7 +282,18 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
     k.rows.push(row);
     k.cols.push(v.tau(m));
     k.vals.push(-1.0);
+}
 
+/// Solves `max τ` over the assembled rows; only `SolverStatus::Solved` is accepted.
+pub(crate) fn solve_rows(k: ConeRows, v: &Vars, m: usize) -> Result<SdpOptimum, LmiError> {
+    let n = v.n;
+    let nvars = v.tau(m) + 1;
+    // A sequential OpenBLAS build is not thread-safe: solve one SDP at a time then.
+    let _serial = single_threaded_blas().then(|| {
+        SEQUENTIAL_BLAS_LOCK
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+    });
     let nrows = k.b.len();
     let amat = CscMatrix::new_from_triplets(nrows, nvars, k.rows, k.cols, k.vals);
     let pmat = CscMatrix::zeros((nvars, nvars));
