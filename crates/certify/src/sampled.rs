@@ -59,7 +59,7 @@ pub const CONSTANT_INFLATION: f64 = 1e-6;
 pub const ALPHA_GRID: &[f64] = &[0.1, 0.25, 0.5, 0.8, 1.2, 1.8, 2.7];
 
 /// The floors `ϱ = γΔ/(1 − λ)` searched, relative to `r_0 = 1`.
-pub const FLOOR_GRID: &[f64] = &[0.15, 0.3, 0.5, 0.75];
+pub const FLOOR_GRID: &[f64] = &[0.1, 0.2, 0.35, 0.5, 0.75];
 
 /// Why a loop cannot be certified as sampled, before any episode is looked at.
 pub fn refuse(scenario: &Scenario, spec: &SampledSpec) -> Result<(), String> {
@@ -344,6 +344,7 @@ pub fn search(
     let defects_raw = cand.nominal.defects(zoh);
     let disturbed = spec.disturbance > 0.0 || spec.state_error > 0.0 || hold.is_some();
     let floors: &[f64] = if disturbed { FLOOR_GRID } else { &[0.0] };
+    let mismatch = typical_mismatch(cand, spec, hold);
     let mut best: Option<SampledFit> = None;
     let mut last = String::from("no program was solved");
     for &alpha in ALPHA_GRID {
@@ -353,9 +354,8 @@ pub fn search(
                 last = format!("no budgets at λ = {lambda:.5}, ϱ = {floor}");
                 continue;
             };
-            // γ ≈ h ‖B‖_{2→P} (e^{ah} ≈ 1): the floor ϱ = γΔ/(1 − λ) with Δ ≈ D.
-            let gain_b = (spec.disturbance > 0.0)
-                .then(|| floor * (1.0 - lambda) / (h * spec.disturbance * 1.05));
+            // γ ≈ h ‖B‖_{2→P} (e^{ah} ≈ 1): the floor ϱ = γΔ/(1 − λ) with Δ ≈ `mismatch`.
+            let gain_b = (mismatch > 0.0).then(|| floor * (1.0 - lambda) / (h * mismatch * 1.05));
             let sol = match solve_sampled(&SampledProblem {
                 b: &core.b,
                 c: &core.cy,
@@ -447,4 +447,23 @@ fn budgets(c: &Candidate, lambda: f64, floor: f64) -> Option<(f64, f64)> {
         lk *= lambda;
     }
     best.filter(|b| b.0.is_finite() && b.1.is_finite())
+}
+
+/// The mismatch `Δ_k` of DESIGN.md §4.2 averaged over the steps before Goal, for a tube of
+/// radius 0 (the disturbance plus the hold mismatch the nominal's own command causes): what
+/// the disturbance gain of the program is chosen for.
+fn typical_mismatch(c: &Candidate, spec: &SampledSpec, hold: Option<HoldMismatch>) -> f64 {
+    let (d, e) = (spec.disturbance, spec.state_error);
+    let Some(m) = hold else { return d };
+    let h = c.nominal.h;
+    let steps = c.first_goal.clamp(1, c.nominal.omega.len().max(1));
+    let mut thetadot = m.thetadot0.abs();
+    let mut sum = 0.0;
+    for w in c.nominal.omega.iter().take(steps) {
+        let wn = w.norm();
+        let tau = m.c * (wn + d);
+        sum += d + (e + h * thetadot + h * h * tau / 2.0) * wn;
+        thetadot += h * tau;
+    }
+    sum / steps as f64
 }

@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::closed_loop::{summarize, RunOptions};
-use playsafe_certify::sampled::SampledSpec;
 use playsafe_certify::{
     certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError, Report,
     Suggestion,
@@ -63,38 +62,6 @@ pub struct CertifyArgs {
     max_disturbance: bool,
 }
 
-/// The certification options of `--alpha`, and of `--disturbance` / `--state-error` (a
-/// sampled-data certificate, DESIGN.md §4.2).
-pub fn sampled_options(
-    alpha: Option<f64>,
-    disturbance: Option<f64>,
-    state_error: Option<f64>,
-) -> Result<CertifyOptions, Failure> {
-    let mut o = options(alpha)?;
-    if disturbance.is_some() || state_error.is_some() {
-        if alpha.is_some() {
-            return Err(Failure::Input(anyhow!(
-                "--alpha is for continuous-time certificates; a sampled-data certificate \
-                 (--disturbance, --state-error) searches its contraction per sample itself"
-            )));
-        }
-        for (name, v) in [("--disturbance", disturbance), ("--state-error", state_error)] {
-            if let Some(v) = v {
-                if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
-                    return Err(Failure::Input(anyhow!(
-                        "{name} {v}: must be a number in [0, 1e6]"
-                    )));
-                }
-            }
-        }
-        o.sampled = Some(SampledSpec::new(
-            disturbance.unwrap_or(0.0),
-            state_error.unwrap_or(0.0),
-        ));
-    }
-    Ok(o)
-}
-
 /// The certification options of `--alpha`.
 pub fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
     let mut o = CertifyOptions::default();
@@ -146,7 +113,7 @@ fn summary(s: &Scenario, r: &Report) -> String {
 const HEADER: &str =
     "scenario           offered  valid  used   covered  best radius     α used  time (s)";
 const DEMO_HEADER: &str =
-    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)   viol. min clear min input";
+    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)   viol. min clear min input  D certified";
 
 /// Closed-loop runs per scenario in `playsafe demo` (`playsafe validate` defaults to 10,000).
 pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
@@ -158,7 +125,7 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let disturbance = args
         .disturbance
         .or((args.max_disturbance).then_some(0.0));
-    let mut opts = sampled_options(args.alpha, disturbance, state_error)?;
+    let mut opts = crate::sampled_cmd::sampled_options(args.alpha, disturbance, state_error)?;
     let mut files = expand(&if args.files.is_empty() {
         default_files(&s, datasets)
     } else {
@@ -172,7 +139,7 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     }
     let started = std::time::Instant::now();
     let mut report = if args.max_disturbance {
-        let (d, report) = max_disturbance(&s, &files, &mut opts)?;
+        let (d, report) = crate::sampled_cmd::max_disturbance(&s, &files, &mut opts, true, &mut Vec::new())?;
         println!("largest certified disturbance: D = {d} (to 1 %)");
         report
     } else {
@@ -217,68 +184,6 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     println!("{throughput}");
     println!("wrote {}", out.display());
     finish(&report)
-}
-
-/// Relative precision of `--max-disturbance`.
-pub const MAX_DISTURBANCE_TOLERANCE: f64 = 0.01;
-
-/// The largest `D` (to [`MAX_DISTURBANCE_TOLERANCE`]) whose sampled-data certificate covers Init
-/// fully (DESIGN.md §4.2), with that certificate's report; `opts.sampled` ends at that `D`.
-/// Coverage shrinks as `D` grows, so the bisection brackets the threshold.
-pub fn max_disturbance(
-    s: &Scenario,
-    files: &[PathBuf],
-    opts: &mut CertifyOptions,
-) -> Result<(f64, Report), Failure> {
-    let e = opts.sampled.map(|x| x.state_error).unwrap_or(0.0);
-    let at = |d: f64, opts: &mut CertifyOptions| -> Result<Report, Failure> {
-        opts.sampled = Some(SampledSpec::new(d, e));
-        let r = crate::scale_cmd::certify(s, files, opts)?;
-        println!(
-            "  D = {d:<10.5} covered {:>7.3}%  ({} trajectories)",
-            100.0 * r.proof.covered_fraction,
-            r.certificate.trajectories.len()
-        );
-        Ok(r)
-    };
-    let base = at(0.0, opts)?;
-    if !base.proof.complete {
-        return Err(Failure::Reported(anyhow!(
-            "{}: Init is not fully covered by a sampled-data certificate even with D = 0 \
-             ({:.3}% covered)",
-            s.name,
-            100.0 * base.proof.covered_fraction
-        )));
-    }
-    let (mut lo, mut best) = (0.0, base);
-    let mut hi = 0.05;
-    // Grow until coverage breaks (at most up to 1e3: beyond, an input bound is meaningless).
-    loop {
-        let r = at(hi, opts)?;
-        if !r.proof.complete {
-            break;
-        }
-        (lo, best) = (hi, r);
-        hi *= 2.0;
-        if hi > 1e3 {
-            break;
-        }
-    }
-    while hi - lo > MAX_DISTURBANCE_TOLERANCE * lo.max(1e-6) && lo < 1e3 {
-        let mid = 0.5 * (lo + hi);
-        let r = at(mid, opts)?;
-        if r.proof.complete {
-            (lo, best) = (mid, r);
-        } else {
-            hi = mid;
-        }
-    }
-    opts.sampled = Some(SampledSpec::new(lo, e));
-    best.certificate.generator.options = format!(
-        "sampled-data; --max-disturbance: D = {lo} is the largest fully covered D to {} %",
-        100.0 * MAX_DISTURBANCE_TOLERANCE
-    );
-    Ok((lo, best))
 }
 
 /// Prints the summary table row and the first rejections of a certification run.
@@ -364,7 +269,15 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             ),
             None => format!("{:>6} {:>9} {:>9}", "-", "-", "-"),
         };
-        println!("{}  {shown} {secs:.2}  {flown}", summary(&s, &report));
+        let robust = crate::sampled_cmd::demo_sampled(&s, &files, out_dir, datasets);
+        println!(
+            "{}  {shown} {secs:.2}  {flown}  {}",
+            summary(&s, &report),
+            robust.column
+        );
+        if let Some(w) = &robust.problem {
+            incomplete.push(format!("{name} (sampled-data certificate: {w})"));
+        }
         // The report: one coverage curve per source folder of the scenario.
         let sources: Vec<PathBuf> = std::fs::read_dir(datasets.join(name))
             .map(|r| {

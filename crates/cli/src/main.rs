@@ -10,6 +10,7 @@ mod import_cmd;
 mod plan_cmd;
 mod play_cmd;
 mod report_cmd;
+mod sampled_cmd;
 mod scale_cmd;
 mod scenario_cmd;
 mod simulate;
