@@ -26,8 +26,10 @@ pub fn im(m: &[Vec<f64>]) -> Mat {
 /// Enclosures of `(Φ(s), Γ(s))` at `s = h` and over each of the `SUBSTEPS` sub-intervals of
 /// `[0, h]` (they depend only on the plant and `h`: computed once per certificate).
 pub struct Flow {
-    end: (Mat, Mat),
-    subs: Vec<(Mat, Mat)>,
+    /// At `s = h`.
+    pub end: (Mat, Mat),
+    /// Over each sub-interval.
+    pub subs: Vec<(Mat, Mat)>,
 }
 
 /// The [`Flow`] of the core matrix `a` and the step `h`.
@@ -63,6 +65,125 @@ pub fn p_norm_upper(p: &[Vec<I>], v: &[I]) -> f64 {
         .sqrt_hi()
 }
 
+/// The nominal of one step: `q*_k` and `B ω*_k + c`, and the enclosure
+/// `Φ q*_k + Γ (B ω*_k + c)` of `q̄_k(s)` for each enclosure `(Φ, Γ)` of a range of `s`.
+pub struct Nominal {
+    qk: Vec<I>,
+    v: Vec<I>,
+}
+
+impl Nominal {
+    /// Step `step` of trajectory `t`.
+    pub fn new(core: &Core, t: &Traj, step: usize) -> Nominal {
+        let w = &t.omega[step];
+        let mut v: Vec<I> = core.c.iter().map(|&x| I::pt(x)).collect();
+        for (j, &row) in core.b.iter().enumerate() {
+            v[row] = v[row].add(I::pt(w[j]));
+        }
+        Nominal {
+            qk: t.q[step].iter().map(|&x| I::pt(x)).collect(),
+            v,
+        }
+    }
+
+    /// The enclosure of `q̄_k(s)` for `s` in the range `(Φ, Γ)` encloses.
+    pub fn at(&self, (phi, gam): &(Mat, Mat)) -> Vec<I> {
+        let a = matvec(phi, &self.qk);
+        let g = matvec(gam, &self.v);
+        a.iter().zip(&g).map(|(x, y)| x.add(*y)).collect()
+    }
+}
+
+/// The input bound of the 4-state plants on every command within `rho` of `ω*_k = w`
+/// (`what` names `rho` in messages): `‖w‖ + rho ≤ max` (norm, exact) or
+/// `lower_j ≤ w_j ± rho ≤ upper_j` (the point mass' box, exact, since `|x_j| ≤ ‖x‖₂`). The
+/// quadrotor's bands are checked on the swept set.
+pub fn check_input(bound: &Bound, w: &[f64], rho: f64, what: &str, step: usize) -> R<()> {
+    match *bound {
+        Bound::Norm(umax) => {
+            let room = q(umax) - q(rho);
+            if room.is_negative() || q(w[0]) * q(w[0]) + q(w[1]) * q(w[1]) > &room * &room {
+                return Err(format!(
+                    "input bound exceeded at step {step}: ‖ω‖ = {} + {what} = {rho} > {umax}",
+                    w[0].hypot(w[1])
+                ));
+            }
+        }
+        Bound::Box(lo, hi) => {
+            for j in 0..2 {
+                if q(w[j]) - q(rho) < q(lo[j]) || q(w[j]) + q(rho) > q(hi[j]) {
+                    return Err(format!(
+                        "input bound exceeded at step {step}: ω_{j} = {} ± {what} = {rho} leaves [{}, {}]",
+                        w[j], lo[j], hi[j]
+                    ));
+                }
+            }
+        }
+        Bound::Band(..) => {}
+    }
+    Ok(())
+}
+
+/// Safety of one enclosure `qb` of the swept nominal of step `step`: its output box grown by
+/// `g` (`what` names `g` in messages) is separated from every unsafe set.
+pub fn check_safe(
+    s: &Scenario,
+    core: &Core,
+    qb: &[I],
+    g: f64,
+    what: &str,
+    step: usize,
+    budget: &Budget,
+) -> R<()> {
+    let [o0, o1] = core.out;
+    for (u, set) in s.unsafe_sets.iter().enumerate() {
+        if !separated(set, qb[o0], qb[o1], g, budget)
+            .map_err(|e| format!("step {step}, unsafe[{u}]: {e}"))?
+        {
+            return Err(format!(
+                "swept output of step {step} grown by {what} = {g} meets unsafe[{u}]: box x ∈ [{}, {}], y ∈ [{}, {}]",
+                qb[o0].lo, qb[o0].hi, qb[o1].lo, qb[o1].hi
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// An upper bound of `‖d_k‖_P` for the defect `d_k = q̄_k(h) − q*_{k+1}`.
+pub fn defect(flow: &Flow, nominal: &Nominal, pi: &[Vec<I>], t: &Traj, step: usize) -> f64 {
+    let dk: Vec<I> = nominal
+        .at(&flow.end)
+        .iter()
+        .zip(&t.q[step + 1])
+        .map(|(e, &x)| e.sub(I::pt(x)))
+        .collect();
+    p_norm_upper(pi, &dk)
+}
+
+/// The next radius `r` must be finite and the defect `dn` small (`‖d_k‖_P < 10⁻³`).
+pub fn check_defect(r: f64, dn: f64, step: usize) -> R<()> {
+    if !(r.is_finite() && dn < 1e-3) {
+        return Err(format!(
+            "defect at step {step}: ‖d_k‖_P ≤ {dn:e} (radius {r:e})"
+        ));
+    }
+    Ok(())
+}
+
+/// The goal (check 5): `C q*_{k_g}` grown by `r σ_y` inside Goal.
+pub fn check_goal(s: &Scenario, core: &Core, t: &Traj, r: f64) -> R<()> {
+    let kg = t.goal_step as usize;
+    let [o0, o1] = core.out;
+    let y = [t.q[kg][o0], t.q[kg][o1]];
+    let g = up_mul(r, t.sigma_y);
+    if !inside_goal(&s.goal, y, g) {
+        return Err(format!(
+            "goal: C q_{kg} = {y:?} grown by r σ_y = {g} (r = {r}) not inside Goal, step {kg}"
+        ));
+    }
+    Ok(())
+}
+
 /// The tube, step by step from the radius `r`, and the goal (checks 4–5).
 pub fn check_tube(
     s: &Scenario,
@@ -74,53 +195,20 @@ pub fn check_tube(
     budget: &Budget,
 ) -> R<()> {
     let kg = t.goal_step as usize;
-    let [o0, o1] = core.out;
     let pi = im(&t.p);
     let decay = exp_neg_upper(t.alpha, s.h);
     for step in 0..kg {
-        let qk: Vec<I> = t.q[step].iter().map(|&x| I::pt(x)).collect();
+        let nominal = Nominal::new(core, t, step);
         let w = &t.omega[step];
-        // B ω*_k + c.
-        let mut v: Vec<I> = core.c.iter().map(|&x| I::pt(x)).collect();
-        for (j, &row) in core.b.iter().enumerate() {
-            v[row] = v[row].add(I::pt(w[j]));
-        }
-        let at = |(phi, gam): &(Mat, Mat)| -> Vec<I> {
-            let a = matvec(phi, &qk);
-            let g = matvec(gam, &v);
-            a.iter().zip(&g).map(|(x, y)| x.add(*y)).collect()
-        };
-        // Input, 4-state plants: ‖ω*_k‖ + r σ_u ≤ max (exact).
-        if let Bound::Norm(umax) = *bound {
-            let rs = up_mul(r, t.sigma_u);
-            let room = q(umax) - q(rs);
-            if room.is_negative() || q(w[0]) * q(w[0]) + q(w[1]) * q(w[1]) > &room * &room {
-                return Err(format!(
-                    "input bound exceeded at step {step}: ‖ω‖ = {} + r σ_u = {rs} > {umax}",
-                    w[0].hypot(w[1])
-                ));
-            }
-        }
-        // Input, the point mass' box (u = ω): lower_j ≤ ω*_kj ± r σ_u ≤ upper_j (exact), since
-        // |(K e)_j| ≤ ‖K e‖₂ ≤ r σ_u.
-        if let Bound::Box(lo, hi) = bound {
-            let rs = up_mul(r, t.sigma_u);
-            for j in 0..2 {
-                if q(w[j]) - q(rs) < q(lo[j]) || q(w[j]) + q(rs) > q(hi[j]) {
-                    return Err(format!(
-                        "input bound exceeded at step {step}: ω_{j} = {} ± r σ_u = {rs} leaves [{}, {}]",
-                        w[j], lo[j], hi[j]
-                    ));
-                }
-            }
-        }
+        // Input, 4-state plants: ‖ω*_k‖ + r σ_u ≤ max, or the point mass' box.
+        let ru = up_mul(r, t.sigma_u);
+        check_input(bound, w, ru, "r σ_u", step)?;
         // The quadrotor's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.
         let gq: Vec<f64> = t.sigma_q.iter().map(|&x| up_mul(r, x)).collect();
-        let ru = up_mul(r, t.sigma_u);
         // Safety (and the quadrotor's input bands) on the swept set.
         let g = up_mul(r, t.sigma_y);
         for sub in &flow.subs {
-            let qb = at(sub);
+            let qb = nominal.at(sub);
             if let Bound::Band(quad, lo, hi) = bound {
                 check_band(quad, &qb, &gq, w, ru, lo, hi).map_err(|e| {
                     format!(
@@ -129,40 +217,14 @@ pub fn check_tube(
                     )
                 })?;
             }
-            for (u, set) in s.unsafe_sets.iter().enumerate() {
-                if !separated(set, qb[o0], qb[o1], g, budget)
-                    .map_err(|e| format!("step {step}, unsafe[{u}]: {e}"))?
-                {
-                    return Err(format!(
-                        "swept output of step {step} grown by r σ_y = {g} meets unsafe[{u}]: box x ∈ [{}, {}], y ∈ [{}, {}]",
-                        qb[o0].lo, qb[o0].hi, qb[o1].lo, qb[o1].hi
-                    ));
-                }
-            }
+            check_safe(s, core, &qb, g, "r σ_y", step, budget)?;
         }
         // Radius recursion with the defect.
-        let dk: Vec<I> = at(&flow.end)
-            .iter()
-            .zip(&t.q[step + 1])
-            .map(|(e, &x)| e.sub(I::pt(x)))
-            .collect();
-        let dn = p_norm_upper(&pi, &dk);
+        let dn = defect(flow, &nominal, &pi, t, step);
         r = up_add(up_mul(decay, r), dn);
-        if !(r.is_finite() && dn < 1e-3) {
-            return Err(format!(
-                "defect at step {step}: ‖d_k‖_P ≤ {dn:e} (radius {r:e})"
-            ));
-        }
+        check_defect(r, dn, step)?;
     }
-    // Goal.
-    let y = [t.q[kg][o0], t.q[kg][o1]];
-    let g = up_mul(r, t.sigma_y);
-    if !inside_goal(&s.goal, y, g) {
-        return Err(format!(
-            "goal: C q_{kg} = {y:?} grown by r σ_y = {g} (r = {r}) not inside Goal, step {kg}"
-        ));
-    }
-    Ok(())
+    check_goal(s, core, t, r)
 }
 
 /// The quadrotor's plant input over one sub-interval's tube box — the swept nominal box `qb`
