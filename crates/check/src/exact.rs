@@ -2,7 +2,7 @@
 
 use num_bigint::BigInt;
 use num_rational::BigRational;
-use num_traits::{Signed, Zero};
+use num_traits::{One, Signed, Zero};
 
 /// A rational.
 pub type Q = BigRational;
@@ -141,6 +141,15 @@ impl D {
     pub fn eq(&self, o: &D) -> bool {
         self.sub(o).m.is_zero()
     }
+    /// The exact rational.
+    pub fn to_q(&self) -> Q {
+        let two = |e: i64| BigInt::one() << e.unsigned_abs() as usize;
+        if self.e >= 0 {
+            Q::from_integer(&self.m * two(self.e))
+        } else {
+            Q::new(self.m.clone(), two(self.e))
+        }
+    }
     /// An approximation.
     pub fn approx(&self) -> f64 {
         use num_traits::ToPrimitive;
@@ -148,5 +157,125 @@ impl D {
         let shift = (bits - 60).max(0);
         let m = (&self.m >> shift as usize).to_f64().unwrap_or(f64::NAN);
         m * 2f64.powi((self.e + shift).clamp(-2000, 2000) as i32)
+    }
+}
+
+/// Exact test that a symmetric matrix of dyadics is positive semidefinite, with the verdict
+/// and the failing pivot of [`ldl`] (`strict = false`), without its gcds: fraction-free
+/// (Bareiss) elimination of the matrix scaled to integers, whose `k`-th pivot is the `k`-th
+/// leading principal minor, so its sign is that of `ldl`'s `k`-th pivot while the earlier ones
+/// are positive; at a zero minor `ldl` decides.
+pub fn psd(m: &[Vec<D>]) -> Result<(), PivotFail> {
+    let n = m.len();
+    let nonzero = || m.iter().flatten().filter(|x| !x.m.is_zero());
+    let e = nonzero().map(|x| x.e).min().unwrap_or(0);
+    let mut a: Vec<Vec<BigInt>> = m
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|x| {
+                    if x.m.is_zero() {
+                        BigInt::zero()
+                    } else {
+                        &x.m << (x.e - e) as usize
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let mut prev = BigInt::one();
+    for k in 0..n {
+        let piv = a[k][k].clone();
+        if piv.is_zero() {
+            return ldl(
+                m.iter().map(|r| r.iter().map(D::to_q).collect()).collect(),
+                false,
+            );
+        }
+        if piv.is_negative() {
+            // The pivot of the unscaled matrix: piv / prev · 2^e.
+            let scale = D {
+                m: BigInt::one(),
+                e,
+            };
+            return Err(PivotFail {
+                index: k,
+                value: approx(&(Q::new(piv, prev) * scale.to_q())),
+            });
+        }
+        for i in k + 1..n {
+            for j in k + 1..n {
+                a[i][j] = (&piv * &a[i][j] - &a[i][k] * &a[k][j]) / &prev;
+            }
+        }
+        prev = piv;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn qm(m: &[Vec<D>]) -> Vec<Vec<Q>> {
+        m.iter().map(|r| r.iter().map(D::to_q).collect()).collect()
+    }
+
+    /// `Σ_k s_k v_k v_kᵀ + c I` from small integers scaled by powers of two.
+    fn matrix() -> impl Strategy<Value = Vec<Vec<D>>> {
+        (
+            1usize..6,
+            prop::collection::vec((-3i32..4, prop::collection::vec(-4i32..5, 6)), 0..4),
+            -2i32..3,
+            -60i32..60,
+        )
+            .prop_map(|(n, terms, c, shift)| {
+                let two = D::of(2f64.powi(shift));
+                (0..n)
+                    .map(|i| {
+                        (0..n)
+                            .map(|j| {
+                                let mut x = f64::from(c) * f64::from(u8::from(i == j));
+                                for (s, v) in &terms {
+                                    x += f64::from(*s) * f64::from(v[i]) * f64::from(v[j]);
+                                }
+                                D::of(x).mul(&two)
+                            })
+                            .collect()
+                    })
+                    .collect()
+            })
+    }
+
+    proptest! {
+        #[test]
+        fn psd_agrees_with_ldl(m in matrix()) {
+            let (fast, slow) = (psd(&m), ldl(qm(&m), false));
+            prop_assert_eq!(fast.is_ok(), slow.is_ok());
+            if let (Err(a), Err(b)) = (fast, slow) {
+                prop_assert_eq!(a.index, b.index);
+                prop_assert!((a.value - b.value).abs() <= 1e-12 * b.value.abs(), "{} {}", a.value, b.value);
+            }
+        }
+    }
+
+    #[test]
+    fn dyadics_are_the_rationals_of_their_floats() {
+        for x in [0.0, 1.0, -0.1, 1e300, 5e-324, 3.0 * 2f64.powi(-1000)] {
+            assert_eq!(D::of(x).to_q(), q(x), "{x}");
+        }
+        // Semidefinite with zero pivots: [[0, 0], [0, 1]] and vvᵀ.
+        let z = |v: &[f64]| -> Vec<Vec<D>> {
+            v.iter()
+                .map(|a| v.iter().map(|b| D::of(a * b)).collect())
+                .collect()
+        };
+        assert!(psd(&z(&[0.0, 1.0])).is_ok());
+        assert!(psd(&z(&[1.0, -2.0, 3.0])).is_ok());
+        let mut m = z(&[0.0, 1.0]);
+        m[0][1] = D::of(1e-300);
+        m[1][0] = D::of(1e-300);
+        assert!(psd(&m).is_err());
     }
 }
