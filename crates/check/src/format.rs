@@ -84,6 +84,44 @@ pub struct Cert {
     pub trajectories: Vec<Traj>,
     pub candidates_considered: u64,
     pub coverage: Coverage,
+    /// The sampled-data loop of a robust certificate (DESIGN.md §4.2); absent for a
+    /// continuous-time one (§4).
+    #[serde(default)]
+    pub sampled: Option<Sampled>,
+}
+
+/// The sampled-data loop a robust certificate covers (DESIGN.md §4.2).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sampled {
+    /// The control period; must equal the scenario's `h`.
+    pub period: f64,
+    /// Must be `"zero-order"`.
+    pub hold: String,
+    /// `D`: the disturbance bound on the plant input.
+    pub disturbance: f64,
+    /// `E`: the state-error bound.
+    pub state_error: f64,
+    /// `J`: grid points in `[0, h)` on which `μ` is checked.
+    pub grid: u64,
+}
+
+/// The per-trajectory constants of a sampled tube (DESIGN.md §4.2, the table of claims).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SampledTube {
+    pub growth: f64,
+    pub bk_pp: f64,
+    pub bk_2p: f64,
+    pub b_2p: f64,
+    pub k_norm: f64,
+    pub lambda: f64,
+    pub mu: f64,
+    pub beta: f64,
+    pub gamma: f64,
+    /// The rigid object's bound on `|θ̇|` over the tube; absent for the point mass.
+    #[serde(default)]
+    pub thetadot_max: Option<f64>,
 }
 
 /// The writer of the certificate (not checked).
@@ -188,6 +226,10 @@ pub struct Traj {
     #[serde(default)]
     pub sigma_q: Vec<f64>,
     pub ellipse: Ellipse,
+    /// The sampled tube's constants: present exactly when the certificate has a top-level
+    /// `sampled` (DESIGN.md §4.2).
+    #[serde(default)]
+    pub sampled: Option<SampledTube>,
 }
 
 /// The stated covered ellipse `{d : (d − center)ᵀ m (d − center) ≤ 1}`: both fields are

@@ -4,7 +4,8 @@
 //! derives the linear core `dq/dt = A q + c + B ω`, `y = C q` from the plant kind with its own
 //! model (module `plant`, DESIGN.md §3), verifies the LMIs exactly in rational arithmetic
 //! (LDLᵀ), the tubes with outward-rounded interval Taylor enclosures of `e^{As}` (module
-//! `tube`), and the cover proof exactly (module `cover`).
+//! `tube`; robust sampled-data tubes, DESIGN.md §4.2, module `sampled`), and the cover proof
+//! exactly (module `cover`).
 //!
 //! Per trajectory (`N` = 4 for the point mass and the rigid object, 8 for the quadrotor):
 //!
@@ -14,7 +15,8 @@
 //!    (`q = x[0..4]`); for the quadrotor exactly in the varied positions, and up to a constant
 //!    `ε = Ξ⁻¹(x0, z0) − q*_0` elsewhere, enclosed with intervals (interval `sin`/`cos`);
 //!    the radius recursion then starts at `r0 + ‖ε‖_P`;
-//! 3. exactly: `P ≻ 0`, `−((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0`, `[σ_y² I, C; Cᵀ, P] ⪰ 0`,
+//! 3. exactly: `P ≻ 0`, `−((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0` (not for a sampled certificate,
+//!    item 6), `[σ_y² I, C; Cᵀ, P] ⪰ 0`,
 //!    `[σ_u² I, K; Kᵀ, P] ⪰ 0`, and for the quadrotor `[σ_q[i]², e_iᵀ; e_i, P] ⪰ 0` for each `i`
 //!    (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`); the stated ellipse `S ⪯ m ⪯ (1 + 10⁻⁹) S`,
 //!    `S = ΠᵀPΠ / r0²` (module `lmi`);
@@ -24,7 +26,21 @@
 //!    bands (the thrust band's lower end > 0 keeps the flat map regular along the whole tube,
 //!    condition (C1)); the swept output grown by `r_k σ_y` avoids every unsafe set; the defect
 //!    `d_k = q̄_k(h) − q*_{k+1}` is small and `r_{k+1} = e^{−αh} r_k + ‖d_k‖_P` (bounded above);
-//! 5. the goal: `C q*_{k_g}` grown by `r_{k_g} σ_y` inside Goal.
+//! 5. the goal: `C q*_{k_g}` grown by `r_{k_g} σ_y` inside Goal;
+//! 6. a robust sampled-data certificate (DESIGN.md §4.2, module `sampled`; top-level
+//!    `sampled` present): first, once, its loop — `period = h` exactly, `hold` zero-order,
+//!    `0 ≤ D, E ≤ 10⁶`, grid `1 ≤ J ≤ 1024`, the point mass or the rigid object (the quadrotor
+//!    has none), for the rigid object Init fixing `θ, θ̇`; per trajectory its `sampled`
+//!    constants present, `α = 0` (the decay LMI is not claimed), `thetadot_max` exactly for
+//!    the rigid object, and each constant of the table of claims: `growth`, `bk_pp`, `bk_2p`,
+//!    `b_2p`, `k_norm` by exact LMIs, `λ ≥ ‖M(h)‖_{P→P}` (`M(s) = Φ(s) + Γ(s)BK`) by an exact
+//!    LMI on the midpoint of its enclosure plus `sqrt(tr P tr P⁻¹) ‖R‖_F` for its radii, `μ`
+//!    the same on the grid `s_j = j h / J`, `β ≥ h e^{ah} bk_2p`, `γ ≥ h e^{ah} b_2p`; then
+//!    the sampled tube in place of 4–5: per step the input bound with
+//!    `ρ_k = σ_u r_k + k_norm E`, the mismatch `Δ_k` (`D`; rigid object `D` plus the hold
+//!    angle times `‖ω*_k‖ + ρ_k`, with the `θ̇` enclosure and `|θ̇| ≤ thetadot_max`), the
+//!    swept output grown by `σ_y (μ r_k + β E + γ Δ_k)` avoiding every unsafe set,
+//!    `r_{k+1} = λ r_k + β E + γ Δ_k + ‖d_k‖_P`, and the goal as in 5.
 //!
 //! Then the cover proof: the cells tile the box of `D` and every vertex of a covered cell lies
 //! in `{d : (d − d_i)ᵀ P[v][v] (d − d_i) ≤ r0²}`, `v` the `q` indices of the varied coordinates.
@@ -47,6 +63,7 @@ mod interval;
 mod lmi;
 mod plant;
 mod provenance;
+mod sampled;
 mod scenario;
 mod tube;
 
@@ -76,7 +93,8 @@ pub const SAMPLE_UNITS: usize = 200;
 /// Largest amount of work, in units of one unsafe-vertex test on one sample: samples ×
 /// (`SAMPLE_UNITS` × the plant's per-sample cost, 1 for a 4-state plant and 6 for the
 /// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × (their exact
-/// LMIs, `plant::trajectory_units`, + goal vertices), plus every polygon vertex once for the
+/// LMIs, `plant::trajectory_units`, with a sampled certificate's `J + 6` more, + goal
+/// vertices), plus every polygon vertex once for the
 /// convexity checks. At the limit a check takes about 8 s on one core of the reference
 /// machine (2 vCPU); more is refused.
 pub const MAX_WORK: usize = 25_000_000;
@@ -146,7 +164,8 @@ fn within_limits(cert: &Cert) -> R<()> {
     let verts: usize = cert.scenario.unsafe_sets.iter().map(size).sum();
     let goal = size(&cert.scenario.goal);
     let cost = plant::sample_cost(&cert.scenario.plant);
-    let per_trajectory = plant::trajectory_units(&cert.scenario.plant);
+    let grid = cert.sampled.as_ref().map(|s| s.grid);
+    let per_trajectory = plant::trajectory_units(&cert.scenario.plant, grid);
     let work = samples
         .saturating_mul(verts.saturating_add(cost.saturating_mul(SAMPLE_UNITS)))
         .saturating_add(
@@ -213,6 +232,7 @@ fn check_cert(c: &Cert) -> R<()> {
     }
     check_sets(s)?;
     let flow = flow(&core.a, s.h)?;
+    let lp = sampled::header(c, &core)?;
     let mut ids = std::collections::HashMap::new();
     for (i, t) in c.trajectories.iter().enumerate() {
         if ids.insert(t.id, i).is_some() {
@@ -229,7 +249,7 @@ fn check_cert(c: &Cert) -> R<()> {
         .trajectories
         .par_iter()
         .map(|t| {
-            check_traj(s, &core, &flow, t, &bound, vq, &budget)
+            check_traj(s, &core, &flow, t, &bound, vq, lp.as_ref(), &budget)
                 .map_err(|e| format!("trajectory {}: {e}", t.id))
         })
         .collect();
@@ -237,6 +257,7 @@ fn check_cert(c: &Cert) -> R<()> {
     cover::check_coverage(c, &ids, vq)
 }
 
+#[allow(clippy::too_many_arguments)]
 fn check_traj(
     s: &Scenario,
     core: &Core,
@@ -244,11 +265,13 @@ fn check_traj(
     t: &Traj,
     bound: &Bound,
     vq: [usize; 2],
+    lp: Option<&sampled::Loop>,
     budget: &Budget,
 ) -> R<()> {
     check_shape(s, core, t)?;
     let eps = check_start(s, core, t, vq)?;
-    lmi::check_lmis(core, t)?;
+    let tc = sampled::constants(lp, t)?;
+    lmi::check_lmis(core, t, tc.is_none())?;
     lmi::check_ellipse(t, vq)?;
     let r = match eps {
         None => t.r0,
@@ -263,7 +286,13 @@ fn check_traj(
             up_add(t.r0, en)
         }
     };
-    check_tube(s, core, flow, t, bound, r, budget)
+    match (lp, tc) {
+        (Some(lp), Some(tc)) => {
+            sampled::check_constants(core, flow, t, s.h, lp, tc)?;
+            sampled::check_tube(s, core, flow, t, bound, r, lp, tc, budget)
+        }
+        _ => check_tube(s, core, flow, t, bound, r, budget),
+    }
 }
 
 /// Shapes and scalars (check 1).

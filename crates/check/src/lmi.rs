@@ -14,34 +14,37 @@ pub fn qm(m: &[Vec<f64>]) -> Vec<Vec<Q>> {
         .collect()
 }
 
-/// The LMIs, exactly (check 3).
-pub fn check_lmis(core: &Core, t: &Traj) -> R<()> {
+/// The LMIs, exactly (check 3). The decay LMI only with `decay`: a sampled certificate does
+/// not claim it (DESIGN.md §4.2).
+pub fn check_lmis(core: &Core, t: &Traj, decay: bool) -> R<()> {
     let n = core.n;
     let p = qm(&t.p);
     let k = qm(&t.k);
     ldl(p.clone(), true)
         .map_err(|e| format!("P not positive definite: pivot {} = {:e}", e.index, e.value))?;
-    let mut acl = qm(&core.a);
-    for (j, &row) in core.b.iter().enumerate() {
-        for i in 0..n {
-            acl[row][i] += &k[j][i];
+    if decay {
+        let mut acl = qm(&core.a);
+        for (j, &row) in core.b.iter().enumerate() {
+            for i in 0..n {
+                acl[row][i] += &k[j][i];
+            }
         }
+        let pa = mul(&p, &acl);
+        let two_alpha = qi(2) * q(t.alpha);
+        let lmi: Vec<Vec<Q>> = (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| -(&pa[i][j] + &pa[j][i] + &two_alpha * &p[i][j]))
+                    .collect()
+            })
+            .collect();
+        ldl(lmi, false).map_err(|e| {
+            format!(
+                "decay LMI −((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0 fails (α = {}): pivot {} = {:e}",
+                t.alpha, e.index, e.value
+            )
+        })?;
     }
-    let pa = mul(&p, &acl);
-    let two_alpha = qi(2) * q(t.alpha);
-    let lmi: Vec<Vec<Q>> = (0..n)
-        .map(|i| {
-            (0..n)
-                .map(|j| -(&pa[i][j] + &pa[j][i] + &two_alpha * &p[i][j]))
-                .collect()
-        })
-        .collect();
-    ldl(lmi, false).map_err(|e| {
-        format!(
-            "decay LMI −((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0 fails (α = {}): pivot {} = {:e}",
-            t.alpha, e.index, e.value
-        )
-    })?;
     let unit = |i: usize| -> Vec<Q> { (0..n).map(|j| qi((j == i) as i64)).collect() };
     let cm: Vec<Vec<Q>> = core.out.iter().map(|&o| unit(o)).collect();
     schur(t.sigma_y, &cm, &p).map_err(|e| {

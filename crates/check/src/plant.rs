@@ -140,13 +140,27 @@ pub fn sample_cost(p: &Map<String, Value>) -> usize {
 
 /// The work units (see `MAX_WORK`) of one trajectory's exact LMIs: measured ~1.1 ms on one
 /// core for the 4-state plants (4×4 to 6×6 rational LDLᵀ), ~13 ms for the quadrotor (`P`, the
-/// decay LMI, `σ_y`, `σ_u` and eight `σ_q` Schur complements, 8×8 to 10×10).
-pub fn trajectory_units(p: &Map<String, Value>) -> usize {
-    match p.get("kind").and_then(Value::as_str) {
+/// decay LMI, `σ_y`, `σ_u` and eight `σ_q` Schur complements, 8×8 to 10×10). A sampled
+/// certificate with grid `J` (`grid`, capped at its limit: a larger one is refused before any
+/// trajectory is checked) adds `J + 6` exact LMIs per trajectory (DESIGN.md §4.2) of
+/// [`SAMPLED_LMI_UNITS`] each.
+pub fn trajectory_units(p: &Map<String, Value>, grid: Option<u64>) -> usize {
+    let lmis = match p.get("kind").and_then(Value::as_str) {
         Some("quadrotor-2d") => 50_000,
         _ => 4_000,
-    }
+    };
+    let sampled = grid.map_or(0, |j| {
+        (j.min(crate::sampled::MAX_GRID) as usize + 6) * SAMPLED_LMI_UNITS
+    });
+    lmis + sampled
 }
+
+/// Work units of one of a sampled certificate's extra LMIs, with its share of the enclosures
+/// and `tr P⁻¹`: measured 0.06–0.11 ms per grid point (a point enclosure of `e^{As}`,
+/// `M_cᵀPM_c` and its fraction-free LDLᵀ) and ~1.3 ms for the six others together, against
+/// ~1.9 ms for the 4 000 units of a continuous trajectory's LMIs, in the same (test) build: a
+/// conservative count for `J ≥ 2`.
+pub const SAMPLED_LMI_UNITS: usize = 500;
 
 /// The linear core of the plant described by `p` (DESIGN.md §3); rejects unknown kinds and
 /// unknown, missing or out-of-range parameters.
