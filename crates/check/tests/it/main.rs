@@ -8,3 +8,4 @@ mod fuzz;
 mod hostile;
 mod independence;
 mod quadrotor;
+mod sampled;
