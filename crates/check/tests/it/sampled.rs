@@ -585,23 +585,51 @@ fn the_work_limit_counts_the_sampled_lmis() {
     }
 }
 
-/// The synthesis' sampled certificate, once it ships (`playsafe certify --disturbance`).
+/// The synthesis' sampled certificates (`playsafe certify --max-disturbance`), when present:
+/// valid and bound to their scenario files and recordings; the constants shrunk by 1e-3 and
+/// `D × 10` are rejected.
 #[test]
-fn the_shipped_sampled_certificate_if_present() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../certificates/point-mass.sampled.cert.json");
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        eprintln!("{} absent: skipped", path.display());
-        return;
+fn the_shipped_sampled_certificates_if_present() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let opts = CheckOptions {
+        data_root: Some(root.clone()),
+        scenario: playsafe_check::ScenarioSource::Folder(root.join("datasets")),
     };
-    let t0 = Instant::now();
-    let v = check_str(&text, &CheckOptions::default());
-    eprintln!(
-        "{}: {v:?} in {:.3} s",
-        path.display(),
-        t0.elapsed().as_secs_f64()
-    );
-    assert!(v.is_valid(), "{v:?}");
+    for name in ["point-mass.sampled", "rigid-object.sampled"] {
+        let path = root.join(format!("certificates/{name}.cert.json"));
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            eprintln!("{} absent: skipped", path.display());
+            continue;
+        };
+        let t0 = Instant::now();
+        let v = check_str(&text, &opts);
+        eprintln!("{name}: {v} in {:.3} s", t0.elapsed().as_secs_f64());
+        assert!(
+            matches!(&v, Verdict::Valid(b) if b.complete()),
+            "{name}: {v:?}"
+        );
+        let base: Value = serde_json::from_str(&text).unwrap();
+        let mut fields = FIELDS.to_vec();
+        if base["trajectories"][0]["sampled"]["thetadot_max"].is_number() {
+            fields.push("thetadot_max");
+        }
+        for key in fields {
+            let mut c = base.clone();
+            let x = &mut c["trajectories"][0]["sampled"][key];
+            *x = json!(f(x) * (1.0 - 1e-3));
+            let field = format!("sampled.{key} = ");
+            expect(&c, &[&field], &format!("{name}: {key} × (1 − 1e-3)")).unwrap();
+        }
+        let mut c = base.clone();
+        let d = &mut c["sampled"]["disturbance"];
+        *d = json!(f(d) * 10.0);
+        expect(
+            &c,
+            &["goal", "unsafe", "input", "thetadot_max"],
+            &format!("{name}: D × 10"),
+        )
+        .unwrap();
+    }
 }
 
 fn base_text() -> &'static (Value, String) {
