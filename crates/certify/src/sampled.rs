@@ -58,6 +58,10 @@ pub const CONSTANT_INFLATION: f64 = 1e-6;
 /// The per-sample contractions searched, as `λ = e^{−α h}` for these `α` (1/s).
 pub const ALPHA_GRID: &[f64] = &[0.1, 0.25, 0.5, 0.8, 1.2, 1.8, 2.7];
 
+/// The largest `r_0` tried: the program is solved for `r_0 = 1`, but the predicted radii it
+/// budgets for are an estimate, and the exact recursion may allow more.
+pub const R0_MAX: f64 = 4.0;
+
 /// The floors `ϱ = γΔ/(1 − λ)` searched, relative to `r_0 = 1`.
 pub const FLOOR_GRID: &[f64] = &[0.1, 0.2, 0.35, 0.5, 0.75];
 
@@ -392,7 +396,7 @@ pub fn search(
                 spec,
                 hold,
             };
-            let (r0, out) = match data.largest_r0(1.5) {
+            let (r0, out) = match data.largest_r0(R0_MAX) {
                 Ok(x) => x,
                 Err(e) => {
                     last = format!("λ = {lambda:.5}, ϱ = {floor}: {e}");

@@ -181,7 +181,9 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     });
     write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
     print_report(&s, &report);
-    println!("{throughput}");
+    if !args.max_disturbance {
+        println!("{throughput}");
+    }
     println!("wrote {}", out.display());
     finish(&report)
 }
