@@ -26,6 +26,8 @@
 //! * [`format`](mod@format): the certificate format `playsafe-cert/1`;
 //! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
+//! * [`sampled_loop`]: validation of a robust certificate on the loop it covers (sampled
+//!   state with error, held input, bounded disturbance families; DESIGN.md §4.2);
 //! * [`controller`]: the certified feedback law for an initial state (dynamic for the
 //!   quadrotor);
 //! * [`record`]: episodes recorded from rollouts, with their provenance, and dataset files
@@ -50,6 +52,7 @@ mod pipeline;
 pub mod quadrotor;
 pub mod record;
 pub mod sampled;
+pub mod sampled_loop;
 mod shard;
 mod split;
 mod survey;

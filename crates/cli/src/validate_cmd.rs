@@ -1,5 +1,15 @@
 //! `playsafe validate`: the certified controller on the nonlinear plant from many initial
 //! states (issue 7; the experiment is `playsafe_certify::closed_loop`).
+//!
+//! A robust certificate (one with a top-level `sampled` object) is flown on the loop it covers,
+//! DESIGN.md §4.2 (the experiment is `playsafe_certify::sampled_loop`): the state sampled every
+//! `h` with an error `‖q̂ − q‖ ≤ E`, the plant input computed there and held, a disturbance
+//! `‖d(t)‖ ≤ D_run` on the plant input from five families (random and bang-bang held per
+//! sample; toward-unsafe, away-from-goal and grow-error as feedback at every RK4 stage). Every
+//! family runs `--samples` initial states at `D_run = D` — the certificate: any violation is a
+//! bug, exit code 1 — and OUTSIDE THE CERTIFICATE at `1.5 D` and `3 D`, where runs may fail and
+//! the report says how many and where. `--disturbance` / `--noise` (the stress test of
+//! continuous certificates) do not apply there.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -10,6 +20,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use playsafe_certify::closed_loop::{
     initial_states, run_all, summarize, Disturbance, Run, RunOptions, SampleKind, Summary,
 };
+use playsafe_certify::sampled_loop::{self, CampaignRun, Family, SampledLoop, Setting, Tally};
 use playsafe_certify::{read_certificate, Certificate};
 use playsafe_plants::Scenario;
 
@@ -17,26 +28,29 @@ use crate::Failure;
 
 /// Arguments of `playsafe validate`.
 #[derive(clap::Args)]
+#[command(after_long_help = SAMPLED_HELP)]
 pub struct ValidateArgs {
     /// The certificate.
     #[arg(long)]
     cert: PathBuf,
     /// Initial states to fly: Init's corners, ~10 % on its boundary, ~10 % just inside the
-    /// trajectories' covered ellipses (adversarial), the rest uniform.
+    /// trajectories' covered ellipses (adversarial), the rest uniform. For a sampled
+    /// certificate: the initial states of each disturbance family at each setting (D, 1.5 D,
+    /// 3 D), so 15 × N runs.
     #[arg(long, default_value_t = 10_000)]
     samples: usize,
-    /// Seed of the uniform samples (and of the disturbance draws).
+    /// Seed of the uniform samples (and of the disturbance and state-error draws).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// RK4 sub-steps per step h (at least 10).
+    /// RK4 sub-steps per step h (at least 10); for a sampled certificate, per control period.
     #[arg(long, default_value_t = 10)]
     substeps: usize,
-    /// Stress test OUTSIDE the certificate: add a uniform input disturbance in [−σ, σ] to each
-    /// plant input component, drawn every fine step.
+    /// Stress test OUTSIDE the certificate (continuous certificates only): add a uniform input
+    /// disturbance in [−σ, σ] to each plant input component, drawn every fine step.
     #[arg(long, value_name = "σ")]
     disturbance: Option<f64>,
-    /// Stress test OUTSIDE the certificate: the controller sees the state plus uniform noise
-    /// in [−σ, σ] per coordinate.
+    /// Stress test OUTSIDE the certificate (continuous certificates only): the controller sees
+    /// the state plus uniform noise in [−σ, σ] per coordinate.
     #[arg(long, value_name = "σ")]
     noise: Option<f64>,
     /// Folder the certificate's dataset paths are resolved against (their SHA-256 is checked
@@ -44,6 +58,22 @@ pub struct ValidateArgs {
     #[arg(long, default_value = ".", value_name = "DIR")]
     root: PathBuf,
 }
+
+/// The long help's note on sampled certificates.
+const SAMPLED_HELP: &str = "\
+A robust certificate (with a `sampled` object, `playsafe certify --disturbance D`) is flown on \
+exactly the loop it covers (DESIGN.md §4.2): at each sample t_k = k h the controller reads the \
+state with an error ‖q̂ − q‖ ≤ E (and |θ̂ − θ| ≤ E for the rigid object), computes \
+ω_k = ω*_k + K (q̂_k − q*_k) and the plant input from it, and holds that input until t_{k+1}; \
+the plant feels it plus a disturbance ‖d(t)‖ ≤ D_run. Five disturbance families: random \
+(uniform in the D_run-ball, new at each sample), bang-bang (a random diagonal D_run (±1, ±1)/√2 \
+at each sample), toward-unsafe, away-from-goal and grow-error (along Bᵀ P e, the core \
+acceleration that grows ‖e‖_P fastest), the last three as feedback at every RK4 stage. The \
+state error is random in the E-ball or adversarial (−E e/‖e‖), alternating over runs. Each \
+family flies --samples initial states at D_run = D (the certificate: any violation is a bug, \
+exit code 1) and OUTSIDE THE CERTIFICATE at 1.5 D and 3 D (runs may fail; reported, exit code \
+0). One table: family × setting → runs, violations, the worst Goal depth of the output at the \
+goal step and the smallest clearance to Unsafe. --disturbance and --noise do not apply.";
 
 /// Checks that the certificate's dataset files exist and that the certificate is valid (the
 /// independent checker with the dataset hashes): validating a controller without a proof
@@ -140,6 +170,9 @@ pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
         }
     }
     let (cert, s) = load(&args.cert, datasets)?;
+    if cert.sampled.is_some() {
+        return run_sampled(&args, &cert, &s, datasets);
+    }
     precheck(&args.cert, &cert, &args.root, datasets)?;
     let disturbance = (args.disturbance.is_some() || args.noise.is_some()).then(|| Disturbance {
         input: args.disturbance.unwrap_or(0.0),
@@ -224,4 +257,232 @@ pub fn print_summary(s: &Summary) {
     if let Some((lo, hi)) = s.zero_dynamics {
         println!("zero dynamics θ: [{lo:.4}, {hi:.4}] rad");
     }
+}
+
+/// The multiples of the certificate's `D` a sampled certificate is flown at: the certificate,
+/// then outside it.
+const SCALES: [f64; 3] = [1.0, 1.5, 3.0];
+
+/// `playsafe validate` of a sampled certificate (DESIGN.md §4.2): every disturbance family at
+/// `D` and at the multiples of [`SCALES`] outside it.
+fn run_sampled(
+    args: &ValidateArgs,
+    cert: &Certificate,
+    s: &Scenario,
+    datasets: &Path,
+) -> Result<(), Failure> {
+    if args.disturbance.is_some() || args.noise.is_some() {
+        return Err(Failure::Input(anyhow!(
+            "{}: a sampled certificate is validated on its own loop (D, E) and outside it at 1.5 D and 3 D; --disturbance and --noise are the stress test of continuous certificates",
+            args.cert.display()
+        )));
+    }
+    let lp = SampledLoop::new(cert, s, args.substeps)
+        .map_err(|e| Failure::Input(anyhow!("{}: {e}", args.cert.display())))?;
+    precheck(&args.cert, cert, &args.root, datasets)?;
+    let sampled = lp.sampled().clone();
+    let scales: &[f64] = if sampled.disturbance > 0.0 {
+        &SCALES
+    } else {
+        &SCALES[..1]
+    };
+    let settings = sampled_loop::settings(&lp, scales);
+    let states = initial_states(cert, s, args.samples, args.seed);
+    let total = states.len() * Family::ALL.len() * settings.len();
+    let bar = ProgressBar::new(total as u64).with_style(
+        ProgressStyle::with_template(
+            "validating {bar:30} {pos}/{len} runs, {elapsed} elapsed, eta {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let started = Instant::now();
+    let runs = sampled_loop::campaign(&lp, &states, &settings, args.seed, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    let mut kinds: BTreeMap<SampleKind, usize> = BTreeMap::new();
+    for (k, _) in &states {
+        *kinds.entry(*k).or_default() += 1;
+    }
+    println!(
+        "validated {} on the nonlinear {} plant, the sampled loop of DESIGN.md §4.2: period h = {} s, zero-order hold of the plant input, disturbance D = {}, state error E = {}",
+        args.cert.display(),
+        s.plant.plant().kind(),
+        sampled.period,
+        sampled.disturbance,
+        sampled.state_error
+    );
+    println!(
+        "{} initial states ({}) × {} disturbance families × {} settings = {} runs, RK4 at h/{} = {} s; state error random in the E-ball and adversarial (−E e/‖e‖), alternating over runs",
+        states.len(),
+        kinds
+            .iter()
+            .map(|(k, n)| format!("{n} {}", format!("{k:?}").to_lowercase()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        Family::ALL.len(),
+        settings.len(),
+        runs.len(),
+        lp.substeps(),
+        s.h / lp.substeps() as f64
+    );
+    if settings.len() == 1 {
+        println!("D = 0: no disturbance to scale, so no runs outside the certificate");
+    }
+    let tallies = sampled_loop::tally(&runs, settings.len());
+    print_sampled_table(&settings, &tallies);
+    let certified: Vec<&CampaignRun> = runs
+        .iter()
+        .filter(|r| settings[r.setting].certified())
+        .collect();
+    let plain: Vec<Run> = certified.iter().map(|r| r.run.run.clone()).collect();
+    let summary = summarize(&plain);
+    println!(
+        "at D = {} (the certificate): violations: {} of {}",
+        sampled.disturbance, summary.violations, summary.runs
+    );
+    println!(
+        "min clearance to Unsafe: {:.4} m; min commanded input margin: {:.4}",
+        summary.min_clearance, summary.min_input_margin
+    );
+    if let Some([lo, med, p90, hi]) = summary.goal_time {
+        println!(
+            "time to Goal: min {lo:.2} s, median {med:.2} s, 90th percentile {p90:.2} s, max {hi:.2} s"
+        );
+    }
+    if let Some((lo, hi)) = summary.zero_dynamics {
+        println!("zero dynamics θ: [{lo:.4}, {hi:.4}] rad");
+    }
+    for (i, setting) in settings.iter().enumerate().filter(|(_, s)| !s.certified()) {
+        let here: Vec<&Tally> = tallies.iter().filter(|t| t.setting == i).collect();
+        let failed: usize = here.iter().map(|t| t.violations).sum();
+        let n: usize = here.iter().map(|t| t.runs).sum();
+        let first = here
+            .iter()
+            .filter_map(|t| t.first_failure)
+            .min()
+            .map(|j| format!("; first: {}", describe(&runs[j], &states)))
+            .unwrap_or_default();
+        println!(
+            "OUTSIDE THE CERTIFICATE at {} D = {}: {failed} of {n} runs failed{first}",
+            setting.scale,
+            num(setting.disturbance)
+        );
+    }
+    println!("time: {secs:.1} s");
+    let bad: Vec<&&CampaignRun> = certified
+        .iter()
+        .filter(|r| r.run.run.violation.is_some())
+        .collect();
+    for r in bad.iter().take(10) {
+        println!("  violation at D: {}", describe(r, &states));
+    }
+    if bad.len() > 10 {
+        println!("  … and {} more", bad.len() - 10);
+    }
+    if !bad.is_empty() {
+        return Err(Failure::Reported(anyhow!(
+            "{} of {} runs at the certified disturbance D = {} violate the scenario although the certificate is valid: report this as a bug",
+            bad.len(),
+            certified.len(),
+            sampled.disturbance
+        )));
+    }
+    Ok(())
+}
+
+/// One run in words: family, start (kind and offset), trajectory, state-error kind and what
+/// was violated where.
+fn describe(r: &CampaignRun, states: &[(SampleKind, Vec<f64>)]) -> String {
+    let run = &r.run;
+    format!(
+        "{} at D_run = {}, {:?} start {:?} (trajectory {}, state error {}): {}",
+        run.exposure.family,
+        num(run.exposure.disturbance),
+        states[r.state].0,
+        run.run.d,
+        run.run
+            .trajectory
+            .map(|t| t.to_string())
+            .unwrap_or_else(|| "-".into()),
+        run.exposure.noise.name(),
+        run.run
+            .violation
+            .as_ref()
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "no violation".into())
+    )
+}
+
+/// The table family × setting → runs, violations, worst Goal depth at the goal step, smallest
+/// clearance to Unsafe.
+fn print_sampled_table(settings: &[Setting], tallies: &[Tally]) {
+    const CELL: usize = 30;
+    let mut head = format!("{:<16}", "");
+    let mut cols = format!("{:<16}", "family");
+    for s in settings {
+        let label = if s.certified() {
+            format!("D = {} (certified)", num(s.disturbance))
+        } else {
+            format!("{} D = {} (OUTSIDE)", s.scale, num(s.disturbance))
+        };
+        head += &format!("  {label:<CELL$}");
+        cols += &format!(
+            "  {:>6} {:>5} {:>8} {:>8}",
+            "runs", "viol", "goal", "unsafe"
+        );
+    }
+    println!("{}", head.trim_end());
+    println!("{cols}");
+    let cell = |runs: usize, viol: usize, goal: f64, clear: f64| {
+        let m = |v: f64| {
+            if v.is_finite() {
+                format!("{v:.4}")
+            } else {
+                "-".into()
+            }
+        };
+        format!("  {runs:>6} {viol:>5} {:>8} {:>8}", m(goal), m(clear))
+    };
+    for family in Family::ALL {
+        let mut line = format!("{:<16}", family.name());
+        for i in 0..settings.len() {
+            if let Some(t) = tallies
+                .iter()
+                .find(|t| t.setting == i && t.family == family)
+            {
+                line += &cell(t.runs, t.violations, t.goal_margin, t.unsafe_margin);
+            }
+        }
+        println!("{line}");
+    }
+    let mut line = format!("{:<16}", "all");
+    for i in 0..settings.len() {
+        let here: Vec<&Tally> = tallies.iter().filter(|t| t.setting == i).collect();
+        line += &cell(
+            here.iter().map(|t| t.runs).sum(),
+            here.iter().map(|t| t.violations).sum(),
+            here.iter()
+                .map(|t| t.goal_margin)
+                .fold(f64::INFINITY, f64::min),
+            here.iter()
+                .map(|t| t.unsafe_margin)
+                .fold(f64::INFINITY, f64::min),
+        );
+    }
+    println!("{line}");
+    println!(
+        "(goal: the worst depth of the output in Goal at the goal step t_kg over the runs that flew to it, m, negative outside; unsafe: the smallest clearance to Unsafe, m)"
+    );
+}
+
+/// The shortest decimal form of `v` that reads back within a relative `1e-9` (so that
+/// `1.5 × 0.2` prints as `0.3`).
+fn num(v: f64) -> String {
+    (0..=15)
+        .map(|p| format!("{v:.p$}"))
+        .find(|t| {
+            t.parse::<f64>()
+                .is_ok_and(|r| (r - v).abs() <= 1e-9 * v.abs())
+        })
+        .unwrap_or_else(|| v.to_string())
 }

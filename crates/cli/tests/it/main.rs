@@ -9,3 +9,4 @@ mod game;
 mod import;
 mod shard;
 mod validate;
+mod validate_sampled;

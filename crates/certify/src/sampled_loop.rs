@@ -1,0 +1,1144 @@
+//! Validation of a robust, sampled-data certificate (DESIGN.md §4.2): the nonlinear plant flies
+//! exactly the loop the certificate covers — sampled state with a bounded error, the plant
+//! input computed at the sample and **held**, a bounded disturbance on the plant input — from
+//! many initial states and under several disturbance families, at the certified bound and
+//! beyond it.
+//!
+//! **The loop.** For an initial offset `d` the serving trajectory is the one the controller
+//! picks ([`Controller::from_certificate`], as for continuous runs). At each sample
+//! `t_k = k h`, `k < k_g`, the controller reads `x̂_k = x(t_k) + noise` with
+//! `‖q̂_k − q(t_k)‖ ≤ E` (and `|θ̂_k − θ(t_k)| ≤ E` for the rigid object's zero dynamics),
+//! computes `ω_k = ω*_k + K (q̂_k − q*_k)` — relative to the recorded sample `q*_k`, not to a
+//! continuous nominal — and the plant input from `x̂_k` by the plant's transform
+//! (`CoreTransform::plant_input`: `u_k = ω_k` for the point mass, `F_k = R(θ̂_k) ω_k` for the
+//! rigid object), and holds it on `[t_k, t_{k+1})`. The plant feels `u_k + δ_d(t)` with
+//! `‖δ_d(t)‖ ≤ D_run` and is integrated by classic RK4 at `h / substeps` (at least 10
+//! sub-steps).
+//!
+//! **Checks** (the notions of [`closed_loop`](crate::closed_loop), and its [`Run`]): at every
+//! RK4 sub-step the output is never inside an Unsafe set (up to the goal step), and it is in
+//! Goal at some sub-step no later than `t_{k_g} ≤ T_max`; at every sample the *commanded*
+//! input `u_k` is inside the input bound (the certificate proves it stays there, so no
+//! saturation happens). [`SampledRun::goal_margin`] is the depth of the output in Goal at
+//! `t_{k_g}` itself, the point the certificate places inside Goal.
+//!
+//! **Disturbance families** ([`Family`]), each with `‖δ_d‖ ≤ D_run`:
+//! * `random`: piecewise constant, a new uniform vector of the `D_run`-ball at each sample;
+//! * `bang-bang`: at each sample one of the four diagonals `D_run (±1, ±1)/√2`, at random;
+//! * `toward-unsafe`: at every RK4 stage, full strength towards the nearest point of the
+//!   nearest Unsafe set;
+//! * `away-from-goal`: at every RK4 stage, full strength away from Goal's centre;
+//! * `grow-error`: at every RK4 stage, full strength along `Bᵀ P e`, the core acceleration that
+//!   grows `‖e‖_P` fastest, `e = q − q̄_k(s)` the error to the exact ZOH nominal flow.
+//!
+//! The adversarial laws choose a core acceleration direction `v` (for the cores of the
+//! `Axes` layout, [`playsafe_plants::CoreLayout`], core input `j` accelerates output `j`), and
+//! the force that realises it is the plant's own transform at the true state: `δ_d = v` for
+//! the point mass, `δ_d = R(θ) v` for the rigid object (`R = R⁻¹` of
+//! [`playsafe_plants::model::thrust_map`]), so `‖δ_d‖ = ‖v‖ = D_run`.
+//!
+//! **State error** ([`NoiseKind`]): `random`, uniform in the `E`-ball of `q` (and `θ̂ − θ`
+//! uniform in `[−E, E]`); or `adversarial`, `n = −E e_k/‖e_k‖` with `e_k = q(t_k) − q*_k` (the
+//! controller under-estimates its error) and `θ̂ = θ ± E`, the sign that turns the held force
+//! so that the realised core input pushes along `Bᵀ P e_k`. A campaign alternates the two over
+//! runs.
+//!
+//! **Campaigns** ([`campaign`]): every family at `D_run = D` (the certified bound: a violation
+//! there contradicts the certificate) and at multiples outside it; runs in parallel (rayon),
+//! each with its own seed derived from the campaign seed and its position, so results do not
+//! depend on scheduling. [`tally`] aggregates per family and setting.
+//!
+//! The quadrotor has no sampled certificate (DESIGN.md §4.2): its plant input is a nonlinear
+//! function of `(x, u1, u1')`, which this loop does not model; [`SampledLoop::new`] refuses it.
+
+use nalgebra::{DMatrix, DVector};
+use playsafe_flat::{LinearCore, Zoh};
+use playsafe_plants::{CoreLayout, Point, Region, Scenario};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::closed_loop::{Run, SampleKind, Violation};
+use crate::controller::{Controller, ControllerError};
+use crate::format::{CertSampled, Certificate};
+
+/// Why a certificate cannot be flown as a sampled loop.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SampledLoopError {
+    /// The certificate has no top-level `sampled` object.
+    #[error("the certificate has no `sampled` object: it covers the continuous-time loop (DESIGN.md §4), not a sampled one")]
+    NotSampled,
+    /// A plant this loop (and DESIGN.md §4.2) does not cover, e.g. the quadrotor.
+    #[error("a sampled certificate for the {plant} plant: DESIGN.md §4.2 has no sampled tube for it (its plant input is not a static map of the core input, so a held input and a disturbance bound do not reach the linear core as the certificate assumes); such a certificate should not exist (`playsafe certify --disturbance` refuses this plant)")]
+    UnsupportedPlant {
+        /// The plant kind.
+        plant: &'static str,
+    },
+    /// The sampled object or a trajectory's numbers do not fit the scenario.
+    #[error("malformed sampled certificate: {0}")]
+    Malformed(String),
+}
+
+/// A disturbance family (DESIGN.md §4.2's `δ_d`, `‖δ_d‖ ≤ D_run`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Family {
+    /// A new uniform vector of the `D_run`-ball at each sample, held.
+    Random,
+    /// One of the diagonals `D_run (±1, ±1)/√2` at each sample, at random, held.
+    BangBang,
+    /// Full strength towards the nearest point of the nearest Unsafe set (every RK4 stage).
+    TowardUnsafe,
+    /// Full strength away from Goal's centre (every RK4 stage).
+    AwayFromGoal,
+    /// Full strength along `Bᵀ P e`, `e = q − q̄_k(s)` (every RK4 stage).
+    GrowError,
+}
+
+impl Family {
+    /// Every family, in report order.
+    pub const ALL: [Family; 5] = [
+        Family::Random,
+        Family::BangBang,
+        Family::TowardUnsafe,
+        Family::AwayFromGoal,
+        Family::GrowError,
+    ];
+
+    /// The family's name in reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Family::Random => "random",
+            Family::BangBang => "bang-bang",
+            Family::TowardUnsafe => "toward-unsafe",
+            Family::AwayFromGoal => "away-from-goal",
+            Family::GrowError => "grow-error",
+        }
+    }
+
+    /// Whether the law is evaluated at every RK4 stage (feedback on the true state) rather than
+    /// drawn once per sample.
+    pub fn is_feedback(&self) -> bool {
+        matches!(
+            self,
+            Family::TowardUnsafe | Family::AwayFromGoal | Family::GrowError
+        )
+    }
+}
+
+impl std::fmt::Display for Family {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How the state error `x̂_k − x(t_k)` is chosen (`‖q̂ − q‖ ≤ E`, `|θ̂ − θ| ≤ E`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum NoiseKind {
+    /// Uniform in the `E`-ball (and `θ̂ − θ` uniform in `[−E, E]`).
+    Random,
+    /// `n = −E e/‖e‖` (and `θ̂ = θ ± E`, the sign that grows `‖e‖_P`).
+    Adversarial,
+}
+
+impl NoiseKind {
+    /// The kind's name in reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            NoiseKind::Random => "random",
+            NoiseKind::Adversarial => "adversarial",
+        }
+    }
+}
+
+/// What one run is exposed to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Exposure {
+    /// The disturbance family.
+    pub family: Family,
+    /// `D_run`: the disturbance bound of this run.
+    pub disturbance: f64,
+    /// How the state error is chosen.
+    pub noise: NoiseKind,
+    /// `E` of this run (the certificate's by default).
+    pub state_error: f64,
+    /// Seed of the run's random draws.
+    pub seed: u64,
+}
+
+/// One sampled-loop run: the closed-loop [`Run`] (same notions of success and violation) and
+/// what it was exposed to.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampledRun {
+    /// The run (`min_input_margin` is the commanded input's, at the samples).
+    pub run: Run,
+    /// What it was exposed to.
+    pub exposure: Exposure,
+    /// Depth of the output in Goal at `t_{k_g}` (negative outside Goal); `None` if the run
+    /// stopped before (an Unsafe set entered, an input out of bound, uncovered).
+    pub goal_margin: Option<f64>,
+    /// The largest `‖δ_d‖` applied (≤ `D_run`).
+    pub max_disturbance: f64,
+    /// The largest `‖q̂ − q‖` applied (≤ `E`).
+    pub max_state_error: f64,
+}
+
+/// Per trajectory: the recorded samples and the metric's `Bᵀ P`.
+struct TrajectoryData {
+    q: Vec<DVector<f64>>,
+    omega: Vec<DVector<f64>>,
+    bt_p: DMatrix<f64>,
+    p: DMatrix<f64>,
+}
+
+/// A sampled certificate prepared for flying: the scenario, the exact ZOH flows at the RK4
+/// stage times, each trajectory's samples and metric.
+pub struct SampledLoop<'a> {
+    cert: &'a Certificate,
+    scenario: &'a Scenario,
+    sampled: CertSampled,
+    core: LinearCore,
+    /// `Zoh` of duration `i · h / (2 · substeps)`, `i = 0..=2 substeps`.
+    stage: Vec<Zoh>,
+    substeps: usize,
+    trajectories: Vec<TrajectoryData>,
+    /// The state coordinate of the zero dynamics' angle (rigid object `θ`), if any.
+    angle: Option<usize>,
+    /// The centre of Goal (a disk's centre, a polygon's vertex mean).
+    goal_center: Point,
+}
+
+fn dvec(rows: &[Vec<f64>]) -> Vec<DVector<f64>> {
+    rows.iter().map(|v| DVector::from_vec(v.clone())).collect()
+}
+
+/// `v` scaled to norm `size`; a vanishing or non-finite `v` becomes `size · e_0` (an
+/// adversary always pushes at full strength).
+fn at_norm(v: DVector<f64>, size: f64) -> DVector<f64> {
+    let n = v.norm();
+    if n > 0.0 && n.is_finite() {
+        v * (size / n)
+    } else {
+        let mut e = DVector::zeros(v.len());
+        if !e.is_empty() {
+            e[0] = size;
+        }
+        e
+    }
+}
+
+/// A uniform point of the `r`-ball in `R^dim` (rejection from the cube).
+fn in_ball(rng: &mut ChaCha8Rng, dim: usize, r: f64) -> DVector<f64> {
+    if r <= 0.0 || dim == 0 {
+        return DVector::zeros(dim);
+    }
+    loop {
+        let v = DVector::from_fn(dim, |_, _| rng.gen_range(-1.0..=1.0));
+        if v.norm_squared() <= 1.0 {
+            return v * r;
+        }
+    }
+}
+
+/// The nearest point of the closed convex `region` to `y` (`y` itself inside a polygon; the
+/// boundary point in `y`'s direction for a disk).
+pub fn nearest_point(region: &Region, y: Point) -> Point {
+    match region {
+        Region::Disk { center, radius } => {
+            let (dx, dy) = (y[0] - center[0], y[1] - center[1]);
+            let n = dx.hypot(dy);
+            if n > 0.0 {
+                [center[0] + radius * dx / n, center[1] + radius * dy / n]
+            } else {
+                [center[0] + radius, center[1]]
+            }
+        }
+        Region::Polygon(p) => {
+            if p.contains(y) {
+                return y;
+            }
+            let v = &p.vertices;
+            let mut best = (f64::INFINITY, y);
+            for i in 0..v.len() {
+                let (a, b) = (v[i], v[(i + 1) % v.len()]);
+                let ab = [b[0] - a[0], b[1] - a[1]];
+                let len2 = ab[0] * ab[0] + ab[1] * ab[1];
+                let t = if len2 > 0.0 {
+                    (((y[0] - a[0]) * ab[0] + (y[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let c = [a[0] + t * ab[0], a[1] + t * ab[1]];
+                let d = (y[0] - c[0]).hypot(y[1] - c[1]);
+                if d < best.0 {
+                    best = (d, c);
+                }
+            }
+            best.1
+        }
+    }
+}
+
+/// The centre of a region: a disk's centre, a polygon's vertex mean (inside: it is convex).
+pub fn center(region: &Region) -> Point {
+    match region {
+        Region::Disk { center, .. } => *center,
+        Region::Polygon(p) => {
+            let n = p.vertices.len().max(1) as f64;
+            let s = p
+                .vertices
+                .iter()
+                .fold([0.0, 0.0], |s, v| [s[0] + v[0], s[1] + v[1]]);
+            [s[0] / n, s[1] / n]
+        }
+    }
+}
+
+/// A deterministic seed for run `index` of family `family` at setting `setting`.
+pub fn run_seed(seed: u64, setting: usize, family: usize, index: usize) -> u64 {
+    // splitmix64 steps over the coordinates.
+    let mix = |mut z: u64| {
+        z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    [setting as u64, family as u64, index as u64]
+        .iter()
+        .fold(mix(seed), |s, &v| mix(s ^ v))
+}
+
+impl<'a> SampledLoop<'a> {
+    /// Prepares `cert` (which must have `sampled`) for flying on `scenario`'s plant with
+    /// `substeps` RK4 sub-steps per period (at least 10).
+    pub fn new(
+        cert: &'a Certificate,
+        scenario: &'a Scenario,
+        substeps: usize,
+    ) -> Result<Self, SampledLoopError> {
+        let sampled = cert.sampled.clone().ok_or(SampledLoopError::NotSampled)?;
+        let seam = scenario.plant.seam();
+        let plant = scenario.plant.plant();
+        let transform = scenario.transform();
+        let unsupported = SampledLoopError::UnsupportedPlant {
+            plant: plant.kind(),
+        };
+        if transform.extension_dim() > 0 || !matches!(seam.core_layout(), CoreLayout::Axes(_)) {
+            return Err(unsupported);
+        }
+        // The core state must be the leading coordinates of the plant state (so that an error
+        // on q̂ is an error on those coordinates of x̂): probe the transform.
+        let (n, nq) = (plant.state_dim(), transform.core_dim());
+        let probe = DVector::from_fn(n, |i, _| 1.0 + i as f64);
+        let z = DVector::zeros(0);
+        match transform.core_state(&probe, &z) {
+            Ok(q) if q.len() == nq && q == probe.rows(0, nq) => {}
+            _ => return Err(unsupported),
+        }
+        let bad = |what: String| Err(SampledLoopError::Malformed(what));
+        if !(sampled.disturbance.is_finite() && sampled.disturbance >= 0.0) {
+            return bad(format!("disturbance D = {}", sampled.disturbance));
+        }
+        if !(sampled.state_error.is_finite() && sampled.state_error >= 0.0) {
+            return bad(format!("state_error E = {}", sampled.state_error));
+        }
+        if sampled.period != scenario.h {
+            return bad(format!(
+                "period {} differs from the scenario's h = {}",
+                sampled.period, scenario.h
+            ));
+        }
+        let core = LinearCore::for_plant(&scenario.plant);
+        let m = core.input_dim();
+        let mut trajectories = Vec::new();
+        for t in &cert.trajectories {
+            if t.sampled.is_none() {
+                return bad(format!(
+                    "trajectory {} has no `sampled` constants (DESIGN.md §4.2: every trajectory or none)",
+                    t.id
+                ));
+            }
+            if t.p.len() != nq || t.p.iter().any(|r| r.len() != nq) {
+                return bad(format!("trajectory {}: P must be {nq} × {nq}", t.id));
+            }
+            let p = DMatrix::from_fn(nq, nq, |i, j| t.p[i][j]);
+            let (q, omega) = (dvec(&t.q), dvec(&t.omega));
+            if q.iter().any(|v| v.len() != nq)
+                || omega.iter().any(|v| v.len() != m)
+                || t.goal_step > omega.len()
+                || q.len() != omega.len() + 1
+            {
+                return bad(format!(
+                    "trajectory {}: nominal samples of the wrong size",
+                    t.id
+                ));
+            }
+            trajectories.push(TrajectoryData {
+                bt_p: core.b.transpose() * &p,
+                p,
+                q,
+                omega,
+            });
+        }
+        let substeps = substeps.max(10);
+        let half = scenario.h / (2 * substeps) as f64;
+        let stage = (0..=2 * substeps)
+            .map(|i| Zoh::new(&core, i as f64 * half))
+            .collect();
+        Ok(Self {
+            cert,
+            scenario,
+            sampled,
+            core,
+            stage,
+            substeps,
+            trajectories,
+            angle: seam.zero_dynamics().map(|zd| zd.coords()[0]),
+            goal_center: center(&scenario.goal),
+        })
+    }
+
+    /// The certificate's sampled loop (`D`, `E`, period).
+    pub fn sampled(&self) -> &CertSampled {
+        &self.sampled
+    }
+
+    /// RK4 sub-steps per period.
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// The exposure of the certified model: family `family` at `D_run = D`, the certificate's
+    /// `E`, with the given noise kind and seed.
+    pub fn certified(&self, family: Family, noise: NoiseKind, seed: u64) -> Exposure {
+        Exposure {
+            family,
+            disturbance: self.sampled.disturbance,
+            noise,
+            state_error: self.sampled.state_error,
+            seed,
+        }
+    }
+
+    /// The core acceleration direction of a feedback family at true state `x` on step `k` at
+    /// RK4 stage `stage` (half sub-steps), at norm `size`, as the plant-input disturbance that
+    /// realises it (`CoreTransform::plant_input` at the true state: `R(θ) v` for the rigid
+    /// object).
+    pub fn push(
+        &self,
+        family: Family,
+        trajectory: usize,
+        k: usize,
+        stage: usize,
+        x: &DVector<f64>,
+        size: f64,
+    ) -> Result<DVector<f64>, String> {
+        let transform = self.scenario.transform();
+        let z = DVector::zeros(0);
+        let m = self.core.input_dim();
+        let y = self.output(x);
+        let v = match family {
+            Family::TowardUnsafe => {
+                let nearest = self
+                    .scenario
+                    .unsafe_sets
+                    .iter()
+                    .map(|u| (u.distance(y), u))
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                match nearest {
+                    Some((_, u)) => {
+                        let p = nearest_point(u, y);
+                        DVector::from_fn(m, |i, _| if i < 2 { p[i] - y[i] } else { 0.0 })
+                    }
+                    // No Unsafe set to push towards: grow the error instead.
+                    None => return self.push(Family::GrowError, trajectory, k, stage, x, size),
+                }
+            }
+            Family::AwayFromGoal => DVector::from_fn(m, |i, _| {
+                if i < 2 {
+                    y[i] - self.goal_center[i]
+                } else {
+                    0.0
+                }
+            }),
+            Family::GrowError => {
+                let t = &self.trajectories[trajectory];
+                let k = k.min(t.omega.len() - 1);
+                let q = transform.core_state(x, &z).map_err(|e| e.to_string())?;
+                let qbar = self.stage[stage].apply(&t.q[k], &t.omega[k]);
+                &t.bt_p * (q - qbar)
+            }
+            Family::Random | Family::BangBang => {
+                return Err(format!("{family} is not a feedback law"))
+            }
+        };
+        transform
+            .plant_input(x, &z, &at_norm(v, size))
+            .map(|(u, _)| u)
+            .map_err(|e| e.to_string())
+    }
+
+    fn output(&self, x: &DVector<f64>) -> Point {
+        let oc = self.scenario.plant.plant().output_coords();
+        [x[oc[0]], x[oc[1]]]
+    }
+
+    /// Flies Init offset `d` under `exposure`.
+    pub fn run(&self, d: &[f64], exposure: &Exposure) -> SampledRun {
+        self.run_traced(d, exposure, false).0
+    }
+
+    /// [`SampledLoop::run`], also returning the plant states at the samples `t_0 … t_{k_g}`
+    /// when `trace` is set (empty otherwise).
+    pub fn run_traced(
+        &self,
+        d: &[f64],
+        exposure: &Exposure,
+        trace: bool,
+    ) -> (SampledRun, Vec<DVector<f64>>) {
+        let scenario = self.scenario;
+        let x0 = scenario.init.state(d);
+        let mut samples = Vec::new();
+        let mut out = SampledRun {
+            run: Run {
+                d: d.to_vec(),
+                trajectory: None,
+                violation: None,
+                goal_time: None,
+                min_clearance: f64::INFINITY,
+                min_input_margin: f64::INFINITY,
+                zero_dynamics: None,
+                max_core_error: 0.0,
+                end_output: [f64::NAN; 2],
+            },
+            exposure: *exposure,
+            goal_margin: None,
+            max_disturbance: 0.0,
+            max_state_error: 0.0,
+        };
+        let c = match Controller::from_certificate(self.cert, scenario, &x0) {
+            Ok(c) => c,
+            Err(ControllerError::Uncovered(_)) => {
+                out.run.violation = Some(Violation::Uncovered);
+                return (out, samples);
+            }
+            Err(e) => {
+                out.run.violation = Some(Violation::Transform {
+                    t: 0.0,
+                    reason: e.to_string(),
+                });
+                return (out, samples);
+            }
+        };
+        let id = c.trajectory();
+        out.run.trajectory = Some(id);
+        let traj = &self.trajectories[id];
+        let goal_step = self.cert.trajectories[id].goal_step;
+        let plant = scenario.plant.plant();
+        let transform = scenario.transform();
+        let (nq, m) = (self.core.state_dim(), self.core.input_dim());
+        let z = DVector::zeros(0);
+        let sub = self.substeps;
+        let dt = scenario.h / sub as f64;
+        let (dsize, esize) = (exposure.disturbance, exposure.state_error);
+        let mut rng = ChaCha8Rng::seed_from_u64(exposure.seed);
+        let gain = c.gain();
+        let mut x = x0;
+        let track = |out: &mut SampledRun, x: &DVector<f64>| {
+            if let Some(i) = self.angle {
+                let th = x[i];
+                let (lo, hi) = out.run.zero_dynamics.unwrap_or((th, th));
+                out.run.zero_dynamics = Some((lo.min(th), hi.max(th)));
+            }
+        };
+        track(&mut out, &x);
+        let y0 = self.output(&x);
+        out.run.end_output = y0;
+        let fail = |out: &mut SampledRun, v: Violation| {
+            out.run.violation = Some(v);
+        };
+        for k in 0..goal_step {
+            let tk = k as f64 * scenario.h;
+            if trace {
+                samples.push(x.clone());
+            }
+            // The sample: q(t_k), its error to the recorded sample, the noisy reading.
+            let q = match transform.core_state(&x, &z) {
+                Ok(q) => q,
+                Err(e) => {
+                    fail(
+                        &mut out,
+                        Violation::Transform {
+                            t: tk,
+                            reason: e.to_string(),
+                        },
+                    );
+                    return (out, samples);
+                }
+            };
+            let e_k = &q - &traj.q[k];
+            let noise = match exposure.noise {
+                NoiseKind::Random => in_ball(&mut rng, nq, esize),
+                NoiseKind::Adversarial => at_norm(-&e_k, esize),
+            };
+            out.max_state_error = out.max_state_error.max(noise.norm());
+            let q_hat = &q + &noise;
+            let omega = &traj.omega[k] + gain * (&q_hat - &traj.q[k]);
+            let mut x_hat = x.clone();
+            x_hat.rows_mut(0, nq).copy_from(&q_hat);
+            if let Some(i) = self.angle {
+                x_hat[i] += match exposure.noise {
+                    NoiseKind::Random if esize > 0.0 => rng.gen_range(-esize..=esize),
+                    NoiseKind::Random => 0.0,
+                    NoiseKind::Adversarial => {
+                        esize * self.angle_sign(&x, &omega, traj, &e_k, i, esize)
+                    }
+                };
+            }
+            let u = match transform.plant_input(&x_hat, &z, &omega) {
+                Ok((u, _)) => u,
+                Err(e) => {
+                    fail(
+                        &mut out,
+                        Violation::Transform {
+                            t: tk,
+                            reason: e.to_string(),
+                        },
+                    );
+                    return (out, samples);
+                }
+            };
+            let margin = scenario.input.margin(u.as_slice());
+            out.run.min_input_margin = out.run.min_input_margin.min(margin);
+            if !(margin >= 0.0) {
+                fail(&mut out, Violation::Input { t: tk, margin });
+                return (out, samples);
+            }
+            // The held disturbance of the sampled families.
+            let held = match exposure.family {
+                Family::Random => in_ball(&mut rng, m, dsize),
+                Family::BangBang => {
+                    DVector::from_fn(m, |_, _| if rng.gen_bool(0.5) { dsize } else { -dsize })
+                        / (m as f64).sqrt()
+                }
+                _ => DVector::zeros(m),
+            };
+            for j in 0..sub {
+                let i = k * sub + j;
+                let feel = |stage: usize, xs: &DVector<f64>| -> Result<_, String> {
+                    let push = if exposure.family.is_feedback() {
+                        self.push(exposure.family, id, k, stage, xs, dsize)?
+                    } else {
+                        held.clone()
+                    };
+                    let norm = push.norm();
+                    Ok((plant.dynamics(xs, &(&u + push)), norm))
+                };
+                let stages = (|| {
+                    let (k1, n1) = feel(2 * j, &x)?;
+                    let (k2, n2) = feel(2 * j + 1, &(&x + &k1 * (dt / 2.0)))?;
+                    let (k3, n3) = feel(2 * j + 1, &(&x + &k2 * (dt / 2.0)))?;
+                    let (k4, n4) = feel(2 * j + 2, &(&x + &k3 * dt))?;
+                    Ok::<_, String>((
+                        (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0),
+                        n1.max(n2).max(n3).max(n4),
+                    ))
+                })();
+                if let Ok(q) = transform.core_state(&x, &z) {
+                    let qbar = self.stage[2 * j].apply(&traj.q[k], &traj.omega[k]);
+                    out.run.max_core_error = out.run.max_core_error.max((q - qbar).amax());
+                }
+                let (step, pushed) = match stages {
+                    Ok(s) => s,
+                    Err(reason) => {
+                        let t = i as f64 * dt;
+                        fail(&mut out, Violation::Transform { t, reason });
+                        return (out, samples);
+                    }
+                };
+                out.max_disturbance = out.max_disturbance.max(pushed);
+                x += step;
+                let t1 = (i + 1) as f64 * dt;
+                track(&mut out, &x);
+                let y = self.output(&x);
+                out.run.end_output = y;
+                if let Some(set) = scenario.unsafe_sets.iter().position(|r| r.contains(y)) {
+                    out.run.min_clearance = 0.0;
+                    fail(&mut out, Violation::Unsafe { set, t: t1 });
+                    return (out, samples);
+                }
+                out.run.min_clearance = out.run.min_clearance.min(scenario.clearance(y));
+                if out.run.goal_time.is_none() && scenario.goal.contains(y) && t1 <= scenario.t_max
+                {
+                    out.run.goal_time = Some(t1);
+                }
+            }
+        }
+        if trace {
+            samples.push(x.clone());
+        }
+        out.goal_margin = Some(scenario.goal.depth(out.run.end_output));
+        if out.run.goal_time.is_none() {
+            out.run.violation = Some(Violation::NoGoal {
+                t: goal_step as f64 * scenario.h,
+            });
+        }
+        (out, samples)
+    }
+
+    /// The sign `s` of the adversarial angle error `θ̂ = θ + s E`: the one whose held force
+    /// `R(θ̂) ω`, felt at the true `θ`, pushes the core more along `Bᵀ P e_k` (ties: against
+    /// `θ̇`, which lets the hold angle `|θ(t) − θ̂|` grow over the period).
+    fn angle_sign(
+        &self,
+        x: &DVector<f64>,
+        omega: &DVector<f64>,
+        traj: &TrajectoryData,
+        e_k: &DVector<f64>,
+        angle: usize,
+        e: f64,
+    ) -> f64 {
+        let transform = self.scenario.transform();
+        let z = DVector::zeros(0);
+        let g = &traj.bt_p * e_k;
+        let score = |s: f64| -> f64 {
+            let mut xh = x.clone();
+            xh[angle] += s * e;
+            let f = match transform.plant_input(&xh, &z, omega) {
+                Ok((f, _)) => f,
+                Err(_) => return 0.0,
+            };
+            match transform.core_input(x, &z, &f) {
+                Ok(w) => g.dot(&w),
+                Err(_) => 0.0,
+            }
+        };
+        let (plus, minus) = (score(1.0), score(-1.0));
+        if plus > minus {
+            1.0
+        } else if minus > plus {
+            -1.0
+        } else {
+            // The rate is the coordinate after the angle (the zero dynamics' (θ, θ̇)).
+            let rate = x.get(angle + 1).copied().unwrap_or(0.0);
+            if rate > 0.0 {
+                -1.0
+            } else {
+                1.0
+            }
+        }
+    }
+
+    /// The metric `P` of trajectory `id`.
+    pub fn metric(&self, id: usize) -> &DMatrix<f64> {
+        &self.trajectories[id].p
+    }
+}
+
+/// One setting of a campaign: `D_run = scale · D`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Setting {
+    /// The multiple of the certified `D` (1 is the certificate itself).
+    pub scale: f64,
+    /// `D_run`.
+    pub disturbance: f64,
+}
+
+impl Setting {
+    /// Whether this setting is inside the certificate (`D_run ≤ D`).
+    pub fn certified(&self) -> bool {
+        self.scale <= 1.0
+    }
+}
+
+/// The settings of a campaign at `scales` of the certificate's `D`.
+pub fn settings(lp: &SampledLoop, scales: &[f64]) -> Vec<Setting> {
+    scales
+        .iter()
+        .map(|&scale| Setting {
+            scale,
+            disturbance: scale * lp.sampled().disturbance,
+        })
+        .collect()
+}
+
+/// One run of a campaign with where it sits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CampaignRun {
+    /// Index into the campaign's settings.
+    pub setting: usize,
+    /// Index into the initial states.
+    pub state: usize,
+    /// The run.
+    pub run: SampledRun,
+}
+
+/// Flies every initial state under every family at every setting (rayon), in the order
+/// setting, family, state; `progress` is called after each run. The state error is the
+/// certificate's `E` throughout, random and adversarial alternating over the runs
+/// (`(state + family) % 2`, so that each state meets both kinds); each run's seed is
+/// [`run_seed`]`(seed, setting, family, state)`.
+pub fn campaign(
+    lp: &SampledLoop,
+    states: &[(SampleKind, Vec<f64>)],
+    settings: &[Setting],
+    seed: u64,
+    progress: &(dyn Fn() + Sync),
+) -> Vec<CampaignRun> {
+    let jobs: Vec<(usize, usize, usize)> = (0..settings.len())
+        .flat_map(|s| {
+            (0..Family::ALL.len()).flat_map(move |f| (0..states.len()).map(move |i| (s, f, i)))
+        })
+        .collect();
+    jobs.par_iter()
+        .map(|&(s, f, i)| {
+            let exposure = Exposure {
+                family: Family::ALL[f],
+                disturbance: settings[s].disturbance,
+                noise: if (i + f) % 2 == 0 {
+                    NoiseKind::Random
+                } else {
+                    NoiseKind::Adversarial
+                },
+                state_error: lp.sampled().state_error,
+                seed: run_seed(seed, s, f, i),
+            };
+            let run = lp.run(&states[i].1, &exposure);
+            progress();
+            CampaignRun {
+                setting: s,
+                state: i,
+                run,
+            }
+        })
+        .collect()
+}
+
+/// The aggregate of one family at one setting.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tally {
+    /// The family.
+    pub family: Family,
+    /// Index into the settings.
+    pub setting: usize,
+    /// Runs.
+    pub runs: usize,
+    /// Runs with a violation.
+    pub violations: usize,
+    /// Smallest Goal depth at `t_{k_g}` over the runs that flew to `t_{k_g}` (negative: some
+    /// output outside Goal then; `+∞` if none did).
+    pub goal_margin: f64,
+    /// Smallest clearance to Unsafe over the runs.
+    pub unsafe_margin: f64,
+    /// Smallest margin of a commanded input.
+    pub input_margin: f64,
+    /// The largest `‖δ_d‖` applied.
+    pub max_disturbance: f64,
+    /// Index into the campaign runs of the first failing run, if any.
+    pub first_failure: Option<usize>,
+}
+
+/// Aggregates a campaign per setting and family (settings outer, families in
+/// [`Family::ALL`] order).
+pub fn tally(runs: &[CampaignRun], settings: usize) -> Vec<Tally> {
+    let mut out = Vec::new();
+    for s in 0..settings {
+        for family in Family::ALL {
+            let mut t = Tally {
+                family,
+                setting: s,
+                runs: 0,
+                violations: 0,
+                goal_margin: f64::INFINITY,
+                unsafe_margin: f64::INFINITY,
+                input_margin: f64::INFINITY,
+                max_disturbance: 0.0,
+                first_failure: None,
+            };
+            for (i, r) in runs.iter().enumerate() {
+                if r.setting != s || r.run.exposure.family != family {
+                    continue;
+                }
+                t.runs += 1;
+                if r.run.run.violation.is_some() {
+                    t.violations += 1;
+                    t.first_failure.get_or_insert(i);
+                }
+                if let Some(g) = r.run.goal_margin {
+                    t.goal_margin = t.goal_margin.min(g);
+                }
+                t.unsafe_margin = t.unsafe_margin.min(r.run.run.min_clearance);
+                t.input_margin = t.input_margin.min(r.run.run.min_input_margin);
+                t.max_disturbance = t.max_disturbance.max(r.run.max_disturbance);
+            }
+            out.push(t);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_loop::{initial_states, summarize};
+    use crate::format::CertSampledTube;
+    use std::path::Path;
+
+    fn repo() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    }
+
+    /// A shipped continuous certificate with `sampled` blocks added (constants arbitrary: the
+    /// simulation does not read them) for `D`, `E`.
+    fn hand_built(name: &str, d: f64, e: f64) -> (Certificate, Scenario) {
+        let mut cert =
+            crate::read_certificate(&repo().join(format!("certificates/{name}.cert.json")))
+                .unwrap();
+        let s = Scenario::resolve(name, &repo().join("datasets")).unwrap();
+        cert.sampled = Some(CertSampled {
+            period: s.h,
+            hold: "zero-order".into(),
+            disturbance: d,
+            state_error: e,
+            grid: 32,
+        });
+        for t in &mut cert.trajectories {
+            t.sampled = Some(CertSampledTube {
+                growth: 1.0,
+                bk_pp: 1.0,
+                bk_2p: 1.0,
+                b_2p: 1.0,
+                k_norm: 1.0,
+                lambda: 1.0,
+                mu: 1.0,
+                beta: 1.0,
+                gamma: 1.0,
+                thetadot_max: None,
+            });
+        }
+        (cert, s)
+    }
+
+    #[test]
+    fn the_held_input_is_held() {
+        // K = 0, D = 0, E = 0: the plant (its own linear core) runs open loop under the held
+        // ω*_k and must reproduce the exact ZOH nominal from q*_0.
+        let (mut cert, s) = hand_built("point-mass", 0.0, 0.0);
+        for t in &mut cert.trajectories {
+            for row in &mut t.k {
+                row.iter_mut().for_each(|v| *v = 0.0);
+            }
+        }
+        let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+        let t = &cert.trajectories[0];
+        let exposure = lp.certified(Family::Random, NoiseKind::Random, 7);
+        let (run, xs) = lp.run_traced(&t.init_offset, &exposure, true);
+        assert_eq!(run.run.trajectory, Some(0));
+        assert_eq!(xs.len(), t.goal_step + 1);
+        let core = LinearCore::for_plant(&s.plant);
+        let zoh = Zoh::new(&core, s.h);
+        let mut q = DVector::from_vec(t.q[0].clone());
+        assert!((&xs[0] - &q).amax() == 0.0);
+        let mut worst: f64 = 0.0;
+        for (k, x) in xs.iter().enumerate().skip(1) {
+            q = zoh.apply(&q, &DVector::from_vec(t.omega[k - 1].clone()));
+            worst = worst.max((x - &q).amax());
+        }
+        assert!(worst < 1e-9, "open-loop ZOH reproduced to {worst:e}");
+        assert_eq!(run.max_disturbance, 0.0);
+        assert_eq!(run.max_state_error, 0.0);
+        assert!(run.run.max_core_error < 1e-9, "{}", run.run.max_core_error);
+        // A nominal that validates reaches Goal under its own held inputs.
+        assert_eq!(run.run.violation, None);
+
+        // With a held input the feedback K (q̂ − q*_k) is constant on a step: the sampled loop
+        // differs from the continuous one, but starting on the nominal with D = E = 0 both
+        // stay on it.
+        let (cert, s) = hand_built("point-mass", 0.0, 0.0);
+        let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+        let (run, _) = lp.run_traced(&t.init_offset, &exposure, false);
+        assert!(run.run.max_core_error < 1e-9, "{}", run.run.max_core_error);
+    }
+
+    #[test]
+    fn adversarial_pushes_have_norm_d() {
+        for name in ["point-mass", "rigid-object"] {
+            let (cert, s) = hand_built(name, 0.37, 0.0);
+            let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let n = s.plant.plant().state_dim();
+            for _ in 0..200 {
+                let x = DVector::from_fn(n, |_, _| rng.gen_range(-2.0..2.0));
+                let k = rng.gen_range(0..cert.trajectories[0].goal_step);
+                let stage = rng.gen_range(0..=20);
+                for family in [
+                    Family::TowardUnsafe,
+                    Family::AwayFromGoal,
+                    Family::GrowError,
+                ] {
+                    let d = lp.push(family, 0, k, stage, &x, 0.37).unwrap();
+                    assert!(
+                        (d.norm() - 0.37).abs() < 1e-12,
+                        "{name} {family}: {}",
+                        d.norm()
+                    );
+                }
+                // Towards Unsafe: the output accelerates towards the disk's centre.
+                let y = lp.output(&x);
+                let c = [1.0, 1.0];
+                let v = core_push(
+                    &s,
+                    &x,
+                    &lp.push(Family::TowardUnsafe, 0, k, stage, &x, 0.37)
+                        .unwrap(),
+                );
+                let (dx, dy) = (c[0] - y[0], c[1] - y[1]);
+                if dx.hypot(dy) > 0.3 {
+                    let cos = (v[0] * dx + v[1] * dy) / (0.37 * dx.hypot(dy));
+                    assert!((cos - 1.0).abs() < 1e-9, "{name}: {cos}");
+                }
+                // Away from Goal's centre (2, 0).
+                let v = core_push(
+                    &s,
+                    &x,
+                    &lp.push(Family::AwayFromGoal, 0, k, stage, &x, 0.37)
+                        .unwrap(),
+                );
+                let (gx, gy) = (y[0] - 2.0, y[1]);
+                let cos = (v[0] * gx + v[1] * gy) / (0.37 * gx.hypot(gy));
+                assert!((cos - 1.0).abs() < 1e-9, "{name}: {cos}");
+            }
+        }
+    }
+
+    /// The core acceleration a plant-input disturbance `d` causes at `x`: the velocity rows of
+    /// `g(x) d` (the Axes layout's `B`).
+    fn core_push(s: &Scenario, x: &DVector<f64>, d: &DVector<f64>) -> [f64; 2] {
+        let g = s.plant.plant().input_matrix(x) * d;
+        [g[1], g[3]]
+    }
+
+    #[test]
+    fn the_rigid_object_force_realises_the_wanted_core_direction() {
+        let (cert, s) = hand_built("rigid-object", 0.5, 0.0);
+        let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+        let core = LinearCore::for_plant(&s.plant);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..200 {
+            let x = DVector::from_fn(6, |_, _| rng.gen_range(-3.0..3.0));
+            let k = rng.gen_range(0..cert.trajectories[0].goal_step);
+            let stage = rng.gen_range(0..=20);
+            let d = lp.push(Family::GrowError, 0, k, stage, &x, 0.5).unwrap();
+            // The force's effect on the core is R(θ) d = v along Bᵀ P e.
+            let v = core_push(&s, &x, &d);
+            let t = &cert.trajectories[0];
+            let qbar = lp.stage[stage].apply(
+                &DVector::from_vec(t.q[k].clone()),
+                &DVector::from_vec(t.omega[k].clone()),
+            );
+            let want = core.b.transpose() * lp.metric(0) * (x.rows(0, 4) - qbar);
+            let want = &want * (0.5 / want.norm());
+            assert!((v[0] - want[0]).abs() < 1e-12 && (v[1] - want[1]).abs() < 1e-12);
+            // and through R(θ) explicitly.
+            let r = playsafe_plants::model::thrust_map(x[4]);
+            let f = [
+                r[0][0] * want[0] + r[0][1] * want[1],
+                r[1][0] * want[0] + r[1][1] * want[1],
+            ];
+            assert!((d[0] - f[0]).abs() < 1e-12 && (d[1] - f[1]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_tiny_disturbance_is_flown_without_violations() {
+        // The continuous tube has margin for a tiny disturbance and state error.
+        let (cert, s) = hand_built("point-mass", 0.001, 1e-4);
+        let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+        let states = initial_states(&cert, &s, 8, 5);
+        let set = settings(&lp, &[1.0]);
+        let runs = campaign(&lp, &states, &set, 1, &|| {});
+        assert_eq!(runs.len(), 8 * Family::ALL.len());
+        let plain: Vec<Run> = runs.iter().map(|r| r.run.run.clone()).collect();
+        let sum = summarize(&plain);
+        assert_eq!(
+            sum.violations,
+            0,
+            "{:?}",
+            runs.iter().find(|r| r.run.run.violation.is_some())
+        );
+        for t in tally(&runs, 1) {
+            assert_eq!(t.runs, 8);
+            assert!(t.goal_margin > 0.0 && t.unsafe_margin > 0.0 && t.input_margin >= 0.0);
+            assert!(t.max_disturbance <= 0.001 * (1.0 + 1e-12));
+            if t.family.is_feedback() {
+                assert!((t.max_disturbance - 0.001).abs() < 1e-12);
+            }
+        }
+        for r in &runs {
+            assert!(r.run.max_state_error <= 1e-4 * (1.0 + 1e-12));
+        }
+        // Deterministic: the same seed flies the same runs.
+        let again = campaign(&lp, &states, &set, 1, &|| {});
+        assert_eq!(runs, again);
+    }
+
+    #[test]
+    fn a_large_disturbance_fails_runs() {
+        // Far outside any tube: 1.5 N against a 2 N bound pushes the output away.
+        let (cert, s) = hand_built("point-mass", 1.5, 0.0);
+        let lp = SampledLoop::new(&cert, &s, 10).unwrap();
+        let states = initial_states(&cert, &s, 4, 5);
+        let runs = campaign(&lp, &states, &settings(&lp, &[1.0]), 1, &|| {});
+        let t = tally(&runs, 1);
+        let away = t.iter().find(|t| t.family == Family::AwayFromGoal).unwrap();
+        assert_eq!(away.violations, 4, "{away:?}");
+        assert!(away.first_failure.is_some());
+    }
+
+    #[test]
+    fn unsupported_certificates_are_clear_errors() {
+        let (cert, s) = hand_built("quadrotor-2d", 0.01, 0.0);
+        let err = SampledLoop::new(&cert, &s, 10).err().unwrap();
+        assert!(
+            matches!(
+                err,
+                SampledLoopError::UnsupportedPlant {
+                    plant: "quadrotor-2d"
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().contains("quadrotor-2d"));
+        let (mut cert, s) = hand_built("point-mass", 0.01, 0.0);
+        cert.sampled = None;
+        assert_eq!(
+            SampledLoop::new(&cert, &s, 10).err(),
+            Some(SampledLoopError::NotSampled)
+        );
+        let (mut cert, s) = hand_built("point-mass", 0.01, 0.0);
+        cert.trajectories[0].sampled = None;
+        assert!(matches!(
+            SampledLoop::new(&cert, &s, 10).err(),
+            Some(SampledLoopError::Malformed(_))
+        ));
+    }
+
+    #[test]
+    fn nearest_points_and_centres() {
+        let disk = Region::Disk {
+            center: [1.0, 1.0],
+            radius: 0.5,
+        };
+        let p = nearest_point(&disk, [1.0, 3.0]);
+        assert!((p[0] - 1.0).abs() < 1e-15 && (p[1] - 1.5).abs() < 1e-15);
+        let square = Region::Polygon(playsafe_plants::ConvexPolygon::from_box(
+            [0.0, 0.0],
+            [1.0, 1.0],
+        ));
+        assert_eq!(nearest_point(&square, [2.0, 0.5]), [1.0, 0.5]);
+        assert_eq!(nearest_point(&square, [2.0, 2.0]), [1.0, 1.0]);
+        assert_eq!(nearest_point(&square, [0.5, 0.5]), [0.5, 0.5]);
+        assert_eq!(center(&square), [0.5, 0.5]);
+        assert_eq!(center(&disk), [1.0, 1.0]);
+        assert_ne!(run_seed(0, 0, 0, 1), run_seed(0, 0, 1, 0));
+    }
+}
