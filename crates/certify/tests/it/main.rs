@@ -5,4 +5,5 @@ mod certify;
 mod common;
 mod consistency;
 mod quadrotor;
+mod sampled;
 mod seam;
