@@ -432,6 +432,21 @@ impl<'a> SampledLoop<'a> {
         x: &DVector<f64>,
         size: f64,
     ) -> Result<DVector<f64>, String> {
+        let t = &self.trajectories[trajectory];
+        let k = k.min(t.omega.len() - 1);
+        let qbar = self.stage[stage].apply(&t.q[k], &t.omega[k]);
+        self.push_at(family, trajectory, &qbar, x, size)
+    }
+
+    /// [`SampledLoop::push`] with the nominal `q̄_k(s)` of the stage given.
+    fn push_at(
+        &self,
+        family: Family,
+        trajectory: usize,
+        qbar: &DVector<f64>,
+        x: &DVector<f64>,
+        size: f64,
+    ) -> Result<DVector<f64>, String> {
         let transform = self.scenario.transform();
         let z = DVector::zeros(0);
         let m = self.core.input_dim();
@@ -450,7 +465,7 @@ impl<'a> SampledLoop<'a> {
                         DVector::from_fn(m, |i, _| if i < 2 { p[i] - y[i] } else { 0.0 })
                     }
                     // No Unsafe set to push towards: grow the error instead.
-                    None => return self.push(Family::GrowError, trajectory, k, stage, x, size),
+                    None => return self.push_at(Family::GrowError, trajectory, qbar, x, size),
                 }
             }
             Family::AwayFromGoal => DVector::from_fn(m, |i, _| {
@@ -461,11 +476,8 @@ impl<'a> SampledLoop<'a> {
                 }
             }),
             Family::GrowError => {
-                let t = &self.trajectories[trajectory];
-                let k = k.min(t.omega.len() - 1);
                 let q = transform.core_state(x, &z).map_err(|e| e.to_string())?;
-                let qbar = self.stage[stage].apply(&t.q[k], &t.omega[k]);
-                &t.bt_p * (q - qbar)
+                &self.trajectories[trajectory].bt_p * (q - qbar)
             }
             Family::Random | Family::BangBang => {
                 return Err(format!("{family} is not a feedback law"))
@@ -622,16 +634,23 @@ impl<'a> SampledLoop<'a> {
                 }
                 _ => DVector::zeros(m),
             };
+            let (u_held, held_norm) = (&u + &held, held.norm());
+            // The exact ZOH nominal q̄_k(s) at the stage times of this step.
+            let nominal: Vec<DVector<f64>> = self
+                .stage
+                .iter()
+                .map(|f| f.apply(&traj.q[k], &traj.omega[k]))
+                .collect();
             for j in 0..sub {
                 let i = k * sub + j;
                 let feel = |stage: usize, xs: &DVector<f64>| -> Result<_, String> {
-                    let push = if exposure.family.is_feedback() {
-                        self.push(exposure.family, id, k, stage, xs, dsize)?
+                    if exposure.family.is_feedback() {
+                        let push = self.push_at(exposure.family, id, &nominal[stage], xs, dsize)?;
+                        let norm = push.norm();
+                        Ok((plant.dynamics(xs, &(&u + push)), norm))
                     } else {
-                        held.clone()
-                    };
-                    let norm = push.norm();
-                    Ok((plant.dynamics(xs, &(&u + push)), norm))
+                        Ok((plant.dynamics(xs, &u_held), held_norm))
+                    }
                 };
                 let stages = (|| {
                     let (k1, n1) = feel(2 * j, &x)?;
@@ -644,8 +663,8 @@ impl<'a> SampledLoop<'a> {
                     ))
                 })();
                 if let Ok(q) = transform.core_state(&x, &z) {
-                    let qbar = self.stage[2 * j].apply(&traj.q[k], &traj.omega[k]);
-                    out.run.max_core_error = out.run.max_core_error.max((q - qbar).amax());
+                    out.run.max_core_error =
+                        out.run.max_core_error.max((q - &nominal[2 * j]).amax());
                 }
                 let (step, pushed) = match stages {
                     Ok(s) => s,

@@ -308,8 +308,8 @@ fn run_sampled(
         args.cert.display(),
         s.plant.plant().kind(),
         sampled.period,
-        sampled.disturbance,
-        sampled.state_error
+        num(sampled.disturbance),
+        num(sampled.state_error)
     );
     println!(
         "{} initial states ({}) × {} disturbance families × {} settings = {} runs, RK4 at h/{} = {} s; state error random in the E-ball and adversarial (−E e/‖e‖), alternating over runs",
@@ -338,7 +338,9 @@ fn run_sampled(
     let summary = summarize(&plain);
     println!(
         "at D = {} (the certificate): violations: {} of {}",
-        sampled.disturbance, summary.violations, summary.runs
+        num(sampled.disturbance),
+        summary.violations,
+        summary.runs
     );
     println!(
         "min clearance to Unsafe: {:.4} m; min commanded input margin: {:.4}",
@@ -384,7 +386,7 @@ fn run_sampled(
             "{} of {} runs at the certified disturbance D = {} violate the scenario although the certificate is valid: report this as a bug",
             bad.len(),
             certified.len(),
-            sampled.disturbance
+            num(sampled.disturbance)
         )));
     }
     Ok(())

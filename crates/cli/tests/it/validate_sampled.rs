@@ -100,8 +100,9 @@ fn the_certified_loop_flies_without_violations_at_d() {
 fn far_outside_the_certificate_runs_fail_and_are_located() {
     let dir = tempfile::tempdir().unwrap();
     let cert = sampled_point_mass(dir.path());
-    // At 3 D the adversarial families leave the tube (measured: about half the grow-error
-    // and all the away-from-goal runs of the D = 0.1 certificate); the command still exits 0.
+    // At 3 D the adversarial families leave the tube (measured on the shipped certificate,
+    // D = 0.2766: 2313 of 5000 runs, most toward-unsafe and away-from-goal ones, the commanded
+    // input first); the command still exits 0 and locates the first failure.
     let o = playsafe(&[
         "validate",
         "--cert",
@@ -115,11 +116,10 @@ fn far_outside_the_certificate_runs_fail_and_are_located() {
         .lines()
         .find(|l| l.starts_with("OUTSIDE THE CERTIFICATE at 3 D"))
         .unwrap_or_else(|| panic!("{out}"));
-    if !line.contains(": 0 of") {
-        assert!(line.contains("first: "), "{line}");
-        assert!(line.contains(" start ["), "{line}");
-        assert!(line.contains("t = "), "{line}");
-    }
+    assert!(!line.contains(": 0 of"), "{line}");
+    assert!(line.contains("first: "), "{line}");
+    assert!(line.contains(" start ["), "{line}");
+    assert!(line.contains("t = "), "{line}");
 }
 
 #[test]
