@@ -303,6 +303,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             &s,
             &sources,
             validation.as_ref(),
+            robust.curve.as_ref(),
             &reports.join(name),
             (&verdict, secs),
         )?;

@@ -8,7 +8,7 @@ use playsafe_certify::closed_loop::{RunOptions, Summary};
 use playsafe_certify::compare::SourceStats;
 use playsafe_certify::{Certificate, CertifyOptions};
 use playsafe_plants::Scenario;
-use playsafe_report::{write_report, ReportInput};
+use playsafe_report::{write_report, DisturbanceCurve, ReportInput};
 
 use crate::Failure;
 
@@ -45,13 +45,16 @@ pub fn bound(v: &playsafe_check::Verdict) -> bool {
 }
 
 /// Writes the report of `cert` (at `cert_path`, with the checker's `verdict` and its time) to
-/// `out`, comparing `sources` and including `validation`.
+/// `out`, comparing `sources` and including `validation` and the sampled-data certificate's
+/// disturbance search `disturbance` (DESIGN.md §4.2; `None`: no such section).
+#[allow(clippy::too_many_arguments)]
 pub fn build(
     cert_path: &Path,
     cert: &Certificate,
     s: &Scenario,
     sources: &[PathBuf],
     validation: Option<&Summary>,
+    disturbance: Option<&DisturbanceCurve>,
     out: &Path,
     (verdict, check_seconds): (&playsafe_check::Verdict, f64),
 ) -> Result<PathBuf, Failure> {
@@ -66,6 +69,7 @@ pub fn build(
         check_seconds,
         sources: &stats,
         validation,
+        disturbance,
     };
     write_report(&input, out).map_err(|e| Failure::Input(anyhow!(e)))
 }
@@ -85,6 +89,7 @@ pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
         &s,
         &args.sources,
         validation.as_ref(),
+        None,
         &args.out,
         (&checked, seconds),
     )?;

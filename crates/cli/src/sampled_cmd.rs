@@ -7,6 +7,7 @@ use anyhow::anyhow;
 use playsafe_certify::sampled::SampledSpec;
 use playsafe_certify::{certify, write_certificate, CertifyOptions, Report};
 use playsafe_plants::Scenario;
+use playsafe_report::DisturbanceCurve;
 
 use crate::certify_cmd::{check_options, options};
 use crate::Failure;
@@ -26,7 +27,10 @@ pub fn sampled_options(
                  (--disturbance, --state-error) searches its contraction per sample itself"
             )));
         }
-        for (name, v) in [("--disturbance", disturbance), ("--state-error", state_error)] {
+        for (name, v) in [
+            ("--disturbance", disturbance),
+            ("--state-error", state_error),
+        ] {
             if let Some(v) = v {
                 if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
                     return Err(Failure::Input(anyhow!(
@@ -126,11 +130,19 @@ pub struct DemoSampled {
     pub column: String,
     /// A sampled certificate that was written but not valid (a failure of the demo).
     pub problem: Option<String>,
+    /// The search's runs and the certified `D`, for the report's figure 5; `None` when the
+    /// sampled certificate was refused or no `D` covers Init.
+    pub curve: Option<DisturbanceCurve>,
 }
 
 /// `playsafe demo`'s sampled-data part of one scenario: `--max-disturbance`, the certificate
 /// written to `<out_dir>/<name>.sampled.cert.json` and re-checked by the independent checker.
-pub fn demo_sampled(s: &Scenario, files: &[PathBuf], out_dir: &Path, datasets: &Path) -> DemoSampled {
+pub fn demo_sampled(
+    s: &Scenario,
+    files: &[PathBuf],
+    out_dir: &Path,
+    datasets: &Path,
+) -> DemoSampled {
     let mut opts = CertifyOptions {
         sampled: Some(SampledSpec::new(0.0, 0.0)),
         ..CertifyOptions::default()
@@ -144,6 +156,7 @@ pub fn demo_sampled(s: &Scenario, files: &[PathBuf], out_dir: &Path, datasets: &
         return DemoSampled {
             column: short.into(),
             problem: None,
+            curve: None,
         };
     }
     let mut curve = Vec::new();
@@ -153,14 +166,17 @@ pub fn demo_sampled(s: &Scenario, files: &[PathBuf], out_dir: &Path, datasets: &
             return DemoSampled {
                 column: "none".into(),
                 problem: None,
+                curve: None,
             }
         }
     };
+    let curve = Some(DisturbanceCurve::from_runs(Some(d), &curve));
     let out = out_dir.join(format!("{}.sampled.cert.json", s.name));
     if let Err(e) = write_certificate(&report.certificate, &out) {
         return DemoSampled {
             column: format!("{d:.4}"),
             problem: Some(format!("{}: {e}", out.display())),
+            curve,
         };
     }
     let verdict = playsafe_check::check_file(
@@ -175,6 +191,6 @@ pub fn demo_sampled(s: &Scenario, files: &[PathBuf], out_dir: &Path, datasets: &
             if bound { "valid" } else { "NOT VALID" }
         ),
         problem: (!bound).then(|| verdict.to_string()),
+        curve,
     }
 }
-

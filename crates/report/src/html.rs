@@ -10,9 +10,18 @@ use playsafe_certify::Certificate;
 use playsafe_plants::{InitDomain, InputBound, Region, Scenario};
 
 use crate::geom::{colour_hex, covered_radius};
-use crate::{Figure, ReportInput, FIGURE_FILES};
+use crate::{DisturbanceCurve, Figure, ReportInput, DISTURBANCE_FILE, FIGURE_FILES};
 
 const CSS: &str = include_str!("report.css");
+
+/// The style of the section "Sampled-data certificate", added to the page only with it (a page
+/// without the section is as before it existed).
+const CSS_SAMPLED: &str = ".sampled { display: grid; grid-template-columns: \
+minmax(min(320px, 100%), 1fr) minmax(min(520px, 100%), 2.2fr); gap: 16px; align-items: start; }\n\
+.sampled .card p { font-size: 14px; margin: 12px 0 0; }\n\
+.sampled .kv th { white-space: normal; }\n\
+.sampled .big { font-size: 28px; }\n\
+@media (max-width: 980px) { .sampled { grid-template-columns: 1fr; } }\n";
 
 /// Escapes text for HTML element content and attribute values.
 pub fn escape(s: &str) -> String {
@@ -175,6 +184,50 @@ pub fn caption_curves() -> String {
         .into()
 }
 
+/// The plant's input unit, the unit of the disturbance bound `D` (DESIGN.md §4.2): newtons on
+/// the rigid object (a force), m/s² on the point mass (an acceleration); empty otherwise.
+pub fn input_unit(s: &Scenario) -> &'static str {
+    match s.plant.plant().kind() {
+        "rigid-object" => "N",
+        "point-mass" => "m/s²",
+        _ => "",
+    }
+}
+
+/// What `D` bounds, in words.
+fn disturbance_kind(s: &Scenario) -> &'static str {
+    match input_unit(s) {
+        "N" => "a force on the body, in N",
+        "m/s²" => "an acceleration, in m/s²",
+        _ => "in the plant's input units",
+    }
+}
+
+/// `d` with the plant's input unit.
+fn with_unit(d: f64, s: &Scenario) -> String {
+    match input_unit(s) {
+        "" => num(d, 4),
+        u => format!("{}&nbsp;{u}", num(d, 4)),
+    }
+}
+
+/// Caption of figure 5.
+pub fn caption_disturbance(s: &Scenario) -> String {
+    let unit = match input_unit(s) {
+        "" => "the plant's input units".to_string(),
+        u => format!("the plant's input units, {u}"),
+    };
+    format!(
+        "Figure 5. The search for the largest disturbance bound D \
+         (<code>playsafe certify --max-disturbance</code>), one point per certification run: \
+         above, the best covered radius √τ&nbsp;r<sub>0</sub>, the radius of the largest disk \
+         of Init offsets one sampled tube covers; below, the certified covered fraction of \
+         Init; against D in {unit}. A filled dot is a run that covers Init fully, a ring one \
+         that does not; the dashed green line is the certified D, the largest D with Init \
+         fully covered."
+    )
+}
+
 fn header(out: &mut String, input: &ReportInput) {
     let s = input.scenario;
     let ok = is_valid(input.verdict);
@@ -304,21 +357,26 @@ fn cards(out: &mut String, input: &ReportInput) {
     out.push_str("</table></div></section>");
 }
 
+/// One inline figure with its caption and a link to its file.
+fn figure(out: &mut String, f: &Figure) {
+    let svg = f
+        .svg
+        .trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
+    let _ = write!(
+        out,
+        "<figure id=\"{}\">{}<figcaption>{} <a href=\"{}\">{}</a></figcaption></figure>",
+        escape(f.file.trim_end_matches(".svg")),
+        svg.trim(),
+        f.caption,
+        escape(f.file),
+        escape(f.file),
+    );
+}
+
 fn figures(out: &mut String, figures: &[Figure]) {
     out.push_str("<section class=\"figs\">");
-    for f in figures {
-        let svg = f
-            .svg
-            .trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
-        let _ = write!(
-            out,
-            "<figure id=\"{}\">{}<figcaption>{} <a href=\"{}\">{}</a></figcaption></figure>",
-            escape(f.file.trim_end_matches(".svg")),
-            svg.trim(),
-            f.caption,
-            escape(f.file),
-            escape(f.file),
-        );
+    for f in figures.iter().filter(|f| f.file != DISTURBANCE_FILE) {
+        figure(out, f);
     }
     if !figures.iter().any(|f| f.file == FIGURE_FILES[3]) {
         out.push_str(
@@ -452,6 +510,65 @@ fn validation(out: &mut String, v: Option<&Summary>) {
     out.push_str("</table></section>");
 }
 
+/// The section "Sampled-data certificate": the certified `D`, what the certificate covers, and
+/// figure 5.
+fn sampled(out: &mut String, s: &Scenario, curve: &DisturbanceCurve, figs: &[Figure]) {
+    out.push_str(
+        "<section id=\"sampled-data\"><h2>Sampled-data certificate (DESIGN.md §4.2)</h2>\
+         <div class=\"sampled\"><div class=\"card\"><h3>Largest certified disturbance</h3>",
+    );
+    let finite = |p: &&crate::DisturbancePoint| p.disturbance.is_finite();
+    let at_certified = curve.certified.and_then(|d| {
+        curve
+            .points
+            .iter()
+            .filter(finite)
+            .find(|p| p.disturbance == d)
+    });
+    match curve.certified {
+        Some(d) => {
+            let _ = write!(
+                out,
+                "<div class=\"big\">D&nbsp;=&nbsp;{}</div>",
+                with_unit(d, s)
+            );
+        }
+        None => out.push_str(
+            "<div class=\"big\">none</div><p class=\"none\">No D of the search covers Init \
+             fully, not even D = 0.</p>",
+        ),
+    }
+    out.push_str("<table class=\"kv\">");
+    row(out, "runs of the search", &curve.points.len().to_string());
+    let tried = curve
+        .points
+        .iter()
+        .filter(finite)
+        .map(|p| p.disturbance)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if tried.is_finite() {
+        row(out, "largest D tried", &with_unit(tried, s));
+    }
+    if let Some(p) = at_certified {
+        row(out, "best covered radius at D", &num(p.best_radius, 4));
+    }
+    out.push_str("</table>");
+    let _ = write!(
+        out,
+        "<p>It covers the loop as deployed: with the state sampled every \
+         h&nbsp;=&nbsp;{}&nbsp;s, the plant input held until the next sample and any unknown \
+         disturbance ‖d(t)‖&nbsp;≤&nbsp;D ({}) on the plant input at every instant, the \
+         output from every initial state in Init avoids Unsafe, the input stays inside its \
+         bound and the output reaches Goal before T_max.</p></div>",
+        num(s.h, 4),
+        disturbance_kind(s),
+    );
+    for f in figs.iter().filter(|f| f.file == DISTURBANCE_FILE) {
+        figure(out, f);
+    }
+    out.push_str("</div></section>");
+}
+
 /// The whole page.
 pub fn page(input: &ReportInput, figs: &[Figure]) -> String {
     let mut out =
@@ -460,8 +577,13 @@ pub fn page(input: &ReportInput, figs: &[Figure]) -> String {
         out,
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
          <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
-         <title>playsafe report — {}</title><style>{CSS}</style></head><body><main>",
-        escape(&input.scenario.name)
+         <title>playsafe report — {}</title><style>{CSS}{}</style></head><body><main>",
+        escape(&input.scenario.name),
+        if input.disturbance.is_some() {
+            CSS_SAMPLED
+        } else {
+            ""
+        },
     );
     header(&mut out, input);
     cards(&mut out, input);
@@ -469,6 +591,9 @@ pub fn page(input: &ReportInput, figs: &[Figure]) -> String {
     trajectories(&mut out, input.certificate);
     sources(&mut out, input.sources);
     validation(&mut out, input.validation);
+    if let Some(curve) = input.disturbance {
+        sampled(&mut out, input.scenario, curve, figs);
+    }
     let _ = writeln!(
         out,
         "<footer>Written by playsafe-report {} · self-contained: no script, no network.\

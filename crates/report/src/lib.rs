@@ -14,7 +14,11 @@
 //!    serving trajectory, outside `D` grey, unproved red and hatched, covered ellipses, `D`;
 //! 3. `radius.svg` — `r_k σ_y` against `t = k h` up to each goal step;
 //! 4. `curves.svg` — the sources' coverage curves ([`SourceStats::curve`]); omitted, with a
-//!    note in the page, when there are no sources.
+//!    note in the page, when there are no sources;
+//! 5. `disturbance.svg` — only with a [`DisturbanceCurve`] (`playsafe demo`): the best covered
+//!    radius and the covered fraction of Init against the disturbance bound `D` of the
+//!    sampled-data certificate's search (DESIGN.md §4.2), with the certified `D` marked; it
+//!    has its own section of the page, "Sampled-data certificate".
 //!
 //! Tables: the scenario, the checker's verdict (a badge) and time, coverage, the
 //! trajectories, the sources, and the closed-loop validation summary when there is one.
@@ -48,6 +52,58 @@ pub struct ReportInput<'a> {
     pub sources: &'a [SourceStats],
     /// The closed-loop validation, when one was run.
     pub validation: Option<&'a Summary>,
+    /// The sampled-data certificate's disturbance search (DESIGN.md §4.2), when one was run:
+    /// figure 5 and the page's section "Sampled-data certificate". `None`: neither is there
+    /// and the page is as without this field.
+    pub disturbance: Option<&'a DisturbanceCurve>,
+}
+
+/// The search for the largest disturbance bound `D` of a sampled-data certificate
+/// (`playsafe certify --max-disturbance`, DESIGN.md §4.2): every certification run of the
+/// search and the certified `D`.
+///
+/// A sampled-data certificate covers the loop that is deployed (DESIGN.md §4.2): the state
+/// sampled every `h`, the plant input held until the next sample, and an unknown
+/// disturbance `‖δ_d(t)‖ ≤ D` added to the plant input, in the plant's input units (a force
+/// in N on the rigid object, an acceleration in m/s² on the point mass).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct DisturbanceCurve {
+    /// The certified `D`: the largest `D` of the search whose certificate covers Init fully
+    /// (to the search's tolerance). `None` when no `D` was certified.
+    pub certified: Option<f64>,
+    /// One point per certification run, in any order (the figure sorts them by `D`).
+    pub points: Vec<DisturbancePoint>,
+}
+
+impl DisturbanceCurve {
+    /// The curve of the search's runs `(D, covered fraction, best covered radius)` (the
+    /// `curve` of `max_disturbance`), sorted by `D`, with the certified `D`.
+    pub fn from_runs(certified: Option<f64>, runs: &[(f64, f64, f64)]) -> Self {
+        let mut points: Vec<DisturbancePoint> = runs
+            .iter()
+            .map(
+                |&(disturbance, covered_fraction, best_radius)| DisturbancePoint {
+                    disturbance,
+                    covered_fraction,
+                    best_radius,
+                },
+            )
+            .collect();
+        points.sort_by(|a, b| a.disturbance.total_cmp(&b.disturbance));
+        Self { certified, points }
+    }
+}
+
+/// One certification run of the disturbance search (DESIGN.md §4.2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DisturbancePoint {
+    /// The disturbance bound `D` of the run, in the plant's input units.
+    pub disturbance: f64,
+    /// The certified covered fraction of Init at this `D` (1: Init fully covered).
+    pub covered_fraction: f64,
+    /// The radius of the largest disk of Init offsets one sampled tube covers at this `D`
+    /// (`√τ r_0`, the best over all tubes of the run).
+    pub best_radius: f64,
 }
 
 /// Why a report could not be written; every variant names the file.
@@ -92,6 +148,9 @@ pub(crate) struct Figure {
 /// The figure file names, in page order.
 pub const FIGURE_FILES: [&str; 4] = ["scene.svg", "coverage.svg", "radius.svg", "curves.svg"];
 
+/// The file name of figure 5, the disturbance search (only with [`ReportInput::disturbance`]).
+pub const DISTURBANCE_FILE: &str = "disturbance.svg";
+
 /// Writes the report into `out_dir` (created if needed): `index.html` and the figures'
 /// `.svg` files. Returns the path of `index.html`.
 pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<PathBuf, ReportError> {
@@ -104,7 +163,7 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<PathBuf, Repo
         write(&out_dir.join(f.file), &f.svg)?;
     }
     // A figure this report does not have must not linger from an earlier one.
-    for name in FIGURE_FILES {
+    for name in FIGURE_FILES.into_iter().chain([DISTURBANCE_FILE]) {
         let path = out_dir.join(name);
         if !figures.iter().any(|f| f.file == name) && path.exists() {
             std::fs::remove_file(&path).map_err(|source| ReportError::Write {
@@ -157,6 +216,14 @@ fn draw_figures(input: &ReportInput, out_dir: &Path) -> Result<Vec<Figure>, Repo
             file: FIGURE_FILES[3],
             caption: html::caption_curves(),
             svg: figures::coverage_curves(input.sources).map_err(plot(FIGURE_FILES[3]))?,
+        });
+    }
+    if let Some(curve) = input.disturbance {
+        out.push(Figure {
+            file: DISTURBANCE_FILE,
+            caption: html::caption_disturbance(input.scenario),
+            svg: figures::disturbance_curve(curve, html::input_unit(input.scenario))
+                .map_err(plot(DISTURBANCE_FILE))?,
         });
     }
     Ok(out)

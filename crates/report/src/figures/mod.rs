@@ -7,10 +7,12 @@
 
 mod charts;
 mod coverage;
+mod disturbance;
 mod scene;
 
 pub use charts::{coverage_curves, tube_radii};
 pub use coverage::coverage_map;
+pub use disturbance::disturbance_curve;
 pub use scene::scene;
 
 use plotters::coord::types::RangedCoordf64;
@@ -148,6 +150,8 @@ pub enum Mark {
     Line(RGBColor, u32),
     /// A dot.
     Dot(RGBColor),
+    /// A ring (an unfilled dot).
+    Ring(RGBColor),
 }
 
 /// Draws a legend at pixel `(x, y)` of `area` (for legends beside the plot: plotters clamps
@@ -188,6 +192,9 @@ where
                 .map_err(err)?,
             Mark::Dot(c) => area
                 .draw(&Circle::new((x + 9, yc), 5, c.filled()))
+                .map_err(err)?,
+            Mark::Ring(c) => area
+                .draw(&Circle::new((x + 9, yc), 5, c.stroke_width(2)))
                 .map_err(err)?,
         }
         area.draw(&Text::new(s.clone(), (x + 26, yc), label.clone()))

@@ -27,6 +27,8 @@ pub struct Fixture {
     pub check_seconds: f64,
     pub sources: Vec<SourceStats>,
     pub validation: Option<Summary>,
+    /// The sampled-data certificate's disturbance search (figure 5), usually none.
+    pub disturbance: Option<playsafe_report::DisturbanceCurve>,
 }
 
 /// The certificate and scenario of shipped scenario `name`, with the checker's verdict.
@@ -49,6 +51,7 @@ pub fn shipped(name: &str) -> Fixture {
         check_seconds: started.elapsed().as_secs_f64(),
         sources: Vec::new(),
         validation: None,
+        disturbance: None,
     }
 }
 
@@ -80,6 +83,7 @@ impl Fixture {
             check_seconds: self.check_seconds,
             sources: &self.sources,
             validation: self.validation.as_ref(),
+            disturbance: self.disturbance.as_ref(),
         }
     }
 }
