@@ -56,18 +56,21 @@ use crate::validate::{Candidate, CLEARANCE_SAFETY};
 pub const CONSTANT_INFLATION: f64 = 1e-6;
 
 /// The per-sample contractions searched, as `λ = e^{−α h}` for these `α` (1/s).
-pub const ALPHA_GRID: &[f64] = &[0.1, 0.25, 0.5, 0.8, 1.2, 1.8, 2.7];
+pub const ALPHA_GRID: &[f64] = &[0.5, 0.8, 1.2, 1.8, 2.7, 4.0];
 
 /// The largest `r_0` tried: the program is solved for `r_0 = 1`, but the predicted radii it
 /// budgets for are an estimate, and the exact recursion may allow more.
 pub const R0_MAX: f64 = 4.0;
 
 /// The floors `ϱ = γΔ/(1 − λ)` searched, relative to `r_0 = 1`.
-pub const FLOOR_GRID: &[f64] = &[0.1, 0.2, 0.35, 0.5, 0.75];
+pub const FLOOR_GRID: &[f64] = &[0.05, 0.1, 0.2, 0.35, 0.55, 0.8];
 
 /// Why a loop cannot be certified as sampled, before any episode is looked at.
 pub fn refuse(scenario: &Scenario, spec: &SampledSpec) -> Result<(), String> {
-    for (name, v) in [("--disturbance", spec.disturbance), ("--state-error", spec.state_error)] {
+    for (name, v) in [
+        ("--disturbance", spec.disturbance),
+        ("--state-error", spec.state_error),
+    ] {
         if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
             return Err(format!("{name} {v}: must be a number in [0, 1e6]"));
         }
@@ -124,9 +127,52 @@ fn claim(x: f64) -> f64 {
     x * (1.0 + CONSTANT_INFLATION) + f64::MIN_POSITIVE
 }
 
+/// The flows `(Φ(s), Γ(s)B)` at `s = h` and at the grid points `s_j = j h / J`, `j = 1..J−1`
+/// (they depend on the core and `h` only: computed once per search).
+pub struct GridFlows {
+    h: f64,
+    at_h: (DMatrix<f64>, DMatrix<f64>),
+    points: Vec<(DMatrix<f64>, DMatrix<f64>)>,
+}
+
+impl GridFlows {
+    /// The flows of `core` on the grid of `grid` points in `[0, h)`.
+    pub fn new(core: &LinearCore, h: f64, grid: usize) -> Self {
+        let flow = |s: f64| {
+            let z = Zoh::new(core, s);
+            (z.phi, z.gamma_b)
+        };
+        Self {
+            h,
+            at_h: flow(h),
+            points: (1..grid)
+                .map(|j| flow(h * j as f64 / grid as f64))
+                .collect(),
+        }
+    }
+}
+
 /// The constants of DESIGN.md §4.2's table for `K`, `P` (all but `thetadot_max`), in f64 with
 /// the inflation [`CONSTANT_INFLATION`]; `None` if `P` is not positive definite.
-pub fn constants(core: &LinearCore, h: f64, grid: usize, k: &DMatrix<f64>, p: &DMatrix<f64>) -> Option<CertSampledTube> {
+pub fn constants(
+    core: &LinearCore,
+    h: f64,
+    grid: usize,
+    k: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> Option<CertSampledTube> {
+    constants_on(core, &GridFlows::new(core, h, grid), k, p)
+}
+
+/// [`constants`] on flows computed beforehand.
+pub fn constants_on(
+    core: &LinearCore,
+    flows: &GridFlows,
+    k: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> Option<CertSampledTube> {
+    let h = flows.h;
+    let grid = flows.points.len() + 1;
     let chol = Cholesky::new(p.clone())?;
     let l = chol.l();
     let lt = l.transpose();
@@ -136,21 +182,19 @@ pub fn constants(core: &LinearCore, h: f64, grid: usize, k: &DMatrix<f64>, p: &D
     let s = &lt * &core.a * &linv_t;
     let sym = (&s + s.transpose()) * 0.5;
     let a = SymmetricEigen::new(sym).eigenvalues.max().max(0.0);
-    let growth = a * (1.0 + CONSTANT_INFLATION) + CONSTANT_INFLATION * norm2(&s) + f64::MIN_POSITIVE;
+    let growth =
+        a * (1.0 + CONSTANT_INFLATION) + CONSTANT_INFLATION * norm2(&s) + f64::MIN_POSITIVE;
     let bk = &core.b * k;
     let bk_pp = claim(pp(&bk));
     let bk_2p = claim(tp(&bk));
     let b_2p = claim(tp(&core.b));
     let k_norm = claim(norm2(k));
-    let m_at = |s: f64| {
-        let z = Zoh::new(core, s);
-        &z.phi + &z.gamma_b * k
-    };
-    let lambda = claim(pp(&m_at(h)));
+    let m_of = |(phi, gb): &(DMatrix<f64>, DMatrix<f64>)| phi + gb * k;
+    let lambda = claim(pp(&m_of(&flows.at_h)));
     let w = h / grid as f64;
     let mut gmax: f64 = 1.0; // M(0) = I
-    for j in 1..grid {
-        gmax = gmax.max(pp(&m_at(h * j as f64 / grid as f64)));
+    for f in &flows.points {
+        gmax = gmax.max(pp(&m_of(f)));
     }
     let mu = claim((growth * w).exp() * (claim(gmax) + w * bk_pp));
     let eh = (growth * h).exp();
@@ -251,7 +295,10 @@ impl TubeData<'_> {
             }
             let rho = su * r + s.k_norm * e;
             if !(rho <= c.input_margin[k] * keep) {
-                return Err(format!("input bound at step {k}: command deviation {rho:.4} > margin {:.4}", c.input_margin[k]));
+                return Err(format!(
+                    "input bound at step {k}: command deviation {rho:.4} > margin {:.4}",
+                    c.input_margin[k]
+                ));
             }
             let wnom = c.nominal.omega[k].norm();
             let delta = match (self.hold, wabs) {
@@ -349,75 +396,119 @@ pub fn search(
     let disturbed = spec.disturbance > 0.0 || spec.state_error > 0.0 || hold.is_some();
     let floors: &[f64] = if disturbed { FLOOR_GRID } else { &[0.0] };
     let mismatch = typical_mismatch(cand, spec, hold);
+    let flows = GridFlows::new(core, h, spec.grid);
     let mut best: Option<SampledFit> = None;
     let mut last = String::from("no program was solved");
-    for &alpha in ALPHA_GRID {
+    let try_at = |best: &mut Option<SampledFit>, last: &mut String, alpha: f64, floor: f64| {
         let lambda = (-alpha * h).exp();
-        for &floor in floors {
-            let Some((rho_y, rho_u)) = budgets(cand, lambda, floor) else {
-                last = format!("no budgets at λ = {lambda:.5}, ϱ = {floor}");
-                continue;
-            };
-            // γ ≈ h ‖B‖_{2→P} (e^{ah} ≈ 1): the floor ϱ = γΔ/(1 − λ) with Δ ≈ `mismatch`.
-            let gain_b = (mismatch > 0.0).then(|| floor * (1.0 - lambda) / (h * mismatch * 1.05));
-            let sol = match solve_sampled(&SampledProblem {
-                b: &core.b,
-                c: &core.cy,
-                pi,
-                phi: &zoh.phi,
-                gamma_b: &zoh.gamma_b,
-                lambda,
-                gain_b,
-                rho_y,
-                rho_u,
-            }) {
-                Ok(s) => s,
-                Err(e) => {
-                    last = format!("λ = {lambda:.5}, ϱ = {floor}: {e}");
-                    continue;
-                }
-            };
-            let Some(mut constants) = constants(core, h, spec.grid, &sol.k, &sol.p) else {
-                continue;
-            };
-            let chol = match Cholesky::new(sol.p.clone()) {
-                Some(c) => c,
-                None => continue,
-            };
-            let defects: Vec<f64> = defects_raw
+        let Some((rho_y, rho_u)) = budgets(cand, lambda, floor) else {
+            *last = format!("no budgets at λ = {lambda:.5}, ϱ = {floor}");
+            return;
+        };
+        // γ ≈ h ‖B‖_{2→P} (e^{ah} ≈ 1): the floor ϱ = γΔ/(1 − λ) with Δ ≈ `mismatch`.
+        let gain_b = (mismatch > 0.0).then(|| floor * (1.0 - lambda) / (h * mismatch * 1.05));
+        let sol = match solve_sampled(&SampledProblem {
+            a: &core.a,
+            b: &core.b,
+            c: &core.cy,
+            pi,
+            phi: &zoh.phi,
+            gamma_b: &zoh.gamma_b,
+            lambda,
+            gain_b,
+            rho_y,
+            rho_u,
+        }) {
+            Ok(s) => s,
+            Err(e) => {
+                *last = format!("λ = {lambda:.5}, ϱ = {floor}: {e}");
+                return;
+            }
+        };
+        let Some(mut constants) = constants_on(core, &flows, &sol.k, &sol.p) else {
+            return;
+        };
+        let chol = match Cholesky::new(sol.p.clone()) {
+            Some(c) => c,
+            None => return,
+        };
+        let defects: Vec<f64> = defects_raw
+            .iter()
+            .map(|d| claim((chol.l().transpose() * d).norm()))
+            .collect();
+        let data = TubeData {
+            candidate: cand,
+            defects,
+            constants: &constants,
+            sigma: (sol.sigma_y, sol.sigma_u),
+            spec,
+            hold,
+        };
+        let (r0, out) = match data.largest_r0(R0_MAX) {
+            Ok(x) => x,
+            Err(e) => {
+                *last = format!("λ = {lambda:.5}, ϱ = {floor}: {e}");
+                return;
+            }
+        };
+        let r0 = r0 * (1.0 - 1e-6);
+        constants.thetadot_max = out.thetadot_max;
+        let covered = r0 * r0 * sol.tau;
+        if best.as_ref().is_none_or(|b| covered > b.r0 * b.r0 * b.tau) {
+            *best = Some(SampledFit {
+                k: sol.k,
+                p: sol.p,
+                sigma_y: sol.sigma_y,
+                sigma_u: sol.sigma_u,
+                tau: sol.tau,
+                constants,
+                r0,
+                goal_step: out.goal_step,
+                searched: (lambda, floor),
+            });
+        }
+    };
+    // Alternating coordinate search over the grid (16 of its 36 programs): every λ at a middle
+    // floor, every floor at the best λ, every λ at the best floor; the whole grid when the
+    // middle floor admits no tube.
+    let mut tried = std::collections::HashSet::new();
+    let mut at = |best: &mut Option<SampledFit>, last: &mut String, ai: usize, fi: usize| {
+        if tried.insert((ai, fi)) {
+            try_at(best, last, ALPHA_GRID[ai], floors[fi]);
+        }
+    };
+    let index = |best: &Option<SampledFit>| {
+        best.as_ref().map(|b| {
+            let ai = ALPHA_GRID
                 .iter()
-                .map(|d| claim((chol.l().transpose() * d).norm()))
-                .collect();
-            let data = TubeData {
-                candidate: cand,
-                defects,
-                constants: &constants,
-                sigma: (sol.sigma_y, sol.sigma_u),
-                spec,
-                hold,
-            };
-            let (r0, out) = match data.largest_r0(R0_MAX) {
-                Ok(x) => x,
-                Err(e) => {
-                    last = format!("λ = {lambda:.5}, ϱ = {floor}: {e}");
-                    continue;
-                }
-            };
-            let r0 = r0 * (1.0 - 1e-6);
-            constants.thetadot_max = out.thetadot_max;
-            let covered = r0 * r0 * sol.tau;
-            if best.as_ref().is_none_or(|b| covered > b.r0 * b.r0 * b.tau) {
-                best = Some(SampledFit {
-                    k: sol.k,
-                    p: sol.p,
-                    sigma_y: sol.sigma_y,
-                    sigma_u: sol.sigma_u,
-                    tau: sol.tau,
-                    constants,
-                    r0,
-                    goal_step: out.goal_step,
-                    searched: (lambda, floor),
-                });
+                .position(|&a| (-a * h).exp() == b.searched.0)
+                .unwrap_or(0);
+            let fi = floors.iter().position(|&f| f == b.searched.1).unwrap_or(0);
+            (ai, fi)
+        })
+    };
+    let mid = floors.len() / 2;
+    for ai in 0..ALPHA_GRID.len() {
+        at(&mut best, &mut last, ai, mid);
+    }
+    if best.is_none() {
+        // Nothing at the middle floor (a large D wants a higher one, a small D a lower one):
+        // the whole grid.
+        for ai in 0..ALPHA_GRID.len() {
+            for fi in 0..floors.len() {
+                at(&mut best, &mut last, ai, fi);
+            }
+        }
+    }
+    for sweep in 0..2 {
+        let Some((ai, fi)) = index(&best) else { break };
+        if sweep == 0 {
+            for f in 0..floors.len() {
+                at(&mut best, &mut last, ai, f);
+            }
+        } else {
+            for a in 0..ALPHA_GRID.len() {
+                at(&mut best, &mut last, a, fi);
             }
         }
     }

@@ -11,8 +11,8 @@ use playsafe_plants::{InitDomain, InputRule, Scenario};
 
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
-use crate::sampled::SampledSpec;
 use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
+use crate::sampled::SampledSpec;
 use crate::validate::{offset_map, validate, Candidate};
 
 /// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate

@@ -122,9 +122,7 @@ pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
 pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
     let state_error = args.state_error;
-    let disturbance = args
-        .disturbance
-        .or((args.max_disturbance).then_some(0.0));
+    let disturbance = args.disturbance.or((args.max_disturbance).then_some(0.0));
     let mut opts = crate::sampled_cmd::sampled_options(args.alpha, disturbance, state_error)?;
     let mut files = expand(&if args.files.is_empty() {
         default_files(&s, datasets)
@@ -139,7 +137,8 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     }
     let started = std::time::Instant::now();
     let mut report = if args.max_disturbance {
-        let (d, report) = crate::sampled_cmd::max_disturbance(&s, &files, &mut opts, true, &mut Vec::new())?;
+        let (d, report) =
+            crate::sampled_cmd::max_disturbance(&s, &files, &mut opts, true, &mut Vec::new())?;
         println!("largest certified disturbance: D = {d} (to 1 %)");
         report
     } else {
@@ -176,7 +175,11 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         println!("--until-covered planned {planned} new trajectory(ies)");
     }
     let out = args.out.unwrap_or_else(|| {
-        let kind = if opts.sampled.is_some() { ".sampled" } else { "" };
+        let kind = if opts.sampled.is_some() {
+            ".sampled"
+        } else {
+            ""
+        };
         PathBuf::from("certificates").join(format!("{}{kind}.cert.json", s.name))
     });
     write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;

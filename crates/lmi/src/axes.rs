@@ -65,6 +65,34 @@ impl AxisSplit {
     }
 }
 
+impl AxisSplit {
+    /// The one-axis block of a matrix with `N` rows and `N` (`square`) or `g` columns that is
+    /// `I_g ⊗ (block)` in this split's layout — e.g. `Φ(h)`, `Γ(h)B` of the split core —, or
+    /// `None` if it is not exactly of that form.
+    pub fn restrict(&self, m: &DMatrix<f64>, square: bool) -> Option<DMatrix<f64>> {
+        let (g, n1) = (self.g, self.n1);
+        let cols1 = if square { n1 } else { 1 };
+        if m.nrows() != g * n1 || m.ncols() != g * cols1 {
+            return None;
+        }
+        let col = |axis: usize, l: usize| if square { self.idx(axis, l) } else { axis };
+        let one = DMatrix::from_fn(n1, cols1, |j, l| m[(self.idx(0, j), col(0, l))]);
+        for i in 0..g {
+            for j in 0..n1 {
+                for k in 0..g {
+                    for l in 0..cols1 {
+                        let want = if i == k { one[(j, l)] } else { 0.0 };
+                        if m[(self.idx(i, j), col(k, l))] != want {
+                            return None;
+                        }
+                    }
+                }
+            }
+        }
+        Some(one)
+    }
+}
+
 /// Detects `g ≥ 2` identical axes (one input, output and offset each) in either layout, with
 /// exact equality of the floats; `None` when the core does not split.
 pub(crate) fn split(

@@ -32,6 +32,8 @@ pub const SAMPLED_TIGHTENING: f64 = 1e-6;
 /// One sampled-data tube problem (DESIGN.md §4.2) at a fixed `λ` and disturbance gain.
 #[derive(Clone, Copy, Debug)]
 pub struct SampledProblem<'a> {
+    /// `A`, `N × N` (only to detect identical axes, which are solved as one).
+    pub a: &'a DMatrix<f64>,
     /// `B`, `N × m`.
     pub b: &'a DMatrix<f64>,
     /// `C`, `n_y × N`.
@@ -76,6 +78,7 @@ pub struct SampledTube {
 /// status other than `Solved`, or a `P` that is not positive definite with margin.
 pub fn solve_sampled(problem: &SampledProblem) -> Result<SampledTube, LmiError> {
     let &SampledProblem {
+        a,
         b,
         c,
         pi,
@@ -112,9 +115,69 @@ pub fn solve_sampled(problem: &SampledProblem) -> Result<SampledTube, LmiError> 
     }
     if let Some(g) = gain_b {
         if !(g.is_finite() && g > 0.0) {
-            return Err(LmiError::InvalidParameter { name: "g", value: g });
+            return Err(LmiError::InvalidParameter {
+                name: "g",
+                value: g,
+            });
         }
     }
+    let sb = rho_u / rho_y;
+    // Identical uncoupled axes (both paper plants): the program is invariant under orthogonal
+    // mixing of the axes (as the continuous one, module `axes`), so its one-axis version has
+    // the same optimum; the tube is recovered and verified on the full core.
+    let split = crate::axes::split(a, b, c, pi).and_then(|s| {
+        let phi1 = s.restrict(phi, true)?;
+        let gb1 = s.restrict(gamma_b, false)?;
+        Some((s, phi1, gb1))
+    });
+    let sol = match &split {
+        Some((s, phi1, gb1)) => s.expand(program(
+            &s.b1, &s.c1, &s.pi1, phi1, gb1, lambda, gain_b, rho_y, rho_u,
+        )?),
+        None => program(b, c, pi, phi, gamma_b, lambda, gain_b, rho_y, rho_u)?,
+    };
+    let chol = Cholesky::new(verify::symmetrised(&sol.q))
+        .ok_or_else(|| LmiError::Verification("the solver's Q is not positive definite".into()))?;
+    let p = verify::symmetrised(&chol.inverse()) / (rho_y * rho_y);
+    let kk = chol.solve(&sol.y.transpose()).transpose() * sb;
+    if p.iter().chain(kk.iter()).any(|v| !v.is_finite()) {
+        return Err(LmiError::Verification("P or K is not finite".into()));
+    }
+    let err = p.map(|x| 8.0 * f64::EPSILON * x.abs());
+    psd_margin(&p, &err).map_err(|e| LmiError::Verification(format!("P ≻ 0: {e}")))?;
+    let sigma_y = claimed_gain(ellipsoid_gain(&p, c)?);
+    let sigma_u = claimed_gain(ellipsoid_gain(&p, &kk)?);
+    let lpp = verify::lambda_max(&(pi.transpose() * &p * pi));
+    if !(lpp > 0.0) {
+        return Err(LmiError::Verification(format!(
+            "Πᵀ P Π has no positive eigenvalue ({lpp:e})"
+        )));
+    }
+    Ok(SampledTube {
+        k: kk,
+        p,
+        tau: (1.0 - TAU_SHRINK) / lpp,
+        sigma_y,
+        sigma_u,
+        iterations: sol.iterations,
+    })
+}
+
+/// Assembles and solves the normalised program (module docs) for one set of data.
+#[allow(clippy::too_many_arguments)]
+fn program(
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    pi: &DMatrix<f64>,
+    phi: &DMatrix<f64>,
+    gamma_b: &DMatrix<f64>,
+    lambda: f64,
+    gain_b: Option<f64>,
+    rho_y: f64,
+    rho_u: f64,
+) -> Result<crate::sdp::SdpOptimum, LmiError> {
+    let n = phi.nrows();
+    let m = b.ncols();
     let sb = rho_u / rho_y;
     let bn = b * sb;
     let gbn = gamma_b * sb;
@@ -167,33 +230,7 @@ pub fn solve_sampled(problem: &SampledProblem) -> Result<SampledTube, LmiError> 
     }
 
     common_blocks(&mut k, &v, tight, tight, c, pi, Q_FLOOR * q_scale, m);
-    let sol = solve_rows(k, &v, m)?;
-
-    let chol = Cholesky::new(verify::symmetrised(&sol.q))
-        .ok_or_else(|| LmiError::Verification("the solver's Q is not positive definite".into()))?;
-    let p = verify::symmetrised(&chol.inverse()) / (rho_y * rho_y);
-    let kk = chol.solve(&sol.y.transpose()).transpose() * sb;
-    if p.iter().chain(kk.iter()).any(|v| !v.is_finite()) {
-        return Err(LmiError::Verification("P or K is not finite".into()));
-    }
-    let err = p.map(|x| 8.0 * f64::EPSILON * x.abs());
-    psd_margin(&p, &err).map_err(|e| LmiError::Verification(format!("P ≻ 0: {e}")))?;
-    let sigma_y = claimed_gain(ellipsoid_gain(&p, c)?);
-    let sigma_u = claimed_gain(ellipsoid_gain(&p, &kk)?);
-    let lpp = verify::lambda_max(&(pi.transpose() * &p * pi));
-    if !(lpp > 0.0) {
-        return Err(LmiError::Verification(format!(
-            "Πᵀ P Π has no positive eigenvalue ({lpp:e})"
-        )));
-    }
-    Ok(SampledTube {
-        k: kk,
-        p,
-        tau: (1.0 - TAU_SHRINK) / lpp,
-        sigma_y,
-        sigma_u,
-        iterations: sol.iterations,
-    })
+    solve_rows(k, &v, m)
 }
 
 #[cfg(test)]
@@ -211,9 +248,9 @@ mod tests {
         let pi = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
         let phi = DMatrix::from_row_slice(2, 2, &[1.0, h, 0.0, 1.0]);
         let gamma_b = DMatrix::from_row_slice(2, 1, &[h * h / 2.0, h]);
-        let _ = a;
         let lambda = 0.99;
         let t = solve_sampled(&SampledProblem {
+            a: &a,
             b: &b,
             c: &c,
             pi: &pi,
@@ -238,6 +275,7 @@ mod tests {
         let t2 = solve_sampled(&SampledProblem {
             gain_b: Some(10.0),
             ..SampledProblem {
+                a: &a,
                 b: &b,
                 c: &c,
                 pi: &pi,
@@ -253,10 +291,54 @@ mod tests {
         assert!(t2.tau <= t.tau * (1.0 + 1e-6));
     }
 
+    /// Two identical axes are solved as one (module `axes`): the same optimum as the full
+    /// program, to the solver's accuracy.
+    #[test]
+    fn the_axis_reduction_keeps_the_optimum() {
+        let h = 0.02;
+        let mut a = DMatrix::zeros(4, 4);
+        let mut phi = DMatrix::identity(4, 4);
+        let mut b = DMatrix::zeros(4, 2);
+        let mut gb = DMatrix::zeros(4, 2);
+        let mut c = DMatrix::zeros(2, 4);
+        for ax in 0..2 {
+            a[(2 * ax, 2 * ax + 1)] = 1.0;
+            phi[(2 * ax, 2 * ax + 1)] = h;
+            b[(2 * ax + 1, ax)] = 1.0;
+            gb[(2 * ax, ax)] = h * h / 2.0;
+            gb[(2 * ax + 1, ax)] = h;
+            c[(ax, 2 * ax)] = 1.0;
+        }
+        let pi = c.transpose();
+        let full = program(&b, &c, &pi, &phi, &gb, 0.99, Some(40.0), 0.5, 2.0).unwrap();
+        let t = solve_sampled(&SampledProblem {
+            a: &a,
+            b: &b,
+            c: &c,
+            pi: &pi,
+            phi: &phi,
+            gamma_b: &gb,
+            lambda: 0.99,
+            gain_b: Some(40.0),
+            rho_y: 0.5,
+            rho_u: 2.0,
+        })
+        .unwrap();
+        let tau_full = full.tau * 0.25; // τ = ρ_y² τ̃
+        assert!(
+            (t.tau - tau_full).abs() <= 1e-4 * tau_full,
+            "{} vs {tau_full}",
+            t.tau
+        );
+        // K couples no axes.
+        assert_eq!((t.k[(0, 2)], t.k[(1, 0)]), (0.0, 0.0));
+    }
+
     #[test]
     fn rejects_bad_parameters() {
         let one = DMatrix::from_element(1, 1, 1.0);
         let p = |lambda: f64, rho_y: f64| SampledProblem {
+            a: &one,
             b: &one,
             c: &one,
             pi: &one,

@@ -212,7 +212,16 @@ pub(crate) fn solve(sdp: &SdpData) -> Result<SdpOptimum, LmiError> {
         }
     }
 
-    common_blocks(&mut k, &v, sdp.budget_y, sdp.budget_u, c, pi, sdp.epsilon, m);
+    common_blocks(
+        &mut k,
+        &v,
+        sdp.budget_y,
+        sdp.budget_u,
+        c,
+        pi,
+        sdp.epsilon,
+        m,
+    );
     solve_rows(k, &v, m)
 }
 

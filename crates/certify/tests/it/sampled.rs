@@ -38,7 +38,11 @@ fn sampled(d: f64) -> CertifyOptions {
 
 /// `‖X‖₂`.
 fn norm2(x: &DMatrix<f64>) -> f64 {
-    (x.transpose() * x).symmetric_eigen().eigenvalues.max().sqrt()
+    (x.transpose() * x)
+        .symmetric_eigen()
+        .eigenvalues
+        .max()
+        .sqrt()
 }
 
 /// The whitened gains of `X`: P-norm to P-norm (square `X`; else NaN) and Euclidean to P-norm.
@@ -65,7 +69,10 @@ fn constants_bound_the_sampled_gains_they_claim() {
     for t in &report.certificate.trajectories {
         let c = t.sampled.as_ref().expect("per-trajectory constants");
         assert_eq!(t.alpha, 0.0);
-        assert!(c.thetadot_max.is_none(), "the point mass has no zero dynamics");
+        assert!(
+            c.thetadot_max.is_none(),
+            "the point mass has no zero dynamics"
+        );
         let (k, p) = (mat(&t.k), mat(&t.p));
         let m_at = |s: f64| {
             let z = Zoh::new(&core, s);
@@ -87,7 +94,11 @@ fn constants_bound_the_sampled_gains_they_claim() {
         }
         assert!(sup <= c.mu, "μ = {} below sup ‖M(s)‖ = {sup}", c.mu);
         // The right Riemann sum of a nearly constant integrand: within a percent of γ's bound.
-        assert!(integral <= c.gamma * 1.01, "γ = {} vs ∫ = {integral}", c.gamma);
+        assert!(
+            integral <= c.gamma * 1.01,
+            "γ = {} vs ∫ = {integral}",
+            c.gamma
+        );
         assert!(beta <= c.beta, "β = {} vs sup ‖Γ(s)BK‖ = {beta}", c.beta);
         // The table's LMIs, in f64.
         let (bk_pp, bk_2p) = gains(&p, &(&core.b * &k));
@@ -109,7 +120,10 @@ fn constants_are_recomputed_from_k_and_p() {
     let core = LinearCore::for_plant(&s.plant);
     let t = &report.certificate.trajectories[0];
     let c = t.sampled.clone().unwrap();
-    assert!(c.thetadot_max.unwrap() > 0.0, "the rigid object's θ̇ enclosure");
+    assert!(
+        c.thetadot_max.unwrap() > 0.0,
+        "the rigid object's θ̇ enclosure"
+    );
     let again = constants(&core, s.h, 32, &mat(&t.k), &mat(&t.p)).unwrap();
     assert_eq!(
         (again.lambda, again.mu, again.gamma, again.beta),
@@ -134,14 +148,20 @@ fn a_larger_disturbance_costs_coverage() {
     );
     // The sampled spec is stated at the top.
     let top = small.certificate.sampled.unwrap();
-    assert_eq!((top.period, top.disturbance, top.hold.as_str()), (s.h, 0.05, "zero-order"));
+    assert_eq!(
+        (top.period, top.disturbance, top.hold.as_str()),
+        (s.h, 0.05, "zero-order")
+    );
 }
 
 #[test]
 fn the_quadrotor_and_bad_specs_are_refused_with_the_reason() {
     let q = scenario("quadrotor-2d");
     let err = refuse(&q, &SampledSpec::new(0.1, 0.0)).unwrap_err();
-    assert!(err.contains("flat map") && err.contains("DESIGN.md §4.2"), "{err}");
+    assert!(
+        err.contains("flat map") && err.contains("DESIGN.md §4.2"),
+        "{err}"
+    );
     let e = certify(&q, &[planner_file("quadrotor-2d")], &sampled(0.1)).unwrap_err();
     assert!(matches!(e, CertifyError::Sampled(_)), "{e}");
     let pm = scenario("point-mass");
