@@ -271,3 +271,56 @@ fn fitted() -> (
     let fit = playsafe_certify::sampled::search(&s, &core, &zoh, &pi, &cand, &spec).unwrap();
     (fit, cand)
 }
+
+/// `playsafe demo` writes `certificates/<name>.sampled.cert.json` at the `D` its search found;
+/// certifying again at that `D` from the same files gives the same certificate (to the last
+/// digits that interior-point solves may differ in between builds).
+#[test]
+fn the_demo_regenerates_the_shipped_sampled_certificates() {
+    use playsafe_certify::read_certificate;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
+    for name in ["point-mass", "rigid-object"] {
+        let shipped = read_certificate(&dir.join(format!("{name}.sampled.cert.json"))).unwrap();
+        let top = shipped.sampled.clone().expect("a sampled certificate");
+        let s = scenario(name);
+        let mut files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
+            .unwrap()
+            .flatten()
+            .filter(|e| e.path().is_dir())
+            .flat_map(|e| {
+                std::fs::read_dir(e.path())
+                    .unwrap()
+                    .flatten()
+                    .map(|f| f.path())
+            })
+            .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+            .collect();
+        files.sort();
+        let opts = CertifyOptions {
+            sampled: Some(SampledSpec::new(top.disturbance, top.state_error)),
+            ..CertifyOptions::default()
+        };
+        let fresh = certify(&s, &files, &opts).unwrap().certificate;
+        let msg = format!("{name}: the shipped sampled certificate is stale; `make demo`");
+        assert!(fresh.coverage.complete, "{msg}");
+        assert_eq!(
+            fresh.trajectories.len(),
+            shipped.trajectories.len(),
+            "{msg}"
+        );
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * a.abs().max(b.abs()).max(1.0);
+        for (a, b) in fresh.trajectories.iter().zip(&shipped.trajectories) {
+            assert_eq!(
+                (&a.source.sha256, a.source.episode, a.goal_step),
+                (&b.source.sha256, b.source.episode, b.goal_step),
+                "{msg}"
+            );
+            let (ca, cb) = (a.sampled.as_ref().unwrap(), b.sampled.as_ref().unwrap());
+            assert!(
+                close(ca.lambda, cb.lambda) && close(ca.mu, cb.mu) && close(ca.gamma, cb.gamma),
+                "{msg}"
+            );
+            assert!(close(a.r0, b.r0) && close(a.sigma_y, b.sigma_y), "{msg}");
+        }
+    }
+}
