@@ -57,8 +57,9 @@ pub struct CertifyArgs {
     #[arg(long, value_name = "E")]
     state_error: Option<f64>,
     /// Find the largest disturbance D (bisection, to 1 %) for which Init is still fully
-    /// covered by a sampled-data certificate, print it and write that certificate.
-    #[arg(long, conflicts_with_all = ["disturbance", "shard"])]
+    /// covered by a sampled-data certificate from the given data, print it and write that
+    /// certificate (not with --until-covered: the search does not plan new data at each D).
+    #[arg(long, conflicts_with_all = ["disturbance", "shard", "until_covered"])]
     max_disturbance: bool,
 }
 
