@@ -50,11 +50,11 @@ pub struct CertifyArgs {
     /// Certify the sampled-data loop (DESIGN.md §4.2) against a disturbance `‖d(t)‖ ≤ D` on
     /// the plant input, in its units (a force on the rigid object, an acceleration on the
     /// point mass): the state sampled every h, the plant input computed there and held.
-    #[arg(long, value_name = "D")]
+    #[arg(long, value_name = "D", allow_negative_numbers = true)]
     disturbance: Option<f64>,
     /// The state-error bound E of a sampled-data certificate: `‖q̂ − q‖ ≤ E` (and
     /// `|θ̂ − θ| ≤ E` for the rigid object) at every sample (default 0).
-    #[arg(long, value_name = "E")]
+    #[arg(long, value_name = "E", allow_negative_numbers = true)]
     state_error: Option<f64>,
     /// Find the largest disturbance D (bisection, to 1 %) for which Init is still fully
     /// covered by a sampled-data certificate from the given data, print it and write that
