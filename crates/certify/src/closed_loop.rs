@@ -130,6 +130,23 @@ pub struct Run {
     pub end_output: [f64; 2],
 }
 
+impl Run {
+    /// A run from offset `d` before its first step: nothing seen yet.
+    pub(crate) fn start(d: &[f64]) -> Self {
+        Self {
+            d: d.to_vec(),
+            trajectory: None,
+            violation: None,
+            goal_time: None,
+            min_clearance: f64::INFINITY,
+            min_input_margin: f64::INFINITY,
+            zero_dynamics: None,
+            max_core_error: 0.0,
+            end_output: [f64::NAN; 2],
+        }
+    }
+}
+
 /// The nominal at the RK4 stage times of one step: `q̄_k(i · h / (2 · substeps))`, as the
 /// affine maps of the exact ZOH flow (computed once, not per stage).
 struct StageFlow {
@@ -170,17 +187,7 @@ fn run_with(
     flow: &StageFlow,
 ) -> Run {
     let x0 = scenario.init.state(d);
-    let mut out = Run {
-        d: d.to_vec(),
-        trajectory: None,
-        violation: None,
-        goal_time: None,
-        min_clearance: f64::INFINITY,
-        min_input_margin: f64::INFINITY,
-        zero_dynamics: None,
-        max_core_error: 0.0,
-        end_output: [f64::NAN; 2],
-    };
+    let mut out = Run::start(d);
     let c = match Controller::from_certificate(cert, scenario, &x0) {
         Ok(c) => c,
         Err(ControllerError::Uncovered(_)) => {

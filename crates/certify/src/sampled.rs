@@ -52,8 +52,9 @@ use crate::format::CertSampledTube;
 use crate::validate::{Candidate, CLEARANCE_SAFETY};
 
 /// Relative inflation of every constant a certificate claims over its f64 value (DESIGN.md
-/// §4.2), room for the checker's exact and outward-rounded re-derivation.
-pub const CONSTANT_INFLATION: f64 = 1e-6;
+/// §4.2), room for the checker's exact and outward-rounded re-derivation: 1e-6, the claimed
+/// gains' inflation of the continuous tubes.
+pub const CONSTANT_INFLATION: f64 = playsafe_lmi::verify::SIGMA_INFLATION;
 
 /// The per-sample contractions searched, as `λ = e^{−α h}` for these `α` (1/s).
 pub const ALPHA_GRID: &[f64] = &[0.5, 0.8, 1.2, 1.8, 2.7, 4.0];
@@ -122,9 +123,10 @@ fn norm2(x: &DMatrix<f64>) -> f64 {
         .sqrt()
 }
 
-/// `x (1 + CONSTANT_INFLATION)` plus the smallest normal float (so 0 is claimed as > 0).
+/// `x (1 + CONSTANT_INFLATION)` plus the smallest normal float (so 0 is claimed as > 0): the
+/// lmi crate's claimed gain, whose inflation is the same.
 fn claim(x: f64) -> f64 {
-    x * (1.0 + CONSTANT_INFLATION) + f64::MIN_POSITIVE
+    playsafe_lmi::claimed_gain(x)
 }
 
 /// The flows `(Φ(s), Γ(s)B)` at `s = h` and at the grid points `s_j = j h / J`, `j = 1..J−1`
@@ -379,7 +381,7 @@ pub struct SampledFit {
     pub searched: (f64, f64),
 }
 
-/// The search of DESIGN.md §4.2 for one nominal: over `λ` ([`ALPHA_GRID`]) and the floor
+/// The search of DESIGN.md §4.2 for one nominal (`flows`: [`GridFlows`] of `spec.grid`): over `λ` ([`ALPHA_GRID`]) and the floor
 /// `ϱ` ([`FLOOR_GRID`]), the SDP with budgets from the predicted radii, the constants, the
 /// largest `r_0`; the largest covered disk `r_0² τ` wins.
 pub fn search(
@@ -387,6 +389,7 @@ pub fn search(
     core: &LinearCore,
     zoh: &Zoh,
     pi: &DMatrix<f64>,
+    flows: &GridFlows,
     cand: &Candidate,
     spec: &SampledSpec,
 ) -> Result<SampledFit, String> {
@@ -396,7 +399,6 @@ pub fn search(
     let disturbed = spec.disturbance > 0.0 || spec.state_error > 0.0 || hold.is_some();
     let floors: &[f64] = if disturbed { FLOOR_GRID } else { &[0.0] };
     let mismatch = typical_mismatch(cand, spec, hold);
-    let flows = GridFlows::new(core, h, spec.grid);
     let mut best: Option<SampledFit> = None;
     let mut last = String::from("no program was solved");
     let try_at = |best: &mut Option<SampledFit>, last: &mut String, alpha: f64, floor: f64| {
@@ -425,7 +427,7 @@ pub fn search(
                 return;
             }
         };
-        let Some(mut constants) = constants_on(core, &flows, &sol.k, &sol.p) else {
+        let Some(mut constants) = constants_on(core, flows, &sol.k, &sol.p) else {
             return;
         };
         let chol = match Cholesky::new(sol.p.clone()) {

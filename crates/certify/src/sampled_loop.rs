@@ -344,17 +344,7 @@ impl<'a> SampledLoop<'a> {
         let x0 = scenario.init.state(d);
         let mut samples = Vec::new();
         let mut out = SampledRun {
-            run: Run {
-                d: d.to_vec(),
-                trajectory: None,
-                violation: None,
-                goal_time: None,
-                min_clearance: f64::INFINITY,
-                min_input_margin: f64::INFINITY,
-                zero_dynamics: None,
-                max_core_error: 0.0,
-                end_output: [f64::NAN; 2],
-            },
+            run: Run::start(d),
             exposure: *exposure,
             goal_margin: None,
             max_disturbance: 0.0,

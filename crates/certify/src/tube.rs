@@ -12,7 +12,7 @@ use playsafe_plants::{InitDomain, InputRule, Scenario};
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
 use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
-use crate::sampled::SampledSpec;
+use crate::sampled::{GridFlows, SampledSpec};
 use crate::validate::{offset_map, validate, Candidate};
 
 /// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate
@@ -92,6 +92,8 @@ pub struct Certifier<'a> {
     pub pi: DMatrix<f64>,
     /// The α search and cover settings.
     pub options: &'a CertifyOptions,
+    /// The flows of the `μ` grid of a sampled certificate (DESIGN.md §4.2), once per scenario.
+    pub flows: Option<GridFlows>,
 }
 
 impl<'a> Certifier<'a> {
@@ -100,15 +102,20 @@ impl<'a> Certifier<'a> {
         let core = LinearCore::for_plant(&scenario.plant);
         let zoh = Zoh::new(&core, scenario.h);
         let pi = offset_map(scenario).map_err(CertifyError::OffsetMap)?;
-        if let Some(spec) = &options.sampled {
-            crate::sampled::refuse(scenario, spec).map_err(CertifyError::Sampled)?;
-        }
+        let flows = match &options.sampled {
+            Some(spec) => {
+                crate::sampled::refuse(scenario, spec).map_err(CertifyError::Sampled)?;
+                Some(GridFlows::new(&core, scenario.h, spec.grid))
+            }
+            None => None,
+        };
         Ok(Self {
             scenario,
             core,
             zoh,
             pi,
             options,
+            flows,
         })
     }
 
@@ -126,8 +133,8 @@ impl<'a> Certifier<'a> {
             reason,
         };
         let cand = validate(scenario, core, zoh, episode, source).map_err(reject)?;
-        if let Some(spec) = &options.sampled {
-            return sampled_tube(scenario, core, zoh, pi, cand, spec).map_err(reject);
+        if let (Some(spec), Some(flows)) = (&options.sampled, &self.flows) {
+            return sampled_tube(scenario, core, zoh, pi, flows, cand, spec).map_err(reject);
         }
         let (tube, _) = best_tube(
             &core.a,
@@ -193,10 +200,11 @@ fn sampled_tube(
     core: &LinearCore,
     zoh: &Zoh,
     pi: &DMatrix<f64>,
+    flows: &GridFlows,
     cand: Candidate,
     spec: &SampledSpec,
 ) -> Result<Tubed, String> {
-    let fit = crate::sampled::search(scenario, core, zoh, pi, &cand, spec)?;
+    let fit = crate::sampled::search(scenario, core, zoh, pi, flows, &cand, spec)?;
     let r0 = fit.r0;
     let m = pi.transpose() * &fit.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
     let ellipse = Ellipse {
