@@ -62,8 +62,7 @@ pub fn max_disturbance(
     curve: &mut Vec<(f64, f64, f64)>,
 ) -> Result<(f64, Report), Failure> {
     let e = opts.sampled.map(|x| x.state_error).unwrap_or(0.0);
-    let curve = std::cell::RefCell::new(curve);
-    let at = |d: f64, opts: &mut CertifyOptions| -> Result<Report, Failure> {
+    let mut at = |d: f64, opts: &mut CertifyOptions| -> Result<Report, Failure> {
         opts.sampled = Some(SampledSpec::new(d, e));
         let r = if verbose {
             crate::scale_cmd::certify(s, files, opts)?
@@ -78,9 +77,7 @@ pub fn max_disturbance(
                 r.best_radius
             );
         }
-        curve
-            .borrow_mut()
-            .push((d, r.proof.covered_fraction, r.best_radius));
+        curve.push((d, r.proof.covered_fraction, r.best_radius));
         Ok(r)
     };
     let base = at(0.0, opts)?;

@@ -15,26 +15,7 @@ use playsafe_flat::LinearCore;
 use playsafe_lmi::AlphaSearch;
 use playsafe_plants::Scenario;
 
-use crate::common::closed_loop;
-
-fn datasets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
-}
-
-fn scenario(name: &str) -> Scenario {
-    Scenario::resolve(name, &datasets()).unwrap()
-}
-
-fn planner_file(name: &str) -> PathBuf {
-    datasets()
-        .join(name)
-        .join("planner")
-        .join(format!("{name}.mcap"))
-}
-
-fn mat(rows: &[Vec<f64>]) -> DMatrix<f64> {
-    DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
-}
+use crate::common::{closed_loop, mat, planner_file, scenario, scenario_files};
 
 fn min_eig(m: &DMatrix<f64>) -> f64 {
     let sym = (m + m.transpose()) / 2.0;
@@ -318,20 +299,7 @@ fn the_demo_regenerates_the_shipped_certificates() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
     for name in ["rigid-object", "rigid-object-maze"] {
         let s = scenario(name);
-        let mut files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
-            .unwrap()
-            .flatten()
-            .filter(|e| e.path().is_dir())
-            .flat_map(|e| {
-                std::fs::read_dir(e.path())
-                    .unwrap()
-                    .flatten()
-                    .map(|f| f.path())
-            })
-            .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-            .collect();
-        // In the demo's order (sorted paths): the greedy cover breaks ties by order.
-        files.sort();
+        let files = scenario_files(name);
         let fresh = certify(&s, &files, &CertifyOptions::default())
             .unwrap()
             .certificate;

@@ -37,3 +37,50 @@ pub fn closed_loop(s: &Scenario, cert: &playsafe_certify::Certificate, d: [f64; 
         clearance: r.min_clearance,
     }
 }
+
+/// The shipped datasets folder.
+#[allow(dead_code)]
+pub fn datasets() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+}
+
+/// A shipped scenario by name.
+#[allow(dead_code)]
+pub fn scenario(name: &str) -> Scenario {
+    Scenario::resolve(name, &datasets()).unwrap()
+}
+
+/// The shipped planner dataset of a scenario.
+#[allow(dead_code)]
+pub fn planner_file(name: &str) -> std::path::PathBuf {
+    datasets()
+        .join(name)
+        .join("planner")
+        .join(format!("{name}.mcap"))
+}
+
+/// Every shipped dataset file of a scenario, in `playsafe demo`'s order (sorted paths: the
+/// greedy cover breaks ties by order).
+#[allow(dead_code)]
+pub fn scenario_files(name: &str) -> Vec<std::path::PathBuf> {
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(datasets().join(name))
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().is_dir())
+        .flat_map(|e| {
+            std::fs::read_dir(e.path())
+                .unwrap()
+                .flatten()
+                .map(|f| f.path())
+        })
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    files
+}
+
+/// The matrix of a certificate's rows.
+#[allow(dead_code)]
+pub fn mat(rows: &[Vec<f64>]) -> nalgebra::DMatrix<f64> {
+    nalgebra::DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
+}

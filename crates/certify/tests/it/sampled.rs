@@ -2,32 +2,14 @@
 //! here independently in f64 by dense sampling of `s ∈ [0, h]`), the tube of a certificate is
 //! what its recursion says, larger disturbances cost coverage, and the quadrotor is refused.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::DMatrix;
 use playsafe_certify::sampled::{constants, refuse, SampledSpec};
 use playsafe_certify::{certify, CertifyError, CertifyOptions};
 use playsafe_flat::{LinearCore, Zoh};
-use playsafe_plants::Scenario;
 
-fn datasets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
-}
-
-fn scenario(name: &str) -> Scenario {
-    Scenario::resolve(name, &datasets()).unwrap()
-}
-
-fn planner_file(name: &str) -> PathBuf {
-    datasets()
-        .join(name)
-        .join("planner")
-        .join(format!("{name}.mcap"))
-}
-
-fn mat(rows: &[Vec<f64>]) -> DMatrix<f64> {
-    DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
-}
+use crate::common::{datasets, mat, planner_file, scenario, scenario_files};
 
 fn sampled(d: f64) -> CertifyOptions {
     CertifyOptions {
@@ -268,7 +250,9 @@ fn fitted() -> (
     };
     let cand = validate(&s, &core, &zoh, ep, source).unwrap();
     let spec = SampledSpec::new(0.05, 0.0);
-    let fit = playsafe_certify::sampled::search(&s, &core, &zoh, &pi, &cand, &spec).unwrap();
+    let flows = playsafe_certify::sampled::GridFlows::new(&core, s.h, spec.grid);
+    let fit =
+        playsafe_certify::sampled::search(&s, &core, &zoh, &pi, &flows, &cand, &spec).unwrap();
     (fit, cand)
 }
 
@@ -283,19 +267,7 @@ fn the_demo_regenerates_the_shipped_sampled_certificates() {
         let shipped = read_certificate(&dir.join(format!("{name}.sampled.cert.json"))).unwrap();
         let top = shipped.sampled.clone().expect("a sampled certificate");
         let s = scenario(name);
-        let mut files: Vec<PathBuf> = std::fs::read_dir(datasets().join(name))
-            .unwrap()
-            .flatten()
-            .filter(|e| e.path().is_dir())
-            .flat_map(|e| {
-                std::fs::read_dir(e.path())
-                    .unwrap()
-                    .flatten()
-                    .map(|f| f.path())
-            })
-            .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-            .collect();
-        files.sort();
+        let files = scenario_files(name);
         let opts = CertifyOptions {
             sampled: Some(SampledSpec::new(top.disturbance, top.state_error)),
             ..CertifyOptions::default()
