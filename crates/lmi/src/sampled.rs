@@ -249,7 +249,7 @@ mod tests {
         let phi = DMatrix::from_row_slice(2, 2, &[1.0, h, 0.0, 1.0]);
         let gamma_b = DMatrix::from_row_slice(2, 1, &[h * h / 2.0, h]);
         let lambda = 0.99;
-        let t = solve_sampled(&SampledProblem {
+        let problem = |gain: f64| SampledProblem {
             a: &a,
             b: &b,
             c: &c,
@@ -257,11 +257,11 @@ mod tests {
             phi: &phi,
             gamma_b: &gamma_b,
             lambda,
-            gain_b: Some(50.0),
+            gain_b: Some(gain),
             rho_y: 0.5,
             rho_u: 2.0,
-        })
-        .unwrap();
+        };
+        let t = solve_sampled(&problem(50.0)).unwrap();
         let m = &phi + &gamma_b * &t.k;
         // λ² P − Mᵀ P M ⪰ 0 (f64, with a tiny tolerance).
         let lmi = &t.p * (lambda * lambda) - m.transpose() * &t.p * &m;
@@ -272,22 +272,7 @@ mod tests {
         assert!(g2.sqrt() <= 50.0, "{}", g2.sqrt());
         assert!(t.tau > 0.0 && t.sigma_y <= 0.5 && t.sigma_u <= 2.0);
         // A stricter disturbance gain costs coverage.
-        let t2 = solve_sampled(&SampledProblem {
-            gain_b: Some(10.0),
-            ..SampledProblem {
-                a: &a,
-                b: &b,
-                c: &c,
-                pi: &pi,
-                phi: &phi,
-                gamma_b: &gamma_b,
-                lambda,
-                gain_b: None,
-                rho_y: 0.5,
-                rho_u: 2.0,
-            }
-        })
-        .unwrap();
+        let t2 = solve_sampled(&problem(10.0)).unwrap();
         assert!(t2.tau <= t.tau * (1.0 + 1e-6));
     }
 
