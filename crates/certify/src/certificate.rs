@@ -195,16 +195,26 @@ fn cert_coverage(proof: &CoverProof) -> CertCoverage {
     }
 }
 
-/// Writes a certificate as pretty JSON (floats in shortest round-trip form).
-pub fn write_certificate(cert: &Certificate, path: &Path) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    let text = serde_json::to_string_pretty(cert).map_err(std::io::Error::other)?;
-    // Write to a temporary file and rename, so a crash never leaves half a certificate.
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n")?;
-    std::fs::rename(&tmp, path)
+/// Writes a certificate as pretty JSON (floats in shortest round-trip form) through the safe
+/// output path (`playsafe_output`: its folder created if needed, a unique temporary file,
+/// `fsync`, rename). An existing regular file is replaced atomically; a link, FIFO, device or
+/// folder at `path` is refused and left alone. The error names `path`.
+pub fn write_certificate(
+    cert: &Certificate,
+    path: &Path,
+) -> Result<(), playsafe_output::OutputError> {
+    let text =
+        serde_json::to_string_pretty(cert).map_err(|e| playsafe_output::OutputError::Io {
+            path: path.to_path_buf(),
+            step: "serialise the certificate",
+            source: std::io::Error::other(e),
+        })?;
+    playsafe_output::create_folder_of(path)?;
+    playsafe_output::write_bytes(
+        path,
+        (text + "\n").as_bytes(),
+        playsafe_output::Replace::Regular,
+    )
 }
 
 /// Reads a certificate written by [`write_certificate`] (the synthesis' own reader; the

@@ -3,14 +3,14 @@
 //! such episodes as a new dataset file ([`create_dataset`], [`write_dataset`]), as `plan`,
 //! `simulate`, `import` and `until_covered` do.
 
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use playsafe_dataset::{
     DatasetError, DatasetWriter, Dims, Episode, EpisodeEnd, EpisodeStart, FileMeta, Outcome,
-    Sample, SourceKind,
+    Replace, Sample, SourceKind,
 };
+use playsafe_output::OutputFile;
 use playsafe_plants::rollout::{Ending, Rollout};
 use playsafe_plants::Scenario;
 
@@ -93,15 +93,21 @@ pub enum RecordError {
     /// The dataset writer failed (it names the file, episode and step).
     #[error(transparent)]
     Dataset(#[from] DatasetError),
+    /// The target may not be written (it exists, or is a link, a FIFO, a device).
+    #[error(transparent)]
+    Output(#[from] playsafe_output::OutputError),
 }
 
-/// Creates a new dataset file of `scenario` at `path` (and its folder), with the file-level
-/// metadata of DESIGN.md §6 (program `playsafe`, this version); episodes are then written one
-/// by one.
+/// Starts a dataset file of `scenario` that becomes `path` (its folder created if needed) when
+/// the writer's `commit` succeeds, with the file-level metadata of DESIGN.md §6 (program
+/// `playsafe`, this version); episodes are then written one by one. Written through the safe
+/// output path (`DatasetWriter::create`): an existing dataset at `path` is replaced only under
+/// [`Replace::Regular`], atomically, and is untouched if anything fails before `commit`.
 pub fn create_dataset(
     path: &Path,
     scenario: &Scenario,
-) -> Result<DatasetWriter<BufWriter<File>>, RecordError> {
+    replace: Replace,
+) -> Result<DatasetWriter<BufWriter<OutputFile>>, RecordError> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(|error| RecordError::Folder {
             folder: parent.to_path_buf(),
@@ -114,19 +120,21 @@ pub fn create_dataset(
         program: "playsafe".into(),
         version: env!("CARGO_PKG_VERSION").into(),
     };
-    Ok(DatasetWriter::create(path, &meta)?)
+    Ok(DatasetWriter::create(path, &meta, replace)?)
 }
 
-/// Writes `episodes` of `scenario` as a new dataset file at `path` ([`create_dataset`]).
+/// Writes `episodes` of `scenario` as the dataset file `path` ([`create_dataset`]): all or
+/// nothing.
 pub fn write_dataset(
     path: &Path,
     scenario: &Scenario,
     episodes: &[Episode],
+    replace: Replace,
 ) -> Result<(), RecordError> {
-    let mut writer = create_dataset(path, scenario)?;
+    let mut writer = create_dataset(path, scenario, replace)?;
     for e in episodes {
         writer.write_episode(e)?;
     }
-    writer.finish()?;
+    writer.commit()?;
     Ok(())
 }

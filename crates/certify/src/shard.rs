@@ -69,15 +69,22 @@ impl PartialCertificate {
 }
 
 /// Writes a partial certificate as JSON (floats in shortest round-trip form, so a merge reads
-/// back the very ellipses the shard computed), atomically.
-pub fn write_partial(partial: &PartialCertificate, path: &Path) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    let text = serde_json::to_string(partial).map_err(std::io::Error::other)?;
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text + "\n")?;
-    std::fs::rename(&tmp, path)
+/// back the very ellipses the shard computed), atomically. Goes through the safe output path as [`crate::write_certificate`] does.
+pub fn write_partial(
+    partial: &PartialCertificate,
+    path: &Path,
+) -> Result<(), playsafe_output::OutputError> {
+    let text = serde_json::to_string(partial).map_err(|e| playsafe_output::OutputError::Io {
+        path: path.to_path_buf(),
+        step: "serialise the partial certificate",
+        source: std::io::Error::other(e),
+    })?;
+    playsafe_output::create_folder_of(path)?;
+    playsafe_output::write_bytes(
+        path,
+        (text + "\n").as_bytes(),
+        playsafe_output::Replace::Regular,
+    )
 }
 
 /// Reads a partial certificate written by [`write_partial`].

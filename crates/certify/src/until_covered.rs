@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use playsafe_dataset::SourceKind;
+use playsafe_dataset::{Replace, SourceKind};
 use playsafe_planner::{plan, PlanError, PlanSettings, PLANNER_NAME};
 use playsafe_plants::Scenario;
 
@@ -42,22 +42,41 @@ pub enum UntilCoveredError {
     Certify(#[from] CertifyError),
 }
 
+/// Where and how much [`until_covered`] may plan.
+#[derive(Debug, Clone, Copy)]
+pub struct NewData<'a> {
+    /// Most planning attempts (infeasible ones count).
+    pub budget: usize,
+    /// The dataset the new trajectories are written to.
+    pub out: &'a Path,
+    /// Whether an existing `out` may be replaced ([`Replace::Regular`], `--force`); under
+    /// [`Replace::Never`] an existing `out` is an error before any planning.
+    pub replace: Replace,
+}
+
 /// Plans from the suggested offsets while `report`'s cover of Init is incomplete, up to
-/// `budget` attempts (infeasible ones count), and returns the number of attempts.
+/// `new.budget` attempts, and returns the number of attempts.
 ///
 /// The valid plans (default [`PlanSettings`], settings recorded with `"suggested_by":
-/// "coverage"`) are written to the dataset `out` (rewritten after each attempt, episodes 0, 1,
-/// …); after each attempt with at least one valid plan, `files` gains `out` and `report`
-/// becomes the certification of `files` with `opts`. `progress` hears of every attempt.
+/// "coverage"`) are written to the dataset `new.out` (rewritten after each attempt, episodes
+/// 0, 1, …, each time whole and atomically through the safe output path); after each attempt
+/// with at least one valid plan, `files` gains `out` and `report` becomes the certification
+/// of `files` with `opts`. `progress` hears of every attempt.
 pub fn until_covered(
     scenario: &Scenario,
     report: &mut Report,
     files: &mut Vec<PathBuf>,
     opts: &CertifyOptions,
-    budget: usize,
-    out: &Path,
+    new: NewData,
     progress: &mut dyn FnMut(Suggestion),
 ) -> Result<usize, UntilCoveredError> {
+    let NewData {
+        budget,
+        out,
+        mut replace,
+    } = new;
+    // Fail before any planning if `out` may not be written.
+    playsafe_output::check_target(out, replace).map_err(RecordError::from)?;
     let mut episodes = Vec::new();
     let mut planned = 0;
     while !report.proof.complete && planned < budget {
@@ -90,7 +109,9 @@ pub fn until_covered(
         if episodes.is_empty() {
             continue;
         }
-        record::write_dataset(out, scenario, &episodes)?;
+        record::write_dataset(out, scenario, &episodes, replace)?;
+        // From now on `out` is this run's own file.
+        replace = Replace::Regular;
         let mut all = files.clone();
         if !all.contains(&out.to_path_buf()) {
             all.push(out.to_path_buf());

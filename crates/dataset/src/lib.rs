@@ -33,6 +33,7 @@ pub use error::{DatasetError, ErrorKind};
 pub use model::{
     Dataset, Dims, Episode, EpisodeEnd, EpisodeStart, FileMeta, Outcome, Sample, SourceKind,
 };
+pub use playsafe_output::Replace;
 pub use reader::{read_bytes, read_file, read_file_with, ReadOptions};
 pub use schema::{
     EPISODE_END_SCHEMA, EPISODE_START_SCHEMA, MESSAGE_ENCODING, SAMPLE_SCHEMA, SCHEMA_ENCODING,

@@ -12,6 +12,7 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use mcap::records::{MessageHeader, Metadata};
+use playsafe_output::{OutputError, OutputFile, Replace};
 
 use crate::error::{DatasetError, ErrorKind, Problem};
 use crate::model::{Episode, FileMeta};
@@ -28,10 +29,21 @@ pub const EPISODE_GAP_NS: u64 = 1_000_000_000;
 
 /// Writes a playsafe dataset file (DESIGN.md §6, `FORMAT.md`).
 ///
-/// Create it with [`DatasetWriter::create`] (a file) or [`DatasetWriter::new`] (any
-/// `Write + Seek`), add episodes with [`DatasetWriter::write_episode`], and end with
-/// [`DatasetWriter::finish`]. Dropping the writer without `finish` also finishes the file
-/// (best effort, errors ignored); a crash leaves every episode written so far readable with
+/// Three ways to start one:
+///
+/// * [`DatasetWriter::create`] writes a whole file through `playsafe_output`'s safe path: the
+///   episodes go to a unique temporary file beside the target, and only
+///   [`DatasetWriter::commit`] puts the finished file in place (atomically, never truncating
+///   an existing dataset; links, FIFOs and devices are refused). Dropped without `commit`,
+///   the writer leaves the target exactly as it was.
+/// * [`DatasetWriter::create_new`] writes a **new** file in place, each episode readable as
+///   soon as it is written: for live recordings (a game session), where a crash must keep the
+///   episodes recorded so far and no earlier file exists that it could damage.
+/// * [`DatasetWriter::new`] writes to any `Write + Seek`.
+///
+/// Add episodes with [`DatasetWriter::write_episode`] and end with [`DatasetWriter::finish`]
+/// (or `commit`). A writer on a plain stream dropped without `finish` also finishes it (best
+/// effort, errors ignored); a crash leaves every episode written so far readable with
 /// [`crate::ReadOptions`]`{ recover: true }`.
 pub struct DatasetWriter<W: Write + Seek> {
     mcap: mcap::Writer<W>,
@@ -43,14 +55,58 @@ pub struct DatasetWriter<W: Write + Seek> {
     clock_ns: u64,
 }
 
-impl DatasetWriter<BufWriter<File>> {
-    /// Creates (or truncates) the file at `path` and writes the header, the `playsafe` metadata
-    /// record, the schemas and the channels, flushed to the OS.
-    pub fn create(path: impl AsRef<Path>, meta: &FileMeta) -> Result<Self, DatasetError> {
+impl DatasetWriter<BufWriter<OutputFile>> {
+    /// Starts a dataset that will be `path` once [`Self::commit`] succeeds (the type's docs):
+    /// checks the target under `replace` at once (an existing dataset without
+    /// [`Replace::Regular`] is an error naming it, before any work is done) and writes the
+    /// header, the `playsafe` metadata record, the schemas and the channels to a temporary
+    /// file beside it.
+    pub fn create(
+        path: impl AsRef<Path>,
+        meta: &FileMeta,
+        replace: Replace,
+    ) -> Result<Self, DatasetError> {
         let path = path.as_ref();
-        let file = File::create(path).map_err(|e| DatasetError::new(path, ErrorKind::Io(e)))?;
+        let out = OutputFile::create(path, replace).map_err(output_error)?;
+        Self::with_label(BufWriter::new(out), meta, path)
+    }
+
+    /// Finishes the file ([`Self::finish`]) and puts it in place: `fsync`, rename over the
+    /// target (or link it into place under [`Replace::Never`]), `fsync` the folder. On error
+    /// the target is unchanged.
+    pub fn commit(self) -> Result<(), DatasetError> {
+        let label = self.label.clone();
+        let out = self
+            .finish()?
+            .into_inner()
+            .map_err(|e| DatasetError::new(&label, ErrorKind::Io(e.into_error())))?;
+        out.commit().map_err(output_error)
+    }
+}
+
+impl DatasetWriter<BufWriter<File>> {
+    /// Creates `path` as a **new** file (it must not exist: `O_CREAT | O_EXCL`, links refused)
+    /// and writes the header, the `playsafe` metadata record, the schemas and the channels,
+    /// flushed to the OS; every episode is then readable as soon as
+    /// [`Self::write_episode`] returns (the type's docs).
+    pub fn create_new(path: impl AsRef<Path>, meta: &FileMeta) -> Result<Self, DatasetError> {
+        let path = path.as_ref();
+        let file = playsafe_output::create_new(path).map_err(output_error)?;
         Self::with_label(BufWriter::new(file), meta, path)
     }
+}
+
+/// An [`OutputError`] as the dataset error naming the same file.
+fn output_error(e: OutputError) -> DatasetError {
+    let kind = match &e {
+        OutputError::Io { source, .. } => source.kind(),
+        OutputError::Exists { .. } => std::io::ErrorKind::AlreadyExists,
+        _ => std::io::ErrorKind::InvalidInput,
+    };
+    DatasetError::new(
+        e.path(),
+        ErrorKind::Io(std::io::Error::new(kind, e.reason())),
+    )
 }
 
 impl<W: Write + Seek> DatasetWriter<W> {

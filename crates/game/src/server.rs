@@ -114,7 +114,9 @@ impl Game {
                     program: "playsafe play".into(),
                     version: env!("CARGO_PKG_VERSION").into(),
                 };
-                let writer = DatasetWriter::create(&path, &meta).map_err(|e| e.to_string())?;
+                // A new file written in place (never replacing one), each episode readable
+                // as soon as it is recorded.
+                let writer = DatasetWriter::create_new(&path, &meta).map_err(|e| e.to_string())?;
                 v.insert(Recorder { path, writer })
             }
         };
@@ -515,13 +517,13 @@ pub fn repair_recordings(dataset_dir: &Path) -> Vec<String> {
 }
 
 fn rewrite(file: &Path, ds: &playsafe_dataset::Dataset) -> Result<(), String> {
-    let tmp = file.with_extension("mcap.repair");
-    let mut w = DatasetWriter::create(&tmp, &ds.meta).map_err(|e| e.to_string())?;
+    // The safe output path: a unique temporary beside the file, renamed over it only whole.
+    let mut w = DatasetWriter::create(file, &ds.meta, playsafe_dataset::Replace::Regular)
+        .map_err(|e| e.to_string())?;
     for e in &ds.episodes {
         w.write_episode(e).map_err(|e| e.to_string())?;
     }
-    w.finish().map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, file).map_err(|e| format!("{}: {e}", file.display()))
+    w.commit().map_err(|e| e.to_string())
 }
 
 /// Where `playsafe play` records for scenario `s` under the datasets folder.

@@ -20,8 +20,8 @@
 //!    temporary file: a failed run leaves the target as it was and no litter beside it. Only a
 //!    process killed outright can leave a `.…tmp` file behind, never a damaged target.
 //!
-//! A replaced regular file keeps its permission bits. The crate depends on nothing but `std`
-//! (and `thiserror`), so every playsafe crate that writes can use it, the stand-alone
+//! A replaced regular file keeps its permission bits. The crate depends on nothing but `std`,
+//! so every playsafe crate that writes can use it, the stand-alone
 //! dataset crate included.
 
 use std::fs::{File, OpenOptions};
@@ -99,14 +99,10 @@ impl Target {
 }
 
 /// Why a file could not be written. Every variant names the target; none leaves it changed.
-#[derive(Debug, thiserror::Error)]
+/// Displayed as `<target>: <reason>` ([`OutputError::reason`]).
+#[derive(Debug)]
 pub enum OutputError {
     /// The target exists and is not a regular file.
-    #[error(
-        "{}: is {what}; playsafe writes only regular files and will not replace it \
-         (name a file that does not exist, or a regular file)",
-        .path.display()
-    )]
     NotRegular {
         /// The target.
         path: PathBuf,
@@ -114,29 +110,33 @@ pub enum OutputError {
         what: &'static str,
     },
     /// The target exists and [`Replace::Never`] was asked for.
-    #[error("{}: exists; not replaced (pass --force to replace it)", .path.display())]
     Exists {
         /// The target.
         path: PathBuf,
     },
     /// The target names no file (it ends in `..`, `/` or is empty).
-    #[error("{}: names a folder, not a file", .path.display())]
     NoFileName {
         /// The target.
         path: PathBuf,
     },
     /// An I/O step failed; the target is unchanged.
-    #[error("{}: cannot {step}: {source}", .path.display())]
     Io {
         /// The target.
         path: PathBuf,
-        /// What was being done ("create folder", "write", "rename into place", ...).
+        /// What was being done ("create a temporary file", "write", "rename into place", ...).
         step: &'static str,
         /// The operating system's reason.
-        #[source]
         source: io::Error,
     },
 }
+
+impl std::fmt::Display for OutputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path().display(), self.reason())
+    }
+}
+
+impl std::error::Error for OutputError {}
 
 impl OutputError {
     /// The target the error is about.
@@ -146,6 +146,21 @@ impl OutputError {
             | OutputError::Exists { path }
             | OutputError::NoFileName { path }
             | OutputError::Io { path, .. } => path,
+        }
+    }
+
+    /// What went wrong, without the target's name (for errors that name the file themselves).
+    pub fn reason(&self) -> String {
+        match self {
+            OutputError::NotRegular { what, .. } => format!(
+                "is {what}; playsafe writes only regular files and will not replace it \
+                 (name a file that does not exist, or a regular file)"
+            ),
+            OutputError::Exists { .. } => {
+                "exists; not replaced (pass --force to replace it)".into()
+            }
+            OutputError::NoFileName { .. } => "names a folder, not a file".into(),
+            OutputError::Io { step, source, .. } => format!("cannot {step}: {source}"),
         }
     }
 
@@ -188,8 +203,8 @@ pub struct OutputFile {
 static SEQUENCE: AtomicU64 = AtomicU64::new(0);
 
 impl OutputFile {
-    /// Checks the target (module docs, step 1), creates its folder if needed and a new
-    /// temporary file beside it. Nothing at `target` is touched until [`Self::commit`].
+    /// Checks the target (module docs, step 1) and creates a new temporary file beside it (the
+    /// folder must exist: an output never creates folders). Nothing at `target` is touched until [`Self::commit`].
     pub fn create(target: impl AsRef<Path>, replace: Replace) -> Result<Self, OutputError> {
         let target = target.as_ref();
         let name = target
@@ -200,7 +215,6 @@ impl OutputFile {
             })?;
         let existing = check_target(target, replace)?;
         let dir = folder(target);
-        std::fs::create_dir_all(&dir).map_err(|e| OutputError::io(target, "create folder", e))?;
         let pid = std::process::id();
         let mut attempt = 0;
         let (tmp, file) = loop {
@@ -329,8 +343,6 @@ pub fn write_bytes(
 pub fn create_new(target: impl AsRef<Path>) -> Result<File, OutputError> {
     let target = target.as_ref();
     check_target(target, Replace::Never)?;
-    std::fs::create_dir_all(folder(target))
-        .map_err(|e| OutputError::io(target, "create folder", e))?;
     OpenOptions::new()
         .write(true)
         .create_new(true)
@@ -341,6 +353,14 @@ pub fn create_new(target: impl AsRef<Path>) -> Result<File, OutputError> {
             },
             _ => OutputError::io(target, "create", e),
         })
+}
+
+/// Creates the folder that will hold `target` (and its parents) if missing: for callers that
+/// choose the target's folder themselves (`certificates/`), since outputs never create folders.
+pub fn create_folder_of(target: impl AsRef<Path>) -> Result<(), OutputError> {
+    let target = target.as_ref();
+    std::fs::create_dir_all(folder(target))
+        .map_err(|e| OutputError::io(target, "create its folder", e))
 }
 
 /// The folder holding `target` (`.` for a bare file name).

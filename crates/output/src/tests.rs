@@ -12,10 +12,14 @@ fn listing(dir: &Path) -> Vec<String> {
 #[test]
 fn writes_a_new_file_and_leaves_nothing_beside_it() {
     let dir = tempfile::tempdir().unwrap();
-    let target = dir.path().join("sub/a.json");
+    let target = dir.path().join("a.json");
     write_bytes(&target, b"hello", Replace::Never).unwrap();
     assert_eq!(std::fs::read(&target).unwrap(), b"hello");
-    assert_eq!(listing(&dir.path().join("sub")), ["a.json"]);
+    assert_eq!(listing(dir.path()), ["a.json"]);
+    // Folders are never created.
+    let err = write_bytes(dir.path().join("sub/a.json"), b"x", Replace::Never).unwrap_err();
+    assert!(matches!(err, OutputError::Io { .. }), "{err}");
+    assert!(!dir.path().join("sub").exists());
 }
 
 #[test]
@@ -43,7 +47,13 @@ fn refuses_a_symbolic_link_and_leaves_it_and_its_target_alone() {
     for replace in [Replace::Never, Replace::Regular] {
         let err = write_bytes(&link, b"new", replace).unwrap_err();
         assert!(
-            matches!(err, OutputError::NotRegular { what: "a symbolic link", .. }),
+            matches!(
+                err,
+                OutputError::NotRegular {
+                    what: "a symbolic link",
+                    ..
+                }
+            ),
             "{err}"
         );
     }
@@ -72,21 +82,36 @@ fn refuses_a_fifo_without_opening_it() {
     assert!(made.success());
     // Opening a FIFO for writing would block forever with no reader: refusing must not open it.
     let err = write_bytes(&fifo, b"x", Replace::Regular).unwrap_err();
-    assert!(matches!(err, OutputError::NotRegular { what: "a FIFO", .. }), "{err}");
+    assert!(
+        matches!(err, OutputError::NotRegular { what: "a FIFO", .. }),
+        "{err}"
+    );
     use std::os::unix::fs::FileTypeExt;
     assert!(std::fs::symlink_metadata(&fifo)
         .unwrap()
         .file_type()
         .is_fifo());
     let err = create_new(&fifo).unwrap_err();
-    assert!(matches!(err, OutputError::NotRegular { what: "a FIFO", .. }), "{err}");
+    assert!(
+        matches!(err, OutputError::NotRegular { what: "a FIFO", .. }),
+        "{err}"
+    );
 }
 
 #[test]
 fn refuses_a_folder_and_a_name_without_file() {
     let dir = tempfile::tempdir().unwrap();
     let err = write_bytes(dir.path(), b"x", Replace::Regular).unwrap_err();
-    assert!(matches!(err, OutputError::NotRegular { what: "a folder", .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            OutputError::NotRegular {
+                what: "a folder",
+                ..
+            }
+        ),
+        "{err}"
+    );
     let slash = PathBuf::from(format!("{}/", dir.path().join("x").display()));
     assert!(matches!(
         write_bytes(&slash, b"x", Replace::Regular).unwrap_err(),
@@ -191,7 +216,7 @@ fn a_replaced_file_keeps_its_permissions() {
 #[test]
 fn create_new_refuses_an_existing_file() {
     let dir = tempfile::tempdir().unwrap();
-    let target = dir.path().join("rec/play.mcap");
+    let target = dir.path().join("play.mcap");
     let mut f = create_new(&target).unwrap();
     f.write_all(b"episode 1").unwrap();
     drop(f);
@@ -207,7 +232,7 @@ fn io_errors_name_the_target_once() {
     let dir = tempfile::tempdir().unwrap();
     let blocker = dir.path().join("file");
     std::fs::write(&blocker, b"").unwrap();
-    // A folder that cannot be created because a file is in the way.
+    // A file where the folder should be.
     let err = write_bytes(blocker.join("x.json"), b"x", Replace::Regular).unwrap_err();
     let text = err.to_string();
     assert!(text.contains("x.json: cannot"), "{text}");

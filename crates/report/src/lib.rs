@@ -125,6 +125,9 @@ pub enum ReportError {
         /// The error.
         source: std::io::Error,
     },
+    /// A report file could not be written (the error names it).
+    #[error(transparent)]
+    Output(playsafe_output::OutputError),
     /// plotters failed to draw a figure.
     #[error("{}: cannot draw the figure: {message}", .file.display())]
     Plot {
@@ -177,11 +180,11 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<PathBuf, Repo
     Ok(index)
 }
 
+/// Every report file goes through the safe output path (unique temporary, fsync, rename; a
+/// link, FIFO or device in the report folder is refused, not written through).
 fn write(path: &Path, text: &str) -> Result<(), ReportError> {
-    std::fs::write(path, text).map_err(|source| ReportError::Write {
-        file: path.to_path_buf(),
-        source,
-    })
+    playsafe_output::write_bytes(path, text.as_bytes(), playsafe_output::Replace::Regular)
+        .map_err(ReportError::Output)
 }
 
 fn draw_figures(input: &ReportInput, out_dir: &Path) -> Result<Vec<Figure>, ReportError> {

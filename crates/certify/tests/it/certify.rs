@@ -142,7 +142,7 @@ fn alpha_zero_needs_more_trajectories() {
 
 fn write_episodes(path: &Path, s: &Scenario, episodes: &[Episode]) {
     let ds = read_file(planner_file(&s.name)).unwrap();
-    let mut w = DatasetWriter::create(path, &ds.meta).unwrap();
+    let mut w = DatasetWriter::create_new(path, &ds.meta).unwrap();
     for e in episodes {
         w.write_episode(e).unwrap();
     }

@@ -229,7 +229,7 @@ fn mutated_records_are_rejected_naming_the_field() {
     let dir = temp_dir();
     let out = dir.join("mutated.mcap");
     let meta = read_file(&file).unwrap().meta;
-    let mut w = DatasetWriter::create(&out, &meta).unwrap();
+    let mut w = DatasetWriter::create_new(&out, &meta).unwrap();
     for e in &episodes {
         w.write_episode(e).unwrap();
     }

@@ -238,7 +238,7 @@ fn fitted() -> (
     let core = LinearCore::for_plant(&s.plant);
     let zoh = Zoh::new(&core, s.h);
     let pi = offset_map(&s).unwrap();
-    let ep = &playsafe_dataset::read_file(&planner_file("rigid-object"))
+    let ep = &playsafe_dataset::read_file(planner_file("rigid-object"))
         .unwrap()
         .episodes[0];
     let source = playsafe_certify::format::CertSource {

@@ -186,7 +186,7 @@ fn crash_after_three_episodes() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("live.mcap");
     let eps = vec![episode(1, 4), episode(2, 0), episode(3, 400)];
-    let mut w = DatasetWriter::create(&path, &meta()).unwrap();
+    let mut w = DatasetWriter::create_new(&path, &meta()).unwrap();
     for e in &eps {
         w.write_episode(e).unwrap();
     }
@@ -224,7 +224,7 @@ fn dropped_writer_finishes_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("dropped.mcap");
     {
-        let mut w = DatasetWriter::create(&path, &meta()).unwrap();
+        let mut w = DatasetWriter::create_new(&path, &meta()).unwrap();
         w.write_episode(&episode(1, 2)).unwrap();
     }
     let ds = read_file(&path).unwrap();
@@ -236,7 +236,7 @@ fn dropped_writer_finishes_the_file() {
 fn crash_before_any_episode() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("early.mcap");
-    let w = DatasetWriter::create(&path, &meta()).unwrap();
+    let w = DatasetWriter::create_new(&path, &meta()).unwrap();
     let copy = std::fs::read(&path).unwrap();
     let ds = read_bytes(&path, &copy, &RECOVER).unwrap();
     assert!(ds.episodes.is_empty());

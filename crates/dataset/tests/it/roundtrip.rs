@@ -136,7 +136,7 @@ fn determinism_byte_identical_files() {
     // Also through a real file.
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("d.mcap");
-    let mut w = DatasetWriter::create(&path, &meta()).unwrap();
+    let mut w = DatasetWriter::create_new(&path, &meta()).unwrap();
     for e in &eps {
         w.write_episode(e).unwrap();
     }
@@ -153,7 +153,7 @@ fn file_read_from_disk_round_trips() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("rt.mcap");
     let eps = vec![episode(3, 0), episode(1, 12), episode(2, 1)];
-    let mut w = DatasetWriter::create(&path, &meta()).unwrap();
+    let mut w = DatasetWriter::create_new(&path, &meta()).unwrap();
     for e in &eps {
         w.write_episode(e).unwrap();
     }

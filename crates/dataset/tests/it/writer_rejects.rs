@@ -9,7 +9,7 @@ use playsafe_dataset::*;
 fn rejected(bad: &Episode) -> String {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("w.mcap");
-    let mut w = DatasetWriter::create(&path, &meta()).unwrap();
+    let mut w = DatasetWriter::create_new(&path, &meta()).unwrap();
     w.write_episode(&episode(1, 3)).unwrap();
     let err = w
         .write_episode(bad)
@@ -205,7 +205,7 @@ fn stream_writer_names_its_label() {
 
 #[test]
 fn create_in_missing_directory_is_an_io_error() {
-    let err = DatasetWriter::create("/nonexistent/dir/x.mcap", &meta())
+    let err = DatasetWriter::create_new("/nonexistent/dir/x.mcap", &meta())
         .err()
         .expect("no such directory");
     assert!(matches!(err.kind, ErrorKind::Io(_)));
