@@ -6,6 +6,7 @@
 mod certify_cmd;
 mod compare_cmd;
 mod dataset_cmd;
+mod display;
 mod import_cmd;
 mod plan_cmd;
 mod play_cmd;
@@ -263,11 +264,11 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure::Reported(e)) => {
-            eprintln!("playsafe: {e:#}");
+            eprintln!("playsafe: {}", display::error(&e));
             ExitCode::from(1)
         }
         Err(Failure::Input(e)) => {
-            eprintln!("playsafe: error: {e:#}");
+            eprintln!("playsafe: error: {}", display::error(&e));
             ExitCode::from(2)
         }
     }
