@@ -14,7 +14,9 @@
 //! * [`rollout`]: a run from Init with Goal, Unsafe, `T_max` and the input bound checked at
 //!   every RK4 substep — how every trajectory is validated independently of its producer;
 //! * [`scenario`] and [`geometry`]: scenario files (Init, Goal, Unsafe, input bound, `h`,
-//!   `T_max`) and the convex output-space sets they are made of.
+//!   `T_max`) and the convex output-space sets they are made of;
+//! * [`walk`]: symlink-safe folder walks (each folder entered once, each file offered once,
+//!   sorted), shared by every command that looks for dataset files or scenarios.
 //!
 //! The linear core itself (`A`, `B`, `c`, `C`, exact discretisation, nominal trajectories)
 //! lives in the `playsafe-flat` crate, which depends on this one.
@@ -26,6 +28,7 @@ pub mod rollout;
 pub mod scenario;
 pub mod sim;
 pub mod transform;
+pub mod walk;
 
 pub use geometry::{ConvexPolygon, Point, Region};
 pub use kinds::{CoreLayout, GameCommand, InputRule, PlantKind, StateCheck, ZeroDynamics};

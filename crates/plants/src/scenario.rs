@@ -550,16 +550,18 @@ impl Scenario {
     /// `scenario.toml` (DESIGN.md §3: `datasets/<scenario>/scenario.toml`), sorted by name, so
     /// that every command that walks all scenarios (`playsafe demo`, `scenario list`) sees the
     /// same ones in the same order. An unreadable folder is an error; a folder without
-    /// scenarios gives none.
+    /// scenarios gives none. Sub-folders are listed by [`crate::walk::subfolders`]: a linked
+    /// scenario folder counts, but one folder reached under two names (a link beside the real
+    /// folder, `self -> .`) is one scenario, under its real name.
     pub fn discover(datasets: &Path) -> Result<Vec<String>, ScenarioError> {
-        let entries = std::fs::read_dir(datasets).map_err(|source| ScenarioError::Io {
-            file: datasets.display().to_string(),
-            source,
+        let dirs = crate::walk::subfolders(datasets).map_err(|e| ScenarioError::Io {
+            file: e.path.display().to_string(),
+            source: e.source,
         })?;
-        let mut names: Vec<String> = entries
-            .flatten()
-            .filter(|e| e.path().join("scenario.toml").is_file())
-            .filter_map(|e| e.file_name().to_str().map(str::to_string))
+        let mut names: Vec<String> = dirs
+            .iter()
+            .filter(|d| d.join("scenario.toml").is_file())
+            .filter_map(|d| d.file_name()?.to_str().map(str::to_string))
             .collect();
         names.sort();
         Ok(names)
