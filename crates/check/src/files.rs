@@ -292,4 +292,24 @@ mod tests {
         });
         assert!(e.unwrap().ends_with("(a directory)"));
     }
+
+    /// Issue 18, item 6: the checker walks no folders, it resolves names; a name through a
+    /// link back up the tree resolves to the one file, and a link loop is an error at once.
+    #[test]
+    fn symlink_cycles_resolve_or_fail_at_once() {
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("root");
+        std::fs::create_dir_all(&root).unwrap();
+        std::fs::write(root.join("a.mcap"), b"a").unwrap();
+        symlink(".", root.join("self")).unwrap();
+        symlink("loop-b", root.join("loop-a")).unwrap();
+        symlink("loop-a", root.join("loop-b")).unwrap();
+        let canon = std::fs::canonicalize(root.join("a.mcap")).unwrap();
+        let deep = format!("{}a.mcap", "self/".repeat(30));
+        let t = Instant::now();
+        assert_eq!(confine(&root, &deep), Ok(Confined::Ok(canon)));
+        let e = confine(&root, "loop-a").unwrap_err();
+        assert!(e.contains("cannot resolve"), "{e}");
+        assert!(t.elapsed() < Duration::from_secs(2));
+    }
 }
