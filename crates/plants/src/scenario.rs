@@ -512,6 +512,11 @@ impl Ctx<'_> {
 }
 
 impl Scenario {
+    /// Most steps `T_max / h` a scenario may have (issue 18: every plan, run and certificate
+    /// holds one sample per step, so a scenario file must not be able to state a billion; the
+    /// shipped scenarios have 600–1,250).
+    pub const MAX_STEPS: usize = 100_000;
+
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
@@ -590,6 +595,18 @@ impl Scenario {
         let t_max = cx.positive("t_max", raw.t_max)?;
         if h > t_max {
             return Err(cx.err("h", h, format!("must not exceed t_max = {t_max}")));
+        }
+        if t_max / h > Self::MAX_STEPS as f64 {
+            return Err(cx.err(
+                "t_max",
+                t_max,
+                format!(
+                    "is {:.3e} steps of h = {h:?} s; at most {} steps T_max / h are supported \
+                     (every run, plan and certificate holds one sample per step)",
+                    t_max / h,
+                    Self::MAX_STEPS
+                ),
+            ));
         }
         let model = Self::plant(&cx, &raw.plant)?;
         let plant = model.plant();

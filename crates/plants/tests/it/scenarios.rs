@@ -149,6 +149,10 @@ fn bad_scenarios_are_rejected_with_key_and_value() {
         (with("h = 0.02", "h = nan"), &["h", "NaN"]),
         (with("t_max = 15.0", "t_max = 0.01"), &["h", "t_max"]),
         (
+            with("t_max = 15.0", "t_max = 1e12"),
+            &["t_max", "5.000e13 steps", "at most 100000 steps"],
+        ),
+        (
             with("inertia = 0.5", "inertia = 0.0"),
             &["plant.inertia", "positive"],
         ),
