@@ -18,6 +18,10 @@ pub enum CertifyError {
     /// A dataset file is malformed.
     #[error(transparent)]
     Dataset(#[from] playsafe_dataset::DatasetError),
+    /// A dataset file lies outside the dataset root, so a certificate cannot name it
+    /// (DESIGN.md §4.1); the message says which file and root.
+    #[error("{0}")]
+    OutsideRoot(String),
     /// A dataset belongs to another scenario.
     #[error("{file}: recorded for scenario `{found}`, not `{expected}`")]
     WrongScenario {

@@ -133,7 +133,8 @@ pub struct CertInit {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CertSource {
-    /// Dataset file, relative to the working directory the certificate was made in.
+    /// Dataset file, relative to the dataset root (the folder holding the datasets folder,
+    /// DESIGN.md §4.1); see [`source_file`].
     pub file: String,
     /// SHA-256 of the file, lowercase hex.
     pub sha256: String,
@@ -240,24 +241,32 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 }
 
 /// The name a certificate gives the dataset file at `path` (DESIGN.md §4.1): relative to the
-/// current folder, the dataset root the certificate is made in, without `.` or `..` — the
-/// checker resolves names inside one root and refuses absolute ones and `..`. A file outside
-/// the current folder is an error that says so.
-pub fn source_file(path: &std::path::Path) -> Result<std::path::PathBuf, String> {
-    let cwd = std::env::current_dir().map_err(|e| format!("the current folder: {e}"))?;
-    let root = cwd
+/// dataset root `root` (the folder that holds the datasets folder; the checker resolves names
+/// inside it), without `.`, `..` or symlinks (both sides canonical), and with `/` between
+/// folders. A file outside the root is an error that says so: a certificate never names an
+/// absolute path, nor one that depends on the folder it was made in.
+pub fn source_file(
+    path: &std::path::Path,
+    root: &std::path::Path,
+) -> Result<std::path::PathBuf, String> {
+    let shown = if root.as_os_str().is_empty() {
+        std::path::Path::new(".")
+    } else {
+        root
+    };
+    let canonical = shown
         .canonicalize()
-        .map_err(|e| format!("{}: {e}", cwd.display()))?;
+        .map_err(|e| format!("the dataset root {}: {e}", shown.display()))?;
     let full = path
         .canonicalize()
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    full.strip_prefix(&root)
+    full.strip_prefix(&canonical)
         .map(std::path::Path::to_path_buf)
         .map_err(|_| {
             format!(
-                "{}: outside the current folder {}: a certificate names its datasets relative to the folder it is made in (DESIGN.md §4.1), so run playsafe from a folder that contains them (the checker then takes that folder as --datasets)",
+                "{}: outside the dataset root {}: a certificate names its datasets relative to the folder that holds the datasets folder (DESIGN.md §4.1), so keep the data inside it (or choose the datasets folder with --datasets or $PLAYSAFE_DATASETS)",
                 path.display(),
-                root.display()
+                canonical.display()
             )
         })
 }
@@ -278,5 +287,22 @@ mod tests {
             "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"
         );
         assert_eq!(lower_hex(&[0x00, 0x0f, 0xa0, 0xff]), "000fa0ff");
+    }
+
+    #[test]
+    fn source_file_is_relative_to_the_root_whatever_the_current_folder() {
+        let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let file = repo.join("datasets/rigid-object/scenario.toml");
+        // Absolute, relative with `..`: the same name.
+        let want = std::path::PathBuf::from("datasets/rigid-object/scenario.toml");
+        assert_eq!(source_file(&file, &repo), Ok(want.clone()));
+        assert_eq!(
+            source_file(&file, &repo.canonicalize().unwrap()),
+            Ok(want.clone())
+        );
+        let e = source_file(&file, &repo.join("datasets/point-mass")).unwrap_err();
+        assert!(e.contains("outside the dataset root"), "{e}");
+        let e = source_file(&repo.join("no-such-file.mcap"), &repo).unwrap_err();
+        assert!(e.contains("no-such-file.mcap"), "{e}");
     }
 }

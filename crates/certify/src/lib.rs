@@ -25,6 +25,8 @@
 //! * `error`: [`CertifyError`], [`PartialError`], [`CertificateError`];
 //! * [`format`](mod@format): the certificate format `playsafe-cert/1`;
 //! * [`compare`]: how well one source's nominals cover Init (the coverage curve);
+//! * [`embedded`]: the scenario a dataset embeds against the scenario file (a difference is
+//!   warned about, or refused by `playsafe certify --strict`);
 //! * [`closed_loop`]: validation of the certified controller on the nonlinear plant;
 //! * [`sampled_loop`]: validation of a robust certificate on the loop it covers (sampled
 //!   state with error, held input, bounded disturbance families; DESIGN.md §4.2);
@@ -45,6 +47,7 @@ pub mod closed_loop;
 pub mod compare;
 pub mod consistency;
 pub mod controller;
+pub mod embedded;
 mod error;
 pub mod format;
 pub mod import;

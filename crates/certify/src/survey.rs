@@ -59,7 +59,8 @@ pub struct RejectedAt {
 /// One input file as surveyed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SurveyedFile {
-    /// The path as given (relative to the working directory).
+    /// The file's name in the certificate: relative to the dataset root when the options
+    /// have one ([`CertifyOptions::data_root`]), else the path as given.
     pub path: String,
     /// SHA-256 of the whole file, lowercase hex.
     pub sha256: String,
@@ -233,7 +234,7 @@ pub fn survey(
     };
     let mut before = 0usize;
     for (fi, file) in files.iter().enumerate() {
-        let label = file.display().to_string();
+        let label = name(file, options)?;
         let keep = |position: usize| shard.is_none_or(|s| s.takes(before + position));
         let each = |position: usize, e: Episode| {
             let source = CertSource {
@@ -277,6 +278,17 @@ pub fn survey(
     Ok(out)
 }
 
+/// The name a certificate gives `file`: relative to the dataset root of `options` if it has
+/// one (DESIGN.md §4.1), else the path as given.
+fn name(file: &Path, options: &CertifyOptions) -> Result<String, CertifyError> {
+    match &options.data_root {
+        Some(root) => crate::format::source_file(file, root)
+            .map(|p| p.display().to_string())
+            .map_err(CertifyError::OutsideRoot),
+        None => Ok(file.display().to_string()),
+    }
+}
+
 fn summarise(t: &Tubed, file: usize, position: usize) -> TubeSummary {
     TubeSummary {
         order: Order { file, position },
@@ -308,7 +320,10 @@ pub(crate) fn rederive(
     for fi in file_indices {
         let wanted = &by_file[&fi];
         let meta = &survey.files[fi];
-        let path = PathBuf::from(&meta.path);
+        let path = match &options.data_root {
+            Some(root) => root.join(&meta.path),
+            None => PathBuf::from(&meta.path),
+        };
         let keep = |position: usize| wanted.contains_key(&position);
         let each = |position: usize, e: Episode| {
             let s = &survey.tubes[wanted[&position]];

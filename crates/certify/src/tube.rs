@@ -29,6 +29,10 @@ pub struct CertifyOptions {
     /// A robust sampled-data certificate for this loop (DESIGN.md §4.2) instead of the
     /// continuous-time one.
     pub sampled: Option<SampledSpec>,
+    /// The dataset root (DESIGN.md §4.1). With `Some(root)` the survey names every dataset
+    /// file relative to it ([`crate::format::source_file`]; a file outside it is an error)
+    /// and opens a named file again as `root/name`; with `None` files are named as given.
+    pub data_root: Option<std::path::PathBuf>,
 }
 
 /// A nominal that was offered but not used, with the reason.

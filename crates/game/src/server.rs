@@ -37,6 +37,9 @@ pub struct GameConfig {
     pub dataset_dir: PathBuf,
     /// Where the live certificate is rewritten after each certification (none: not written).
     pub cert_out: Option<PathBuf>,
+    /// The dataset root (DESIGN.md §4.1): the live certificate names each recording relative
+    /// to it, as `playsafe certify` would (`playsafe_certify::format::source_file`).
+    pub data_root: PathBuf,
     /// Simulation speed relative to real time (1: one step `h` per `h` seconds).
     pub speed: f64,
     /// The human command's cap, a fraction of the input bound.
@@ -125,9 +128,9 @@ impl Game {
             .map_err(|e| e.to_string())?;
         let bytes = std::fs::read(&rec.path).map_err(|e| format!("{}: {e}", rec.path.display()))?;
         let source = CertSource {
-            // Relative to the current folder where it can be (DESIGN.md §4.1); a recording
-            // folder outside it gives a name the checker refuses.
-            file: playsafe_certify::format::source_file(&rec.path)
+            // Relative to the dataset root (DESIGN.md §4.1; `playsafe play` refuses a
+            // recording folder outside it when it writes a live certificate).
+            file: playsafe_certify::format::source_file(&rec.path, &self.config.data_root)
                 .unwrap_or_else(|_| rec.path.clone())
                 .display()
                 .to_string(),
@@ -482,8 +485,11 @@ pub fn repair_recordings(dataset_dir: &Path) -> Vec<String> {
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
+        // Only the regular files the server wrote: never a symlink (repairing through one
+        // would replace the link, not what it points to), a FIFO or a folder.
         let mut files: Vec<PathBuf> = entries
             .flatten()
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
             .map(|e| e.path())
             .filter(|p| {
                 p.extension().is_some_and(|x| x == "mcap")

@@ -22,6 +22,7 @@ async fn play_against_server(
         scenario: Scenario::resolve(scenario, &datasets()).unwrap(),
         dataset_dir: dir.to_path_buf(),
         cert_out: None,
+        data_root: dir.to_path_buf(),
         speed,
         cap: 0.6,
         countdown: 0.0,

@@ -23,6 +23,7 @@ async fn twenty_concurrent_players_drop_no_steps() {
         scenario,
         dataset_dir: dir.path().to_path_buf(),
         cert_out: None,
+        data_root: dir.path().to_path_buf(),
         // Twice real time: 20 players × 100 steps/s.
         speed: 2.0,
         cap: 0.6,

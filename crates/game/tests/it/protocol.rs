@@ -34,6 +34,7 @@ async fn start(dir: &Path, name: &str, speed: f64) -> Server {
         scenario: scenario(name),
         dataset_dir: dir.to_path_buf(),
         cert_out: Some(dir.join("live.cert.json")),
+        data_root: dir.to_path_buf(),
         speed,
         cap: 0.6,
         countdown: 0.0,
@@ -184,6 +185,10 @@ async fn an_episode_is_played_recorded_and_certified_live() {
     .certificate;
     assert_eq!(live.trajectories.len(), 1);
     assert_eq!(fresh.trajectories.len(), 1);
+    // The live certificate names its recording relative to the dataset root (DESIGN.md §4.1).
+    let named = &live.trajectories[0].source.file;
+    assert!(named.starts_with("human/play-"), "{named}");
+    assert!(dir.path().join(named).is_file(), "{named}");
     let (a, b) = (&live.trajectories[0], &fresh.trajectories[0]);
     assert_eq!(
         (a.q.clone(), a.omega.clone(), a.goal_step),
