@@ -61,6 +61,47 @@ pub struct CertifyArgs {
     /// certificate (not with --until-covered: the search does not plan new data at each D).
     #[arg(long, conflicts_with_all = ["disturbance", "shard", "until_covered"])]
     max_disturbance: bool,
+    /// Refuse (exit 2) a dataset whose embedded scenario differs from the scenario file;
+    /// without it such a dataset is certified against the scenario file, with a warning.
+    #[arg(long)]
+    strict: bool,
+}
+
+/// Warns about the datasets among `files` whose embedded scenario differs from `s`'s file,
+/// or refuses them (exit 2) when `strict` (issue 18; the rule is `playsafe_certify::embedded`'s:
+/// the scenario as a certificate embeds it, not the text). Certification always uses the
+/// scenario file.
+pub fn embedded_scenarios(s: &Scenario, files: &[PathBuf], strict: bool) -> Result<(), Failure> {
+    let differs = playsafe_certify::embedded::embedded_differences(s, files);
+    if differs.is_empty() {
+        return Ok(());
+    }
+    let against = s.file.as_ref().map_or_else(
+        || format!("the scenario {}", s.name),
+        |f| f.display().to_string(),
+    );
+    let lines: Vec<String> = differs
+        .iter()
+        .map(|d| {
+            crate::display::safe(&format!(
+                "{}: recorded with another scenario than {against}: {}",
+                d.file.display(),
+                d.difference
+            ))
+            .into_owned()
+        })
+        .collect();
+    if strict {
+        return Err(Failure::Input(anyhow!(
+            "{}\n{} dataset(s) recorded with another scenario refused (--strict; without it they are certified against {against})",
+            lines.join("\n"),
+            lines.len()
+        )));
+    }
+    for l in &lines {
+        eprintln!("playsafe: warning: {l}; certified against {against} (--strict refuses)");
+    }
+    Ok(())
 }
 
 /// The certification options of `--alpha`.
@@ -125,6 +166,8 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let state_error = args.state_error;
     let disturbance = args.disturbance.or((args.max_disturbance).then_some(0.0));
     let mut opts = crate::sampled_cmd::sampled_options(args.alpha, disturbance, state_error)?;
+    // The certificate names its datasets relative to the dataset root (DESIGN.md §4.1).
+    opts.data_root = Some(crate::data_root(datasets));
     let mut files = expand(&if args.files.is_empty() {
         default_files(&s, datasets)
     } else {
@@ -133,6 +176,7 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     if let Some(extra) = &args.suggested_out {
         files.retain(|f| f != extra);
     }
+    embedded_scenarios(&s, &files, args.strict)?;
     if let Some(shard) = args.shard {
         return crate::scale_cmd::partial(&s, &files, &opts, shard, args.out);
     }
@@ -153,6 +197,15 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
                 .join("planner")
                 .join("suggested.mcap")
         });
+        // The new trajectories are certified too, so the certificate must name their file.
+        let root = crate::data_root(datasets);
+        if !crate::inside(&out, &root) {
+            return Err(Failure::Input(anyhow!(
+                "--suggested-out {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
+                crate::display::path(&out),
+                crate::display::path(&root)
+            )));
+        }
         let planned = until_covered(
             &s,
             &mut report,
@@ -231,22 +284,25 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         )));
     }
     println!("{DEMO_HEADER}");
+    let root = crate::data_root(datasets);
     let mut incomplete = Vec::new();
     let mut written = Vec::new();
     for name in &names {
         let s = Scenario::resolve(name, datasets)?;
         let files = expand(&default_files(&s, datasets))?;
-        let report = certify(&s, &files, &CertifyOptions::default())
-            .map_err(|e| Failure::Input(e.into()))?;
+        embedded_scenarios(&s, &files, false)?;
+        let opts = CertifyOptions {
+            data_root: Some(root.clone()),
+            ..CertifyOptions::default()
+        };
+        let report = certify(&s, &files, &opts).map_err(|e| Failure::Input(e.into()))?;
         let out = out_dir.join(format!("{name}.cert.json"));
         write_certificate(&report.certificate, &out)
             .map_err(|e| anyhow!("{}: {e}", out.display()))?;
         // Re-check what was written with the independent exact checker.
         let started = std::time::Instant::now();
-        let verdict = playsafe_check::check_file(
-            &out,
-            &check_options(Some(PathBuf::from(".")), None, datasets),
-        );
+        let verdict =
+            playsafe_check::check_file(&out, &check_options(Some(root.clone()), None, datasets));
         let secs = started.elapsed().as_secs_f64();
         // Valid and bound to the scenario file and the recorded episodes it cites.
         let bound = crate::report_cmd::bound(&verdict);
@@ -284,23 +340,17 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         if let Some(w) = &robust.problem {
             incomplete.push(format!("{name} (sampled-data certificate: {w})"));
         }
-        // The report: one coverage curve per source folder of the scenario.
-        let sources: Vec<PathBuf> = std::fs::read_dir(datasets.join(name))
-            .map(|r| {
-                let mut v: Vec<PathBuf> = r
-                    .flatten()
-                    .map(|e| e.path())
-                    .filter(|p| {
-                        p.is_dir()
-                            && !expand(std::slice::from_ref(p))
-                                .unwrap_or_default()
-                                .is_empty()
-                    })
-                    .collect();
-                v.sort();
-                v
+        // The report: one coverage curve per source folder of the scenario (each folder once,
+        // sorted: the walk of `playsafe_plants::walk`).
+        let sources: Vec<PathBuf> = playsafe_plants::walk::subfolders(&datasets.join(name))
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|p| {
+                !expand(std::slice::from_ref(p))
+                    .unwrap_or_default()
+                    .is_empty()
             })
-            .unwrap_or_default();
+            .collect();
         let page = crate::report_cmd::build(
             &out,
             &report.certificate,
@@ -347,7 +397,8 @@ pub struct CheckArgs {
     #[arg(required = true, value_name = "CERT")]
     certs: Vec<PathBuf>,
     /// The dataset root: the certificate's `source.file` names are resolved inside it
-    /// (default: the current folder) and every cited episode is compared with its recording.
+    /// (default: the folder holding the datasets folder — the current folder for
+    /// ./datasets) and every cited episode is compared with its recording.
     /// Its `datasets/` folder, if it has one, also holds the scenario files (unless the global
     /// --datasets names their folder).
     #[arg(long, value_name = "DIR", conflicts_with = "no_data")]
@@ -388,8 +439,13 @@ pub fn check(args: CheckArgs, scenarios: &Path, explicit: bool) -> Result<(), Fa
         Some(root) if !explicit && root.join("datasets").is_dir() => root.join("datasets"),
         _ => scenarios.to_path_buf(),
     };
-    let root =
-        (!args.no_data).then(|| args.data_root.clone().unwrap_or_else(|| PathBuf::from(".")));
+    // By default the dataset root of the datasets folder (DESIGN.md §4.1), where `certify`
+    // named the files from.
+    let root = (!args.no_data).then(|| {
+        args.data_root
+            .clone()
+            .unwrap_or_else(|| crate::data_root(&scenarios))
+    });
     let opts = check_options(root, args.scenario.clone(), &scenarios);
     let (mut invalid, mut unreadable, mut caveats) = (0, 0, 0);
     for c in &args.certs {

@@ -11,34 +11,25 @@ use playsafe_plants::Scenario;
 use crate::simulate::{read_inputs, simulate};
 use crate::{Failure, SimulateArgs};
 
-/// Expands folders into the `*.mcap` files below them (sorted), keeping files as given.
+/// Expands folders into the `*.mcap` files below them, keeping files as given: each file once
+/// (however many names or arguments lead to it), the files of a folder sorted, symlinks
+/// followed without cycles (`playsafe_plants::walk`). A folder without any is an error.
 pub(crate) fn expand(paths: &[PathBuf]) -> Result<Vec<PathBuf>, Failure> {
+    let mcap = |p: &Path| p.extension().is_some_and(|x| x == "mcap");
+    let mut seen = playsafe_plants::walk::Seen::default();
     let mut out = Vec::new();
     for p in paths {
         if p.is_dir() {
-            let mut found = Vec::new();
-            let mut stack = vec![p.clone()];
-            while let Some(dir) = stack.pop() {
-                let entries = std::fs::read_dir(&dir)
-                    .with_context(|| format!("{}: cannot list", dir.display()))?;
-                for e in entries.flatten() {
-                    let path = e.path();
-                    if path.is_dir() {
-                        stack.push(path);
-                    } else if path.extension().is_some_and(|x| x == "mcap") {
-                        found.push(path);
-                    }
-                }
-            }
+            let found = playsafe_plants::walk::files_below(p, &mcap)
+                .map_err(|e| Failure::Input(anyhow!("{}", crate::display::safe(&e.to_string()))))?;
             if found.is_empty() {
                 return Err(Failure::Input(anyhow!(
                     "{}: no .mcap files in this folder",
-                    p.display()
+                    crate::display::path(p)
                 )));
             }
-            found.sort();
-            out.extend(found);
-        } else {
+            out.extend(found.into_iter().filter(|f| seen.first(f)));
+        } else if seen.first(p) {
             out.push(p.clone());
         }
     }

@@ -27,8 +27,10 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(name = "playsafe", version, about, long_about = None)]
 struct Cli {
-    /// Folder holding `<scenario>/scenario.toml` and the shipped datasets.
-    /// Defaults to $PLAYSAFE_DATASETS, else ./datasets, else the repository's datasets/.
+    /// Folder holding `<scenario>/scenario.toml` and the datasets. Defaults to
+    /// $PLAYSAFE_DATASETS, else ./datasets whenever that folder exists, else the scenarios
+    /// built into playsafe (its source tree's datasets/). Certificates name dataset files
+    /// relative to the folder that holds it (the dataset root, DESIGN.md §4.1).
     #[arg(long, global = true, value_name = "DIR")]
     datasets: Option<PathBuf>,
     #[command(subcommand)]
@@ -215,6 +217,14 @@ impl From<playsafe_certify::record::RecordError> for Failure {
     }
 }
 
+/// The datasets folder built into playsafe (its source tree's): the fallback when the user
+/// has none.
+fn built_in_datasets() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+}
+
+/// The datasets folder: `--datasets`, else `$PLAYSAFE_DATASETS`, else `./datasets` whenever it
+/// is a folder (whatever scenarios it holds), else the built-in one.
 fn datasets_dir(flag: Option<PathBuf>) -> PathBuf {
     if let Some(dir) = flag {
         return dir;
@@ -223,10 +233,68 @@ fn datasets_dir(flag: Option<PathBuf>) -> PathBuf {
         return PathBuf::from(dir);
     }
     let local = Path::new("datasets");
-    if local.join("rigid-object").is_dir() {
+    if local.is_dir() {
         return local.to_path_buf();
     }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+    built_in_datasets()
+}
+
+/// The dataset root of the datasets folder `datasets` (DESIGN.md §4.1): the folder that holds
+/// it — the current folder for `./datasets`, the parent of `--datasets DIR` or
+/// `$PLAYSAFE_DATASETS` —, or the current folder when `datasets` is the built-in folder (the
+/// user has none of their own and only its scenario files are used). Certificates name their
+/// dataset files relative to it, and `playsafe check` resolves them against it by default.
+/// The current folder is spelled `.`.
+pub(crate) fn data_root(datasets: &Path) -> PathBuf {
+    let here = PathBuf::from(".");
+    if datasets == built_in_datasets() {
+        return here;
+    }
+    let parent = match datasets.canonicalize() {
+        Ok(c) => c.parent().map(Path::to_path_buf),
+        Err(_) => datasets.parent().map(Path::to_path_buf),
+    };
+    match parent {
+        Some(p) if !p.as_os_str().is_empty() => {
+            let cwd = std::env::current_dir().and_then(|c| c.canonicalize());
+            if cwd.is_ok_and(|c| c == p) {
+                here
+            } else {
+                p
+            }
+        }
+        _ => here,
+    }
+}
+
+/// Whether `path` (which need not exist yet) lies inside the folder `root`: its nearest
+/// existing ancestor, canonical, with the rest of the path appended.
+pub(crate) fn inside(path: &Path, root: &Path) -> bool {
+    let Ok(root) = root.canonicalize() else {
+        return false;
+    };
+    let mut rest = Vec::new();
+    let mut p = path;
+    loop {
+        if let Ok(c) = p.canonicalize() {
+            let full = rest
+                .iter()
+                .rev()
+                .fold(c, |acc: PathBuf, part| acc.join(part));
+            return full.starts_with(&root);
+        }
+        match (p.parent(), p.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                p = if parent.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    parent
+                };
+            }
+            _ => return false,
+        }
+    }
 }
 
 fn main() -> ExitCode {

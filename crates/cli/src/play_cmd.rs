@@ -63,10 +63,22 @@ fn config(
             scenario.name
         )));
     }
+    let dataset_dir = dataset.unwrap_or_else(|| datasets.join(&scenario.name));
+    // The live certificate names the recordings relative to the dataset root (DESIGN.md §4.1):
+    // they must be recorded inside it.
+    let data_root = crate::data_root(datasets);
+    if cert_out.is_some() && !crate::inside(&dataset_dir, &data_root) {
+        return Err(Failure::Input(anyhow!(
+            "--dataset {}: outside the dataset root {}, so a live certificate (--cert-out) could not name its recordings (DESIGN.md §4.1); record inside it, or choose the datasets folder with --datasets",
+            crate::display::path(&dataset_dir),
+            crate::display::path(&data_root)
+        )));
+    }
     Ok(GameConfig {
-        dataset_dir: dataset.unwrap_or_else(|| datasets.join(&scenario.name)),
+        dataset_dir,
         scenario,
         cert_out,
+        data_root,
         speed,
         cap,
         countdown,

@@ -30,11 +30,11 @@ pub struct ReportArgs {
 }
 
 /// The checker's verdict on a certificate file and its time. The dataset files are resolved
-/// against the current folder and the scenario is `s`'s file.
+/// against the dataset root of `datasets` (DESIGN.md §4.1) and the scenario is `s`'s file.
 pub fn verdict(cert_path: &Path, s: &Scenario, datasets: &Path) -> (playsafe_check::Verdict, f64) {
     let started = Instant::now();
-    let opts =
-        crate::certify_cmd::check_options(Some(PathBuf::from(".")), s.file.clone(), datasets);
+    let root = crate::data_root(datasets);
+    let opts = crate::certify_cmd::check_options(Some(root), s.file.clone(), datasets);
     let v = playsafe_check::check_file(cert_path, &opts);
     (v, started.elapsed().as_secs_f64())
 }

@@ -140,8 +140,10 @@ pub fn demo_sampled(
     out_dir: &Path,
     datasets: &Path,
 ) -> DemoSampled {
+    let root = crate::data_root(datasets);
     let mut opts = CertifyOptions {
         sampled: Some(SampledSpec::new(0.0, 0.0)),
+        data_root: Some(root.clone()),
         ..CertifyOptions::default()
     };
     if let Err(why) = playsafe_certify::sampled::refuse(s, &SampledSpec::new(0.0, 0.0)) {
@@ -176,10 +178,7 @@ pub fn demo_sampled(
             curve,
         };
     }
-    let verdict = playsafe_check::check_file(
-        &out,
-        &check_options(Some(PathBuf::from(".")), None, datasets),
-    );
+    let verdict = playsafe_check::check_file(&out, &check_options(Some(root), None, datasets));
     let bound = crate::report_cmd::bound(&verdict);
     DemoSampled {
         column: format!(

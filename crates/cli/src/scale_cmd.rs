@@ -41,13 +41,10 @@ fn surveyed(
     opts: &CertifyOptions,
     shard: Option<Shard>,
 ) -> Result<Survey, Failure> {
-    // The certificate names each file relative to the current folder (DESIGN.md §4.1).
-    let files = files
-        .iter()
-        .map(|f| playsafe_certify::format::source_file(f).map_err(|e| Failure::Input(anyhow!(e))))
-        .collect::<Result<Vec<PathBuf>, Failure>>()?;
+    // The certificate names each file relative to the dataset root of `opts`
+    // (DESIGN.md §4.1; the survey refuses a file outside it).
     let bar = spinner("certifying");
-    let result = survey(s, &files, opts, shard, &|| bar.inc(1));
+    let result = survey(s, files, opts, shard, &|| bar.inc(1));
     bar.finish_and_clear();
     result.map_err(|e| Failure::Input(e.into()))
 }
@@ -127,7 +124,10 @@ pub struct MergeArgs {
 /// datasets (their SHA-256s must match), so the datasets must be readable from here.
 pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
-    let opts = crate::certify_cmd::options(args.alpha)?;
+    let mut opts = crate::certify_cmd::options(args.alpha)?;
+    // The partials name their files relative to the dataset root; they are re-read from here.
+    let root = crate::data_root(datasets);
+    opts.data_root = Some(root.clone());
     let started = Instant::now();
     let partials = args
         .partials
@@ -140,6 +140,8 @@ pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
         .map(|p| p.display().to_string())
         .collect();
     let merged = merge(&s, &opts, &partials, &names).map_err(|e| Failure::Input(e.into()))?;
+    let files: Vec<PathBuf> = merged.files.iter().map(|f| root.join(&f.path)).collect();
+    crate::certify_cmd::embedded_scenarios(&s, &files, false)?;
     println!(
         "merged {} shards: {} episodes offered, {} valid",
         partials.len(),

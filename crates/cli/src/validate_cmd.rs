@@ -54,9 +54,10 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "σ")]
     noise: Option<f64>,
     /// Folder the certificate's dataset paths are resolved against (their SHA-256 is checked
-    /// by the independent checker before validating).
-    #[arg(long, default_value = ".", value_name = "DIR")]
-    root: PathBuf,
+    /// by the independent checker before validating); default: the dataset root, the folder
+    /// holding the datasets folder (DESIGN.md §4.1).
+    #[arg(long, value_name = "DIR")]
+    root: Option<PathBuf>,
 }
 
 /// The long help's note on sampled certificates.
@@ -77,13 +78,15 @@ goal step and the smallest clearance to Unsafe. --disturbance and --noise do not
 
 /// Checks that the certificate's dataset files exist and that the certificate is valid (the
 /// independent checker with the dataset hashes): validating a controller without a proof
-/// would test the wrong thing.
+/// would test the wrong thing. The files are resolved against `root`, by default the dataset
+/// root of `datasets` (DESIGN.md §4.1).
 pub fn precheck(
     path: &Path,
     cert: &Certificate,
-    root: &Path,
+    root: Option<&Path>,
     datasets: &Path,
 ) -> Result<(), Failure> {
+    let root = &root.map_or_else(|| crate::data_root(datasets), Path::to_path_buf);
     for t in &cert.trajectories {
         let file = root.join(&t.source.file);
         if !file.is_file() {
@@ -173,7 +176,7 @@ pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
     if cert.sampled.is_some() {
         return run_sampled(&args, &cert, &s, datasets);
     }
-    precheck(&args.cert, &cert, &args.root, datasets)?;
+    precheck(&args.cert, &cert, args.root.as_deref(), datasets)?;
     let disturbance = (args.disturbance.is_some() || args.noise.is_some()).then(|| Disturbance {
         input: args.disturbance.unwrap_or(0.0),
         noise: args.noise.unwrap_or(0.0),
@@ -279,7 +282,7 @@ fn run_sampled(
     }
     let lp = SampledLoop::new(cert, s, args.substeps)
         .map_err(|e| Failure::Input(anyhow!("{}: {e}", args.cert.display())))?;
-    precheck(&args.cert, cert, &args.root, datasets)?;
+    precheck(&args.cert, cert, args.root.as_deref(), datasets)?;
     let sampled = lp.sampled().clone();
     let scales: &[f64] = if sampled.disturbance > 0.0 {
         &SCALES

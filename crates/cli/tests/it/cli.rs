@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::Output;
 
-use crate::common::{playsafe, repo};
+use crate::common::{playsafe, playsafe_in, repo};
 
 fn text(o: &Output) -> (String, String) {
     (
@@ -534,9 +534,18 @@ fn certify_controller_and_demo_end_to_end() {
     ]);
     assert_eq!(code(&o), 2);
 
-    // The demo writes every certificate and prints the table.
+    // The demo writes every certificate and prints the table. Its reports go to a temporary
+    // folder too (never over the repository's reports/, issue 18), and each names the
+    // certificate where it was written.
     let certs = dir.path().join("certs");
-    let o = playsafe(&["demo", "--out", certs.to_str().unwrap()]);
+    let reports = dir.path().join("reports");
+    let o = playsafe(&[
+        "demo",
+        "--out",
+        certs.to_str().unwrap(),
+        "--reports",
+        reports.to_str().unwrap(),
+    ]);
     let (out, err) = text(&o);
     assert_eq!(code(&o), 0, "{out}{err}");
     for s in [
@@ -546,6 +555,12 @@ fn certify_controller_and_demo_end_to_end() {
         "rigid-object-maze",
     ] {
         assert!(certs.join(format!("{s}.cert.json")).exists());
+        let page = std::fs::read_to_string(reports.join(s).join("index.html")).unwrap();
+        let named = format!(
+            "<code>{}</code>",
+            certs.join(format!("{s}.cert.json")).display()
+        );
+        assert!(page.contains(&named), "{s}: {named}");
         assert!(
             out.lines()
                 .any(|l| l.starts_with(s) && l.contains("100.00%")),
@@ -556,55 +571,67 @@ fn certify_controller_and_demo_end_to_end() {
 
 #[test]
 fn until_covered_plans_suggested_starts_until_init_is_covered() {
+    // Made in a folder of its own (the dataset root, DESIGN.md §4.1: no ./datasets there, so
+    // the built-in scenarios and the current folder) holding the data and the new dataset.
     let dir = tempfile::tempdir().unwrap();
-    let cert = dir.path().join("c.json");
-    let extra = dir.path().join("suggested.mcap");
+    std::fs::create_dir_all(dir.path().join("external")).unwrap();
+    std::fs::copy(
+        repo().join("datasets/rigid-object/external/steer-below.mcap"),
+        dir.path().join("external/steer-below.mcap"),
+    )
+    .unwrap();
+    let certify = |budget: &str, suggested: &str| {
+        playsafe_in(
+            dir.path(),
+            &[
+                "certify",
+                "--scenario",
+                "rigid-object",
+                "--alpha",
+                "0",
+                "external",
+                "--until-covered",
+                "--budget",
+                budget,
+                "--suggested-out",
+                suggested,
+                "--out",
+                "c.json",
+            ],
+        )
+    };
     // One trajectory with α = 0 covers a disk of radius 0.1 at most: more are needed.
-    let o = playsafe(&[
-        "certify",
-        "--scenario",
-        "rigid-object",
-        "--alpha",
-        "0",
-        "datasets/rigid-object/external",
-        "--until-covered",
-        "--budget",
-        "12",
-        "--suggested-out",
-        extra.to_str().unwrap(),
-        "--out",
-        cert.to_str().unwrap(),
-    ]);
+    let o = certify("12", "suggested.mcap");
     let (out, err) = text(&o);
     assert_eq!(code(&o), 0, "{out}{err}");
     assert!(
         out.contains("planned from the suggested offset") && out.contains("100.00%"),
         "{out}"
     );
+    let extra = dir.path().join("suggested.mcap");
     let o = playsafe(&["dataset", "info", extra.to_str().unwrap()]);
     assert!(
         text(&o).0.contains("planner (playsafe-planner/astar-scp)"),
         "{}",
         text(&o).0
     );
+    // The certificate names the new dataset relative to the root, and the checker binds it.
+    let o = playsafe_in(dir.path(), &["check", "--strict", "c.json"]);
+    assert_eq!(code(&o), 0, "{}{}", text(&o).0, text(&o).1);
     // With a budget of 1 it cannot finish: exit 1.
-    let extra2 = dir.path().join("s2.mcap");
-    let o = playsafe(&[
-        "certify",
-        "--scenario",
-        "rigid-object",
-        "--alpha",
-        "0",
-        "datasets/rigid-object/external",
-        "--until-covered",
-        "--budget",
-        "1",
-        "--suggested-out",
-        extra2.to_str().unwrap(),
-        "--out",
-        cert.to_str().unwrap(),
-    ]);
+    let o = certify("1", "s2.mcap");
     assert_eq!(code(&o), 1, "{}", text(&o).0);
+    // A new dataset outside the dataset root is refused before any planning.
+    let elsewhere = tempfile::tempdir().unwrap();
+    let outside = elsewhere.path().join("s3.mcap");
+    let o = certify("1", outside.to_str().unwrap());
+    assert_eq!(code(&o), 2, "{}", text(&o).0);
+    assert!(
+        text(&o).1.contains("outside the dataset root"),
+        "{}",
+        text(&o).1
+    );
+    assert!(!outside.exists());
 }
 
 #[test]

@@ -138,11 +138,12 @@ fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
     let (checked, err) = text(&o);
     assert_eq!(code(&o), 0, "{checked}{err}");
     assert!(checked.contains(": valid (scenario"), "{checked}");
-    // Made elsewhere, the dataset is outside the folder a certificate names its data in.
+    // Made in the repository, whose ./datasets makes it the dataset root, the dataset is
+    // outside the folder a certificate names its data in.
     let o = playsafe(&args);
     let (out, err) = text(&o);
     assert_eq!(code(&o), 2, "{out}\n{err}");
-    assert!(err.contains("outside the current folder"), "{err}");
+    assert!(err.contains("outside the dataset root"), "{err}");
 }
 
 /// CSV round trip of the quadrotor's planner episode 0, then the same from the MCAP directly;

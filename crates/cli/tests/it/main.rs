@@ -6,6 +6,7 @@ mod certify_sampled;
 mod cli;
 mod common;
 mod compare;
+mod datasets;
 mod game;
 mod import;
 mod shard;
