@@ -61,9 +61,7 @@ fn file_id(path: &Path, _meta: &Metadata) -> Option<FileId> {
 
 /// The identity of the file or folder at `path` (symlinks followed), if it exists.
 fn id_of(path: &Path) -> Option<FileId> {
-    std::fs::metadata(path)
-        .ok()
-        .and_then(|m| file_id(path, &m))
+    std::fs::metadata(path).ok().and_then(|m| file_id(path, &m))
 }
 
 /// Remembers files already offered, across several walks: `playsafe certify DIR FILE` offers a
