@@ -59,7 +59,13 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
         if i > 0 {
             println!();
         }
-        let ds = match read_file_with(path, &ReadOptions { recover }) {
+        let ds = match read_file_with(
+            path,
+            &ReadOptions {
+                recover,
+                ..Default::default()
+            },
+        ) {
             Ok(ds) => ds,
             Err(e) => {
                 eprintln!("playsafe: error: {e}");

@@ -139,6 +139,22 @@ pub enum ErrorKind {
     /// The MCAP library refused a write.
     #[error("MCAP writer: {0}")]
     Write(String),
+    /// The decoded data would take more memory than a [`crate::ReadLimits`] limit allows
+    /// (an episode, or all the data held). Reads as e.g. `the episode's decoded messages
+    /// would take 268435500 bytes, over the limit of 268435456 bytes per episode (raise it
+    /// with PLAYSAFE_MAX_EPISODE_BYTES=<n>)`. (A record or chunk over its limit is damage,
+    /// [`ErrorKind::Corrupt`] or [`ErrorKind::Truncated`], whose detail says the same.)
+    #[error("{what} {}", crate::limits::over(*.value, *.limit, *.max))]
+    TooLarge {
+        /// What would be over the limit, e.g. "the episode's decoded messages would take".
+        what: String,
+        /// The size it would reach, in bytes.
+        value: u64,
+        /// Which limit.
+        limit: crate::Limit,
+        /// The limit's value, in bytes.
+        max: u64,
+    },
 }
 
 impl ErrorKind {
@@ -176,6 +192,17 @@ impl ErrorKind {
             ErrorKind::Order(s) => ErrorKind::Order(s.clone()),
             ErrorKind::Incomplete { samples } => ErrorKind::Incomplete { samples: *samples },
             ErrorKind::Write(s) => ErrorKind::Write(s.clone()),
+            ErrorKind::TooLarge {
+                what,
+                value,
+                limit,
+                max,
+            } => ErrorKind::TooLarge {
+                what: what.clone(),
+                value: *value,
+                limit: *limit,
+                max: *max,
+            },
         }
     }
 }

@@ -15,11 +15,17 @@
 //! * [`EpisodeStream`] yields the episodes of a file (or any `std::io::Read`) one at a time, in
 //!   start order, holding only the episodes not yet complete, so a dataset larger than memory
 //!   can be processed; `read_file` is this stream collected.
+//! * [`ReadLimits`] (in [`ReadOptions::limits`]; [`ReadLimits::from_env`]) bound what a file
+//!   can make the reader allocate: each record and chunk, each decoded episode, and the
+//!   decoded data held. Sizes a file states are checked before anything is allocated or
+//!   decompressed for them, so a small hostile file cannot make the reader take gigabytes.
 
 #![warn(missing_docs)]
 
+mod chunk;
 mod error;
 mod input;
+mod limits;
 mod model;
 mod reader;
 mod records;
@@ -30,6 +36,7 @@ mod wire;
 mod writer;
 
 pub use error::{DatasetError, ErrorKind};
+pub use limits::{Limit, LimitEnvError, ReadLimits};
 pub use model::{
     Dataset, Dims, Episode, EpisodeEnd, EpisodeStart, FileMeta, Outcome, Sample, SourceKind,
 };

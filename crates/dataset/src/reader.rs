@@ -5,25 +5,32 @@
 //! [`EpisodeStream`], which reads the source in 64 KiB pieces, walks the records with mcap's
 //! sans-io `LinearReader` with every CRC checked (chunks before any of their records are used),
 //! and holds only the episodes not yet complete (stream module docs). These functions keep
-//! every episode, so the [`Dataset`] they return is in memory; use [`EpisodeStream`] directly
-//! to process a dataset larger than memory. Strict mode requires a finished file; recover mode
-//! stops quietly at the first damage and keeps every complete episode before it (`FORMAT.md`
-//! "Crash behaviour").
+//! every episode, so the [`Dataset`] they return is in memory, up to
+//! [`ReadLimits::max_file_bytes`] of decoded data; use [`EpisodeStream`] directly to process a
+//! dataset larger than that. Strict mode requires a finished file; recover mode stops quietly
+//! at the first damage and keeps every complete episode before it (`FORMAT.md` "Crash
+//! behaviour").
 
 use std::io::Read;
 use std::path::Path;
 
 use crate::error::DatasetError;
+use crate::limits::ReadLimits;
 use crate::model::Dataset;
-use crate::stream::{EpisodeStream, MIN_RECORD_LIMIT};
+use crate::stream::EpisodeStream;
 
-/// How to read a dataset file.
+/// How to read a dataset file. `ReadOptions::default()` reads strictly with
+/// [`ReadLimits::DEFAULT`]; write `ReadOptions { recover: true, ..Default::default() }` to
+/// recover.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ReadOptions {
     /// Recover what a crashed or cut writer left: read linearly up to the first damage, keep
     /// every complete episode, drop incomplete ones, and report both in
     /// [`Dataset::warnings`]. Invalid *content* (bad JSON, NaN, wrong order) is still an error.
     pub recover: bool,
+    /// How much the file may make the reader hold (records, chunks, episodes, the whole
+    /// dataset); [`ReadLimits::from_env`] reads them from the environment.
+    pub limits: ReadLimits,
 }
 
 /// Reads and validates a dataset file, strictly: any damage or inconsistency is an error.
@@ -32,25 +39,25 @@ pub fn read_file(path: impl AsRef<Path>) -> Result<Dataset, DatasetError> {
 }
 
 /// Reads and validates a dataset file with the given options. The file is streamed
-/// ([`EpisodeStream::open`]): its bytes are never all in memory, its episodes are.
+/// ([`EpisodeStream::open`]): its bytes are never all in memory, its episodes are (all of
+/// them count against [`ReadLimits::max_file_bytes`]).
 pub fn read_file_with(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Dataset, DatasetError> {
     collect(EpisodeStream::open(path, opts)?)
 }
 
 /// Reads a dataset from bytes already in memory (e.g. after hashing them); `path` names the
-/// source in errors and in [`Dataset::path`]. Records and chunks larger than max(64 MiB,
-/// `bytes.len()`) are damage.
+/// source in errors and in [`Dataset::path`]. The limits apply as for [`read_file_with`].
 pub fn read_bytes(
     path: impl AsRef<Path>,
     bytes: &[u8],
     opts: &ReadOptions,
 ) -> Result<Dataset, DatasetError> {
-    let limit = MIN_RECORD_LIMIT.max(bytes.len());
-    collect(EpisodeStream::with_record_limit(path, bytes, opts, limit))
+    collect(EpisodeStream::new(path, bytes, opts))
 }
 
 /// Every episode of the stream, then its summary, as a [`Dataset`].
-fn collect<R: Read>(mut stream: EpisodeStream<R>) -> Result<Dataset, DatasetError> {
+fn collect<R: Read>(stream: EpisodeStream<R>) -> Result<Dataset, DatasetError> {
+    let mut stream = stream.keep_yielded();
     let episodes = stream.by_ref().collect::<Result<Vec<_>, _>>()?;
     let summary = stream.finish()?;
     Ok(Dataset {
@@ -75,7 +82,10 @@ mod tests {
         let e = read_bytes(
             "x.mcap",
             b"hello, world, not mcap",
-            &ReadOptions { recover: true },
+            &ReadOptions {
+                recover: true,
+                ..Default::default()
+            },
         )
         .unwrap_err();
         assert_eq!(e.to_string(), "x.mcap: not an MCAP file (bad magic)");
@@ -94,7 +104,15 @@ mod tests {
             ),
             "{e}"
         );
-        let e = read_bytes("x.mcap", mcap::MAGIC, &ReadOptions { recover: true }).unwrap_err();
+        let e = read_bytes(
+            "x.mcap",
+            mcap::MAGIC,
+            &ReadOptions {
+                recover: true,
+                ..Default::default()
+            },
+        )
+        .unwrap_err();
         assert!(matches!(e.kind, ErrorKind::Metadata(_)), "{e}");
     }
 

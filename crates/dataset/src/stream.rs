@@ -2,19 +2,26 @@
 //! "Validity rules" and "Crash behaviour").
 //!
 //! [`EpisodeStream`] reads the source in pieces of 64 KiB (more when a record needs it), walks
-//! the records with mcap's sans-io [`LinearReader`] with every CRC checked (a chunk before any
-//! of its records is used), validates each record as it comes, and yields each complete
-//! episode as soon as it and every episode started before it are complete. [`crate::read_file`]
-//! and [`crate::read_bytes`] are this stream collected, so both apply exactly the same rules and
-//! report exactly the same errors.
+//! the records with mcap's sans-io [`LinearReader`] with the data section and summary CRCs
+//! checked, opens each chunk itself (the `chunk` module: sizes checked before decompressing,
+//! the CRC before any of its records is used), validates each record as it comes, and yields
+//! each complete episode as soon as it and every episode started before it are complete.
+//! [`crate::read_file`] and [`crate::read_bytes`] are this stream collected, so both apply
+//! exactly the same rules and report exactly the same errors.
 //!
 //! **Memory.** Held are the records' bookkeeping (schemas, channels, the metadata, the id of
-//! every episode started so far), the current record or chunk, and the episodes started but
-//! not yet yielded: for a file written sequentially (as [`crate::DatasetWriter`] does) that is
-//! at most one episode; for an interleaved file, the open episodes and the complete ones
-//! started after the oldest open one. A file whose metadata record comes after its episodes
-//! (allowed, but never written by the reference writer) has its episodes held until the
-//! metadata is read.
+//! every episode started so far), the current record or chunk (stored and decompressed), and
+//! the episodes started but not yet yielded: for a file written sequentially (as
+//! [`crate::DatasetWriter`] does) that is at most one episode; for an interleaved file, the
+//! open episodes and the complete ones started after the oldest open one. A file whose
+//! metadata record comes after its episodes (allowed, but never written by the reference
+//! writer) has its episodes held until the metadata is read. All of it is bounded by
+//! [`crate::ReadLimits`] (in [`ReadOptions::limits`]): a record or chunk over
+//! `max_record_bytes` is damage, found before it is read in or decompressed; an episode over
+//! `max_episode_bytes`, or the bookkeeping and episodes held over `max_file_bytes`, is an
+//! [`ErrorKind::TooLarge`] error, found before the message that would pass it is decoded or
+//! kept (the `records` module). So a stream holds at most about `max_file_bytes` plus two
+//! chunks of `max_record_bytes`.
 //!
 //! **Late errors.** An error is yielded once, as `Some(Err(_))`, after the episodes that were
 //! complete before it was found; then the stream yields `None`. Each episode yielded was
@@ -26,10 +33,11 @@
 //! is not an error: the stream ends after the complete episodes before it (exactly the ones
 //! `read_file_with` keeps) and reports it in [`StreamSummary::warnings`].
 //!
-//! **Precedence.** The error yielded is the one `read_file` reports: the first invalid record
-//! in file order; else (strict mode) damage or a missing footer; else a missing metadata
-//! record; else, in start order, an episode of another scenario than the metadata's or (strict
-//! mode) an incomplete one. So a scenario mismatch found while streaming stops the yielding of
+//! **Precedence.** The error yielded is the one `read_file` reports (the file limit aside:
+//! `read_file` counts every episode it keeps, a stream only those it holds): the first invalid
+//! record, or limit exceeded, in file order; else (strict mode) damage or a missing footer;
+//! else a missing metadata record; else, in start order, an episode of another scenario than
+//! the metadata's or (strict mode) an incomplete one. So a scenario mismatch found while streaming stops the yielding of
 //! episodes at once but is reported after the rest of the file has been checked, and in strict
 //! mode damage makes the stream read the rest of the source (without parsing it) to tell a
 //! damaged finished file (`corrupted`) from a cut one (`truncated`).
@@ -38,19 +46,17 @@ use std::fs::File;
 use std::io::{BufReader, Read};
 use std::path::{Path, PathBuf};
 
+use mcap::records::op;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
+use crate::chunk::Chunk;
 use crate::error::{DatasetError, ErrorKind, Problem};
 use crate::input::Input;
+use crate::limits::{over, Limit};
 use crate::model::{Episode, EpisodeStart, FileMeta};
 use crate::reader::ReadOptions;
 use crate::records::{Records, Stop};
 use crate::METADATA_NAME;
-
-/// Uncompressed records and chunks larger than this (or than the file, when its length is
-/// known) are treated as damage: the bound keeps a corrupt length from making the reader
-/// allocate without limit.
-pub(crate) const MIN_RECORD_LIMIT: usize = 64 << 20;
 
 /// The episodes of a dataset, read from `R` one piece at a time and yielded in start order
 /// (module docs: what is held in memory, and the late-error rule).
@@ -81,6 +87,13 @@ pub struct EpisodeStream<R: Read> {
     episodes: usize,
     /// A copy of the error yielded, for [`EpisodeStream::finish`].
     failure: Option<DatasetError>,
+    /// The byte offset of the next top-level record (after the magic).
+    offset: u64,
+    /// The chunk whose records are being handed to `records`.
+    chunk: Chunk,
+    /// The caller keeps every episode yielded (`read_file`): they stay counted against
+    /// [`crate::ReadLimits::max_file_bytes`].
+    keep_yielded: bool,
 }
 
 /// What [`EpisodeStream::finish`] reports about a stream read to its end without error.
@@ -118,56 +131,50 @@ struct Damage {
 }
 
 impl EpisodeStream<BufReader<File>> {
-    /// Opens the file at `path` for streaming. The record length limit is
-    /// max(64 MiB, the file's length), as for [`crate::read_file`]. An I/O error names the file.
+    /// Opens the file at `path` for streaming (see [`Self::new`]). An I/O error names the
+    /// file.
     pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Self, DatasetError> {
         let path = path.as_ref();
         let file = File::open(path).map_err(|e| DatasetError::new(path, ErrorKind::Io(e)))?;
-        let len = file.metadata().map_or(0, |m| m.len());
-        let limit = MIN_RECORD_LIMIT.max(usize::try_from(len).unwrap_or(usize::MAX));
-        Ok(Self::with_record_limit(
-            path,
-            BufReader::new(file),
-            opts,
-            limit,
-        ))
+        Ok(Self::new(path, BufReader::new(file), opts))
     }
 }
 
 impl<R: Read> EpisodeStream<R> {
     /// Streams the dataset read from `reader`; `path` names the source in errors and in
-    /// [`StreamSummary::path`]. Nothing is read before the first call to `next`. The length
-    /// of the source is unknown, so records and chunks over 64 MiB are treated as damage.
+    /// [`StreamSummary::path`]. Nothing is read before the first call to `next`. What it may
+    /// hold is bounded by `opts.limits` (module docs, "Memory").
     pub fn new(path: impl AsRef<Path>, reader: R, opts: &ReadOptions) -> Self {
-        Self::with_record_limit(path, reader, opts, MIN_RECORD_LIMIT)
-    }
-
-    /// Like [`Self::new`], treating records and chunks over `limit` bytes as damage.
-    pub(crate) fn with_record_limit(
-        path: impl AsRef<Path>,
-        reader: R,
-        opts: &ReadOptions,
-        limit: usize,
-    ) -> Self {
+        // Chunks are emitted whole and opened by `crate::chunk`: the record length limit
+        // bounds them as stored, `chunk::open` as decompressed.
         let options = LinearReaderOptions::default()
             .with_skip_end_magic(opts.recover)
             .with_check_finishes_after_end_magic(!opts.recover)
-            .with_validate_chunk_crcs(true)
-            .with_prevalidate_chunk_crcs(true)
+            .with_emit_chunks(true)
             .with_validate_data_section_crc(true)
             .with_validate_summary_section_crc(true)
-            .with_record_length_limit(limit);
+            .with_record_length_limit(opts.limits.record_usize());
         EpisodeStream {
             input: Input::new(reader),
             mcap: LinearReader::new_with_options(options),
-            records: Records::new(path.as_ref().to_path_buf()),
+            records: Records::new(path.as_ref().to_path_buf(), opts.limits),
             recover: opts.recover,
             phase: Phase::Magic,
             deferred: None,
             warnings: Vec::new(),
             episodes: 0,
             failure: None,
+            offset: mcap::MAGIC.len() as u64,
+            chunk: Chunk::default(),
+            keep_yielded: false,
         }
+    }
+
+    /// Keeps the episodes yielded counted against [`crate::ReadLimits::max_file_bytes`], for a
+    /// caller that keeps them all (`read_file`).
+    pub(crate) fn keep_yielded(mut self) -> Self {
+        self.keep_yielded = true;
+        self
     }
 
     /// The file-level metadata, once its record has been read (the reference writer puts it
@@ -276,42 +283,66 @@ impl<R: Read> EpisodeStream<R> {
         while self.records.meta.is_some() && self.records.front_complete() {
             let p = self.records.pop_front()?;
             if self.deferred.is_some() {
+                self.records.release(&p);
                 continue;
             }
             if let Err(e) = self.check_scenario(&p.start) {
+                self.records.release(&p);
                 self.deferred = Some(e);
                 continue;
+            }
+            if !self.keep_yielded {
+                self.records.release(&p);
             }
             return p.into_episode();
         }
         None
     }
 
-    /// One step of the record walk: `Ok(Some(damage))` when the walk ended.
+    /// One step of the record walk (one record, of the file or of the open chunk):
+    /// `Ok(Some(damage))` when the walk ended.
     fn advance(&mut self) -> Result<Option<Option<Damage>>, DatasetError> {
-        let Some(event) = self.mcap.next_event() else {
-            return Ok(Some(None));
-        };
-        match event {
-            Err(e) => Ok(Some(Some(Damage {
-                after_end: matches!(e, mcap::McapError::BytesAfterEndMagic),
-                detail: e.to_string(),
-            }))),
-            Ok(LinearReadEvent::ReadRequest(need)) => {
-                if let Err(e) = self.input.serve(&mut self.mcap, need) {
-                    return Err(self.io_error(e));
+        let result = if let Some(record) = self.chunk.next_record() {
+            record
+                .map_err(Stop::Damage)
+                .and_then(|(opcode, data)| self.records.record(opcode, data))
+        } else {
+            let max = self.records.limits().max_record_bytes;
+            let Some(event) = self.mcap.next_event() else {
+                return Ok(Some(None));
+            };
+            match event {
+                Err(e) => {
+                    return Ok(Some(Some(Damage {
+                        after_end: matches!(e, mcap::McapError::BytesAfterEndMagic),
+                        detail: mcap_damage(&e, self.offset, max),
+                    })))
                 }
-                Ok(None)
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    if let Err(e) = self.input.serve(&mut self.mcap, need) {
+                        return Err(self.io_error(e));
+                    }
+                    return Ok(None);
+                }
+                Ok(LinearReadEvent::Record { opcode, data }) => {
+                    let at = self.offset;
+                    self.offset += 9 + data.len() as u64;
+                    if opcode == op::CHUNK {
+                        // Its records come from `self.chunk` from the next step on.
+                        self.chunk.open(data, at, max).map_err(Stop::Damage)
+                    } else {
+                        self.records.record(opcode, data)
+                    }
+                }
             }
-            Ok(LinearReadEvent::Record { opcode, data }) => match self.records.record(opcode, data)
-            {
-                Ok(()) => Ok(None),
-                Err(Stop::Damage(detail)) => Ok(Some(Some(Damage {
-                    detail,
-                    after_end: false,
-                }))),
-                Err(Stop::Invalid(e)) => Err(e),
-            },
+        };
+        match result {
+            Ok(()) => Ok(None),
+            Err(Stop::Damage(detail)) => Ok(Some(Some(Damage {
+                detail,
+                after_end: false,
+            }))),
+            Err(Stop::Invalid(e)) => Err(e),
         }
     }
 
@@ -376,6 +407,9 @@ impl<R: Read> EpisodeStream<R> {
         while let Some(p) = self.records.pop_front() {
             self.check_scenario(&p.start)?;
             let (id, samples) = (p.start.episode, p.samples.len());
+            if !(self.keep_yielded && p.end.is_some()) {
+                self.records.release(&p);
+            }
             match p.into_episode() {
                 Some(episode) => return Ok(Some(episode)),
                 None if self.recover => self.warnings.push(format!(
@@ -448,4 +482,21 @@ fn missing_meta(path: &Path, damaged: bool) -> DatasetError {
             "no metadata record named {METADATA_NAME:?}{where_} (is this a playsafe dataset?)"
         )),
     )
+}
+
+/// mcap's error as the damage's description, naming the limit and how to raise it where a
+/// length is over [`crate::ReadLimits::max_record_bytes`]. `at` is where the record being read
+/// starts.
+fn mcap_damage(e: &mcap::McapError, at: u64, max: u64) -> String {
+    match e {
+        mcap::McapError::RecordTooLarge { opcode, len } => format!(
+            "the record at byte {at} (opcode {opcode:#04x}) states a length of {}",
+            over(*len, Limit::Record, max)
+        ),
+        mcap::McapError::ChunkTooLarge(len) => format!(
+            "the chunk at byte {at} states a length of {}",
+            over(*len, Limit::Record, max)
+        ),
+        e => e.to_string(),
+    }
 }

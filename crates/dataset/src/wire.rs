@@ -78,6 +78,21 @@ pub(crate) fn decode(kind: MsgKind, data: &[u8]) -> Result<Decoded, Problem> {
     }
 }
 
+/// The episode and (for a sample) step a message names, read without decoding the rest of
+/// it (other values are skipped unallocated), for an error about a message too large to
+/// decode; `None` where they cannot be read.
+pub(crate) fn locate(kind: MsgKind, data: &[u8]) -> (Option<u64>, Option<u64>) {
+    #[derive(serde::Deserialize)]
+    struct Ids {
+        episode: Option<u64>,
+        k: Option<u64>,
+    }
+    match serde_json::from_slice::<Ids>(data) {
+        Ok(ids) => (ids.episode, ids.k.filter(|_| kind == MsgKind::Sample)),
+        Err(_) => (None, None),
+    }
+}
+
 /// Decodes one message through [`serde_json::Value`], field by field: the definition of what
 /// is accepted, and the source of every decoding error.
 pub(crate) fn decode_slow(kind: MsgKind, data: &[u8]) -> Result<Decoded, Problem> {
@@ -106,17 +121,31 @@ pub(crate) fn decode_slow(kind: MsgKind, data: &[u8]) -> Result<Decoded, Problem
         MsgKind::Sample => decode_sample(&fields),
         MsgKind::End => decode_end(&fields).map(Decoded::End),
     };
-    decoded.map_err(|p| p.in_episode(episode).at_step(step))
+    let mut decoded = decoded.map_err(|p| p.in_episode(episode).at_step(step))?;
+    if let (Decoded::Start(start), Value::Object(mut obj)) = (&mut decoded, value) {
+        // Moved out of the tree rather than copied: `settings` and the names can be large.
+        let mut take = |key: &str| obj.remove(key).unwrap_or(Value::Null);
+        start.settings = take("settings");
+        for (field, key) in [
+            (&mut start.scenario, "scenario"),
+            (&mut start.source_name, "source_name"),
+        ] {
+            if let Value::String(s) = take(key) {
+                *field = s;
+            }
+        }
+    }
+    Ok(decoded)
 }
 
 fn decode_start(f: &Fields) -> Result<EpisodeStart, Problem> {
     let source_name = f.string("source")?;
-    let source = SourceKind::from_name(&source_name).ok_or_else(|| {
+    let source = SourceKind::from_name(source_name).ok_or_else(|| {
         Problem::field(
             "source",
             format!(
                 "= {:?} is not one of \"human\", \"operator-model\", \"planner\", \"external\"",
-                clip(&source_name)
+                clip(source_name)
             ),
         )
     })?;
@@ -143,12 +172,17 @@ fn decode_start(f: &Fields) -> Result<EpisodeStart, Problem> {
         nq: d.usize("nq")?,
         m: d.usize("m")?,
     };
+    // The strings and `settings` are checked here (in field order) and moved in by
+    // `decode_slow`.
+    let episode = f.u64("episode")?;
+    f.string("scenario")?;
+    f.string("source_name")?;
     Ok(EpisodeStart {
-        episode: f.u64("episode")?,
-        scenario: f.string("scenario")?,
+        episode,
+        scenario: String::new(),
         source,
-        source_name: f.string("source_name")?,
-        settings: settings.clone(),
+        source_name: String::new(),
+        settings: Value::Null,
         h: number("h", f.get("h"))?,
         dims,
         x0: numbers("x0", f.get("x0"))?,
@@ -174,12 +208,12 @@ fn decode_sample(f: &Fields) -> Result<Decoded, Problem> {
 
 fn decode_end(f: &Fields) -> Result<EpisodeEnd, Problem> {
     let name = f.string("outcome")?;
-    let outcome = Outcome::from_name(&name).ok_or_else(|| {
+    let outcome = Outcome::from_name(name).ok_or_else(|| {
         Problem::field(
             "outcome",
             format!(
                 "= {:?} is not one of \"goal\", \"unsafe\", \"timeout\", \"aborted\"",
-                clip(&name)
+                clip(name)
             ),
         )
     })?;
@@ -247,9 +281,9 @@ impl<'a> Fields<'a> {
             .map_err(|_| Problem::field(self.name(key), format!("= {n} is too large")))
     }
 
-    fn string(&self, key: &str) -> Result<String, Problem> {
+    fn string(&self, key: &str) -> Result<&'a str, Problem> {
         match self.get(key) {
-            Value::String(s) => Ok(s.clone()),
+            Value::String(s) => Ok(s),
             v => Err(Problem::field(
                 self.name(key),
                 format!("must be a string, found {}", describe(v)),

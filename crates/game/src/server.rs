@@ -502,7 +502,10 @@ pub fn repair_recordings(dataset_dir: &Path) -> Vec<String> {
             if playsafe_dataset::read_file(&file).is_ok() {
                 continue;
             }
-            let opts = playsafe_dataset::ReadOptions { recover: true };
+            let opts = playsafe_dataset::ReadOptions {
+                recover: true,
+                ..Default::default()
+            };
             let line = match playsafe_dataset::read_file_with(&file, &opts) {
                 Ok(ds) => rewrite(&file, &ds).map_or_else(
                     |e| format!("{}: could not repair: {e}", file.display()),

@@ -155,7 +155,10 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     assert!(strict.is_err(), "no footer after SIGKILL");
     let recovered = playsafe_dataset::read_file_with(
         &files[0],
-        &playsafe_dataset::ReadOptions { recover: true },
+        &playsafe_dataset::ReadOptions {
+            recover: true,
+            ..Default::default()
+        },
     )
     .unwrap();
     assert_eq!(

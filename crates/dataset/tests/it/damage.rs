@@ -5,8 +5,14 @@
 use crate::common::*;
 use playsafe_dataset::*;
 
-const STRICT: ReadOptions = ReadOptions { recover: false };
-const RECOVER: ReadOptions = ReadOptions { recover: true };
+const STRICT: ReadOptions = ReadOptions {
+    recover: false,
+    limits: ReadLimits::DEFAULT,
+};
+const RECOVER: ReadOptions = ReadOptions {
+    recover: true,
+    limits: ReadLimits::DEFAULT,
+};
 
 fn sample_episodes() -> Vec<Episode> {
     vec![episode(11, 3), episode(4, 0), episode(7, 9), episode(2, 5)]

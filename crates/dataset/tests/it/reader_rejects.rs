@@ -11,8 +11,15 @@ const PATH: &str = "datasets/point-mass/external/hostile.mcap";
 /// file is named, and returns the rest of the message.
 fn rejected(bytes: &[u8]) -> (String, DatasetError) {
     let strict = read_bytes(PATH, bytes, &ReadOptions::default()).expect_err("must be rejected");
-    let recover = read_bytes(PATH, bytes, &ReadOptions { recover: true })
-        .expect_err("content errors are errors in recover mode too");
+    let recover = read_bytes(
+        PATH,
+        bytes,
+        &ReadOptions {
+            recover: true,
+            ..Default::default()
+        },
+    )
+    .expect_err("content errors are errors in recover mode too");
     assert_eq!(strict.to_string(), recover.to_string());
     let msg = strict.to_string();
     let prefix = format!("{PATH}: ");
@@ -289,7 +296,15 @@ fn missing_end() {
         err.to_string(),
         format!("{PATH}: episode 1: episode started but never ended (2 samples, no end message)")
     );
-    let ds = read_bytes(PATH, &bytes, &ReadOptions { recover: true }).unwrap();
+    let ds = read_bytes(
+        PATH,
+        &bytes,
+        &ReadOptions {
+            recover: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(ds.episodes.len(), 1);
     assert_eq!(ds.episodes[0].id(), 0);
     assert_eq!(
@@ -407,7 +422,13 @@ fn not_mcap_at_all() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("notes.mcap");
     std::fs::write(&path, "scenario = \"rigid-object\"\n").unwrap();
-    for opts in [ReadOptions::default(), ReadOptions { recover: true }] {
+    for opts in [
+        ReadOptions::default(),
+        ReadOptions {
+            recover: true,
+            ..Default::default()
+        },
+    ] {
         let err = read_file_with(&path, &opts).unwrap_err();
         assert_eq!(
             err.to_string(),

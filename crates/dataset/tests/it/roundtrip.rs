@@ -165,7 +165,14 @@ fn file_read_from_disk_round_trips() {
     assert_eq!(ds.episodes, eps, "in writing order, not id order");
     assert_eq!(ds.episode(1).unwrap().samples.len(), 13);
     assert_eq!(ds.episode(3).unwrap().steps(), 0);
-    let recovered = read_file_with(&path, &ReadOptions { recover: true }).unwrap();
+    let recovered = read_file_with(
+        &path,
+        &ReadOptions {
+            recover: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
     assert_eq!(recovered.episodes, eps);
     assert!(recovered.warnings.is_empty(), "{:?}", recovered.warnings);
 }

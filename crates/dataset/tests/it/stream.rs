@@ -10,8 +10,14 @@ use crate::common::*;
 use playsafe_dataset::*;
 use serde_json::json;
 
-const STRICT: ReadOptions = ReadOptions { recover: false };
-const RECOVER: ReadOptions = ReadOptions { recover: true };
+const STRICT: ReadOptions = ReadOptions {
+    recover: false,
+    limits: ReadLimits::DEFAULT,
+};
+const RECOVER: ReadOptions = ReadOptions {
+    recover: true,
+    limits: ReadLimits::DEFAULT,
+};
 
 /// A reader that returns short reads of varying sizes and an `Interrupted` error now and then.
 struct Trickle<'a> {
