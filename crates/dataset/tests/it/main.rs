@@ -4,6 +4,8 @@
 mod common;
 mod damage;
 mod format_md;
+mod hostile;
+mod limits;
 mod reader_rejects;
 mod roundtrip;
 mod stream;
