@@ -14,6 +14,7 @@ use playsafe_plants::Scenario;
 
 use crate::dataset_cmd::expand;
 use crate::Failure;
+use crate::display::{fixed, safe};
 
 /// Arguments of `playsafe certify`.
 #[derive(clap::Args)]
@@ -23,9 +24,9 @@ pub struct CertifyArgs {
     scenario: String,
     /// Dataset files or folders (default: every .mcap under datasets/<scenario>/).
     files: Vec<PathBuf>,
-    /// Fix the decay rate α instead of searching it (`--alpha 0`: the paper's
+    /// Fix the decay rate α ≥ 0 instead of searching it (`--alpha 0`: the paper's
     /// non-increasing tubes).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     alpha: Option<f64>,
     /// Where to write the certificate (default certificates/<scenario>.cert.json).
     #[arg(long)]
@@ -34,8 +35,8 @@ pub struct CertifyArgs {
     /// and add it, up to --budget new trajectories.
     #[arg(long)]
     until_covered: bool,
-    /// Most new trajectories --until-covered may plan.
-    #[arg(long, default_value_t = 20)]
+    /// Most new trajectories --until-covered may plan (at most 1,000).
+    #[arg(long, default_value_t = 20, allow_negative_numbers = true)]
     budget: usize,
     /// Dataset the new trajectories of --until-covered are written to
     /// (default datasets/<scenario>/planner/suggested.mcap).
@@ -110,7 +111,8 @@ pub fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
     if let Some(a) = alpha {
         if !(a >= 0.0 && a.is_finite()) {
             return Err(Failure::Input(anyhow!(
-                "--alpha {a} must be a finite number ≥ 0"
+                "--alpha {}: must be a finite number ≥ 0",
+                crate::display::num(a)
             )));
         }
         o.alpha = AlphaSearch {
@@ -135,18 +137,18 @@ fn summary(s: &Scenario, r: &Report) -> String {
     let alpha = if alphas.is_empty() {
         "-".into()
     } else if lo == hi {
-        format!("{lo:.3}")
+        fixed(lo, 3)
     } else {
-        format!("{lo:.3}–{hi:.3}")
+        format!("{}–{}", fixed(lo, 3), fixed(hi, 3))
     };
     format!(
-        "{:<18} {:>7} {:>6} {:>5} {:>9.2}% {:>11.4} {:>11} {:>8.2}",
+        "{:<18} {:>7} {:>6} {:>5} {:>9.2}% {:>11} {:>11} {:>8.2}",
         s.name,
         r.offered,
         r.valid,
         r.certificate.trajectories.len(),
         100.0 * r.proof.covered_fraction,
-        r.best_radius,
+        fixed(r.best_radius, 4),
         alpha,
         r.seconds
     )
@@ -178,6 +180,17 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     }
     embedded_scenarios(&s, &files, args.strict)?;
     if let Some(shard) = args.shard {
+    if args.budget > crate::limits::MAX_BUDGET {
+        return Err(crate::limits::over(
+            "--budget",
+            args.budget,
+            &format!(
+                "more than the limit of {} new trajectories of one --until-covered",
+                crate::limits::MAX_BUDGET
+            ),
+            "run --until-covered again (with another --suggested-out) for more",
+        ));
+    }
         return crate::scale_cmd::partial(&s, &files, &opts, shard, args.out);
     }
     let started = std::time::Instant::now();
@@ -221,7 +234,10 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
                     "  planned from the suggested offset {offset:?} ({trajectories} valid new trajectories)"
                 ),
                 Suggestion::Infeasible { offset, error } => {
-                    println!("  the suggested offset {offset:?} is infeasible: {error}")
+                    println!(
+                        "  the suggested offset {offset:?} is infeasible: {}",
+                        safe(&error.to_string())
+                    )
                 }
             },
         )
@@ -250,7 +266,11 @@ pub fn print_report(s: &Scenario, r: &Report) {
     println!("{HEADER}");
     println!("{}", summary(s, r));
     for rej in r.rejected.iter().take(20) {
-        println!("  not certified: {}: {}", rej.episode, rej.reason);
+        println!(
+            "  not certified: {}: {}",
+            safe(&rej.episode),
+            safe(&rej.reason)
+        );
     }
     if r.rejected.len() > 20 {
         println!("  … and {} more not certified", r.rejected.len() - 20);
@@ -333,9 +353,10 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         };
         let robust = crate::sampled_cmd::demo_sampled(&s, &files, out_dir, datasets);
         println!(
-            "{}  {shown} {secs:.2}  {flown}  {}",
+            "{}  {} {secs:.2}  {flown}  {}",
             summary(&s, &report),
-            robust.column
+            safe(&shown),
+            safe(&robust.column)
         );
         if let Some(w) = &robust.problem {
             incomplete.push(format!("{name} (sampled-data certificate: {w})"));
@@ -450,7 +471,7 @@ pub fn check(args: CheckArgs, scenarios: &Path, explicit: bool) -> Result<(), Fa
     let (mut invalid, mut unreadable, mut caveats) = (0, 0, 0);
     for c in &args.certs {
         let v = playsafe_check::check_file(c, &opts);
-        println!("{}: {v}", c.display());
+        println!("{}: {}", crate::display::path(c), safe(&v.to_string()));
         match v {
             playsafe_check::Verdict::Valid(b) if !b.complete() => caveats += 1,
             playsafe_check::Verdict::Valid(_) => {}
@@ -501,10 +522,10 @@ pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> 
     println!(
         "served by trajectory {} ({} episode {} of {}), α = {}, goal step {} (t = {:.2} s)",
         t.id,
-        t.source.kind,
+        safe(&t.source.kind),
         t.source.episode,
-        t.source.file,
-        t.alpha,
+        safe(&t.source.file),
+        crate::display::num(t.alpha),
         t.goal_step,
         t.goal_step as f64 * cert.scenario.h
     );
@@ -513,7 +534,7 @@ pub fn controller(args: ControllerArgs, datasets: &Path) -> Result<(), Failure> 
         println!(
             "  [{} ]",
             row.iter()
-                .map(|v| format!("{v:>12.5}"))
+                .map(|v| format!("{:>12}", fixed(*v, 5)))
                 .collect::<Vec<_>>()
                 .join(" ")
         );

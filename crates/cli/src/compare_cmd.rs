@@ -8,6 +8,7 @@ use playsafe_certify::CertifyOptions;
 use playsafe_plants::Scenario;
 
 use crate::dataset_cmd::expand;
+use crate::display::fixed;
 use crate::Failure;
 
 /// Arguments of `playsafe compare`.
@@ -77,11 +78,13 @@ pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
     for st in stats {
         let q = |v: &[f64], p: f64| SourceStats::quantile(v, p);
         let radius = match (q(&st.radii, 0.5), st.radii.first(), st.radii.last()) {
-            (Some(m), Some(lo), Some(hi)) => format!("{m:.4} [{lo:.3}–{hi:.3}]"),
+            (Some(m), Some(lo), Some(hi)) => {
+                format!("{} [{}–{}]", fixed(m, 4), fixed(*lo, 3), fixed(*hi, 3))
+            }
             _ => "-".into(),
         };
-        let alpha = q(&st.alphas, 0.5).map_or("-".into(), |a| format!("{a:.3}"));
-        let label: String = st.label.chars().take(44).collect();
+        let alpha = q(&st.alphas, 0.5).map_or("-".into(), |a| fixed(a, 3));
+        let label: String = crate::display::safe(&st.label).chars().take(44).collect();
         out += &format!(
             "{:<44} {:>8} {:>5.0}% {:>24} {:>8} {:>7}  {:<28} {:>6.1}s\n",
             label,

@@ -8,6 +8,7 @@ use playsafe_dataset::{read_file_with, ReadOptions, SourceKind};
 use playsafe_plants::rollout::Ending;
 use playsafe_plants::Scenario;
 
+use crate::display::{self, safe};
 use crate::simulate::{read_inputs, simulate};
 use crate::{Failure, SimulateArgs};
 
@@ -43,10 +44,10 @@ fn fmt_range(v: &mut [f64], unit: &str) -> String {
     v.sort_by(f64::total_cmp);
     let med = v[v.len() / 2];
     format!(
-        "min {:.2}{unit}, median {:.2}{unit}, max {:.2}{unit}",
-        v[0],
-        med,
-        v[v.len() - 1]
+        "min {}{unit}, median {}{unit}, max {}{unit}",
+        display::fixed(v[0], 2),
+        display::fixed(med, 2),
+        display::fixed(v[v.len() - 1], 2)
     )
 }
 
@@ -68,15 +69,17 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
         ) {
             Ok(ds) => ds,
             Err(e) => {
-                eprintln!("playsafe: error: {e}");
+                eprintln!("playsafe: error: {}", display::safe_lines(&e.to_string()));
                 bad += 1;
                 continue;
             }
         };
-        println!("file       {}", path.display());
+        println!("file       {}", display::path(path));
         println!(
             "scenario   {}   (written by {} {})",
-            ds.meta.scenario_name, ds.meta.program, ds.meta.version
+            safe(&ds.meta.scenario_name),
+            safe(&ds.meta.program),
+            safe(&ds.meta.version)
         );
         let total_steps: u64 = ds.episodes.iter().map(|e| e.steps()).sum();
         println!(
@@ -90,7 +93,11 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
         let mut steps_h = BTreeMap::new();
         for e in &ds.episodes {
             *sources
-                .entry(format!("{} ({})", e.start.source, e.start.source_name))
+                .entry(format!(
+                    "{} ({})",
+                    e.start.source,
+                    safe(&e.start.source_name)
+                ))
                 .or_default() += 1;
             *outcomes.entry(e.end.outcome.to_string()).or_default() += 1;
             durations.push(e.steps() as f64 * e.start.h);
@@ -105,10 +112,13 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
         println!("sources    {}", join(&sources));
         println!("outcomes   {}", join(&outcomes));
         println!("durations  {}", fmt_range(&mut durations, " s"));
-        let hs: Vec<String> = steps_h.values().map(|h| format!("{h} s")).collect();
+        let hs: Vec<String> = steps_h
+            .values()
+            .map(|h| format!("{} s", display::num(*h)))
+            .collect();
         println!("step h     {}", hs.join(", "));
         for w in &ds.warnings {
-            println!("warning    {w}");
+            println!("warning    {}", safe(w));
         }
         if list_episodes {
             println!(
@@ -123,13 +133,13 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
                     .map(|d| format!("{d:?}"))
                     .unwrap_or_else(|| "-".into());
                 println!(
-                    "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>8.2}s  {offset}",
+                    "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>8}s  {offset}",
                     e.id(),
                     e.start.source.to_string(),
-                    e.start.source_name,
+                    safe(&e.start.source_name),
                     e.end.outcome.to_string(),
                     e.steps(),
-                    e.steps() as f64 * e.start.h
+                    display::fixed(e.steps() as f64 * e.start.h, 2)
                 );
             }
         }
@@ -160,13 +170,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
             )))
         }
     };
-    if !(args.rk4_step > 0.0 && args.rk4_step <= scenario.h) {
-        return Err(Failure::Input(anyhow!(
-            "--rk4-step {} must be positive and at most h = {}",
-            args.rk4_step,
-            scenario.h
-        )));
-    }
+    crate::limits::rk4_step(args.rk4_step, scenario.h)?;
     if args.out.exists() && !args.force {
         return Err(Failure::Input(anyhow!(
             "{}: exists; pass --force to overwrite it",
@@ -178,7 +182,8 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
     // Run everything first, so that bad input never leaves a half-written file.
     let mut runs = Vec::new();
     for (id, path) in args.inputs.iter().enumerate() {
-        let inputs = read_inputs(path, m, scenario.h)?;
+        // The run stops at T_max: the inputs after step T_max / h are never applied.
+        let inputs = read_inputs(path, m, scenario.h, scenario.max_steps() + 1)?;
         let (run, episode) = simulate(
             &scenario,
             id as u64,
@@ -200,7 +205,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         println!(
             "episode {}: {} -> {} after {} steps ({:.2} s)",
             e.id(),
-            path.display(),
+            display::path(path),
             e.end.outcome,
             e.steps(),
             e.steps() as f64 * scenario.h
@@ -208,11 +213,14 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         let (margin, t) = run.min_input_margin;
         if margin < 0.0 {
             println!(
-                "  warning: the input bound is exceeded, by {:.4} at t = {t:.3} s",
-                -margin
+                "  warning: the input bound is exceeded, by {} at t = {t:.3} s",
+                display::fixed(-margin, 4)
             );
         } else if margin.is_finite() {
-            println!("  smallest input margin {margin:.4} (t = {t:.3} s)");
+            println!(
+                "  smallest input margin {} (t = {t:.3} s)",
+                display::fixed(margin, 4)
+            );
         }
         if let Ending::Singular(f) = &run.ending {
             failures.push(format!(
@@ -222,7 +230,11 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
             ));
         }
     }
-    println!("wrote {} episode(s) to {}", runs.len(), args.out.display());
+    println!(
+        "wrote {} episode(s) to {}",
+        runs.len(),
+        display::path(&args.out)
+    );
     if !failures.is_empty() {
         return Err(Failure::Reported(anyhow!("{}", failures.join("\n"))));
     }

@@ -20,6 +20,8 @@ use playsafe_flat::{SplineSettings, Tracking};
 use playsafe_plants::rollout::StopAt;
 use playsafe_plants::Scenario;
 
+use crate::display::{num, safe};
+use crate::limits::{MAX_IMPORT_SAMPLES, MAX_IMPORT_STEPS};
 use crate::Failure;
 
 /// The MCAP magic bytes at the start of every MCAP file.
@@ -33,7 +35,8 @@ pub struct ImportArgs {
     scenario: String,
     /// The sampled outputs: a CSV file with a header row `t,X,Y` (time in seconds, then the
     /// plant's outputs; columns named after the outputs may come in any order) and one row
-    /// per sample, or an MCAP dataset (the outputs y and times t of its episodes).
+    /// per sample, or an MCAP dataset (the outputs y and times t of its episodes). At most
+    /// 1,000,000 CSV rows, and each track spans at most 100,000 steps h (2,000 s at h = 0.02 s).
     #[arg(long = "flat-output", value_name = "FILE")]
     flat_output: PathBuf,
     /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
@@ -43,10 +46,11 @@ pub struct ImportArgs {
     /// time-weighted squared residuals; it filters like 1/(1 + λ ω⁶), cutoff λ^(-1/6) rad/s
     /// (the default 1e-6 is 10 rad/s); 0 is a plain least-squares fit on the knot grid, for
     /// noise-free data.
-    #[arg(long, default_value_t = SplineSettings::default().smoothing)]
+    #[arg(long, default_value_t = SplineSettings::default().smoothing, allow_negative_numbers = true)]
     smoothing: f64,
-    /// Largest knot spacing of the spline (s).
-    #[arg(long, default_value_t = SplineSettings::default().knot_spacing)]
+    /// Largest knot spacing of the spline (s), positive; at most 1,000,000 knot intervals
+    /// over the samples.
+    #[arg(long, default_value_t = SplineSettings::default().knot_spacing, allow_negative_numbers = true)]
     knot_spacing: f64,
     /// For an MCAP input: import only the episode with this id (default: every episode).
     #[arg(long, value_name = "ID")]
@@ -58,8 +62,9 @@ pub struct ImportArgs {
     /// end deep in Goal); `goal`: stop at the first sample in Goal, like a played run.
     #[arg(long, value_enum, default_value = "end")]
     stop_at: StopArg,
-    /// Largest RK4 step (s) of the validating nonlinear run; each step h is split evenly.
-    #[arg(long, default_value_t = 1e-3)]
+    /// Largest RK4 step (s) of the validating nonlinear run; each step h is split evenly. From
+    /// h/10,000 to h.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
     rk4_step: f64,
     /// Overwrite --out if it exists.
     #[arg(long)]
@@ -81,23 +86,20 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
             args.out.display()
         )));
     }
-    if !(args.rk4_step > 0.0 && args.rk4_step <= scenario.h) {
-        return Err(Failure::Input(anyhow!(
-            "--rk4-step {} must be positive and at most h = {}",
-            args.rk4_step,
-            scenario.h
-        )));
-    }
+    crate::limits::rk4_step(args.rk4_step, scenario.h)?;
     if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
         return Err(Failure::Input(anyhow!(
             "--smoothing {}: must be a finite number ≥ 0",
-            args.smoothing
+            num(args.smoothing)
         )));
+    for t in &tracks {
+        check_span(t, scenario.h)?;
+    }
     }
     if !(args.knot_spacing.is_finite() && args.knot_spacing > 0.0) {
         return Err(Failure::Input(anyhow!(
             "--knot-spacing {}: must be a positive number of seconds",
-            args.knot_spacing
+            num(args.knot_spacing)
         )));
     }
     let tracks = read_tracks(&args.flat_output, &scenario, args.episode)?;
@@ -130,7 +132,7 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
             "episode {} ({}): {} samples in, {} steps out ({:.2} s); fit max {:.3e} m, RMS {:.3e} m; \
              nominal vs spline {:.3e} m, vs data {:.3e} m; outcome {}",
             episode.id(),
-            i.label,
+            safe(&i.label),
             r.samples,
             episode.steps(),
             episode.steps() as f64 * scenario.h,
@@ -146,7 +148,7 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
         if let Some(e) = &i.singular {
             failures.push(format!(
                 "{}: the nonlinear run stopped at t = {:.3} s: {e}",
-                i.label,
+                safe(&i.label),
                 episode.steps() as f64 * scenario.h
             ));
         }
@@ -154,6 +156,29 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     println!(
         "wrote {} episode(s) to {}",
         episodes.len(),
+/// Refuses a track spanning more than [`MAX_IMPORT_STEPS`] steps `h` before the nominal and its
+/// nonlinear run (one sample per step, kept in memory) are computed.
+fn check_span(track: &Track, h: f64) -> Result<(), Failure> {
+    let (Some(first), Some(last)) = (track.times.first(), track.times.last()) else {
+        return Ok(());
+    };
+    let span = last - first;
+    if span / h > MAX_IMPORT_STEPS {
+        return Err(Failure::Input(anyhow!(
+            "{}: the samples span {} s, {} steps of h = {} s; at most {} steps ({} s) are imported \
+             as one nominal (it and its nonlinear run are kept in memory): split the data into \
+             shorter tracks",
+            safe(&track.label),
+            num(span),
+            num((span / h).floor()),
+            num(h),
+            MAX_IMPORT_STEPS,
+            num(MAX_IMPORT_STEPS * h)
+        )));
+    }
+    Ok(())
+}
+
         args.out.display()
     );
     if !failures.is_empty() {
@@ -205,7 +230,7 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
     if names.len() != m + 1 || !matches!(names[0], "t" | "time") {
         return Err(Failure::Input(anyhow!(
             "{file}: the header is `{}`; expected a time column `t` and {m} output columns, e.g. `t,{}`",
-            names.join(","),
+            safe(&names.join(",")),
             outputs_named.join(",")
         )));
     }
@@ -214,6 +239,12 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
     let by_name: Option<Vec<usize>> = outputs_named
         .iter()
         .map(|o| names.iter().position(|n| n == o))
+        if row >= MAX_IMPORT_SAMPLES {
+            return Err(Failure::Input(anyhow!(
+                "{file}: more than {MAX_IMPORT_SAMPLES} sample rows, the limit of one import; \
+                 split the file into shorter tracks"
+            )));
+        }
         .collect();
     if let Some(cols) = by_name {
         column = cols;
@@ -236,14 +267,15 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
         for (col, field) in record.iter().enumerate() {
             let v: f64 = field.parse().map_err(|_| {
                 anyhow!(
-                    "{file}: {at}, column `{}`: `{field}` is not a number",
-                    names[col]
+                    "{file}: {at}, column `{}`: `{}` is not a number",
+                    safe(names[col]),
+                    safe(field)
                 )
             })?;
             if !v.is_finite() {
                 return Err(Failure::Input(anyhow!(
                     "{file}: {at}, column `{}`: {v} is not finite",
-                    names[col]
+                    safe(names[col])
                 )));
             }
             values.push(v);
@@ -252,9 +284,11 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
         if let Some(&prev) = times.last() {
             if !(t > prev) {
                 return Err(Failure::Input(anyhow!(
-                    "{file}: {at}, column `{}`: time {t} s is not after the previous row's {prev} s \
+                    "{file}: {at}, column `{}`: time {} s is not after the previous row's {} s \
                      (times must increase strictly)",
-                    names[0]
+                    safe(names[0]),
+                    num(t),
+                    num(prev)
                 )));
             }
         }
@@ -280,8 +314,10 @@ fn read_mcap(path: &Path, scenario: &Scenario, only: Option<u64>) -> Result<Vec<
     let ds = playsafe_dataset::read_file(path)?;
     if ds.meta.scenario_name != scenario.name {
         eprintln!(
-            "playsafe: note: {file} was recorded for scenario {}; importing its outputs into {}",
-            ds.meta.scenario_name, scenario.name
+            "playsafe: note: {} was recorded for scenario {}; importing its outputs into {}",
+            safe(&file),
+            safe(&ds.meta.scenario_name),
+            scenario.name
         );
     }
     let m = output_names(scenario).len();

@@ -8,6 +8,7 @@ mod compare_cmd;
 mod dataset_cmd;
 mod display;
 mod import_cmd;
+mod limits;
 mod plan_cmd;
 mod play_cmd;
 mod report_cmd;
@@ -53,7 +54,8 @@ enum Command {
     ///
     /// The input CSV has a header row and one row per step h (m numbers), or rows
     /// `duration,v1,...,vm` holding the input for `duration` seconds. The run stops at the
-    /// first sample in Goal, on entering Unsafe, at T_max, or when the inputs run out.
+    /// first sample in Goal, on entering Unsafe, at T_max, or when the inputs run out (so
+    /// inputs past T_max are read and checked but not kept).
     Simulate(SimulateArgs),
     /// Plan valid nominal trajectories from initial states in Init and record them.
     ///
@@ -177,8 +179,8 @@ struct SimulateArgs {
     /// Source name recorded with each episode.
     #[arg(long, default_value = "playsafe simulate")]
     name: String,
-    /// Largest RK4 step (s); each nominal step h is split evenly.
-    #[arg(long, default_value_t = 1e-3)]
+    /// Largest RK4 step (s); each nominal step h is split evenly. From h/10,000 to h.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
     rk4_step: f64,
     /// Overwrite --out if it exists.
     #[arg(long)]

@@ -15,6 +15,8 @@ use playsafe_planner::{
 use playsafe_plants::Scenario;
 use rayon::prelude::*;
 
+use crate::display::num;
+use crate::limits::{self, MAX_PLANS, MAX_SWEEP};
 use crate::Failure;
 
 /// Arguments of `playsafe plan`.
@@ -27,19 +29,29 @@ pub struct PlanArgs {
     /// Plan from one initial offset in Init coordinates, e.g. `--from=-0.05,0.1`.
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     from: Option<Vec<f64>>,
-    /// Plan from an N×N grid over Init (points outside a disk Init are skipped).
-    #[arg(long, value_name = "N")]
+    /// Plan from an N×N grid over Init (points outside a disk Init are skipped); N ≤ 31
+    /// (at most 1,000 plans, see --count).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     grid: Option<usize>,
-    /// Plan from N random initial offsets in Init (see --seed).
-    #[arg(long, value_name = "N")]
+    /// Plan from N random initial offsets in Init (see --seed); at most 1,000 (every plan is
+    /// kept in memory until the dataset is written, ~1 MB each): for more, use --sweep or
+    /// several runs with different --seed.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     count: Option<usize>,
     /// Sweep: N random initial offsets (see --seed), each retargeted from the nearest of
     /// --references × --references full plans and validated on the nonlinear plant
-    /// (fast enough for 10,000 trajectories; see crates/planner/src/sweep.rs).
-    #[arg(long, value_name = "N")]
+    /// (fast enough for 10,000 trajectories; see crates/planner/src/sweep.rs); at most
+    /// 1,000,000.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     sweep: Option<usize>,
-    /// The grid size R of the full reference plans of --sweep.
-    #[arg(long, value_name = "R", default_value_t = 5, requires = "sweep")]
+    /// The grid size R of the full reference plans of --sweep (R ≤ 31).
+    #[arg(
+        long,
+        value_name = "R",
+        default_value_t = 5,
+        requires = "sweep",
+        allow_negative_numbers = true
+    )]
     references: usize,
     /// Seed of the random offsets of --count and --sweep.
     #[arg(long, default_value_t = 0)]
@@ -50,14 +62,16 @@ pub struct PlanArgs {
     /// `clearance` maximises the room for tubes (default); `energy` minimises input energy.
     #[arg(long, value_enum, default_value = "clearance")]
     objective: ObjectiveArg,
-    /// Fraction of the input bound the nominal may use; the rest is left to the feedback.
-    #[arg(long, default_value_t = 0.6)]
+    /// Fraction of the input bound the nominal may use, in (0, 1]; the rest is left to the
+    /// feedback.
+    #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     input_fraction: f64,
-    /// Planning horizon in seconds (default 0.8 T_max).
-    #[arg(long)]
+    /// Planning horizon in seconds, in (0, T_max] (default 0.8 T_max).
+    #[arg(long, allow_negative_numbers = true)]
     horizon: Option<f64>,
-    /// α₀ of the clearance weight e^(−α₀ t) (early clearance matters more for shrinking tubes).
-    #[arg(long, default_value_t = 0.0)]
+    /// α₀ ≥ 0 of the clearance weight e^(−α₀ t) (early clearance matters more for shrinking
+    /// tubes).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     clearance_decay: f64,
     /// Overwrite --out if it exists.
     #[arg(long)]
@@ -79,6 +93,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
             args.out.display()
         )));
     }
+    check_args(&args, &scenario)?;
     if let Some(n) = args.sweep {
         return sweep(&args, &scenario, n);
     }
@@ -178,6 +193,72 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
     }
     Ok(())
 }
+/// Checks the numbers of `args` before any work: the counts against [`MAX_PLANS`] and
+/// [`MAX_SWEEP`], the settings against their ranges (exit 2, not one "infeasible" per start).
+fn check_args(args: &PlanArgs, scenario: &Scenario) -> Result<(), Failure> {
+    let more = "for more trajectories, use --sweep N (written batch by batch) or several runs \
+                with --count and different --seed";
+    let kept = "plans (each is kept in memory until the dataset is written, ~1 MB each)";
+    if let Some(n) = args.count {
+        limits::count("--count", n, MAX_PLANS, kept, more)?;
+    }
+    if let Some(n) = args.grid {
+        let starts = n.saturating_mul(n);
+        if n == 0 || starts > MAX_PLANS {
+            return Err(limits::over(
+                "--grid",
+                n,
+                &format!("{n} × {n} starts; must be positive and at most {MAX_PLANS} {kept}"),
+                more,
+            ));
+        }
+    }
+    if let Some(n) = args.sweep {
+        limits::count(
+            "--sweep",
+            n,
+            MAX_SWEEP,
+            "starts of one sweep (each is an episode of the output)",
+            "split it into several runs with different --seed and --out",
+        )?;
+        let r = args.references;
+        if r == 0 || r.saturating_mul(r) > MAX_PLANS {
+            return Err(limits::over(
+                "--references",
+                r,
+                &format!(
+                    "{r} × {r} reference plans; must be positive and at most {MAX_PLANS} {kept}"
+                ),
+                "give a smaller R (the default 5 serves 10,000 starts)",
+            ));
+        }
+    }
+    let f = args.input_fraction;
+    if !(f > 0.0 && f <= 1.0) {
+        return Err(Failure::Input(anyhow!(
+            "--input-fraction {}: must be in (0, 1]",
+            num(f)
+        )));
+    }
+    if let Some(t) = args.horizon {
+        if !(t > 0.0 && t <= scenario.t_max + 1e-9) {
+            return Err(Failure::Input(anyhow!(
+                "--horizon {}: must be positive and at most T_max = {} s",
+                num(t),
+                num(scenario.t_max)
+            )));
+        }
+    }
+    let a = args.clearance_decay;
+    if !(a.is_finite() && a >= 0.0) {
+        return Err(Failure::Input(anyhow!(
+            "--clearance-decay {}: must be a finite number ≥ 0",
+            num(a)
+        )));
+    }
+    Ok(())
+}
+
 
 fn settings(args: &PlanArgs) -> PlanSettings {
     PlanSettings {

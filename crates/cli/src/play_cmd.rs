@@ -8,6 +8,8 @@ use playsafe_game::bot::{play, BotSettings};
 use playsafe_game::{serve, Game, GameConfig};
 use playsafe_plants::Scenario;
 
+use crate::display::{self, num};
+use crate::limits::{self, MAX_COUNTDOWN, MAX_EPISODES, MAX_PLAYERS, MAX_SPEED};
 use crate::Failure;
 
 /// Arguments of `playsafe play`.
@@ -26,14 +28,15 @@ pub struct PlayArgs {
     /// Rewrite the live certificate here after every certification.
     #[arg(long, value_name = "FILE")]
     cert_out: Option<PathBuf>,
-    /// Simulation speed relative to real time (tests and bots use > 1).
-    #[arg(long, default_value_t = 1.0)]
+    /// Simulation speed relative to real time, in (0, 1000] (tests and bots use > 1).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     speed: f64,
-    /// The human command's cap, a fraction of the input bound (the feedback keeps the rest).
-    #[arg(long, default_value_t = 0.6)]
+    /// The human command's cap, a fraction of the input bound in (0, 1] (the feedback keeps
+    /// the rest).
+    #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     cap: f64,
-    /// Countdown before each episode, seconds.
-    #[arg(long, default_value_t = 3.0)]
+    /// Countdown before each episode, seconds, in [0, 3600].
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     countdown: f64,
 }
 
@@ -46,15 +49,22 @@ fn config(
     cap: f64,
     countdown: f64,
 ) -> Result<GameConfig, Failure> {
-    if !(speed > 0.0 && speed.is_finite()) {
-        return Err(Failure::Input(anyhow!("--speed {speed}: must be positive")));
+    if !(speed > 0.0 && speed <= MAX_SPEED) {
+        return Err(Failure::Input(anyhow!(
+            "--speed {}: must be positive and at most {MAX_SPEED} (one step h every h/{MAX_SPEED} s)",
+            num(speed)
+        )));
     }
     if !(cap > 0.0 && cap <= 1.0) {
-        return Err(Failure::Input(anyhow!("--cap {cap}: must be in (0, 1]")));
-    }
-    if !(countdown >= 0.0 && countdown.is_finite()) {
         return Err(Failure::Input(anyhow!(
-            "--countdown {countdown}: must be ≥ 0"
+            "--cap {}: must be in (0, 1]",
+            num(cap)
+        )));
+    }
+    if !(0.0..=MAX_COUNTDOWN).contains(&countdown) {
+        return Err(Failure::Input(anyhow!(
+            "--countdown {}: must be from 0 to {MAX_COUNTDOWN} s",
+            num(countdown)
         )));
     }
     if let Err(e) = playsafe_certify::domain(&scenario) {
@@ -127,7 +137,7 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
             cfg.dataset_dir.display()
         );
         for line in repaired {
-            println!("{line}");
+            println!("{}", display::safe(&line));
         }
         let game = Game::new(cfg);
         let files = serve(listener, game, async {
@@ -148,11 +158,11 @@ pub struct BotArgs {
     /// The scenario (with --serve; a connected server says its own).
     #[arg(long)]
     scenario: Option<String>,
-    /// Episodes per player.
-    #[arg(long, default_value_t = 1)]
+    /// Episodes per player (at most 100,000).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     episodes: usize,
-    /// Concurrent simulated players.
-    #[arg(long, default_value_t = 1)]
+    /// Concurrent simulated players (at most 64).
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     players: usize,
     /// The game server's WebSocket URL (default: start one in-process, see --serve).
     #[arg(long, value_name = "URL")]
@@ -163,8 +173,8 @@ pub struct BotArgs {
     /// With --serve: the recordings folder (default `<datasets>/<scenario>/`).
     #[arg(long, value_name = "DIR")]
     dataset: Option<PathBuf>,
-    /// With --serve: simulation speed relative to real time.
-    #[arg(long, default_value_t = 1.0)]
+    /// With --serve: simulation speed relative to real time, in (0, 1000].
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     speed: f64,
     /// Seed of the player's noise and timing.
     #[arg(long, default_value_t = 0)]
@@ -177,11 +187,21 @@ pub struct BotArgs {
 /// Runs `playsafe bot`: simulated players over the game's WebSocket protocol; their episodes
 /// are recorded by the server with source kind `operator-model`.
 pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
-    if args.players == 0 || args.episodes == 0 {
-        return Err(Failure::Input(anyhow!(
-            "--players and --episodes must be positive"
-        )));
-    }
+    let more = "run several bots for more";
+    limits::count(
+        "--players",
+        args.players,
+        MAX_PLAYERS,
+        "players of one bot (each is a session the server steps in real time)",
+        more,
+    )?;
+    limits::count(
+        "--episodes",
+        args.episodes,
+        MAX_EPISODES,
+        "episodes per player",
+        more,
+    )?;
     let rt = runtime()?;
     rt.block_on(async move {
         let (url, server) = match (&args.url, args.serve) {
@@ -236,7 +256,7 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                         *outcomes.entry(o).or_default() += 1;
                     }
                 }
-                Ok(Err(e)) => failed.push(format!("player {p}: {e:#}")),
+                Ok(Err(e)) => failed.push(format!("player {p}: {}", display::error(&e))),
                 Err(e) => failed.push(format!("player {p}: {e}")),
             }
         }
@@ -246,7 +266,7 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
             started.elapsed().as_secs_f64(),
             outcomes
                 .iter()
-                .map(|(o, n)| format!("{n} {o}"))
+                .map(|(o, n)| format!("{n} {}", display::safe(o)))
                 .collect::<Vec<_>>()
                 .join(", ")
         );

@@ -21,7 +21,7 @@ pub struct ReportArgs {
     /// Dataset files or folders to compare as sources (one coverage curve each).
     #[arg(long, num_args = 1.., value_name = "DATASET")]
     sources: Vec<PathBuf>,
-    /// Closed-loop validation runs to include (0: none).
+    /// Closed-loop validation runs to include (0: none; at most 1,000,000).
     #[arg(long, default_value_t = 500)]
     validate: usize,
     /// Output folder (index.html and the figures).
@@ -76,6 +76,9 @@ pub fn build(
 
 /// Runs `playsafe report`.
 pub fn run(args: ReportArgs, datasets: &Path) -> Result<(), Failure> {
+    if args.validate > 0 {
+        crate::validate_cmd::samples(args.validate, "--validate")?;
+    }
     let (cert, s) = crate::validate_cmd::load(&args.cert, datasets)?;
     let (checked, seconds) = verdict(&args.cert, &s, datasets);
     let validation = (args.validate > 0 && bound(&checked)).then(|| {

@@ -34,7 +34,8 @@ pub fn sampled_options(
             if let Some(v) = v {
                 if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
                     return Err(Failure::Input(anyhow!(
-                        "{name} {v}: must be a number in [0, 1e6]"
+                        "{name} {}: must be a number in [0, 1e6]",
+                        crate::display::num(v)
                     )));
                 }
             }

@@ -112,7 +112,7 @@ pub struct MergeArgs {
     #[arg(required = true, value_name = "PARTIAL")]
     partials: Vec<PathBuf>,
     /// The α the shards were run with, if fixed (`--alpha` of `playsafe certify`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     alpha: Option<f64>,
     /// Where to write the certificate (default certificates/<scenario>.cert.json).
     #[arg(long)]

@@ -10,9 +10,7 @@ use playsafe_plants::{InitDomain, InputBound, Region, Scenario};
 
 use crate::Failure;
 
-fn num(v: f64) -> String {
-    format!("{v}")
-}
+use crate::display::{num, safe};
 
 fn region(r: &Region) -> String {
     match r {
@@ -54,11 +52,11 @@ pub fn render(s: &Scenario) -> String {
     let file = s
         .file
         .as_ref()
-        .map(|f| format!("  ({})", f.display()))
+        .map(|f| format!("  ({})", crate::display::path(f)))
         .unwrap_or_default();
     let _ = writeln!(out, "scenario     {}{file}", s.name);
     for line in s.description.lines() {
-        let _ = writeln!(out, "             {}", line.trim());
+        let _ = writeln!(out, "             {}", safe(line.trim()));
     }
     let params = serde_json::to_value(s.plant).unwrap_or_default();
     let params: Vec<String> = params
@@ -82,8 +80,8 @@ pub fn render(s: &Scenario) -> String {
     let _ = writeln!(
         out,
         "timing       h = {} s, T_max = {} s ({} steps)",
-        s.h,
-        s.t_max,
+        num(s.h),
+        num(s.t_max),
         s.max_steps()
     );
     let vary = &s.init.vary_names;
@@ -92,14 +90,15 @@ pub fn render(s: &Scenario) -> String {
             let parts: Vec<String> = vary
                 .iter()
                 .zip(lower.iter().zip(upper))
-                .map(|(n, (a, b))| format!("{n} in [{a}, {b}]"))
+                .map(|(n, (a, b))| format!("{n} in [{}, {}]", num(*a), num(*b)))
                 .collect();
             format!("box: {}", parts.join(", "))
         }
         InitDomain::Disk { center, radius } => {
             format!(
-                "disk: ({}) within {radius} of ({})",
+                "disk: ({}) within {} of ({})",
                 vary.join(", "),
+                num(*radius),
                 center
                     .iter()
                     .map(|v| num(*v))
@@ -128,13 +127,13 @@ pub fn render(s: &Scenario) -> String {
         let _ = writeln!(out, "  [{i:>2}]       {}", region(u));
     }
     let input = match &s.input {
-        InputBound::Norm { max } => format!("||u|| <= {max}"),
+        InputBound::Norm { max } => format!("||u|| <= {}", num(*max)),
         InputBound::Box { lower, upper } => {
             let parts: Vec<String> = lower
                 .iter()
                 .zip(upper)
                 .enumerate()
-                .map(|(i, (a, b))| format!("{a} <= u{} <= {b}", i + 1))
+                .map(|(i, (a, b))| format!("{} <= u{} <= {}", num(*a), i + 1, num(*b)))
                 .collect();
             parts.join(", ")
         }
@@ -183,7 +182,12 @@ pub fn list(datasets: &Path) -> Result<(), Failure> {
             .unwrap_or("")
             .trim()
             .to_string();
-        println!("{name:<20} {}: {first}", s.plant.plant().kind());
+        println!(
+            "{:<20} {}: {}",
+            safe(&name),
+            s.plant.plant().kind(),
+            safe(&first)
+        );
     }
     Ok(())
 }

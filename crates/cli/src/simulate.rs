@@ -11,6 +11,8 @@ use playsafe_plants::rollout::{rollout, Drive, Rollout, StopAt};
 use playsafe_plants::sim::substeps;
 use playsafe_plants::Scenario;
 
+use crate::display::{num, safe};
+
 /// What the numbers in an input file are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum InputKind {
@@ -32,8 +34,10 @@ impl InputKind {
 }
 
 /// Reads an input CSV: a header row, then rows of `m` numbers (one step `h` each) or
-/// `duration, v1 … vm` (held for `duration` seconds, a multiple of `h`).
-pub fn read_inputs(path: &Path, m: usize, h: f64) -> Result<Vec<DVector<f64>>> {
+/// `duration, v1 … vm` (held for `duration` seconds, a multiple of `h`). Only the first `keep`
+/// steps are returned (a run stops at `T_max` anyway, so memory follows `min(stated, T_max)`,
+/// not a stated `1e12` s); every row is still read and checked.
+pub fn read_inputs(path: &Path, m: usize, h: f64, keep: usize) -> Result<Vec<DVector<f64>>> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
@@ -50,7 +54,7 @@ pub fn read_inputs(path: &Path, m: usize, h: f64) -> Result<Vec<DVector<f64>>> {
         n => bail!(
             "{}: the header has {n} columns ({}); expected {m} input columns, or `duration` and {m} input columns",
             path.display(),
-            headers.iter().collect::<Vec<_>>().join(", ")
+            safe(&headers.iter().collect::<Vec<_>>().join(", "))
         ),
     };
     let mut steps = Vec::new();
@@ -70,16 +74,17 @@ pub fn read_inputs(path: &Path, m: usize, h: f64) -> Result<Vec<DVector<f64>>> {
         for (col, field) in record.iter().enumerate() {
             let v: f64 = field.parse().map_err(|_| {
                 anyhow::anyhow!(
-                    "{}: line {line}, column `{}`: `{field}` is not a number",
+                    "{}: line {line}, column `{}`: `{}` is not a number",
                     path.display(),
-                    &headers[col]
+                    safe(&headers[col]),
+                    safe(field)
                 )
             })?;
             if !v.is_finite() {
                 bail!(
                     "{}: line {line}, column `{}`: {v} is not finite",
                     path.display(),
-                    &headers[col]
+                    safe(&headers[col])
                 );
             }
             values.push(v);
@@ -87,17 +92,22 @@ pub fn read_inputs(path: &Path, m: usize, h: f64) -> Result<Vec<DVector<f64>>> {
         let (count, input) = if with_duration {
             let d = values[0];
             let n = (d / h).round();
-            if !(d > 0.0) || (n * h - d).abs() > 1e-9 * d.max(1.0) {
+            // n ≥ 1: a duration far below h (1e-300 s) is within the tolerance of 0 steps.
+            if !(d > 0.0 && n >= 1.0) || (n * h - d).abs() > 1e-9 * d.max(1.0) {
                 bail!(
-                    "{}: line {line}, column `duration`: {d} s is not a positive multiple of the step h = {h} s",
-                    path.display()
+                    "{}: line {line}, column `duration`: {} s is not a positive multiple of the step h = {} s",
+                    path.display(),
+                    num(d),
+                    num(h)
                 );
             }
+            // `as` saturates: 1e300 s is usize::MAX steps, of which `keep` at most are kept.
             (n as usize, DVector::from_vec(values[1..].to_vec()))
         } else {
             (1, DVector::from_vec(values))
         };
-        steps.extend(std::iter::repeat_n(input, count));
+        let room = keep.saturating_sub(steps.len());
+        steps.extend(std::iter::repeat_n(input, count.min(room)));
     }
     if steps.is_empty() {
         bail!("{}: no input rows", path.display());

@@ -24,6 +24,8 @@ use playsafe_certify::sampled_loop::{self, CampaignRun, Family, SampledLoop, Set
 use playsafe_certify::{read_certificate, Certificate};
 use playsafe_plants::Scenario;
 
+use crate::display;
+use crate::limits::{MAX_RUNS, MAX_SUBSTEPS, MIN_SUBSTEPS};
 use crate::Failure;
 
 /// Arguments of `playsafe validate`.
@@ -36,22 +38,25 @@ pub struct ValidateArgs {
     /// Initial states to fly: Init's corners, ~10 % on its boundary, ~10 % just inside the
     /// trajectories' covered ellipses (adversarial), the rest uniform. For a sampled
     /// certificate: the initial states of each disturbance family at each setting (D, 1.5 D,
-    /// 3 D), so 15 × N runs.
-    #[arg(long, default_value_t = 10_000)]
+    /// 3 D), so 15 × N runs. At most 1,000,000 runs in all (every run's result is kept for the
+    /// summary); for more, run again with another --seed.
+    #[arg(long, default_value_t = 10_000, allow_negative_numbers = true)]
     samples: usize,
     /// Seed of the uniform samples (and of the disturbance and state-error draws).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// RK4 sub-steps per step h (at least 10); for a sampled certificate, per control period.
-    #[arg(long, default_value_t = 10)]
+    /// RK4 sub-steps per step h, from 10 (every fine step is checked, and the validation's
+    /// claims are for a fine step of at most h/10) to 1000; for a sampled certificate, per
+    /// control period.
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true)]
     substeps: usize,
     /// Stress test OUTSIDE the certificate (continuous certificates only): add a uniform input
     /// disturbance in [−σ, σ] to each plant input component, drawn every fine step.
-    #[arg(long, value_name = "σ")]
+    #[arg(long, value_name = "σ", allow_negative_numbers = true)]
     disturbance: Option<f64>,
     /// Stress test OUTSIDE the certificate (continuous certificates only): the controller sees
     /// the state plus uniform noise in [−σ, σ] per coordinate.
-    #[arg(long, value_name = "σ")]
+    #[arg(long, value_name = "σ", allow_negative_numbers = true)]
     noise: Option<f64>,
     /// Folder the certificate's dataset paths are resolved against (their SHA-256 is checked
     /// by the independent checker before validating); default: the dataset root, the folder
@@ -94,7 +99,7 @@ pub fn precheck(
                 "{}: trajectory {} names dataset file {} (episode {}), which is missing (paths are resolved against {}; pass --root DIR)",
                 path.display(),
                 t.id,
-                t.source.file,
+                display::safe(&t.source.file),
                 t.source.episode,
                 root.display()
             )));
@@ -162,13 +167,19 @@ pub fn fly(
 
 /// Runs `playsafe validate`.
 pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
-    if args.samples == 0 {
-        return Err(Failure::Input(anyhow!("--samples must be positive")));
+    samples(args.samples, "--samples")?;
+    if args.substeps < MIN_SUBSTEPS || args.substeps > MAX_SUBSTEPS {
+        return Err(Failure::Input(anyhow!(
+            "--substeps {}: must be from {MIN_SUBSTEPS} to {MAX_SUBSTEPS} (every fine step h/N is checked; \
+             validation claims a fine step of at most h/{MIN_SUBSTEPS}, and beyond h/{MAX_SUBSTEPS} only the time grows)",
+            args.substeps
+        )));
     }
     for (name, v) in [("--disturbance", args.disturbance), ("--noise", args.noise)] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(Failure::Input(anyhow!(
-                "{name} {v}: must be a finite σ ≥ 0"
+                "{name} {}: must be a finite σ ≥ 0",
+                num(v)
             )));
         }
     }
@@ -182,7 +193,7 @@ pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
         noise: args.noise.unwrap_or(0.0),
     });
     let options = RunOptions {
-        substeps: args.substeps.max(10),
+        substeps: args.substeps,
         disturbance,
         seed: args.seed,
     };
@@ -205,7 +216,7 @@ pub fn run(args: ValidateArgs, datasets: &Path) -> Result<(), Failure> {
             .collect::<Vec<_>>()
             .join(", "),
         options.substeps,
-        s.h / options.substeps as f64
+        num(s.h / options.substeps as f64)
     );
     if let Some(d) = disturbance {
         println!(
@@ -289,6 +300,21 @@ fn run_sampled(
     } else {
         &SCALES[..1]
     };
+    let per_state = Family::ALL.len() * scales.len();
+    if args.samples.saturating_mul(per_state) > MAX_RUNS {
+        return Err(crate::limits::over(
+            "--samples",
+            args.samples,
+            &format!(
+                "{per_state} runs each (the disturbance families × settings of a sampled certificate), \
+                 more than the limit of {MAX_RUNS} runs of one validation (every run's result is kept)"
+            ),
+            &format!(
+                "give at most {} and run again with another --seed for more",
+                MAX_RUNS / per_state
+            ),
+        ));
+    }
     let settings = sampled_loop::settings(&lp, scales);
     let states = initial_states(cert, s, args.samples, args.seed);
     let total = states.len() * Family::ALL.len() * settings.len();
@@ -326,7 +352,7 @@ fn run_sampled(
         settings.len(),
         runs.len(),
         lp.substeps(),
-        s.h / lp.substeps() as f64
+        num(s.h / lp.substeps() as f64)
     );
     if settings.len() == 1 {
         println!("D = 0: no disturbance to scale, so no runs outside the certificate");
@@ -480,9 +506,24 @@ fn print_sampled_table(settings: &[Setting], tallies: &[Tally]) {
     );
 }
 
+/// Checks a number of closed-loop runs (`--samples`, `playsafe report --validate`) against
+/// `1..=`[`MAX_RUNS`].
+pub fn samples(n: usize, arg: &str) -> Result<(), Failure> {
+    crate::limits::count(
+        arg,
+        n,
+        MAX_RUNS,
+        "runs of one validation (every run's result is kept for the summary)",
+        "run again with another --seed for more",
+    )
+}
+
 /// The shortest decimal form of `v` that reads back within a relative `1e-9` (so that
-/// `1.5 × 0.2` prints as `0.3`).
+/// `1.5 × 0.2` prints as `0.3`); [`display::num`] outside `[1e-4, 1e9)`.
 fn num(v: f64) -> String {
+    if !(v == 0.0 || (1e-4..1e9).contains(&v.abs())) {
+        return display::num(v);
+    }
     (0..=15)
         .map(|p| format!("{v:.p$}"))
         .find(|t| {

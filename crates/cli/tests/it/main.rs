@@ -8,6 +8,7 @@ mod common;
 mod compare;
 mod datasets;
 mod game;
+mod hostile_args;
 mod import;
 mod shard;
 mod validate;
