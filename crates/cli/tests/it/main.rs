@@ -1,6 +1,7 @@
 //! The integration tests of `playsafe-cli`, one binary (ripgrep's `tests/integration` layout:
 //! one link step per crate instead of one per file).
 
+mod arg_fuzz;
 mod browser;
 mod certify_sampled;
 mod cli;
