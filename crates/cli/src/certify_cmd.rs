@@ -6,15 +6,16 @@ use anyhow::anyhow;
 use nalgebra::DVector;
 use playsafe_certify::closed_loop::{summarize, RunOptions};
 use playsafe_certify::{
-    certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError, Report,
-    Suggestion,
+    certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError,
+    NewData, Report, Suggestion,
 };
+use playsafe_dataset::Replace;
 use playsafe_lmi::AlphaSearch;
 use playsafe_plants::Scenario;
 
 use crate::dataset_cmd::expand;
-use crate::Failure;
 use crate::display::{fixed, safe};
+use crate::Failure;
 
 /// Arguments of `playsafe certify`.
 #[derive(clap::Args)]
@@ -42,6 +43,10 @@ pub struct CertifyArgs {
     /// (default datasets/<scenario>/planner/suggested.mcap).
     #[arg(long)]
     suggested_out: Option<PathBuf>,
+    /// Let --until-covered replace an existing --suggested-out dataset (it is rewritten with
+    /// only this run's new trajectories; without --force an existing one is refused).
+    #[arg(long, requires = "until_covered")]
+    force: bool,
     /// Certify only shard I of N: the episodes whose index over all files (in order) is
     /// I mod N, written as a partial certificate to --out (default
     /// certificates/<scenario>.shard-I-of-N.partial.json); `playsafe merge` combines the N
@@ -103,6 +108,13 @@ pub fn embedded_scenarios(s: &Scenario, files: &[PathBuf], strict: bool) -> Resu
         eprintln!("playsafe: warning: {l}; certified against {against} (--strict refuses)");
     }
     Ok(())
+}
+
+/// Refuses `target` as an output under `replace` (`playsafe_output::check_target`), exit 2.
+pub fn check_target(target: &Path, replace: Replace) -> Result<(), Failure> {
+    playsafe_output::check_target(target, replace)
+        .map(drop)
+        .map_err(|e| Failure::Input(e.into()))
 }
 
 /// The certification options of `--alpha`.
@@ -168,6 +180,17 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let state_error = args.state_error;
     let disturbance = args.disturbance.or((args.max_disturbance).then_some(0.0));
     let mut opts = crate::sampled_cmd::sampled_options(args.alpha, disturbance, state_error)?;
+    if args.budget > crate::limits::MAX_BUDGET {
+        return Err(crate::limits::over(
+            "--budget",
+            args.budget,
+            &format!(
+                "more than the limit of {} new trajectories of one --until-covered",
+                crate::limits::MAX_BUDGET
+            ),
+            "run --until-covered again (with another --suggested-out) for more",
+        ));
+    }
     // The certificate names its datasets relative to the dataset root (DESIGN.md §4.1).
     opts.data_root = Some(crate::data_root(datasets));
     let mut files = expand(&if args.files.is_empty() {
@@ -180,18 +203,37 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     }
     embedded_scenarios(&s, &files, args.strict)?;
     if let Some(shard) = args.shard {
-    if args.budget > crate::limits::MAX_BUDGET {
-        return Err(crate::limits::over(
-            "--budget",
-            args.budget,
-            &format!(
-                "more than the limit of {} new trajectories of one --until-covered",
-                crate::limits::MAX_BUDGET
-            ),
-            "run --until-covered again (with another --suggested-out) for more",
-        ));
-    }
         return crate::scale_cmd::partial(&s, &files, &opts, shard, args.out);
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        let kind = if opts.sampled.is_some() {
+            ".sampled"
+        } else {
+            ""
+        };
+        PathBuf::from("certificates").join(format!("{}{kind}.cert.json", s.name))
+    });
+    // Refuse a link, FIFO, device or folder as the certificate (or --suggested-out) before
+    // any work; an existing suggested dataset needs --force.
+    check_target(&out, Replace::Regular)?;
+    let suggested = args.suggested_out.clone().unwrap_or_else(|| {
+        datasets
+            .join(&s.name)
+            .join("planner")
+            .join("suggested.mcap")
+    });
+    let suggested_replace = Replace::when(args.force);
+    if args.until_covered {
+        check_target(&suggested, suggested_replace)?;
+        // The new trajectories are certified too, so the certificate must name their file.
+        let root = crate::data_root(datasets);
+        if !crate::inside(&suggested, &root) {
+            return Err(Failure::Input(anyhow!(
+                "--suggested-out {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
+                crate::display::path(&suggested),
+                crate::display::path(&root)
+            )));
+        }
     }
     let started = std::time::Instant::now();
     let mut report = if args.max_disturbance {
@@ -204,28 +246,16 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     };
     let throughput = crate::scale_cmd::throughput(report.offered, started.elapsed().as_secs_f64());
     if args.until_covered {
-        let out = args.suggested_out.clone().unwrap_or_else(|| {
-            datasets
-                .join(&s.name)
-                .join("planner")
-                .join("suggested.mcap")
-        });
-        // The new trajectories are certified too, so the certificate must name their file.
-        let root = crate::data_root(datasets);
-        if !crate::inside(&out, &root) {
-            return Err(Failure::Input(anyhow!(
-                "--suggested-out {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
-                crate::display::path(&out),
-                crate::display::path(&root)
-            )));
-        }
         let planned = until_covered(
             &s,
             &mut report,
             &mut files,
             &opts,
-            args.budget,
-            &out,
+            NewData {
+                budget: args.budget,
+                out: &suggested,
+                replace: suggested_replace,
+            },
             &mut |event| match event {
                 Suggestion::Planned {
                     offset,
@@ -244,15 +274,7 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         .map_err(|e| Failure::Input(e.into()))?;
         println!("--until-covered planned {planned} new trajectory(ies)");
     }
-    let out = args.out.unwrap_or_else(|| {
-        let kind = if opts.sampled.is_some() {
-            ".sampled"
-        } else {
-            ""
-        };
-        PathBuf::from("certificates").join(format!("{}{kind}.cert.json", s.name))
-    });
-    write_certificate(&report.certificate, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
+    write_certificate(&report.certificate, &out).map_err(|e| Failure::Input(e.into()))?;
     print_report(&s, &report);
     if !args.max_disturbance {
         println!("{throughput}");
@@ -317,8 +339,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         };
         let report = certify(&s, &files, &opts).map_err(|e| Failure::Input(e.into()))?;
         let out = out_dir.join(format!("{name}.cert.json"));
-        write_certificate(&report.certificate, &out)
-            .map_err(|e| anyhow!("{}: {e}", out.display()))?;
+        write_certificate(&report.certificate, &out).map_err(|e| Failure::Input(e.into()))?;
         // Re-check what was written with the independent exact checker.
         let started = std::time::Instant::now();
         let verdict =

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
-use playsafe_dataset::{read_file_with, ReadOptions, SourceKind};
+use playsafe_dataset::{read_file_with, ReadOptions, Replace, SourceKind};
 use playsafe_plants::rollout::Ending;
 use playsafe_plants::Scenario;
 
@@ -171,12 +171,10 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         }
     };
     crate::limits::rk4_step(args.rk4_step, scenario.h)?;
-    if args.out.exists() && !args.force {
-        return Err(Failure::Input(anyhow!(
-            "{}: exists; pass --force to overwrite it",
-            args.out.display()
-        )));
-    }
+    // Refuse at once (before any work) an existing dataset without --force, and always a
+    // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
+    let replace = Replace::when(args.force);
+    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
     let d = args.from.clone().unwrap_or_else(|| scenario.init.center());
     let m = scenario.plant.plant().input_dim();
     // Run everything first, so that bad input never leaves a half-written file.
@@ -199,7 +197,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
         runs.push((path, run, episode));
     }
     let episodes: Vec<_> = runs.iter().map(|(_, _, e)| e.clone()).collect();
-    playsafe_certify::record::write_dataset(&args.out, &scenario, &episodes)?;
+    playsafe_certify::record::write_dataset(&args.out, &scenario, &episodes, replace)?;
     let mut failures = Vec::new();
     for (path, run, e) in &runs {
         println!(

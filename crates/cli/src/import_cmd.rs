@@ -14,7 +14,7 @@ use anyhow::{anyhow, Context};
 use nalgebra::DVector;
 use playsafe_certify::import::{import, output_names, ImportOptions, Track};
 use playsafe_certify::record;
-use playsafe_dataset::Episode;
+use playsafe_dataset::{Episode, Replace};
 use playsafe_flat::spline::ImportSettings;
 use playsafe_flat::{SplineSettings, Tracking};
 use playsafe_plants::rollout::StopAt;
@@ -80,21 +80,16 @@ enum StopArg {
 /// Runs `playsafe import`.
 pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     let scenario = Scenario::resolve(&args.scenario, datasets)?;
-    if args.out.exists() && !args.force {
-        return Err(Failure::Input(anyhow!(
-            "{}: exists; pass --force to overwrite it",
-            args.out.display()
-        )));
-    }
+    // Refuse at once (before any work) an existing dataset without --force, and always a
+    // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
+    let replace = Replace::when(args.force);
+    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
     crate::limits::rk4_step(args.rk4_step, scenario.h)?;
     if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
         return Err(Failure::Input(anyhow!(
             "--smoothing {}: must be a finite number ≥ 0",
             num(args.smoothing)
         )));
-    for t in &tracks {
-        check_span(t, scenario.h)?;
-    }
     }
     if !(args.knot_spacing.is_finite() && args.knot_spacing > 0.0) {
         return Err(Failure::Input(anyhow!(
@@ -103,6 +98,9 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
         )));
     }
     let tracks = read_tracks(&args.flat_output, &scenario, args.episode)?;
+    for t in &tracks {
+        check_span(t, scenario.h)?;
+    }
     let input_file = args.flat_output.display().to_string();
     let opts = ImportOptions {
         settings: ImportSettings {
@@ -124,7 +122,7 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     // Everything is computed before anything is written: bad input leaves no file.
     let imported = import(&scenario, &tracks, &opts).map_err(|e| Failure::Input(e.into()))?;
     let episodes: Vec<Episode> = imported.iter().map(|i| i.episode.clone()).collect();
-    record::write_dataset(&args.out, &scenario, &episodes)?;
+    record::write_dataset(&args.out, &scenario, &episodes, replace)?;
     let mut failures = Vec::new();
     for i in &imported {
         let (r, episode) = (&i.fit, &i.episode);
@@ -156,6 +154,14 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     println!(
         "wrote {} episode(s) to {}",
         episodes.len(),
+        args.out.display()
+    );
+    if !failures.is_empty() {
+        return Err(Failure::Reported(anyhow!("{}", failures.join("\n"))));
+    }
+    Ok(())
+}
+
 /// Refuses a track spanning more than [`MAX_IMPORT_STEPS`] steps `h` before the nominal and its
 /// nonlinear run (one sample per step, kept in memory) are computed.
 fn check_span(track: &Track, h: f64) -> Result<(), Failure> {
@@ -175,14 +181,6 @@ fn check_span(track: &Track, h: f64) -> Result<(), Failure> {
             MAX_IMPORT_STEPS,
             num(MAX_IMPORT_STEPS * h)
         )));
-    }
-    Ok(())
-}
-
-        args.out.display()
-    );
-    if !failures.is_empty() {
-        return Err(Failure::Reported(anyhow!("{}", failures.join("\n"))));
     }
     Ok(())
 }
@@ -239,12 +237,6 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
     let by_name: Option<Vec<usize>> = outputs_named
         .iter()
         .map(|o| names.iter().position(|n| n == o))
-        if row >= MAX_IMPORT_SAMPLES {
-            return Err(Failure::Input(anyhow!(
-                "{file}: more than {MAX_IMPORT_SAMPLES} sample rows, the limit of one import; \
-                 split the file into shorter tracks"
-            )));
-        }
         .collect();
     if let Some(cols) = by_name {
         column = cols;
@@ -253,6 +245,12 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
     let mut outputs = Vec::new();
     let mut whence = Vec::new();
     for (row, record) in reader.records().enumerate() {
+        if row >= MAX_IMPORT_SAMPLES {
+            return Err(Failure::Input(anyhow!(
+                "{file}: more than {MAX_IMPORT_SAMPLES} sample rows, the limit of one import; \
+                 split the file into shorter tracks"
+            )));
+        }
         let record = record.with_context(|| format!("{file}: row {}: malformed CSV", row + 1))?;
         let line = record.position().map_or(row as u64 + 2, |p| p.line());
         let at = format!("line {line}");

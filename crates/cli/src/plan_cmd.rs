@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
 use playsafe_certify::record::{self, Provenance};
-use playsafe_dataset::SourceKind;
+use playsafe_dataset::{Replace, SourceKind};
 use playsafe_planner::sweep::{Sweep, SweepSettings, SWEEP_NAME};
 use playsafe_planner::{
     grid_offsets, peak_input, plan, random_offsets, Objective, PlanSettings, PLANNER_NAME,
@@ -87,12 +87,10 @@ enum ObjectiveArg {
 /// Runs `playsafe plan`.
 pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
     let scenario = Scenario::resolve(&args.scenario, datasets)?;
-    if args.out.exists() && !args.force {
-        return Err(Failure::Input(anyhow!(
-            "{}: exists; pass --force to overwrite it",
-            args.out.display()
-        )));
-    }
+    // Refuse at once (before any work) an existing dataset without --force, and always a
+    // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
+    let replace = Replace::when(args.force);
+    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
     check_args(&args, &scenario)?;
     if let Some(n) = args.sweep {
         return sweep(&args, &scenario, n);
@@ -170,7 +168,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
         }
     }
     if !episodes.is_empty() {
-        record::write_dataset(&args.out, &scenario, &episodes)?;
+        record::write_dataset(&args.out, &scenario, &episodes, replace)?;
     }
     println!(
         "planned {} of {} start(s) in {:.1} s{}",
@@ -193,6 +191,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
     }
     Ok(())
 }
+
 /// Checks the numbers of `args` before any work: the counts against [`MAX_PLANS`] and
 /// [`MAX_SWEEP`], the settings against their ranges (exit 2, not one "infeasible" per start).
 fn check_args(args: &PlanArgs, scenario: &Scenario) -> Result<(), Failure> {
@@ -259,7 +258,6 @@ fn check_args(args: &PlanArgs, scenario: &Scenario) -> Result<(), Failure> {
     Ok(())
 }
 
-
 fn settings(args: &PlanArgs) -> PlanSettings {
     PlanSettings {
         objective: match args.objective {
@@ -301,7 +299,7 @@ fn sweep(args: &PlanArgs, scenario: &Scenario, n: usize) -> Result<(), Failure> 
         println!("  reference {d:?}: {e}");
     }
     let starts = random_offsets(scenario, n, args.seed);
-    let mut writer = record::create_dataset(&args.out, scenario)?;
+    let mut writer = record::create_dataset(&args.out, scenario, Replace::when(args.force))?;
     let bar = ProgressBar::new(n as u64).with_style(
         ProgressStyle::with_template(
             "sweep {bar:30} {pos}/{len} starts, {elapsed} elapsed, eta {eta}",
@@ -341,7 +339,7 @@ fn sweep(args: &PlanArgs, scenario: &Scenario, n: usize) -> Result<(), Failure> 
             }
         }
     }
-    writer.finish()?;
+    writer.commit()?;
     bar.finish_and_clear();
     println!(
         "sweep: {written} of {n} start(s) valid in {:.1} s; wrote {}",

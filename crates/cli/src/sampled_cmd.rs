@@ -175,7 +175,7 @@ pub fn demo_sampled(
     if let Err(e) = write_certificate(&report.certificate, &out) {
         return DemoSampled {
             column: format!("{d:.4}"),
-            problem: Some(format!("{}: {e}", out.display())),
+            problem: Some(e.to_string()),
             curve,
         };
     }

@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::anyhow;
 use indicatif::{ProgressBar, ProgressStyle};
 use playsafe_certify::{finalize, survey, Shard, Survey};
 use playsafe_certify::{merge, read_partial, write_partial, PartialCertificate};
@@ -80,16 +79,17 @@ pub fn partial(
     out: Option<PathBuf>,
 ) -> Result<(), Failure> {
     let started = Instant::now();
-    let part = surveyed(s, files, opts, Some(shard))?;
-    let (offered, valid) = (part.offered, part.tubes.len());
-    let p = PartialCertificate::new(s, opts, part).map_err(|e| Failure::Input(e.into()))?;
     let out = out.unwrap_or_else(|| {
         PathBuf::from("certificates").join(format!(
             "{}.shard-{}-of-{}.partial.json",
             s.name, shard.index, shard.count
         ))
     });
-    write_partial(&p, &out).map_err(|e| anyhow!("{}: {e}", out.display()))?;
+    crate::certify_cmd::check_target(&out, playsafe_dataset::Replace::Regular)?;
+    let part = surveyed(s, files, opts, Some(shard))?;
+    let (offered, valid) = (part.offered, part.tubes.len());
+    let p = PartialCertificate::new(s, opts, part).map_err(|e| Failure::Input(e.into()))?;
+    write_partial(&p, &out).map_err(|e| Failure::Input(e.into()))?;
     println!(
         "shard {shard}: {offered} episodes offered, {valid} valid; wrote the partial certificate {}",
         out.display()
@@ -128,6 +128,11 @@ pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
     // The partials name their files relative to the dataset root; they are re-read from here.
     let root = crate::data_root(datasets);
     opts.data_root = Some(root.clone());
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("certificates").join(format!("{}.cert.json", s.name)));
+    crate::certify_cmd::check_target(&out, playsafe_dataset::Replace::Regular)?;
     let started = Instant::now();
     let partials = args
         .partials
@@ -149,11 +154,8 @@ pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
         merged.tubes.len()
     );
     let report = finalize(&s, &merged, &opts, started).map_err(|e| Failure::Input(e.into()))?;
-    let out = args
-        .out
-        .unwrap_or_else(|| PathBuf::from("certificates").join(format!("{}.cert.json", s.name)));
     playsafe_certify::write_certificate(&report.certificate, &out)
-        .map_err(|e| anyhow!("{}: {e}", out.display()))?;
+        .map_err(|e| Failure::Input(e.into()))?;
     crate::certify_cmd::print_report(&s, &report);
     println!("wrote {}", out.display());
     Ok(report)

@@ -11,6 +11,7 @@ mod datasets;
 mod game;
 mod hostile_args;
 mod import;
+mod safe_output;
 mod shard;
 mod validate;
 mod validate_sampled;
