@@ -106,7 +106,13 @@ pub fn compare_source(
         // No valid episode: label by the files' episodes anyway.
         kinds = files
             .iter()
-            .filter_map(|f| playsafe_dataset::EpisodeStream::open(f, &Default::default()).ok())
+            .filter_map(|f| {
+                let read = playsafe_dataset::ReadOptions {
+                    limits: options.read_limits,
+                    ..Default::default()
+                };
+                playsafe_dataset::EpisodeStream::open(f, &read).ok()
+            })
             .flat_map(|s| s.filter_map(Result::ok))
             .map(|e| (e.start.source.to_string(), e.start.source_name))
             .collect();

@@ -118,6 +118,7 @@ type Streamed<T> = (Vec<(usize, T)>, Option<usize>, String);
 /// rest of the file is only hashed): for a second pass over a file whose SHA-256 is known.
 fn stream_file<T: Send>(
     file: &Path,
+    limits: playsafe_dataset::ReadLimits,
     scenario: &Scenario,
     keep: &(dyn Fn(usize) -> bool + Sync),
     wanted: Option<usize>,
@@ -130,7 +131,11 @@ fn stream_file<T: Send>(
         inner: std::io::BufReader::with_capacity(1 << 20, f),
         state: state.clone(),
     };
-    let mut stream = EpisodeStream::new(&name, reader, &ReadOptions::default());
+    let read = ReadOptions {
+        limits,
+        ..ReadOptions::default()
+    };
+    let mut stream = EpisodeStream::new(&name, reader, &read);
     let failed: Mutex<Option<CertifyError>> = Mutex::new(None);
     let stop = AtomicBool::new(false);
     let fail = |e: CertifyError| {
@@ -250,7 +255,8 @@ pub fn survey(
             progress();
             r
         };
-        let (results, episodes, sha256) = stream_file(file, scenario, &keep, None, &each)?;
+        let (results, episodes, sha256) =
+            stream_file(file, options.read_limits, scenario, &keep, None, &each)?;
         let episodes = episodes.expect("a full stream counts its episodes");
         before += episodes;
         out.offered += results.len();
@@ -329,7 +335,14 @@ pub(crate) fn rederive(
             let s = &survey.tubes[wanted[&position]];
             certifier.tube(&e, s.source.clone())
         };
-        let (results, _, sha256) = stream_file(&path, scenario, &keep, Some(wanted.len()), &each)?;
+        let (results, _, sha256) = stream_file(
+            &path,
+            options.read_limits,
+            scenario,
+            &keep,
+            Some(wanted.len()),
+            &each,
+        )?;
         if sha256 != meta.sha256 {
             return Err(CertifyError::FileChanged {
                 file: meta.path.clone(),

@@ -33,6 +33,9 @@ pub struct CertifyOptions {
     /// file relative to it ([`crate::format::source_file`]; a file outside it is an error)
     /// and opens a named file again as `root/name`; with `None` files are named as given.
     pub data_root: Option<std::path::PathBuf>,
+    /// How much a dataset file may make the reader hold (`playsafe_dataset::ReadLimits`:
+    /// record, episode, file); the CLI takes them from `PLAYSAFE_MAX_*_BYTES`.
+    pub read_limits: playsafe_dataset::ReadLimits,
 }
 
 /// A nominal that was offered but not used, with the reason.

@@ -117,9 +117,18 @@ pub fn check_target(target: &Path, replace: Replace) -> Result<(), Failure> {
         .map_err(|e| Failure::Input(e.into()))
 }
 
+/// The default certification options with the dataset reader's limits of the environment
+/// ([`crate::limits::read_limits`]).
+pub fn base_options() -> Result<CertifyOptions, Failure> {
+    Ok(CertifyOptions {
+        read_limits: crate::limits::read_limits()?,
+        ..CertifyOptions::default()
+    })
+}
+
 /// The certification options of `--alpha`.
 pub fn options(alpha: Option<f64>) -> Result<CertifyOptions, Failure> {
-    let mut o = CertifyOptions::default();
+    let mut o = base_options()?;
     if let Some(a) = alpha {
         if !(a >= 0.0 && a.is_finite()) {
             return Err(Failure::Input(anyhow!(

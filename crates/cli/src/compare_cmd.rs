@@ -105,7 +105,7 @@ pub fn run(args: CompareArgs, datasets: &Path) -> Result<(), Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
     // A source recorded with another scenario is compared on the scenario file, and said so.
     crate::certify_cmd::embedded_scenarios(&s, &expand(&args.sources)?, false)?;
-    let stats = stats(&s, &args.sources, &CertifyOptions::default())?;
+    let stats = stats(&s, &args.sources, &crate::certify_cmd::base_options()?)?;
     if args.json {
         let v = serde_json::json!({"scenario": s.name, "sources": stats});
         println!(

@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, Context};
-use playsafe_dataset::{read_file_with, ReadOptions, Replace, SourceKind};
+use playsafe_dataset::{EpisodeStream, ReadOptions, Replace, SourceKind};
 use playsafe_plants::rollout::Ending;
 use playsafe_plants::Scenario;
 
@@ -51,57 +51,84 @@ fn fmt_range(v: &mut [f64], unit: &str) -> String {
     )
 }
 
+/// What `dataset info` keeps of one episode (a few dozen bytes: the file is streamed, so a
+/// large dataset is summarised in the memory of one episode, DESIGN.md §6).
+struct Row {
+    id: u64,
+    source: String,
+    name: String,
+    outcome: String,
+    steps: u64,
+    h: f64,
+    offset: Option<Vec<f64>>,
+}
+
+/// Streams the dataset at `path` into its rows, the metadata and the recover-mode warnings.
+fn rows(
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<(playsafe_dataset::StreamSummary, Vec<Row>), playsafe_dataset::DatasetError> {
+    let mut stream = EpisodeStream::open(path, opts)?;
+    let mut rows = Vec::new();
+    for e in &mut stream {
+        let e = e?;
+        rows.push(Row {
+            id: e.id(),
+            source: e.start.source.to_string(),
+            name: e.start.source_name.clone(),
+            outcome: e.end.outcome.to_string(),
+            steps: e.steps(),
+            h: e.start.h,
+            offset: e.start.init_offset.clone(),
+        });
+    }
+    Ok((stream.finish()?, rows))
+}
+
 /// `playsafe dataset info FILE…`: prints a summary per file; a file that cannot be read is
-/// reported and makes the exit code 2 after the others are printed.
+/// reported and makes the exit code 2 after the others are printed. Files are streamed
+/// (episodes summarised and dropped as they are read), within the reader's limits
+/// (`PLAYSAFE_MAX_*_BYTES`, crates/dataset/FORMAT.md).
 pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(), Failure> {
     let files = expand(paths)?;
+    let opts = ReadOptions {
+        recover,
+        limits: crate::limits::read_limits()?,
+    };
     let mut bad = 0usize;
     for (i, path) in files.iter().enumerate() {
         if i > 0 {
             println!();
         }
-        let ds = match read_file_with(
-            path,
-            &ReadOptions {
-                recover,
-                ..Default::default()
-            },
-        ) {
-            Ok(ds) => ds,
+        let (summary, rows) = match rows(path, &opts) {
+            Ok(r) => r,
             Err(e) => {
                 eprintln!("playsafe: error: {}", display::safe_lines(&e.to_string()));
                 bad += 1;
                 continue;
             }
         };
+        let meta = &summary.meta;
         println!("file       {}", display::path(path));
         println!(
             "scenario   {}   (written by {} {})",
-            safe(&ds.meta.scenario_name),
-            safe(&ds.meta.program),
-            safe(&ds.meta.version)
+            safe(&meta.scenario_name),
+            safe(&meta.program),
+            safe(&meta.version)
         );
-        let total_steps: u64 = ds.episodes.iter().map(|e| e.steps()).sum();
-        println!(
-            "episodes   {} ({} steps in all)",
-            ds.episodes.len(),
-            total_steps
-        );
+        let total_steps: u64 = rows.iter().map(|e| e.steps).sum();
+        println!("episodes   {} ({} steps in all)", rows.len(), total_steps);
         let mut sources: BTreeMap<String, usize> = BTreeMap::new();
         let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
         let mut durations = Vec::new();
         let mut steps_h = BTreeMap::new();
-        for e in &ds.episodes {
+        for e in &rows {
             *sources
-                .entry(format!(
-                    "{} ({})",
-                    e.start.source,
-                    safe(&e.start.source_name)
-                ))
+                .entry(format!("{} ({})", e.source, safe(&e.name)))
                 .or_default() += 1;
-            *outcomes.entry(e.end.outcome.to_string()).or_default() += 1;
-            durations.push(e.steps() as f64 * e.start.h);
-            steps_h.insert(e.start.h.to_bits(), e.start.h);
+            *outcomes.entry(e.outcome.clone()).or_default() += 1;
+            durations.push(e.steps as f64 * e.h);
+            steps_h.insert(e.h.to_bits(), e.h);
         }
         let join = |m: &BTreeMap<String, usize>| {
             m.iter()
@@ -117,7 +144,7 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
             .map(|h| format!("{} s", display::num(*h)))
             .collect();
         println!("step h     {}", hs.join(", "));
-        for w in &ds.warnings {
+        for w in &summary.warnings {
             println!("warning    {}", safe(w));
         }
         if list_episodes {
@@ -125,21 +152,20 @@ pub fn info(paths: &[PathBuf], list_episodes: bool, recover: bool) -> Result<(),
                 "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>9}  start offset",
                 "episode", "source", "name", "outcome", "steps", "duration"
             );
-            for e in &ds.episodes {
+            for e in &rows {
                 let offset = e
-                    .start
-                    .init_offset
+                    .offset
                     .as_ref()
                     .map(|d| format!("{d:?}"))
                     .unwrap_or_else(|| "-".into());
                 println!(
                     "{:>8}  {:<15} {:<24} {:<8} {:>6} {:>8}s  {offset}",
-                    e.id(),
-                    e.start.source.to_string(),
-                    safe(&e.start.source_name),
-                    e.end.outcome.to_string(),
-                    e.steps(),
-                    display::fixed(e.steps() as f64 * e.start.h, 2)
+                    e.id,
+                    e.source,
+                    safe(&e.name),
+                    e.outcome,
+                    e.steps,
+                    display::fixed(e.steps as f64 * e.h, 2)
                 );
             }
         }

@@ -309,7 +309,11 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
 /// Reads the `(t, y)` of the episodes of an MCAP dataset (all, or the one with id `only`).
 fn read_mcap(path: &Path, scenario: &Scenario, only: Option<u64>) -> Result<Vec<Track>, Failure> {
     let file = path.display().to_string();
-    let ds = playsafe_dataset::read_file(path)?;
+    let read = playsafe_dataset::ReadOptions {
+        limits: crate::limits::read_limits()?,
+        ..Default::default()
+    };
+    let ds = playsafe_dataset::read_file_with(path, &read)?;
     if ds.meta.scenario_name != scenario.name {
         eprintln!(
             "playsafe: note: {} was recorded for scenario {}; importing its outputs into {}",

@@ -111,3 +111,11 @@ pub fn rk4_step(step: f64, h: f64) -> Result<(), Failure> {
     }
     Ok(())
 }
+
+/// The dataset reader's limits (`playsafe_dataset::ReadLimits`: bytes per record or chunk,
+/// per episode, per file held), from `PLAYSAFE_MAX_RECORD_BYTES`, `PLAYSAFE_MAX_EPISODE_BYTES`
+/// and `PLAYSAFE_MAX_FILE_BYTES` when set (crates/dataset/FORMAT.md); a malformed value is an
+/// exit-2 error naming the variable.
+pub fn read_limits() -> Result<playsafe_dataset::ReadLimits, Failure> {
+    playsafe_dataset::ReadLimits::from_env().map_err(|e| Failure::Input(e.into()))
+}

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::anyhow;
 use playsafe_certify::closed_loop::{RunOptions, Summary};
 use playsafe_certify::compare::SourceStats;
-use playsafe_certify::{Certificate, CertifyOptions};
+use playsafe_certify::Certificate;
 use playsafe_plants::Scenario;
 use playsafe_report::{write_report, DisturbanceCurve, ReportInput};
 
@@ -60,7 +60,7 @@ pub fn build(
 ) -> Result<PathBuf, Failure> {
     let verdict = verdict.to_string();
     let stats: Vec<SourceStats> =
-        crate::compare_cmd::stats(s, sources, &CertifyOptions::default())?;
+        crate::compare_cmd::stats(s, sources, &crate::certify_cmd::base_options()?)?;
     let input = ReportInput {
         certificate: cert,
         cert_path,

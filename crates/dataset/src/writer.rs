@@ -44,7 +44,7 @@ pub const EPISODE_GAP_NS: u64 = 1_000_000_000;
 /// Add episodes with [`DatasetWriter::write_episode`] and end with [`DatasetWriter::finish`]
 /// (or `commit`). A writer on a plain stream dropped without `finish` also finishes it (best
 /// effort, errors ignored); a crash leaves every episode written so far readable with
-/// [`crate::ReadOptions`]`{ recover: true }`.
+/// [`crate::ReadOptions`]`{ recover: true, .. }`.
 pub struct DatasetWriter<W: Write + Seek> {
     mcap: mcap::Writer<W>,
     label: PathBuf,

@@ -469,3 +469,51 @@ fn names_from_files_are_escaped() {
     clean(&out);
     assert!(out.contains("\\x1b[2J\\rdone\\u{202e}"), "{out}");
 }
+
+#[test]
+fn merge_refuses_a_stated_shard_count_without_allocating_it() {
+    // A project of one's own with one dataset, certified as shard 0 of 2.
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("datasets/rigid-object/external");
+    std::fs::create_dir_all(&data).unwrap();
+    for f in ["scenario.toml", "external/steer-below.mcap"] {
+        std::fs::copy(
+            repo().join("datasets/rigid-object").join(f),
+            dir.path().join("datasets/rigid-object").join(f),
+        )
+        .unwrap();
+    }
+    let o = playsafe_in(
+        dir.path(),
+        &[
+            "certify",
+            "--scenario",
+            "rigid-object",
+            "--shard",
+            "0/2",
+            "--out",
+            "p0.json",
+        ],
+    );
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
+    let p0 = std::fs::read_to_string(dir.path().join("p0.json")).unwrap();
+    let big = p0.replacen("\"count\":2", "\"count\":1000000000000000000", 1);
+    assert_ne!(big, p0);
+    std::fs::write(dir.path().join("big.json"), big).unwrap();
+    let big = dir.path().join("big.json");
+    let o = limited(&[
+        "merge",
+        "--scenario",
+        "rigid-object",
+        "--out",
+        dir.path().join("m.json").to_str().unwrap(),
+        big.to_str().unwrap(),
+    ]);
+    refused(
+        &o,
+        &[
+            "missing shard(s) 1/1000000000000000000, 2/1000000000000000000",
+            "(999999999999999999 in all)",
+        ],
+    );
+}

@@ -11,6 +11,7 @@ mod datasets;
 mod game;
 mod hostile_args;
 mod import;
+mod read_limits;
 mod safe_output;
 mod shard;
 mod validate;
