@@ -135,6 +135,28 @@ pub fn merge(
         return Err(PartialError::Empty.into());
     };
     let count = first.survey.shard.map_or(0, |s| s.count);
+    // `count` is a size a file states: fewer partials than shards means some are missing,
+    // said without allocating `count` (a hostile partial may state 10¹⁸).
+    if count > partials.len() {
+        let given: std::collections::BTreeSet<usize> = partials
+            .iter()
+            .filter_map(|p| p.survey.shard.filter(|s| s.count == count))
+            .map(|s| s.index)
+            .collect();
+        let mut missing: Vec<String> = (0..count)
+            .filter(|i| !given.contains(i))
+            .take(10)
+            .map(|i| i.to_string())
+            .collect();
+        if count - given.len() > missing.len() {
+            missing.push(format!("… ({} in all)", count - given.len()));
+        }
+        return Err(PartialError::Missing {
+            missing: missing.join(", "),
+            count,
+        }
+        .into());
+    }
     let key = options_key(options);
     let scenario_sha = sha256_hex(scenario.source_text.as_bytes());
     let mut seen: Vec<Option<usize>> = vec![None; count];
@@ -171,6 +193,10 @@ pub fn merge(
                 i,
                 format!("shard {index}/{n} in a merge of {count} shards"),
             ));
+        }
+        // A file may state any numbers: `--shard I/N` needs 0 ≤ I < N.
+        if index >= n {
+            return Err(bad(i, format!("shard {index}/{n}: I must be below N")));
         }
         if let Some(j) = seen[index] {
             return Err(bad(i, format!("shard {index}/{n} is also in {}", names[j])));

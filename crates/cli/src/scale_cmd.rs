@@ -144,34 +144,7 @@ pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
         .iter()
         .map(|p| p.display().to_string())
         .collect();
-    // The shard count N is a size the first file states (the merge allocates for it): with
-    // fewer than N partials some shards are missing, said here without allocating N (issue 18).
-    let count = partials
-        .first()
-        .and_then(|p| p.survey.shard)
-        .map_or(0, |s| s.count);
-    if count > partials.len() {
-        let given: std::collections::BTreeSet<usize> = partials
-            .iter()
-            .filter_map(|p| p.survey.shard.filter(|s| s.count == count))
-            .map(|s| s.index)
-            .collect();
-        let missing: Vec<String> = (0..count)
-            .filter(|i| !given.contains(i))
-            .take(10)
-            .map(|i| format!("{i}/{count}"))
-            .collect();
-        let more = if count - given.len() > missing.len() {
-            format!(", … ({} in all)", count - given.len())
-        } else {
-            String::new()
-        };
-        return Err(Failure::Input(anyhow::anyhow!(
-            "missing shard(s) {}{more} of {count}: a merge needs all {count} partial certificates, {} given",
-            missing.join(", "),
-            partials.len()
-        )));
-    }
+    // A hostile shard count is refused by `merge` itself, before it allocates (issue 18).
     let merged = merge(&s, &opts, &partials, &names).map_err(|e| Failure::Input(e.into()))?;
     let files: Vec<PathBuf> = merged.files.iter().map(|f| root.join(&f.path)).collect();
     crate::certify_cmd::embedded_scenarios(&s, &files, false)?;
