@@ -355,3 +355,93 @@ proptest! {
         }
     }
 }
+
+/// A hostile file: random bytes, or a shipped dataset / certificate with bytes flipped,
+/// overwritten with digits (hostile sizes and counts) or cut.
+fn hostile_bytes(base: &'static str) -> impl Strategy<Value = Vec<u8>> {
+    let shipped = std::fs::read(repo().join(base)).expect("a shipped file");
+    let len = shipped.len();
+    let mutated =
+        prop::collection::vec((0..len, any::<u8>(), 0u8..3), 1..12).prop_map(move |edits| {
+            let mut b = shipped.clone();
+            for (at, byte, how) in edits {
+                if at >= b.len() {
+                    continue; // cut by an earlier edit
+                }
+                match how {
+                    0 => b[at] = byte,
+                    1 => {
+                        // A run of nines: a number (a length, a count, a size) made huge.
+                        for x in b.iter_mut().skip(at).take(12) {
+                            if x.is_ascii_digit() {
+                                *x = b'9';
+                            }
+                        }
+                    }
+                    _ => b.truncate(at.max(1)),
+                }
+            }
+            b
+        });
+    prop_oneof![
+        1 => prop::collection::vec(any::<u8>(), 0..4096),
+        4 => mutated,
+    ]
+}
+
+/// Which command reads the hostile file, and as what.
+fn file_case() -> impl Strategy<Value = (Vec<u8>, &'static str, Vec<&'static str>)> {
+    let mcap = "datasets/rigid-object/external/steer-below.mcap";
+    let cert = "certificates/point-mass.cert.json";
+    let sampled = "certificates/point-mass.sampled.cert.json";
+    prop_oneof![
+        hostile_bytes(mcap).prop_map(|b| (b, "in.mcap", vec!["dataset", "info", "{file}"])),
+        hostile_bytes(mcap).prop_map(|b| (
+            b,
+            "in.mcap",
+            vec![
+                "certify",
+                "--scenario",
+                "rigid-object",
+                "{file}",
+                "--out",
+                "{tmp}/c.json"
+            ]
+        )),
+        hostile_bytes(cert).prop_map(|b| (b, "in.json", vec!["check", "{file}"])),
+        hostile_bytes(sampled).prop_map(|b| (b, "in.json", vec!["check", "{file}"])),
+        hostile_bytes(cert).prop_map(|b| (
+            b,
+            "in.json",
+            vec![
+                "merge",
+                "--scenario",
+                "point-mass",
+                "--out",
+                "{tmp}/m.json",
+                "{file}"
+            ]
+        )),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Random and damaged input files (datasets, certificates, partial certificates) never
+    /// make a command panic, abort, exceed 1 GiB or run past 20 s.
+    #[test]
+    fn hostile_files_never_crash_or_run_away((bytes, name, args) in file_case()) {
+        let tmp = tempfile::tempdir().unwrap();
+        let file = tmp.path().join(name);
+        std::fs::write(&file, &bytes).unwrap();
+        let args: Vec<String> = args
+            .iter()
+            .map(|a| a.replace("{file}", file.to_str().unwrap()))
+            .collect();
+        let case = Case { args, csv: None };
+        if let Err(why) = run(&case, tmp.path()) {
+            prop_assert!(false, "{}", why);
+        }
+    }
+}
