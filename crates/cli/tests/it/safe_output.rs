@@ -268,3 +268,27 @@ fn until_covered_refuses_an_existing_suggested_dataset_without_force() {
     assert_eq!(std::fs::read(&suggested).unwrap(), before);
     assert!(!cert.exists(), "refused before any work");
 }
+
+#[test]
+fn an_episode_the_writer_refuses_leaves_no_file_and_the_old_one_intact() {
+    // An input so large that the state overflows to NaN: the run is simulated, but the writer
+    // refuses the episode. The old writer had already created the file and left a dataset of
+    // 0 episodes (or, with --force, had truncated the old one).
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("huge.csv");
+    std::fs::write(&csv, "duration,w1,w2\n1,1e308,1e308\n").unwrap();
+    let fresh = dir.path().join("fresh.mcap");
+    let o = playsafe(&simulate_args(&csv, &fresh, false));
+    let e = err(&o);
+    assert_eq!(code(&o), Some(2), "{e}");
+    assert!(
+        e.contains("fresh.mcap: episode 0, step 1") && e.contains("NaN"),
+        "{e}"
+    );
+    assert_eq!(listing(dir.path()), ["huge.csv"]);
+    let (old, before) = existing_dataset(dir.path());
+    let o = playsafe(&simulate_args(&csv, &old, true));
+    assert_eq!(code(&o), Some(2), "{}", err(&o));
+    assert_eq!(std::fs::read(&old).unwrap(), before);
+    assert_eq!(listing(dir.path()), ["huge.csv", "mine.mcap"]);
+}
