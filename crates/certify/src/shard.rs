@@ -146,7 +146,7 @@ pub fn merge(
         let mut missing: Vec<String> = (0..count)
             .filter(|i| !given.contains(i))
             .take(10)
-            .map(|i| i.to_string())
+            .map(|i| format!("{i}/{count}"))
             .collect();
         if count - given.len() > missing.len() {
             missing.push(format!("… ({} in all)", count - given.len()));

@@ -39,10 +39,8 @@ fn run(partials: &[PartialCertificate]) -> Result<Survey, CertifyError> {
 fn a_huge_stated_shard_count_is_missing_shards_not_an_allocation() {
     for count in [usize::MAX, 1 << 60, 1_000_000_000_000] {
         let e = run(&[partial(0, count)]).unwrap_err().to_string();
-        assert!(
-            e.contains("missing shard(s) 1, 2,") && e.contains("in all"),
-            "{e}"
-        );
+        let first = format!("missing shard(s) 1/{count}, 2/{count},");
+        assert!(e.contains(&first) && e.contains("in all"), "{e}");
     }
 }
 

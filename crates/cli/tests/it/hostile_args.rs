@@ -512,7 +512,7 @@ fn merge_refuses_a_stated_shard_count_without_allocating_it() {
     refused(
         &o,
         &[
-            "missing shard(s) 1, 2, 3,",
+            "missing shard(s) 1/1000000000000000000, 2/1000000000000000000",
             "(999999999999999999 in all) of 1000000000000000000",
         ],
     );
