@@ -217,13 +217,19 @@ pub fn write_certificate(
     )
 }
 
+/// The largest certificate file [`read_certificate`] reads (the independent checker's limit,
+/// `playsafe_check::MAX_BYTES`, too): a regular file of at most 64 MiB.
+pub const MAX_CERTIFICATE_BYTES: u64 = 64 << 20;
+
 /// Reads a certificate written by [`write_certificate`] (the synthesis' own reader; the
-/// independent checker parses certificates itself).
+/// independent checker parses certificates itself): a regular file (a FIFO is refused, not
+/// waited on) of at most [`MAX_CERTIFICATE_BYTES`].
 pub fn read_certificate(path: &Path) -> Result<Certificate, CertificateError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CertificateError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = playsafe_output::read_text_capped(path, MAX_CERTIFICATE_BYTES, "a certificate")
+        .map_err(|source| CertificateError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
     let cert: Certificate =
         serde_json::from_str(&text).map_err(|source| CertificateError::Json {
             path: path.to_path_buf(),

@@ -87,9 +87,19 @@ pub fn write_partial(
     )
 }
 
-/// Reads a partial certificate written by [`write_partial`].
+/// The largest partial certificate [`read_partial`] reads (a regular file): about a million
+/// tube summaries, and what a merge of several may hold stays well under 1 GiB.
+pub const MAX_PARTIAL_BYTES: u64 = 256 << 20;
+
+/// Reads a partial certificate written by [`write_partial`] (a regular file of at most
+/// [`MAX_PARTIAL_BYTES`]).
 pub fn read_partial(path: &Path) -> Result<PartialCertificate, CertifyError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CertifyError::Io {
+    let text = playsafe_output::read_text_capped(
+        path,
+        MAX_PARTIAL_BYTES,
+        "a partial certificate (split the run into more shards)",
+    )
+    .map_err(|source| CertifyError::Io {
         file: path.display().to_string(),
         source,
     })?;

@@ -125,7 +125,8 @@ fn stream_file<T: Send>(
     each: &(dyn Fn(usize, Episode) -> T + Sync),
 ) -> Result<Streamed<T>, CertifyError> {
     let name = file.display().to_string();
-    let f = std::fs::File::open(file).map_err(|e| io_error(file, e))?;
+    // A FIFO or device given as a dataset is refused, not read (it would block).
+    let f = playsafe_output::open_regular(file).map_err(|e| io_error(file, e))?;
     let state = Arc::new(Mutex::new((Sha256::new(), 0u64)));
     let reader = Hashing {
         inner: std::io::BufReader::with_capacity(1 << 20, f),

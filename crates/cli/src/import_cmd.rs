@@ -192,7 +192,7 @@ fn read_tracks(
     episode: Option<u64>,
 ) -> Result<Vec<Track>, Failure> {
     let mut head = [0u8; 8];
-    let n = std::fs::File::open(path)
+    let n = playsafe_output::open_regular(path)
         .and_then(|mut f| f.read(&mut head))
         .map_err(|e| anyhow!("{}: cannot open the flat-output file: {e}", path.display()))?;
     if &head[..n] == MCAP_MAGIC {
@@ -218,8 +218,10 @@ fn read_csv(path: &Path, scenario: &Scenario) -> Result<Track, Failure> {
         .has_headers(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("{file}: cannot open the flat-output file"))?;
+        .from_reader(
+            playsafe_output::open_regular(path)
+                .with_context(|| format!("{file}: cannot open the flat-output file"))?,
+        );
     let headers = reader
         .headers()
         .with_context(|| format!("{file}: cannot read the header row"))?

@@ -42,8 +42,10 @@ pub fn read_inputs(path: &Path, m: usize, h: f64, keep: usize) -> Result<Vec<DVe
         .has_headers(true)
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
-        .from_path(path)
-        .with_context(|| format!("{}: cannot open the input file", path.display()))?;
+        .from_reader(
+            playsafe_output::open_regular(path)
+                .with_context(|| format!("{}: cannot open the input file", path.display()))?,
+        );
     let headers = reader
         .headers()
         .with_context(|| format!("{}: cannot read the header row", path.display()))?

@@ -135,7 +135,9 @@ impl EpisodeStream<BufReader<File>> {
     /// file.
     pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Self, DatasetError> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|e| DatasetError::new(path, ErrorKind::Io(e)))?;
+        // A FIFO or device is refused, not read (it would block).
+        let file = playsafe_output::open_regular(path)
+            .map_err(|e| DatasetError::new(path, ErrorKind::Io(e)))?;
         Ok(Self::new(path, BufReader::new(file), opts))
     }
 }

@@ -1,4 +1,6 @@
-//! The one safe path by which playsafe writes a file (DESIGN.md §7, issue 18).
+//! The one safe path by which playsafe writes a file (DESIGN.md §7, issue 18), and its
+//! counterpart for reading a user's file ([`open_regular`], [`read_capped`]: regular files
+//! only, never blocking on a FIFO, within a size limit).
 //!
 //! Every file a playsafe command writes — certificates, partial certificates, datasets,
 //! reports, repaired recordings — goes through [`OutputFile`]:
@@ -20,9 +22,9 @@
 //!    temporary file: a failed run leaves the target as it was and no litter beside it. Only a
 //!    process killed outright can leave a `.…tmp` file behind, never a damaged target.
 //!
-//! A replaced regular file keeps its permission bits. The crate depends on nothing but `std`,
-//! so every playsafe crate that writes can use it, the stand-alone
-//! dataset crate included.
+//! A replaced regular file keeps its permission bits. The crate depends on nothing but `std`
+//! and `libc`, so every playsafe crate that writes or reads a user's file can use it, the
+//! stand-alone dataset crate included.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, Seek, SeekFrom, Write};
@@ -390,3 +392,63 @@ fn sync_folder(dir: &Path) -> io::Result<()> {
 
 #[cfg(test)]
 mod tests;
+
+/// Opens the user's file `path` for reading if, and only if, it is a regular file (symlinks
+/// followed): a FIFO, socket, device or folder named as an input is refused before it is
+/// opened (a FIFO without a writer would block the command forever), the open is
+/// non-blocking, and the handle is checked again with `fstat` in case the path changed in
+/// between. The error's message does not repeat the path (callers name the file).
+pub fn open_regular(path: impl AsRef<Path>) -> io::Result<File> {
+    let path = path.as_ref();
+    let refuse = |what: &str| {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("is {what}, not a regular file; playsafe reads only regular files"),
+        )
+    };
+    let meta = std::fs::metadata(path)?;
+    if let Target::Other(what) = Target::of(meta.file_type()) {
+        return Err(refuse(what));
+    }
+    let mut options = OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY);
+    }
+    let file = options.open(path)?;
+    if let Target::Other(what) = Target::of(file.metadata()?.file_type()) {
+        return Err(refuse(what));
+    }
+    Ok(file)
+}
+
+/// Reads the regular file `path` ([`open_regular`]) whole, refusing it if it holds more than
+/// `max` bytes: the limit counts the bytes read (at most `max + 1`), not the size the file
+/// states. `what` names the kind of file in the error ("a certificate").
+pub fn read_capped(path: impl AsRef<Path>, max: u64, what: &str) -> io::Result<Vec<u8>> {
+    use std::io::Read;
+    let file = open_regular(path)?;
+    let too_large = || {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("larger than {max} bytes, the limit for {what}"),
+        )
+    };
+    if file.metadata().is_ok_and(|m| m.len() > max) {
+        return Err(too_large());
+    }
+    let mut data = Vec::new();
+    file.take(max.saturating_add(1)).read_to_end(&mut data)?;
+    if data.len() as u64 > max {
+        return Err(too_large());
+    }
+    Ok(data)
+}
+
+/// [`read_capped`] as UTF-8 text.
+pub fn read_text_capped(path: impl AsRef<Path>, max: u64, what: &str) -> io::Result<String> {
+    String::from_utf8(read_capped(path, max, what)?)
+        .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, "is not UTF-8 text"))
+}

@@ -238,3 +238,37 @@ fn io_errors_name_the_target_once() {
     assert!(text.contains("x.json: cannot"), "{text}");
     assert_eq!(text.matches("os error").count(), 1, "{text}");
 }
+
+#[cfg(unix)]
+#[test]
+fn inputs_must_be_regular_files_within_their_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.json");
+    std::fs::write(&file, b"0123456789").unwrap();
+    let link = dir.path().join("link.json");
+    std::os::unix::fs::symlink(&file, &link).unwrap();
+    assert_eq!(read_capped(&file, 10, "a test").unwrap(), b"0123456789");
+    // A link to a regular file is read (inputs follow links; only outputs refuse them).
+    assert_eq!(read_text_capped(&link, 10, "a test").unwrap(), "0123456789");
+    let e = read_capped(&file, 9, "a certificate").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "larger than 9 bytes, the limit for a certificate"
+    );
+    let fifo = dir.path().join("pipe");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    // Would block forever if it were opened for reading without a writer.
+    let e = open_regular(&fifo).unwrap_err();
+    assert!(
+        e.to_string().starts_with("is a FIFO, not a regular file"),
+        "{e}"
+    );
+    let e = read_capped(dir.path(), 100, "a test").unwrap_err();
+    assert!(e.to_string().starts_with("is a folder"), "{e}");
+    std::fs::write(&file, [0xff, 0xfe]).unwrap();
+    assert!(read_text_capped(&file, 10, "a test").is_err());
+}

@@ -519,10 +519,13 @@ impl Scenario {
 
     /// Reads and validates a scenario file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
-            file: path.display().to_string(),
-            source,
-        })?;
+        // A regular file (a FIFO is refused, not waited on) of at most 1 MiB.
+        let text = playsafe_output::read_text_capped(path, 1 << 20, "a scenario file").map_err(
+            |source| ScenarioError::Io {
+                file: path.display().to_string(),
+                source,
+            },
+        )?;
         let mut s = Self::parse(&text, &path.display().to_string())?;
         s.file = Some(path.to_path_buf());
         Ok(s)
@@ -530,12 +533,14 @@ impl Scenario {
 
     /// Finds a scenario by file path, or by name as `<datasets>/<name>/scenario.toml`.
     pub fn resolve(name_or_path: &str, datasets: &Path) -> Result<Self, ScenarioError> {
+        // Anything but a folder is loaded, so that a FIFO or device gets `load`'s clear refusal.
+        let exists = |p: &Path| std::fs::metadata(p).is_ok_and(|m| !m.is_dir());
         let as_path = Path::new(name_or_path);
-        if as_path.is_file() {
+        if exists(as_path) {
             return Self::load(as_path);
         }
         let candidate = datasets.join(name_or_path).join("scenario.toml");
-        if candidate.is_file() {
+        if exists(&candidate) {
             return Self::load(&candidate);
         }
         Err(ScenarioError::NotFound {

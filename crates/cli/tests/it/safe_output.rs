@@ -292,3 +292,92 @@ fn an_episode_the_writer_refuses_leaves_no_file_and_the_old_one_intact() {
     assert_eq!(std::fs::read(&old).unwrap(), before);
     assert_eq!(listing(dir.path()), ["huge.csv", "mine.mcap"]);
 }
+
+/// Runs `playsafe` in `dir` and kills it after 30 s (a regression would block on a FIFO).
+fn bounded(dir: &Path, args: &[&str]) -> Output {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove("PLAYSAFE_DATASETS")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if started.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("{args:?} blocked (a FIFO opened as input?)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn fifos_named_as_inputs_are_refused_not_waited_on() {
+    // A project of one's own: datasets/rigid-object/ with the scenario file, and FIFOs where a
+    // certificate, a partial, a CSV, a dataset and (in a second project) the scenario file
+    // should be.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scenario_dir = d.join("datasets/rigid-object");
+    std::fs::create_dir_all(&scenario_dir).unwrap();
+    std::fs::copy(
+        repo().join("datasets/rigid-object/scenario.toml"),
+        scenario_dir.join("scenario.toml"),
+    )
+    .unwrap();
+    mkfifo(&d.join("pipe"));
+    mkfifo(&scenario_dir.join("pipe.mcap"));
+    let runs: Vec<Vec<&str>> = vec![
+        vec!["validate", "--cert", "pipe"],
+        vec!["controller", "--cert", "pipe", "--x0", "0,0"],
+        vec!["report", "--cert", "pipe", "--out", "r"],
+        vec!["merge", "--scenario", "rigid-object", "pipe"],
+        vec!["dataset", "info", "pipe"],
+        vec![
+            "simulate",
+            "--scenario",
+            "rigid-object",
+            "--input",
+            "pipe",
+            "--out",
+            "s.mcap",
+        ],
+        vec![
+            "import",
+            "--scenario",
+            "rigid-object",
+            "--flat-output",
+            "pipe",
+            "--out",
+            "i.mcap",
+        ],
+        vec![
+            "certify",
+            "--scenario",
+            "rigid-object",
+            "datasets/rigid-object/pipe.mcap",
+            "--out",
+            "c.json",
+        ],
+    ];
+    for args in runs {
+        let o = bounded(d, &args);
+        let e = err(&o);
+        assert_eq!(code(&o), Some(2), "{args:?}: {e}");
+        assert!(e.contains("is a FIFO, not a regular file"), "{args:?}: {e}");
+    }
+    // A FIFO as the scenario file.
+    let other = d.join("other/datasets/rigid-object");
+    std::fs::create_dir_all(&other).unwrap();
+    mkfifo(&other.join("scenario.toml"));
+    for name in ["rigid-object", "datasets/rigid-object/scenario.toml"] {
+        let o = bounded(&d.join("other"), &["scenario", "show", name]);
+        let e = err(&o);
+        assert_eq!(code(&o), Some(2), "{e}");
+        assert!(e.contains("is a FIFO"), "{e}");
+    }
+}
