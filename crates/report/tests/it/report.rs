@@ -215,7 +215,9 @@ fn errors_name_the_file() {
     let out = dir.path().join("out");
     std::fs::create_dir_all(out.join("index.html")).unwrap();
     let err = write_report(&f.input(), &out).unwrap_err();
-    assert!(matches!(err, ReportError::Write { .. }), "{err:?}");
+    // Refused by the safe output path, never written through or replaced.
+    assert!(matches!(err, ReportError::Output(_)), "{err:?}");
+    assert!(err.to_string().contains("is a folder"), "{err}");
     assert!(
         err.to_string().contains(&format!(
             "{}",
