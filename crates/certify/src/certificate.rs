@@ -203,12 +203,26 @@ pub fn write_certificate(
     cert: &Certificate,
     path: &Path,
 ) -> Result<(), playsafe_output::OutputError> {
-    let text =
-        serde_json::to_string_pretty(cert).map_err(|e| playsafe_output::OutputError::Io {
-            path: path.to_path_buf(),
-            step: "serialise the certificate",
-            source: std::io::Error::other(e),
-        })?;
+    write_json(
+        path,
+        serde_json::to_string_pretty(cert),
+        "serialise the certificate",
+    )
+}
+
+/// Writes serialised JSON and a newline to `path` through the safe output path (its folder
+/// created if needed, an existing regular file replaced atomically); a serialisation error is
+/// reported as the step `step` on `path`. Shared by certificates and partial certificates.
+pub(crate) fn write_json(
+    path: &Path,
+    json: serde_json::Result<String>,
+    step: &'static str,
+) -> Result<(), playsafe_output::OutputError> {
+    let text = json.map_err(|e| playsafe_output::OutputError::Io {
+        path: path.to_path_buf(),
+        step,
+        source: std::io::Error::other(e),
+    })?;
     playsafe_output::create_folder_of(path)?;
     playsafe_output::write_bytes(
         path,

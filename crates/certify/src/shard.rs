@@ -69,21 +69,16 @@ impl PartialCertificate {
 }
 
 /// Writes a partial certificate as JSON (floats in shortest round-trip form, so a merge reads
-/// back the very ellipses the shard computed), atomically. Goes through the safe output path as [`crate::write_certificate`] does.
+/// back the very ellipses the shard computed), atomically, through the safe output path as
+/// [`crate::write_certificate`] does.
 pub fn write_partial(
     partial: &PartialCertificate,
     path: &Path,
 ) -> Result<(), playsafe_output::OutputError> {
-    let text = serde_json::to_string(partial).map_err(|e| playsafe_output::OutputError::Io {
-        path: path.to_path_buf(),
-        step: "serialise the partial certificate",
-        source: std::io::Error::other(e),
-    })?;
-    playsafe_output::create_folder_of(path)?;
-    playsafe_output::write_bytes(
+    crate::certificate::write_json(
         path,
-        (text + "\n").as_bytes(),
-        playsafe_output::Replace::Regular,
+        serde_json::to_string(partial),
+        "serialise the partial certificate",
     )
 }
 

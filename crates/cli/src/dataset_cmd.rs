@@ -200,7 +200,7 @@ pub fn simulate_cmd(args: SimulateArgs, datasets: &Path) -> Result<(), Failure> 
     // Refuse at once (before any work) an existing dataset without --force, and always a
     // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
     let replace = Replace::when(args.force);
-    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
+    crate::certify_cmd::check_target(&args.out, replace)?;
     let d = args.from.clone().unwrap_or_else(|| scenario.init.center());
     let m = scenario.plant.plant().input_dim();
     // Run everything first, so that bad input never leaves a half-written file.

@@ -83,7 +83,7 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
     // Refuse at once (before any work) an existing dataset without --force, and always a
     // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
     let replace = Replace::when(args.force);
-    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
+    crate::certify_cmd::check_target(&args.out, replace)?;
     crate::limits::rk4_step(args.rk4_step, scenario.h)?;
     if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
         return Err(Failure::Input(anyhow!(

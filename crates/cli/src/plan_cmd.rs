@@ -90,7 +90,7 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
     // Refuse at once (before any work) an existing dataset without --force, and always a
     // link, FIFO, device or folder; the file is written whole and renamed into place at the end.
     let replace = Replace::when(args.force);
-    playsafe_output::check_target(&args.out, replace).map_err(|e| Failure::Input(e.into()))?;
+    crate::certify_cmd::check_target(&args.out, replace)?;
     check_args(&args, &scenario)?;
     if let Some(n) = args.sweep {
         return sweep(&args, &scenario, n);
