@@ -201,7 +201,8 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         ));
     }
     // The certificate names its datasets relative to the dataset root (DESIGN.md §4.1).
-    opts.data_root = Some(crate::data_root(datasets));
+    let root = crate::data_root(datasets);
+    opts.data_root = Some(root.clone());
     let mut files = expand(&if args.files.is_empty() {
         default_files(&s, datasets)
     } else {
@@ -235,7 +236,6 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     if args.until_covered {
         check_target(&suggested, suggested_replace)?;
         // The new trajectories are certified too, so the certificate must name their file.
-        let root = crate::data_root(datasets);
         if !crate::inside(&suggested, &root) {
             return Err(Failure::Input(anyhow!(
                 "--suggested-out {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
