@@ -7,6 +7,7 @@
 pub mod bot;
 pub mod live;
 pub mod protocol;
+pub mod recorder;
 pub mod server;
 pub mod session;
 
