@@ -1,7 +1,11 @@
-//! The game page in a real browser (issue 8): headless Chromium (Debian's `chromium`, driven by
-//! `playwright-core` from npm, `tests/browser/play.mjs`) loads the page served by
-//! `playsafe play`, plays an episode with synthetic key presses, and checks that the canvas
-//! draws; the episode must then be in the recorded dataset with source `human`.
+//! The game page in a real browser (issues 8, 19): headless Chromium (Debian's `chromium`,
+//! driven by `playwright-core` from npm, `tests/browser/play.mjs`) loads the page served by
+//! `playsafe play`, checks that the course is drawn before Play is pressed, plays an episode
+//! with synthetic key presses (recorded) and one without input (not recorded), and checks that
+//! the canvas draws; when play.mjs asks, the server is killed (SIGKILL) and the page must say
+//! that the connection was lost and offer Reconnect. The episode played must then be the only
+//! one in the recorded dataset (read in recover mode: the killed server left no footer), with
+//! source `human`.
 //!
 //! Needs `chromium`, `node` and `tests/browser/node_modules` (`.ci/run` installs them:
 //! `scripts/install-browser-test.sh`). Without them the test is skipped with a message on a
@@ -82,26 +86,56 @@ fn headless_chromium_plays_an_episode() {
         .unwrap_or_else(|| panic!("no URL in {line:?}"))
         .to_string();
     let shot = dir.path().join("page.png");
-    let run = Command::new("node")
+    let mut node = Command::new("node")
         .arg(repo().join("tests/browser/play.mjs"))
         .arg(&url)
         .arg(&shot)
+        .arg("--kill-check")
         .current_dir(repo().join("tests/browser"))
-        .output()
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
-    let _ = Command::new("kill")
-        .args(["-INT", &server.id().to_string()])
-        .status();
+    let mut node_err = node.stderr.take().unwrap();
+    let errors = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = std::io::Read::read_to_string(&mut node_err, &mut s);
+        s
+    });
+    // play.mjs prints PLAYSAFE-KILL-SERVER-NOW once it has played; the server is then killed
+    // (SIGKILL: no close frame, the page sees close code 1006) while the page stays open.
+    let mut text = String::new();
+    let mut killed = false;
+    for l in BufReader::new(node.stdout.take().unwrap()).lines() {
+        let Ok(l) = l else { break };
+        if l.trim() == "PLAYSAFE-KILL-SERVER-NOW" && !killed {
+            server.kill().unwrap();
+            killed = true;
+        }
+        text.push_str(&l);
+        text.push('\n');
+    }
+    let status = node.wait().unwrap();
+    if !killed {
+        let _ = server.kill();
+    }
     let _ = server.wait();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&run.stdout),
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert!(run.status.success(), "browser test failed: {text}");
+    text.push_str(&errors.join().unwrap_or_default());
+    assert!(status.success(), "browser test failed: {text}");
     assert!(text.contains("\"ok\":true"), "{text}");
-    let png = std::fs::metadata(&shot).unwrap().len();
-    assert!(png > 10_000, "screenshot of {png} bytes");
+    assert!(
+        killed,
+        "play.mjs never asked for the server to be killed: {text}"
+    );
+    for tag in ["", "-start", "-running", "-empty", "-lost"] {
+        let p = dir.path().join(format!("page{tag}.png"));
+        let png = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(png > 10_000, "screenshot {} of {png} bytes", p.display());
+        if let Some(keep) = std::env::var_os("PLAYSAFE_BROWSER_SHOTS") {
+            let _ = std::fs::create_dir_all(&keep);
+            let _ = std::fs::copy(&p, PathBuf::from(keep).join(p.file_name().unwrap()));
+        }
+    }
     // The played episode is recorded, as a human's, under the name the page entered.
     let files: Vec<PathBuf> = std::fs::read_dir(dir.path().join("human"))
         .unwrap()
@@ -109,8 +143,13 @@ fn headless_chromium_plays_an_episode() {
         .map(|e| e.path())
         .collect();
     assert_eq!(files.len(), 1);
-    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
-    assert!(!ds.episodes.is_empty());
+    let recover = playsafe_dataset::ReadOptions {
+        recover: true,
+        ..Default::default()
+    };
+    let ds = playsafe_dataset::read_file_with(&files[0], &recover).unwrap();
+    // The episode without input was not recorded.
+    assert_eq!(ds.episodes.len(), 1, "{text}");
     assert_eq!(
         ds.episodes[0].start.source,
         playsafe_dataset::SourceKind::Human
