@@ -54,6 +54,9 @@ pub const MAX_IMPORT_STEPS: f64 = 100_000.0;
 /// server steps in real time).
 pub const MAX_PLAYERS: usize = 64;
 
+/// Most players one game server admits at once (`playsafe play --max-players`).
+pub const MAX_GAME_PLAYERS: usize = 10_000;
+
 /// Most episodes per player of `playsafe bot --episodes`.
 pub const MAX_EPISODES: usize = 100_000;
 

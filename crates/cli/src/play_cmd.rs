@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use playsafe_game::bot::{play, BotSettings};
-use playsafe_game::{serve, Game, GameConfig};
+use playsafe_game::{serve, Game, GameConfig, ServerLimits};
 use playsafe_plants::Scenario;
 
 use crate::display::{self, num};
@@ -38,6 +38,16 @@ pub struct PlayArgs {
     /// Countdown before each episode, seconds, in [0, 3600].
     #[arg(long, default_value_t = 3.0, allow_negative_numbers = true)]
     countdown: f64,
+    /// Also accept players from a page served at this origin (e.g. a reverse proxy's
+    /// `https://play.example.org`); repeatable. The page's own origin is always accepted.
+    #[arg(long, value_name = "ORIGIN")]
+    allow_origin: Vec<String>,
+    /// Players at once (more are asked to come back later), in [1, 10000].
+    #[arg(long, default_value_t = ServerLimits::default().max_players)]
+    max_players: usize,
+    /// Players from one IP address at once, in [1, --max-players].
+    #[arg(long, default_value_t = ServerLimits::default().max_players_per_address)]
+    max_players_per_address: usize,
 }
 
 fn config(
@@ -92,7 +102,28 @@ fn config(
         speed,
         cap,
         countdown,
+        allow_origins: Vec::new(),
+        limits: ServerLimits::default(),
     })
+}
+
+/// The URLs a person can open for a server listening on `local`: for an unspecified bind
+/// (`0.0.0.0`, `::`) one per address of the machine, else the bound address.
+fn page_urls(local: SocketAddr) -> Vec<String> {
+    let url = |ip: std::net::IpAddr| match ip {
+        std::net::IpAddr::V4(v4) => format!("http://{v4}:{}/", local.port()),
+        std::net::IpAddr::V6(v6) => format!("http://[{v6}]:{}/", local.port()),
+    };
+    if !local.ip().is_unspecified() {
+        return vec![url(local.ip())];
+    }
+    let mut ips = playsafe_game::addrs::interface_addresses();
+    if local.is_ipv4() {
+        ips.retain(|a| a.is_ipv4());
+    }
+    // The machine's other addresses first: those are what other people open.
+    ips.sort_by_key(|a| a.is_loopback());
+    ips.into_iter().map(url).collect()
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime, Failure> {
@@ -118,7 +149,31 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         args.cap,
         args.countdown,
     )?;
-    let repaired = playsafe_game::server::repair_recordings(&cfg.dataset_dir);
+    let mut cfg = cfg;
+    let limits = ServerLimits::default();
+    limits::count(
+        "--max-players",
+        args.max_players,
+        limits::MAX_GAME_PLAYERS,
+        "players at once",
+        "run several servers for more",
+    )?;
+    if args.max_players == 0 || args.max_players_per_address == 0 {
+        return Err(Failure::Input(anyhow!(
+            "--max-players and --max-players-per-address must be at least 1"
+        )));
+    }
+    cfg.limits = ServerLimits {
+        max_players: args.max_players,
+        max_players_per_address: args.max_players_per_address.min(args.max_players),
+        ..limits
+    };
+    for o in &args.allow_origin {
+        playsafe_game::access::parse_origin(o)
+            .map_err(|e| Failure::Input(anyhow!("--allow-origin {e}")))?;
+    }
+    cfg.allow_origins = args.allow_origin.clone();
+    let repaired = playsafe_game::repair::repair_recordings(&cfg.dataset_dir);
     let rt = runtime()?;
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::bind(addr)
@@ -128,10 +183,15 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         if !local.ip().is_loopback() {
             eprintln!("warning: listening on {local}, reachable from the network");
         }
+        let urls = page_urls(local);
         println!(
-            "playsafe play: {} — open http://{local}/ in a browser (Ctrl-C to stop)",
-            cfg.scenario.name
+            "playsafe play: {} — open {} in a browser (Ctrl-C to stop)",
+            cfg.scenario.name,
+            urls.first().map_or_else(|| format!("http://{local}/"), String::clone)
         );
+        for u in urls.iter().skip(1) {
+            println!("  or {u}");
+        }
         println!(
             "recording to {}/{{human,operator-model}}/; every episode is flushed when it ends",
             cfg.dataset_dir.display()
@@ -139,12 +199,27 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         for line in repaired {
             println!("{}", display::safe(&line));
         }
-        let game = Game::new(cfg);
-        let files = serve(listener, game, async {
+        let game = Game::new(cfg, local).map_err(|e| Failure::Input(anyhow!("{e}")))?;
+        let ws = match local.ip() {
+            ip if ip.is_unspecified() => format!("127.0.0.1:{}", local.port()),
+            std::net::IpAddr::V6(v6) => format!("[{v6}]:{}", local.port()),
+            std::net::IpAddr::V4(v4) => format!("{v4}:{}", local.port()),
+        };
+        println!(
+            "operator model: playsafe bot --url 'ws://{ws}/ws?token={}' (the token records as operator-model; keep it private)",
+            game.access().bot_token()
+        );
+        let files = serve(listener, game.clone(), async {
             let _ = tokio::signal::ctrl_c().await;
         })
         .await
         .map_err(|e| anyhow!("server: {e}"))?;
+        println!(
+            "{} episode(s) recorded; {} without any input not recorded; {} not certified live (queue full)",
+            game.recorded_episodes(),
+            game.empty_episodes(),
+            game.uncertified_episodes()
+        );
         for f in files {
             println!("finished {}", f.display());
         }
@@ -182,6 +257,10 @@ pub struct BotArgs {
     /// Play without the assist (hard on the rigid object).
     #[arg(long)]
     no_assist: bool,
+    /// The operator model's token of a running `playsafe play` (it prints the whole URL,
+    /// token included); added to --url as `?token=`.
+    #[arg(long)]
+    token: Option<String>,
 }
 
 /// Runs `playsafe bot`: simulated players over the game's WebSocket protocol; their episodes
@@ -205,7 +284,16 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
     let rt = runtime()?;
     rt.block_on(async move {
         let (url, server) = match (&args.url, args.serve) {
-            (Some(u), false) => (u.clone(), None),
+            (Some(u), false) => {
+                let url = match &args.token {
+                    Some(t) if t.chars().all(|c| c.is_ascii_hexdigit()) => {
+                        format!("{u}{}token={t}", if u.contains('?') { '&' } else { '?' })
+                    }
+                    Some(_) => return Err(Failure::Input(anyhow!("--token: hex digits only"))),
+                    None => u.clone(),
+                };
+                (url, None)
+            }
             (None, true) => {
                 let name = args
                     .scenario
@@ -218,11 +306,12 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                     .map_err(|e| anyhow!("cannot listen on loopback: {e}"))?;
                 let local = listener.local_addr().map_err(|e| anyhow!("{e}"))?;
                 let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-                let game = Game::new(cfg);
+                let game = Game::new(cfg, local).map_err(|e| Failure::Input(anyhow!("{e}")))?;
+                let url = format!("ws://{local}/ws?token={}", game.access().bot_token());
                 let handle = tokio::spawn(serve(listener, game, async {
                     let _ = stop_rx.await;
                 }));
-                (format!("ws://{local}/ws"), Some((stop_tx, handle)))
+                (url, Some((stop_tx, handle)))
             }
             _ => {
                 return Err(Failure::Input(anyhow!(

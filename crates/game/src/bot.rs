@@ -158,9 +158,30 @@ fn episode_seed(seed: u64, episode: usize) -> u64 {
 /// and plays `settings.episodes` episodes one after the other.
 pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport> {
     let started = Instant::now();
-    let (mut ws, _) = connect_async(url)
-        .await
-        .with_context(|| format!("connecting to the game server at {url}"))?;
+    let (mut ws, _) = match connect_async(url).await {
+        Ok(c) => c,
+        // A refused handshake: say why (the server's reason is the body).
+        Err(tokio_tungstenite::tungstenite::Error::Http(resp)) => {
+            let why = resp
+                .body()
+                .as_ref()
+                .map(|b| String::from_utf8_lossy(b).trim().to_string())
+                .unwrap_or_default();
+            bail!(
+                "the game server at {} refused the connection ({}): {why}",
+                short(url.split('?').next().unwrap_or(url)),
+                resp.status()
+            );
+        }
+        Err(e) => {
+            return Err(e).with_context(|| {
+                format!(
+                    "connecting to the game server at {}",
+                    url.split('?').next().unwrap_or(url)
+                )
+            })
+        }
+    };
     // Commands are tiny frames that must not wait for the previous one's ACK (Nagle).
     if let MaybeTlsStream::Plain(tcp) = ws.get_ref() {
         tcp.set_nodelay(true).ok();
@@ -169,7 +190,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         &mut ws,
         &ClientMsg::Hello {
             name: Some(settings.name.clone()),
-            kind: PlayerKind::OperatorModel,
+            kind: Some(PlayerKind::OperatorModel),
             assist: Some(settings.assist),
         },
     )

@@ -4,11 +4,15 @@
 //!
 //! The protocol is in `PROTOCOL.md` beside this crate.
 
+pub mod access;
+pub mod addrs;
 pub mod bot;
 pub mod live;
+mod player;
 pub mod protocol;
 pub mod recorder;
+pub mod repair;
 pub mod server;
 pub mod session;
 
-pub use server::{serve, Game, GameConfig};
+pub use server::{serve, Game, GameConfig, ServerLimits};

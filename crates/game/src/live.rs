@@ -209,3 +209,64 @@ fn certified(id: u64, player: u64, t: &Tubed, h: f64) -> ServerMsg {
         ellipse: Some(ellipse_msg(&t.ellipse)),
     }
 }
+
+/// One finished, recorded episode waiting for live certification.
+pub struct LiveJob {
+    /// The player who played it.
+    pub player: u64,
+    /// The recorded episode.
+    pub episode: Episode,
+    /// Where it was recorded (the certificate's source record).
+    pub source: CertSource,
+}
+
+/// The live certification worker (issue 19): one thread owning the [`Live`] state, fed
+/// through a bounded queue. When the queue is full an episode is not certified live (it is
+/// recorded all the same; `playsafe certify` on the recordings includes it) and counted in
+/// [`LiveQueue::skipped`], so a burst of finished episodes never grows memory or threads.
+pub struct LiveQueue {
+    tx: std::sync::mpsc::SyncSender<LiveJob>,
+    skipped: std::sync::atomic::AtomicU64,
+}
+
+impl LiveQueue {
+    /// Starts the worker: each job is certified with [`Live::add`] and `publish` gets the
+    /// `certified` message and the new coverage.
+    pub fn start(
+        mut live: Live,
+        queue: usize,
+        publish: impl Fn(ServerMsg, CoverageMsg) + Send + 'static,
+    ) -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<LiveJob>(queue.max(1));
+        std::thread::Builder::new()
+            .name("playsafe-live".into())
+            .spawn(move || {
+                while let Ok(job) = rx.recv() {
+                    let (certified, coverage) = live.add(job.player, &job.episode, job.source);
+                    publish(certified, coverage);
+                }
+            })
+            .expect("spawning the live certification thread");
+        Self {
+            tx,
+            skipped: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    /// Queues `job`; `false` (and counted as skipped) when the queue is full.
+    pub fn submit(&self, job: LiveJob) -> bool {
+        match self.tx.try_send(job) {
+            Ok(()) => true,
+            Err(_) => {
+                self.skipped
+                    .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                false
+            }
+        }
+    }
+
+    /// Episodes recorded but not certified live because the queue was full.
+    pub fn skipped(&self) -> u64 {
+        self.skipped.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}

@@ -15,6 +15,22 @@ pub enum PlayerKind {
     OperatorModel,
 }
 
+impl PlayerKind {
+    /// The dataset source kind its episodes are recorded with.
+    pub fn source_kind(self) -> playsafe_dataset::SourceKind {
+        match self {
+            PlayerKind::Human => playsafe_dataset::SourceKind::Human,
+            PlayerKind::OperatorModel => playsafe_dataset::SourceKind::OperatorModel,
+        }
+    }
+}
+
+impl std::fmt::Display for PlayerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.source_kind().fmt(f)
+    }
+}
+
 /// A message from a client.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
@@ -24,8 +40,10 @@ pub enum ClientMsg {
         /// Display name (≤ 64 characters).
         #[serde(default)]
         name: Option<String>,
-        /// Source kind of the player's episodes.
-        kind: PlayerKind,
+        /// The source kind the client expects to be recorded as (optional; the server decides
+        /// it from the connection's token, and refuses a hello that claims another).
+        #[serde(default)]
+        kind: Option<PlayerKind>,
         /// Stabilising feedback in the loop (default on; always on for the quadrotor).
         #[serde(default)]
         assist: Option<bool>,
@@ -78,6 +96,8 @@ pub enum ServerMsg {
     Welcome {
         /// This player's id.
         player: u64,
+        /// The source kind this player's episodes are recorded as (decided by the server).
+        kind: PlayerKind,
         /// The certificate's scenario object.
         scenario: serde_json::Value,
         /// Step `h` in seconds.
@@ -127,8 +147,11 @@ pub enum ServerMsg {
         steps: u64,
         /// Duration.
         t: f64,
-        /// The dataset file it was recorded in.
-        file: String,
+        /// Whether it was recorded (an episode in which the player gave no input is not).
+        recorded: bool,
+        /// The dataset file it was recorded in (absent when not recorded).
+        #[serde(skip_serializing_if = "Option::is_none", default)]
+        file: Option<String>,
     },
     /// Live certification of a finished episode.
     Certified {
@@ -188,7 +211,7 @@ mod tests {
             parse_client(r#"{"type":"hello","name":"a","kind":"human"}"#).unwrap(),
             ClientMsg::Hello {
                 name: Some("a".into()),
-                kind: PlayerKind::Human,
+                kind: Some(PlayerKind::Human),
                 assist: None
             }
         );
@@ -198,6 +221,15 @@ mod tests {
                 command: [0.5, -1.0]
             }
         );
+        assert_eq!(
+            parse_client(r#"{"type":"hello"}"#).unwrap(),
+            ClientMsg::Hello {
+                name: None,
+                kind: None,
+                assist: None
+            }
+        );
+        assert!(parse_client(r#"{"type":"hello","kind":"robot"}"#).is_err());
         assert!(parse_client(r#"{"type":"input","command":[1e999,0]}"#).is_err());
         assert!(parse_client(r#"{"type":"input","command":[0]}"#).is_err());
         assert!(parse_client(r#"{"type":"fly"}"#).is_err());

@@ -1,32 +1,97 @@
-//! The game server (issue 8): axum + tokio, one WebSocket per player (`PROTOCOL.md`), one
-//! authoritative [`Session`] per player stepped at the scenario's `h` (real time, or `speed`
-//! times faster), every episode recorded and flushed when it ends, finished episodes certified
-//! live in a blocking worker and the coverage broadcast to every player.
+//! The game server (issues 8 and 19): one WebSocket per player (`PROTOCOL.md`), one
+//! authoritative [`Session`](crate::session::Session) per player stepped at the scenario's `h`
+//! (real time, or `speed` times faster), every episode in which the player moved recorded by
+//! one writer thread ([`Recorder`]), finished episodes certified live by one worker thread
+//! ([`LiveQueue`]) and the coverage broadcast to every player.
+//!
+//! Safe to put in front of players: who may connect is decided by [`Access`] (Host and
+//! Origin allow-lists, per-server tokens that decide the source kind); every count and wait
+//! is bounded by [`ServerLimits`]; Ctrl-C records the running episodes as aborted and exits
+//! within [`ServerLimits::shutdown_grace`].
 
 use std::collections::HashMap;
+use std::net::{IpAddr, SocketAddr};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
-use axum::extract::State;
-use axum::response::{Html, IntoResponse};
+use axum::extract::{Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
 use axum::routing::get;
-use axum::Router;
-use playsafe_certify::format::{sha256_hex, CertSource};
-use playsafe_dataset::{DatasetWriter, Episode, FileMeta, SourceKind};
+use axum::{Extension, Router};
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::service::TowerToHyperService;
+use playsafe_dataset::FileMeta;
 use playsafe_plants::Scenario;
 use rand::{Rng, SeedableRng};
-use tokio::sync::broadcast;
-use tokio::time::Instant;
+use tokio::io::AsyncWriteExt;
+use tokio::sync::{broadcast, watch};
 
-use crate::live::Live;
-use crate::protocol::{parse_client, ClientMsg, PlayerKind, ServerMsg, MAX_CLIENT_FRAME};
-use crate::session::{Ending, Session};
+use crate::access::{query_param, Access};
+use crate::live::{Live, LiveQueue};
+use crate::protocol::{CoverageMsg, ServerMsg, MAX_CLIENT_FRAME};
+use crate::recorder::{Recorder, RecorderConfig, DEFAULT_QUEUE, DEFAULT_ROTATE_BYTES};
 
-/// The page, embedded in the binary (no build step, no external resources).
+/// The page, embedded in the binary (no build step, no external resources). `GET /` serves
+/// it with [`PAGE_TOKEN_PLACEHOLDER`] replaced by the server's page token.
 pub const INDEX_HTML: &str = include_str!("../assets/index.html");
+
+/// The text in [`INDEX_HTML`] that `GET /` replaces by the page token.
+pub const PAGE_TOKEN_PLACEHOLDER: &str = "__PLAYSAFE_PAGE_TOKEN__";
+
+/// Every bound the server keeps (issue 19: "a person hosting a public playtest").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServerLimits {
+    /// Players (WebSocket connections) at once; more are closed with 1013.
+    pub max_players: usize,
+    /// Players from one IP address at once; more are closed with 1013.
+    pub max_players_per_address: usize,
+    /// TCP connections at once (players, page loads and half-open requests); more get a 503.
+    pub max_connections: usize,
+    /// TCP connections from one IP address at once; more get a 503.
+    pub max_connections_per_address: usize,
+    /// Time a client has to send a request's headers (slow or half-open requests are closed).
+    pub header_timeout: Duration,
+    /// Time a new player has to send `hello`.
+    pub hello_timeout: Duration,
+    /// A player who sends nothing for this long outside an episode is closed (1001).
+    pub idle_timeout: Duration,
+    /// Messages waiting for a player who does not read; past it the player is dropped.
+    pub outgoing_queue: usize,
+    /// Longest a single frame may take to send before the player is dropped.
+    pub send_timeout: Duration,
+    /// On shutdown, how long players get to have their episodes recorded and be closed.
+    pub shutdown_grace: Duration,
+    /// Finished episodes waiting for live certification; past it they are recorded but not
+    /// certified live.
+    pub live_queue: usize,
+    /// Finished episodes waiting to be written (back-pressure on the players past it).
+    pub record_queue: usize,
+    /// A recording file past this size is finished and the next episode starts a new one.
+    pub rotate_bytes: u64,
+}
+
+impl Default for ServerLimits {
+    fn default() -> Self {
+        Self {
+            max_players: 200,
+            max_players_per_address: 64,
+            max_connections: 1024,
+            max_connections_per_address: 128,
+            header_timeout: Duration::from_secs(10),
+            hello_timeout: Duration::from_secs(30),
+            idle_timeout: Duration::from_secs(600),
+            outgoing_queue: 512,
+            send_timeout: Duration::from_secs(10),
+            shutdown_grace: Duration::from_millis(1500),
+            live_queue: 64,
+            record_queue: DEFAULT_QUEUE,
+            rotate_bytes: DEFAULT_ROTATE_BYTES,
+        }
+    }
+}
 
 /// What a game server serves.
 #[derive(Clone, Debug)]
@@ -46,38 +111,183 @@ pub struct GameConfig {
     pub cap: f64,
     /// Countdown before an episode's first step, in (real, unscaled) seconds.
     pub countdown: f64,
+    /// Origins allowed besides the page's own (`--allow-origin`, e.g. a reverse proxy's
+    /// `https://play.example.org`).
+    pub allow_origins: Vec<String>,
+    /// The server's bounds.
+    pub limits: ServerLimits,
 }
 
-/// One open dataset file per source kind.
-struct Recorder {
-    path: PathBuf,
-    writer: DatasetWriter<std::io::BufWriter<std::fs::File>>,
+impl GameConfig {
+    /// A configuration with the defaults of `playsafe play` (real time, cap 0.6, countdown
+    /// 3 s, no live certificate, default limits).
+    pub fn new(scenario: Scenario, dataset_dir: PathBuf, data_root: PathBuf) -> Self {
+        Self {
+            scenario,
+            dataset_dir,
+            cert_out: None,
+            data_root,
+            speed: 1.0,
+            cap: 0.6,
+            countdown: 3.0,
+            allow_origins: Vec::new(),
+            limits: ServerLimits::default(),
+        }
+    }
+}
+
+/// Players connected, per address and in total.
+#[derive(Default)]
+struct Counts {
+    total: usize,
+    per_address: HashMap<IpAddr, usize>,
+}
+
+impl Counts {
+    fn take(&mut self, ip: IpAddr, max_total: usize, max_per: usize) -> Result<(), String> {
+        let mine = self.per_address.get(&ip).copied().unwrap_or(0);
+        if self.total >= max_total {
+            return Err(format!(
+                "the game server is full ({max_total} connections); try again later"
+            ));
+        }
+        if mine >= max_per {
+            return Err(format!(
+                "{max_per} connections from your address already; try again later"
+            ));
+        }
+        self.total += 1;
+        *self.per_address.entry(ip).or_default() += 1;
+        Ok(())
+    }
+
+    fn give_back(&mut self, ip: IpAddr) {
+        self.total = self.total.saturating_sub(1);
+        if let Some(n) = self.per_address.get_mut(&ip) {
+            *n -= 1;
+            if *n == 0 {
+                self.per_address.remove(&ip);
+            }
+        }
+    }
+}
+
+/// A counted connection or player, given back when dropped.
+pub(crate) struct Slot {
+    counts: Arc<Mutex<Counts>>,
+    ip: IpAddr,
+    active: Option<watch::Sender<usize>>,
+}
+
+impl Drop for Slot {
+    fn drop(&mut self) {
+        self.counts
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .give_back(self.ip);
+        if let Some(a) = &self.active {
+            a.send_modify(|n| *n = n.saturating_sub(1));
+        }
+    }
+}
+
+/// The peer of an HTTP connection and its counted slot (a request extension).
+#[derive(Clone)]
+pub(crate) struct Peer {
+    pub(crate) addr: SocketAddr,
+    /// Held by the WebSocket too, so an upgraded connection still counts.
+    pub(crate) _slot: Arc<Slot>,
 }
 
 /// The shared state of a running game.
 pub struct Game {
-    config: GameConfig,
-    live: Mutex<Live>,
-    recorders: Mutex<HashMap<SourceKind, Recorder>>,
-    next_episode: AtomicU64,
-    next_player: AtomicU64,
-    events: broadcast::Sender<Arc<String>>,
+    pub(crate) config: GameConfig,
+    pub(crate) access: Access,
+    page: String,
+    pub(crate) recorder: Recorder,
+    pub(crate) live: LiveQueue,
+    pub(crate) coverage: Arc<Mutex<CoverageMsg>>,
+    pub(crate) next_episode: AtomicU64,
+    pub(crate) next_player: AtomicU64,
+    pub(crate) events: broadcast::Sender<Arc<String>>,
     rng: Mutex<rand_chacha::ChaCha8Rng>,
+    connections: Arc<Mutex<Counts>>,
+    players: Arc<Mutex<Counts>>,
+    /// Players connected now (for the shutdown wait).
+    active: watch::Sender<usize>,
+    /// `true` once the server is stopping.
+    pub(crate) stop: watch::Sender<bool>,
+    /// Episodes ended without any input from the player (not recorded).
+    pub(crate) empty: AtomicU64,
+    /// Episodes recorded.
+    pub(crate) recorded: AtomicU64,
+    /// At most this many episodes are re-simulated for recording at once (bounded threads).
+    pub(crate) rollouts: tokio::sync::Semaphore,
+}
+
+/// The coverage and suggested start before any certification.
+fn empty_coverage(live: &Live) -> CoverageMsg {
+    live.coverage()
 }
 
 impl Game {
-    /// A game; nothing is written until the first episode ends.
-    pub fn new(config: GameConfig) -> Arc<Self> {
+    /// A game served on `listen` (the listener's bound address: the `Host` and `Origin`
+    /// names allowed derive from it, [`Access::new`]); nothing is written until the first
+    /// episode ends. Errors on a malformed `allow_origins` entry.
+    pub fn new(config: GameConfig, listen: SocketAddr) -> Result<Arc<Self>, String> {
+        let (interfaces, names) = if listen.ip().is_unspecified() {
+            let names: Vec<String> = crate::addrs::host_name().into_iter().collect();
+            (crate::addrs::interface_addresses(), names)
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let access = Access::new(listen, &interfaces, &names, &config.allow_origins)?;
         let (events, _) = broadcast::channel(256);
-        Arc::new(Self {
-            live: Mutex::new(Live::new(config.scenario.clone(), config.cert_out.clone())),
-            config,
-            recorders: Mutex::new(HashMap::new()),
+        let live = Live::new(config.scenario.clone(), config.cert_out.clone());
+        let coverage = Arc::new(Mutex::new(empty_coverage(&live)));
+        let (snapshot, publish_events) = (coverage.clone(), events.clone());
+        let live = LiveQueue::start(live, config.limits.live_queue, move |certified, cov| {
+            *snapshot.lock().unwrap_or_else(|e| e.into_inner()) = cov.clone();
+            for msg in [certified, ServerMsg::Coverage(cov)] {
+                if let Ok(text) = serde_json::to_string(&msg) {
+                    let _ = publish_events.send(Arc::new(text));
+                }
+            }
+        });
+        let meta = FileMeta {
+            scenario_name: config.scenario.name.clone(),
+            scenario_toml: config.scenario.source_text.clone(),
+            program: "playsafe play".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+        };
+        let recorder = Recorder::start(RecorderConfig {
+            dataset_dir: config.dataset_dir.clone(),
+            meta,
+            data_root: config.data_root.clone(),
+            rotate_bytes: config.limits.rotate_bytes,
+            queue: config.limits.record_queue,
+        });
+        let page = INDEX_HTML.replace(PAGE_TOKEN_PLACEHOLDER, access.page_token());
+        let cpus = std::thread::available_parallelism().map_or(2, |n| n.get());
+        Ok(Arc::new(Self {
+            access,
+            page,
+            recorder,
+            live,
+            coverage,
             next_episode: AtomicU64::new(0),
             next_player: AtomicU64::new(1),
             events,
             rng: Mutex::new(rand_chacha::ChaCha8Rng::seed_from_u64(0)),
-        })
+            connections: Arc::default(),
+            players: Arc::default(),
+            active: watch::channel(0).0,
+            stop: watch::channel(false).0,
+            empty: AtomicU64::new(0),
+            recorded: AtomicU64::new(0),
+            rollouts: tokio::sync::Semaphore::new(cpus),
+            config,
+        }))
     }
 
     /// The configuration.
@@ -85,457 +295,276 @@ impl Game {
         &self.config
     }
 
-    /// Finishes every open dataset file (footer and index): call on shutdown.
-    pub fn finish(&self) -> Vec<PathBuf> {
-        let mut recs = self.recorders.lock().unwrap_or_else(|e| e.into_inner());
-        let mut out = Vec::new();
-        for (_, r) in recs.drain() {
-            if let Err(e) = r.writer.finish() {
-                eprintln!("{}: could not finish: {e}", r.path.display());
-            }
-            out.push(r.path);
-        }
-        out
+    /// Who may connect, and the tokens (print [`Access::bot_token`] for `playsafe bot`).
+    pub fn access(&self) -> &Access {
+        &self.access
     }
 
-    /// Records one episode (flushed to the OS when this returns) and returns the file.
-    fn record(&self, kind: SourceKind, episode: Episode) -> Result<(PathBuf, CertSource), String> {
-        let mut recs = self.recorders.lock().unwrap_or_else(|e| e.into_inner());
-        let rec = match recs.entry(kind) {
-            std::collections::hash_map::Entry::Occupied(o) => o.into_mut(),
-            std::collections::hash_map::Entry::Vacant(v) => {
-                let dir = self.config.dataset_dir.join(kind.to_string());
-                std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-                let stamp = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_millis())
-                    .unwrap_or(0);
-                let path = dir.join(format!("play-{stamp}-{}.mcap", std::process::id()));
-                let meta = FileMeta {
-                    scenario_name: self.config.scenario.name.clone(),
-                    scenario_toml: self.config.scenario.source_text.clone(),
-                    program: "playsafe play".into(),
-                    version: env!("CARGO_PKG_VERSION").into(),
-                };
-                // A new file written in place (never replacing one), each episode readable
-                // as soon as it is recorded.
-                let writer = DatasetWriter::create_new(&path, &meta).map_err(|e| e.to_string())?;
-                v.insert(Recorder { path, writer })
-            }
-        };
-        rec.writer
-            .write_episode(&episode)
-            .map_err(|e| e.to_string())?;
-        let bytes = std::fs::read(&rec.path).map_err(|e| format!("{}: {e}", rec.path.display()))?;
-        let source = CertSource {
-            // Relative to the dataset root (DESIGN.md §4.1; `playsafe play` refuses a
-            // recording folder outside it when it writes a live certificate).
-            file: playsafe_certify::format::source_file(&rec.path, &self.config.data_root)
-                .unwrap_or_else(|_| rec.path.clone())
-                .display()
-                .to_string(),
-            sha256: sha256_hex(&bytes),
-            episode: episode.id(),
-            kind: kind.to_string(),
-            name: episode.start.source_name.clone(),
-        };
-        Ok((rec.path.clone(), source))
+    /// Episodes that ended without any input from their player, and so were not recorded.
+    pub fn empty_episodes(&self) -> u64 {
+        self.empty.load(Ordering::Relaxed)
     }
 
-    fn next_offset(&self) -> Vec<f64> {
-        let live = self.live.lock().unwrap_or_else(|e| e.into_inner());
-        let s = live.scenario().clone();
-        live.next_offset(|| {
-            // Init is covered: keep playing from random Init states.
-            let mut rng = self.rng.lock().unwrap_or_else(|e| e.into_inner());
-            let c = s.init.center();
-            loop {
-                let d: Vec<f64> = c.iter().map(|v| v + rng.gen_range(-1.0..=1.0)).collect();
-                if s.init.contains(&d) {
-                    return d;
-                }
-                let shrink: Vec<f64> = c.iter().zip(&d).map(|(a, b)| a + 0.1 * (b - a)).collect();
-                if s.init.contains(&shrink) {
-                    return shrink;
-                }
-            }
+    /// Episodes recorded so far.
+    pub fn recorded_episodes(&self) -> u64 {
+        self.recorded.load(Ordering::Relaxed)
+    }
+
+    /// Episodes recorded but not certified live (the certification queue was full).
+    pub fn uncertified_episodes(&self) -> u64 {
+        self.live.skipped()
+    }
+
+    /// The latest shared coverage state.
+    pub fn coverage(&self) -> CoverageMsg {
+        self.coverage
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// A player's slot, or why there is none (the server is full).
+    pub(crate) fn take_player(&self, ip: IpAddr) -> Result<Slot, String> {
+        let l = &self.config.limits;
+        self.players
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take(ip, l.max_players, l.max_players_per_address)
+            .map_err(|e| e.replace("connections", "players"))?;
+        self.active.send_modify(|n| *n += 1);
+        Ok(Slot {
+            counts: self.players.clone(),
+            ip,
+            active: Some(self.active.clone()),
         })
     }
 
-    fn broadcast(&self, msg: &ServerMsg) {
-        if let Ok(text) = serde_json::to_string(msg) {
-            let _ = self.events.send(Arc::new(text));
+    fn take_connection(&self, ip: IpAddr) -> Result<Slot, String> {
+        let l = &self.config.limits;
+        self.connections
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take(ip, l.max_connections, l.max_connections_per_address)?;
+        Ok(Slot {
+            counts: self.connections.clone(),
+            ip,
+            active: None,
+        })
+    }
+
+    /// The Init offset of the next episode: the centre of the largest uncovered region (the
+    /// latest coverage's suggestion), or once Init is covered a random point of Init.
+    pub(crate) fn next_offset(&self) -> Vec<f64> {
+        let s = &self.config.scenario;
+        if let Some(d) = self.coverage().next {
+            if s.init.contains(&d) {
+                return d.to_vec();
+            }
+        }
+        let mut rng = self.rng.lock().unwrap_or_else(|e| e.into_inner());
+        let c = s.init.center();
+        loop {
+            let d: Vec<f64> = c.iter().map(|v| v + rng.gen_range(-1.0..=1.0)).collect();
+            if s.init.contains(&d) {
+                return d;
+            }
+            let shrink: Vec<f64> = c.iter().zip(&d).map(|(a, b)| a + 0.1 * (b - a)).collect();
+            if s.init.contains(&shrink) {
+                return shrink;
+            }
         }
     }
 }
 
-/// The router: `GET /` (the page) and `GET /ws` (the game).
+/// The router: `GET /` (the page), `GET /scenario` (the course, for the start screen) and
+/// `GET /ws` (the game). Every route checks the `Host` header first.
 pub fn router(game: Arc<Game>) -> Router {
     Router::new()
         .route("/", get(index))
-        .route("/ws", get(ws_upgrade))
+        .route("/scenario", get(scenario))
+        .route("/ws", get(crate::player::upgrade))
         .with_state(game)
 }
 
-async fn index() -> impl IntoResponse {
-    Html(INDEX_HTML)
+/// A plain-text error response.
+pub(crate) fn refuse(status: StatusCode, text: impl Into<String>) -> Response {
+    (
+        status,
+        [(header::CONTENT_TYPE, "text/plain; charset=utf-8")],
+        format!("{}\n", text.into()),
+    )
+        .into_response()
 }
 
-async fn ws_upgrade(ws: WebSocketUpgrade, State(game): State<Arc<Game>>) -> impl IntoResponse {
-    // Frames a little above the protocol's limit still arrive, so that the connection can be
-    // closed with a reason; far larger ones are cut by the WebSocket layer.
-    ws.max_message_size(16 * MAX_CLIENT_FRAME)
-        .max_frame_size(16 * MAX_CLIENT_FRAME)
-        .on_upgrade(move |socket| connection(socket, game))
+pub(crate) fn host(headers: &HeaderMap) -> Option<&str> {
+    headers.get(header::HOST).and_then(|v| v.to_str().ok())
 }
 
-/// Serves `game` on `listener` until `shutdown` resolves, then finishes the dataset files.
+async fn index(State(game): State<Arc<Game>>, headers: HeaderMap) -> Response {
+    if let Err(r) = game.access.check_host(host(&headers)) {
+        return refuse(StatusCode::FORBIDDEN, r.to_string());
+    }
+    let mut resp = axum::response::Html(game.page.clone()).into_response();
+    let h = resp.headers_mut();
+    // The page carries a token: never cached, never framed by another site.
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    h.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static("frame-ancestors 'none'"),
+    );
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    resp
+}
+
+async fn scenario(State(game): State<Arc<Game>>, headers: HeaderMap) -> Response {
+    if let Err(r) = game.access.check_host(host(&headers)) {
+        return refuse(StatusCode::FORBIDDEN, r.to_string());
+    }
+    let body = serde_json::json!({
+        "scenario": playsafe_certify::cert_scenario(&game.config.scenario),
+        "coverage": game.coverage(),
+    });
+    let mut resp = axum::Json(body).into_response();
+    resp.headers_mut()
+        .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    resp
+}
+
+/// A connection over the caps: a short 503 and close.
+async fn refuse_busy(mut tcp: tokio::net::TcpStream, why: String) {
+    let body = format!("{why}\n");
+    let head = format!(
+        "HTTP/1.1 503 Service Unavailable\r\ncontent-type: text/plain; charset=utf-8\r\nretry-after: 10\r\nconnection: close\r\ncontent-length: {}\r\n\r\n",
+        body.len()
+    );
+    let _ = tokio::time::timeout(Duration::from_secs(1), async {
+        let _ = tcp.write_all(head.as_bytes()).await;
+        let _ = tcp.write_all(body.as_bytes()).await;
+        let _ = tcp.shutdown().await;
+    })
+    .await;
+}
+
+/// Serves `game` on `listener` until `shutdown` resolves. Then: no new connections; every
+/// player's running episode is recorded as aborted and the player closed with 1001; after
+/// at most [`ServerLimits::shutdown_grace`] whatever is left is cut; every queued episode is
+/// written and the dataset files are finished (footer and index). Returns the files.
 pub async fn serve(
     listener: tokio::net::TcpListener,
     game: Arc<Game>,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<Vec<PathBuf>> {
-    use axum::serve::ListenerExt;
-    // One small frame per step: without TCP_NODELAY, Nagle's algorithm holds states back
-    // behind unacknowledged inputs (~40 ms stalls, bursts at high speed).
-    let listener = listener.tap_io(|tcp| {
-        let _ = tcp.set_nodelay(true);
-    });
-    axum::serve(listener, router(game.clone()))
-        .with_graceful_shutdown(shutdown)
-        .await?;
-    Ok(game.finish())
-}
-
-async fn send(socket: &mut WebSocket, msg: &ServerMsg) -> bool {
-    match serde_json::to_string(msg) {
-        Ok(text) => socket.send(Message::Text(text.into())).await.is_ok(),
-        Err(_) => false,
+    let router = router(game.clone());
+    let limits = game.config.limits;
+    let mut tasks = tokio::task::JoinSet::new();
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            () = &mut shutdown => break,
+            accepted = listener.accept() => {
+                let (tcp, addr) = match accepted {
+                    Ok(a) => a,
+                    Err(e) => {
+                        // Out of file descriptors and the like: wait a little, keep serving.
+                        eprintln!("playsafe play: accept: {e}");
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                        continue;
+                    }
+                };
+                let slot = match game.take_connection(addr.ip()) {
+                    Ok(s) => s,
+                    Err(why) => {
+                        tasks.spawn(refuse_busy(tcp, why));
+                        continue;
+                    }
+                };
+                // One small frame per step: without TCP_NODELAY, Nagle's algorithm holds
+                // states back behind unacknowledged inputs (~40 ms stalls).
+                let _ = tcp.set_nodelay(true);
+                let peer = Peer { addr, _slot: Arc::new(slot) };
+                let service = TowerToHyperService::new(router.clone().layer(Extension(peer)));
+                let mut stop = game.stop.subscribe();
+                tasks.spawn(async move {
+                    let mut builder = hyper::server::conn::http1::Builder::new();
+                    builder
+                        .timer(TokioTimer::new())
+                        .header_read_timeout(limits.header_timeout)
+                        .max_buf_size(64 * 1024);
+                    let conn = builder
+                        .serve_connection(TokioIo::new(tcp), service)
+                        .with_upgrades();
+                    tokio::pin!(conn);
+                    tokio::select! {
+                        _ = conn.as_mut() => {}
+                        _ = crate::server::stopped(&mut stop) => {
+                            conn.as_mut().graceful_shutdown();
+                            let _ = tokio::time::timeout(limits.shutdown_grace, conn).await;
+                        }
+                    }
+                });
+            }
+            Some(_) = tasks.join_next(), if !tasks.is_empty() => {}
+        }
     }
-}
-
-async fn close(socket: &mut WebSocket, code: u16, reason: &str) {
-    let _ = send(
-        socket,
-        &ServerMsg::Error {
-            message: reason.to_string(),
-        },
-    )
-    .await;
-    let reason: String = reason.chars().take(100).collect();
-    let _ = socket
-        .send(Message::Close(Some(CloseFrame {
-            code,
-            reason: reason.into(),
-        })))
-        .await;
-}
-
-struct Running {
-    id: u64,
-    session: Session,
-    next: Instant,
-}
-
-struct Player {
-    id: u64,
-    kind: PlayerKind,
-    name: String,
-    assist: bool,
-}
-
-fn source_kind(k: PlayerKind) -> SourceKind {
-    match k {
-        PlayerKind::Human => SourceKind::Human,
-        PlayerKind::OperatorModel => SourceKind::OperatorModel,
-    }
-}
-
-fn outcome_name(o: playsafe_dataset::Outcome) -> String {
-    serde_json::to_value(o)
-        .ok()
-        .and_then(|v| v.as_str().map(str::to_string))
-        .unwrap_or_else(|| format!("{o:?}").to_lowercase())
-}
-
-/// Records the finished episode (blocking worker), tells the player, and certifies it live in
-/// another worker that broadcasts the result.
-async fn finish_episode(
-    socket: &mut WebSocket,
-    game: &Arc<Game>,
-    player: &Player,
-    run: Running,
-    aborted: bool,
-) -> bool {
-    let g = game.clone();
-    let (kind, name) = (source_kind(player.kind), player.name.clone());
-    let steps = run.session.steps() as u64;
-    let h = game.config.scenario.h;
-    let id = run.id;
-    let recorded = tokio::task::spawn_blocking(move || {
-        let episode = run.session.record(id, kind, &name, aborted);
-        let outcome = outcome_name(episode.end.outcome);
-        g.record(kind, episode.clone())
-            .map(|(path, source)| (path, source, outcome, episode))
+    drop(listener);
+    let deadline = tokio::time::Instant::now() + limits.shutdown_grace;
+    game.stop.send_replace(true);
+    let mut active = game.active.subscribe();
+    let _ = tokio::time::timeout_at(deadline, active.wait_for(|n| *n == 0)).await;
+    let _ = tokio::time::timeout_at(deadline, async {
+        while tasks.join_next().await.is_some() {}
     })
     .await;
-    let (path, source, outcome, episode) = match recorded {
-        Ok(Ok(r)) => r,
-        Ok(Err(e)) => {
-            close(socket, 1011, &format!("recording failed: {e}")).await;
-            return false;
-        }
-        Err(e) => {
-            close(socket, 1011, &format!("recording failed: {e}")).await;
-            return false;
-        }
-    };
-    let ok = send(
-        socket,
-        &ServerMsg::End {
-            id,
-            outcome,
-            steps,
-            t: steps as f64 * h,
-            file: path.display().to_string(),
-        },
-    )
-    .await;
-    let g = game.clone();
-    let pid = player.id;
-    tokio::task::spawn_blocking(move || {
-        let (certified, coverage) = {
-            let mut live = g.live.lock().unwrap_or_else(|e| e.into_inner());
-            live.add(pid, &episode, source)
-        };
-        g.broadcast(&certified);
-        g.broadcast(&ServerMsg::Coverage(coverage));
-    });
-    ok
+    tasks.abort_all();
+    Ok(game.recorder.finish().await)
 }
 
-async fn connection(mut socket: WebSocket, game: Arc<Game>) {
-    // The first message must be `hello`, within 30 s.
-    let hello = match tokio::time::timeout(Duration::from_secs(30), socket.recv()).await {
-        Ok(Some(Ok(Message::Text(t)))) => parse_client(&t),
-        Ok(Some(Ok(_))) => Err("the first message must be a hello text frame".into()),
-        _ => return,
-    };
-    let player = match hello {
-        Ok(ClientMsg::Hello { name, kind, assist }) => Player {
-            id: game.next_player.fetch_add(1, Ordering::Relaxed),
-            kind,
-            name: name
-                .filter(|n| !n.trim().is_empty())
-                .unwrap_or_else(|| "anonymous".into()),
-            assist: assist.unwrap_or(true),
-        },
-        Ok(_) => {
-            close(&mut socket, 1008, "the first message must be hello").await;
-            return;
-        }
-        Err(e) => {
-            close(&mut socket, 1008, &e).await;
-            return;
-        }
-    };
-    let s = &game.config.scenario;
-    let coverage = game
-        .live
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .coverage();
-    let assist =
-        player.assist || s.plant.seam().game_command() == playsafe_plants::GameCommand::Velocity;
-    let welcome = ServerMsg::Welcome {
-        player: player.id,
-        scenario: serde_json::to_value(playsafe_certify::cert_scenario(s)).unwrap_or_default(),
-        h: s.h,
-        rate_hz: game.config.speed / s.h,
-        cap: game.config.cap,
-        assist,
-        coverage,
-    };
-    if !send(&mut socket, &welcome).await {
-        return;
-    }
-    let mut events = game.events.subscribe();
-    let period = Duration::from_secs_f64(s.h / game.config.speed.max(1e-3));
-    let mut running: Option<Running> = None;
-    let mut command = [0.0f64; 2];
-    loop {
-        let deadline = running.as_ref().map(|r| r.next);
-        let tick = async move {
-            match deadline {
-                Some(t) => tokio::time::sleep_until(t).await,
-                None => std::future::pending::<()>().await,
-            }
-        };
-        tokio::select! {
-            msg = socket.recv() => {
-                let text = match msg {
-                    Some(Ok(Message::Text(t))) => t,
-                    Some(Ok(Message::Binary(_))) => {
-                        close(&mut socket, 1003, "binary frames are not part of the protocol").await;
-                        break;
-                    }
-                    Some(Ok(Message::Ping(_) | Message::Pong(_))) => continue,
-                    Some(Ok(Message::Close(_))) | None => break,
-                    Some(Err(e)) => {
-                        close(&mut socket, 1009, &format!("bad frame: {e}")).await;
-                        break;
-                    }
-                };
-                let code = if text.len() > MAX_CLIENT_FRAME { 1009 } else { 1008 };
-                match parse_client(&text) {
-                    Ok(ClientMsg::Start) if running.is_none() => {
-                        let d = game.next_offset();
-                        let id = game.next_episode.fetch_add(1, Ordering::Relaxed);
-                        let session = Session::new(s, &d, player.assist, game.config.cap);
-                        let msg = ServerMsg::Episode {
-                            id,
-                            offset: d.clone(),
-                            x0: session.state().as_slice().to_vec(),
-                            countdown: game.config.countdown,
-                        };
-                        if !send(&mut socket, &msg).await {
-                            break;
-                        }
-                        command = [0.0, 0.0];
-                        running = Some(Running {
-                            id,
-                            session,
-                            next: Instant::now() + Duration::from_secs_f64(game.config.countdown),
-                        });
-                    }
-                    Ok(ClientMsg::Start) => {}
-                    Ok(ClientMsg::Input { command: c }) => command = c,
-                    Ok(ClientMsg::Abort) => {
-                        if let Some(run) = running.take() {
-                            if !finish_episode(&mut socket, &game, &player, run, true).await {
-                                break;
-                            }
-                        }
-                    }
-                    Ok(ClientMsg::Hello { .. }) => {
-                        close(&mut socket, 1008, "hello was already received").await;
-                        break;
-                    }
-                    Err(e) => {
-                        close(&mut socket, code, &e).await;
-                        break;
-                    }
-                }
-            }
-            ev = events.recv() => {
-                match ev {
-                    Ok(text) => {
-                        if socket.send(Message::Text(text.as_str().into())).await.is_err() {
-                            break;
-                        }
-                    }
-                    Err(broadcast::error::RecvError::Lagged(_)) => {}
-                    Err(broadcast::error::RecvError::Closed) => break,
-                }
-            }
-            () = tick => {
-                let Some(run) = running.as_mut() else { continue };
-                let st = run.session.step(command);
-                run.next += period;
-                let msg = ServerMsg::State {
-                    k: st.k,
-                    t: st.k as f64 * s.h,
-                    x: st.x,
-                    y: st.y,
-                    u: st.u,
-                    command,
-                };
-                if !send(&mut socket, &msg).await {
-                    break;
-                }
-                if let Some(ending) = st.ending {
-                    let run = running.take().expect("running");
-                    if !finish_episode(&mut socket, &game, &player, run, ending == Ending::Aborted).await {
-                        break;
-                    }
-                }
-            }
-        }
-    }
-    // A player who leaves mid-episode: the episode is recorded as aborted.
-    if let Some(run) = running.take() {
-        let g = game.clone();
-        let (kind, name) = (source_kind(player.kind), player.name.clone());
-        let _ = tokio::task::spawn_blocking(move || {
-            let e = run.session.record(run.id, kind, &name, true);
-            g.record(kind, e)
-        })
-        .await;
-    }
-}
-
-/// Finishes the recordings a killed server left in `<dataset_dir>/{human,operator-model}/`
-/// (no footer): each is read in recover mode — every complete episode kept, the one running
-/// at the crash dropped — and rewritten as a finished file (written beside it, then renamed
-/// over it, so a second crash cannot lose more). Returns one line per repaired file.
-pub fn repair_recordings(dataset_dir: &Path) -> Vec<String> {
-    let mut out = Vec::new();
-    for kind in [SourceKind::Human, SourceKind::OperatorModel] {
-        let dir = dataset_dir.join(kind.to_string());
-        let Ok(entries) = std::fs::read_dir(&dir) else {
-            continue;
-        };
-        // Only the regular files the server wrote: never a symlink (repairing through one
-        // would replace the link, not what it points to), a FIFO or a folder.
-        let mut files: Vec<PathBuf> = entries
-            .flatten()
-            .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
-            .map(|e| e.path())
-            .filter(|p| {
-                p.extension().is_some_and(|x| x == "mcap")
-                    && p.file_name()
-                        .is_some_and(|n| n.to_string_lossy().starts_with("play-"))
-            })
-            .collect();
-        files.sort();
-        for file in files {
-            if playsafe_dataset::read_file(&file).is_ok() {
-                continue;
-            }
-            let opts = playsafe_dataset::ReadOptions {
-                recover: true,
-                ..Default::default()
-            };
-            let line = match playsafe_dataset::read_file_with(&file, &opts) {
-                Ok(ds) => rewrite(&file, &ds).map_or_else(
-                    |e| format!("{}: could not repair: {e}", file.display()),
-                    |()| {
-                        format!(
-                            "{}: repaired after a crash, {} complete episode(s) kept",
-                            file.display(),
-                            ds.episodes.len()
-                        )
-                    },
-                ),
-                Err(e) => format!("{}: left as it is (not recoverable: {e})", file.display()),
-            };
-            out.push(line);
-        }
-    }
-    out
-}
-
-fn rewrite(file: &Path, ds: &playsafe_dataset::Dataset) -> Result<(), String> {
-    // The safe output path: a unique temporary beside the file, renamed over it only whole.
-    let mut w = DatasetWriter::create(file, &ds.meta, playsafe_dataset::Replace::Regular)
-        .map_err(|e| e.to_string())?;
-    for e in &ds.episodes {
-        w.write_episode(e).map_err(|e| e.to_string())?;
-    }
-    w.commit().map_err(|e| e.to_string())
+/// Resolves once the server is stopping (the watch guard is not held across an await).
+pub(crate) async fn stopped(stop: &mut watch::Receiver<bool>) {
+    let _ = stop.wait_for(|s| *s).await;
 }
 
 /// Where `playsafe play` records for scenario `s` under the datasets folder.
 pub fn default_dataset_dir(datasets: &Path, s: &Scenario) -> PathBuf {
     datasets.join(&s.name)
+}
+
+/// The `token` query parameter of a request.
+pub(crate) fn token(req: &Request) -> Option<&str> {
+    query_param(req.uri().query(), "token")
+}
+
+/// The largest frame the WebSocket layer reads; frames a little above the protocol's limit
+/// still arrive, so that the connection can be closed with a reason (1009).
+pub const MAX_FRAME: usize = 16 * MAX_CLIENT_FRAME;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_cap_per_address_and_in_total() {
+        let mut c = Counts::default();
+        let (a, b): (IpAddr, IpAddr) = ("127.0.0.1".parse().unwrap(), "::1".parse().unwrap());
+        assert!(c.take(a, 3, 2).is_ok());
+        assert!(c.take(a, 3, 2).is_ok());
+        assert!(c.take(a, 3, 2).unwrap_err().contains("your address"));
+        assert!(c.take(b, 3, 2).is_ok());
+        assert!(c.take(b, 3, 2).unwrap_err().contains("full"));
+        c.give_back(a);
+        assert!(c.take(b, 3, 2).is_ok());
+        c.give_back(a);
+        c.give_back(b);
+        c.give_back(b);
+        assert_eq!(c.total, 0);
+        assert!(c.per_address.is_empty());
+    }
 }

@@ -56,6 +56,40 @@ fn spawn_server(dataset: &Path) -> (Child, String) {
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
+/// `GET path` from the server at `addr` (blocking, `Connection: close`): the whole response.
+fn get(addr: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    write!(
+        s,
+        "GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .unwrap();
+    let mut body = String::new();
+    s.read_to_string(&mut body).unwrap();
+    body
+}
+
+/// Connects the way the page does: the page's token, the page's Origin.
+async fn human(addr: &str) -> Ws {
+    use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+    let page = tokio::task::spawn_blocking({
+        let addr = addr.to_string();
+        move || get(&addr, "/")
+    })
+    .await
+    .unwrap();
+    let token = playsafe_game::access::page_token_of(&page)
+        .expect("the page carries its token")
+        .to_string();
+    let mut req = format!("ws://{addr}/ws?token={token}")
+        .into_client_request()
+        .unwrap();
+    req.headers_mut()
+        .insert("origin", format!("http://{addr}").parse().unwrap());
+    tokio_tungstenite::connect_async(req).await.unwrap().0
+}
+
 async fn next(ws: &mut Ws) -> Value {
     loop {
         let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
@@ -111,18 +145,7 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
         // The page.
         let page = tokio::task::spawn_blocking({
             let addr = addr.clone();
-            move || {
-                use std::io::{Read, Write};
-                let mut s = std::net::TcpStream::connect(&addr).unwrap();
-                write!(
-                    s,
-                    "GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
-                )
-                .unwrap();
-                let mut body = String::new();
-                s.read_to_string(&mut body).unwrap();
-                body
-            }
+            move || get(&addr, "/")
         })
         .await
         .unwrap();
@@ -133,9 +156,7 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
         );
         assert!(page.contains("<canvas"), "the page draws on a canvas");
 
-        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
-            .await
-            .unwrap();
+        let mut ws = human(&addr).await;
         send(
             &mut ws,
             json!({"type": "hello", "name": "crash-test", "kind": "human"}),
@@ -148,8 +169,8 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     });
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
-    let human = dir.path().join("human");
-    let files = mcaps(&human);
+    let human_dir = dir.path().join("human");
+    let files = mcaps(&human_dir);
     assert_eq!(files.len(), 1);
     let strict = playsafe_dataset::read_file(&files[0]);
     assert!(strict.is_err(), "no footer after SIGKILL");
@@ -171,9 +192,7 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     // A restarted server records into a new file; SIGINT finishes it.
     let (mut child, addr) = spawn_server(dir.path());
     rt.block_on(async {
-        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
-            .await
-            .unwrap();
+        let mut ws = human(&addr).await;
         send(&mut ws, json!({"type": "hello", "kind": "human"})).await;
         next(&mut ws).await;
         assert_eq!(play(&mut ws, None).await.as_deref(), Some("goal"));
@@ -186,7 +205,7 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     assert!(ok.success());
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}");
-    let files = mcaps(&human);
+    let files = mcaps(&human_dir);
     assert_eq!(files.len(), 2);
     // The restarted server finished the crashed file (its complete episode kept), and SIGINT
     // finished the new one: both read strictly, so `playsafe certify` takes the folder.
@@ -197,4 +216,97 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
     assert_eq!(finished[0].episodes.len(), 1);
     assert_eq!(finished[0].episodes[0].start.source_name, "crash-test");
     assert_eq!(finished[1].episodes.len(), 1);
+}
+
+/// Issue 19: Ctrl-C (SIGINT) with players mid-episode records each running episode as
+/// aborted, tells the players the server is stopping (1001), and exits within 2 s.
+#[test]
+fn sigint_records_running_episodes_as_aborted_and_exits_quickly() {
+    let dir = tempfile::tempdir().unwrap();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args([
+            "play",
+            "--scenario",
+            "rigid-object",
+            "--bind",
+            "127.0.0.1:0",
+            "--countdown",
+            "0",
+            "--dataset",
+        ])
+        .arg(dir.path())
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|s| s.split('/').next())
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .to_string();
+    let lines = std::thread::spawn(move || {
+        let mut all = String::new();
+        let mut l = String::new();
+        while out.read_line(&mut l).map(|n| n > 0).unwrap_or(false) {
+            all += &l;
+            l.clear();
+        }
+        all
+    });
+    let players = rt.block_on(async {
+        let mut players = Vec::new();
+        for p in 0..5 {
+            let mut ws = human(&addr).await;
+            send(&mut ws, json!({"type": "hello", "name": format!("p{p}")})).await;
+            assert_eq!(next(&mut ws).await["type"], "welcome");
+            send(&mut ws, json!({"type": "start"})).await;
+            send(&mut ws, json!({"type": "input", "command": [0.3, 0.1]})).await;
+            players.push(ws);
+        }
+        for ws in &mut players {
+            while next(ws).await["k"].as_u64().unwrap_or(0) < 10 {}
+        }
+        players
+    });
+    let t = std::time::Instant::now();
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    let status = child.wait().unwrap();
+    let took = t.elapsed();
+    assert!(status.success(), "{status:?}");
+    assert!(took < Duration::from_secs(2), "exit took {took:?}");
+    let codes = rt.block_on(async {
+        let mut codes = Vec::new();
+        for mut ws in players {
+            let code = loop {
+                match ws.next().await {
+                    Some(Ok(Message::Close(f))) => break f.map(|f| u16::from(f.code)),
+                    None | Some(Err(_)) => break None,
+                    _ => {}
+                }
+            };
+            codes.push(code);
+        }
+        codes
+    });
+    assert!(codes.iter().all(|c| *c == Some(1001)), "{codes:?}");
+    let printed = lines.join().unwrap();
+    assert!(printed.contains("5 episode(s) recorded"), "{printed}");
+    let files = mcaps(&dir.path().join("human"));
+    assert_eq!(files.len(), 1);
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), 5);
+    assert!(ds
+        .episodes
+        .iter()
+        .all(|e| e.end.outcome == playsafe_dataset::Outcome::Aborted));
 }

@@ -3,12 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use playsafe_game::bot::{play, BotReport, BotSettings};
-use playsafe_game::{serve, Game, GameConfig};
-use playsafe_plants::Scenario;
 
-fn datasets() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
-}
+use crate::common::{config, start};
 
 /// Serves `scenario` on 127.0.0.1 at `speed` times real time, plays `settings` against it,
 /// stops the server and returns the report and the dataset files it finished.
@@ -18,26 +14,13 @@ async fn play_against_server(
     settings: &BotSettings,
     dir: &Path,
 ) -> (BotReport, Vec<PathBuf>) {
-    let cfg = GameConfig {
-        scenario: Scenario::resolve(scenario, &datasets()).unwrap(),
-        dataset_dir: dir.to_path_buf(),
-        cert_out: None,
-        data_root: dir.to_path_buf(),
-        speed,
-        cap: 0.6,
-        countdown: 0.0,
-    };
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("ws://{}/ws", listener.local_addr().unwrap());
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let server = tokio::spawn(serve(listener, Game::new(cfg), async {
-        let _ = rx.await;
-    }));
-    let report = play(&url, settings)
+    let mut cfg = config(dir, scenario, speed);
+    cfg.cert_out = None;
+    let server = start(cfg).await;
+    let report = play(&server.bot_url(), settings)
         .await
         .unwrap_or_else(|e| panic!("{scenario}: {e:#}"));
-    let _ = stop.send(());
-    let files = server.await.unwrap().unwrap();
+    let files = server.stop().await;
     (report, files)
 }
 

@@ -2,55 +2,14 @@
 //! loopback: the episode flow, recording, live certification, and bad messages closing only
 //! their own connection.
 
-use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use futures_util::{SinkExt, StreamExt};
 use playsafe_game::protocol::ServerMsg;
-use playsafe_game::{serve, Game, GameConfig};
-use playsafe_plants::Scenario;
 use serde_json::json;
 use tokio_tungstenite::tungstenite::Message;
 
-type Ws =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
-
-fn scenario(name: &str) -> Scenario {
-    Scenario::resolve(
-        name,
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets"),
-    )
-    .unwrap()
-}
-
-struct Server {
-    url: String,
-    stop: tokio::sync::oneshot::Sender<()>,
-    handle: tokio::task::JoinHandle<std::io::Result<Vec<PathBuf>>>,
-}
-
-async fn start(dir: &Path, name: &str, speed: f64) -> Server {
-    let cfg = GameConfig {
-        scenario: scenario(name),
-        dataset_dir: dir.to_path_buf(),
-        cert_out: Some(dir.join("live.cert.json")),
-        data_root: dir.to_path_buf(),
-        speed,
-        cap: 0.6,
-        countdown: 0.0,
-    };
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("ws://{}/ws", listener.local_addr().unwrap());
-    let (stop, rx) = tokio::sync::oneshot::channel::<()>();
-    let handle = tokio::spawn(serve(listener, Game::new(cfg), async {
-        let _ = rx.await;
-    }));
-    Server { url, stop, handle }
-}
-
-async fn connect(url: &str) -> Ws {
-    tokio_tungstenite::connect_async(url).await.unwrap().0
-}
+use crate::common::{config, scenario, start, Ws};
 
 async fn send(ws: &mut Ws, v: serde_json::Value) {
     ws.send(Message::Text(v.to_string().into())).await.unwrap();
@@ -71,8 +30,8 @@ async fn next(ws: &mut Ws) -> Option<ServerMsg> {
     }
 }
 
-async fn hello(ws: &mut Ws, kind: &str) -> u64 {
-    send(ws, json!({"type": "hello", "name": "tester", "kind": kind})).await;
+async fn hello(ws: &mut Ws) -> u64 {
+    send(ws, json!({"type": "hello", "name": "tester"})).await;
     match next(ws).await {
         Some(ServerMsg::Welcome { player, h, .. }) => {
             assert_eq!(h, 0.02);
@@ -102,7 +61,7 @@ async fn play_one(ws: &mut Ws, command: impl Fn(&[f64]) -> [f64; 2]) -> (String,
                 steps,
                 file,
                 ..
-            } => return (outcome, steps, states, file),
+            } => return (outcome, steps, states, file.expect("recorded")),
             ServerMsg::Certified { .. } | ServerMsg::Coverage(_) => {}
             m => panic!("unexpected {m:?}"),
         }
@@ -118,9 +77,9 @@ fn to_goal(x: &[f64]) -> [f64; 2] {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_episode_is_played_recorded_and_certified_live() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(dir.path(), "rigid-object", 50.0).await;
-    let mut ws = connect(&server.url).await;
-    let player = hello(&mut ws, "human").await;
+    let server = start(config(dir.path(), "rigid-object", 50.0)).await;
+    let mut ws = server.human().await;
+    let player = hello(&mut ws).await;
     let (outcome, steps, states, file) = play_one(&mut ws, to_goal).await;
     assert_eq!(outcome, "goal");
     assert_eq!(steps, states, "a state message for every step");
@@ -152,9 +111,13 @@ async fn an_episode_is_played_recorded_and_certified_live() {
     // A second episode, aborted mid-way, is recorded too.
     send(&mut ws, json!({"type": "start"})).await;
     loop {
-        if let Some(ServerMsg::State { k: 10, .. }) = next(&mut ws).await {
-            send(&mut ws, json!({"type": "abort"})).await;
-            break;
+        if let Some(ServerMsg::State { k, .. }) = next(&mut ws).await {
+            // Some input (an episode without any is not recorded), then abort.
+            send(&mut ws, json!({"type": "input", "command": [0.2, 0.0]})).await;
+            if k >= 10 {
+                send(&mut ws, json!({"type": "abort"})).await;
+                break;
+            }
         }
     }
     loop {
@@ -164,8 +127,7 @@ async fn an_episode_is_played_recorded_and_certified_live() {
         }
     }
     drop(ws);
-    let _ = server.stop.send(());
-    let files = server.handle.await.unwrap().unwrap();
+    let files = server.stop().await;
     assert_eq!(files.len(), 1);
     let ds = playsafe_dataset::read_file(&files[0]).unwrap();
     assert_eq!(ds.episodes.len(), 2);
@@ -204,10 +166,10 @@ async fn an_episode_is_played_recorded_and_certified_live() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_messages_close_only_their_connection() {
     let dir = tempfile::tempdir().unwrap();
-    let server = start(dir.path(), "rigid-object", 20.0).await;
+    let server = start(config(dir.path(), "rigid-object", 20.0)).await;
     // A player in an episode keeps receiving states while others misbehave.
-    let mut good = connect(&server.url).await;
-    hello(&mut good, "human").await;
+    let mut good = server.human().await;
+    hello(&mut good).await;
     send(&mut good, json!({"type": "start"})).await;
 
     let cases: Vec<(Message, u16)> = vec![
@@ -232,9 +194,9 @@ async fn bad_messages_close_only_their_connection() {
         ),
     ];
     for (i, (msg, code)) in cases.into_iter().enumerate() {
-        let mut bad = connect(&server.url).await;
+        let mut bad = server.human().await;
         // (The last case is a second hello after the first.)
-        hello(&mut bad, "human").await;
+        hello(&mut bad).await;
         bad.send(msg).await.unwrap();
         let mut got = None;
         while let Some(m) = tokio::time::timeout(Duration::from_secs(10), bad.next())
@@ -252,21 +214,24 @@ async fn bad_messages_close_only_their_connection() {
         }
         assert_eq!(got, Some(code), "case {i}");
     }
-    // A frame far beyond the limit is cut by the WebSocket layer: the connection ends.
-    let mut huge = connect(&server.url).await;
-    hello(&mut huge, "human").await;
-    let _ = huge.send(Message::Text("y".repeat(1 << 20).into())).await;
-    let ended = tokio::time::timeout(Duration::from_secs(10), async {
+    // A 10 MB frame, far beyond the limit: refused by the WebSocket layer, with a close frame
+    // (1009) that reaches the client — the rest of the frame is read and discarded, so the
+    // close is not lost to a TCP reset.
+    let mut huge = server.human().await;
+    hello(&mut huge).await;
+    let _ = huge.send(Message::Text("y".repeat(10 << 20).into())).await;
+    let code = tokio::time::timeout(Duration::from_secs(10), async {
         loop {
             match huge.next().await {
-                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return true,
+                Some(Ok(Message::Close(Some(f)))) => return Some(u16::from(f.code)),
+                None | Some(Err(_)) | Some(Ok(Message::Close(None))) => return None,
                 _ => {}
             }
         }
     })
     .await
     .unwrap();
-    assert!(ended);
+    assert_eq!(code, Some(1009));
     // The good player's episode went on to its end, and the next one plays.
     loop {
         if let Some(ServerMsg::End { .. }) = next(&mut good).await {
@@ -281,6 +246,5 @@ async fn bad_messages_close_only_their_connection() {
         }
     }
     drop(good);
-    let _ = server.stop.send(());
-    server.handle.await.unwrap().unwrap();
+    server.stop().await;
 }
