@@ -353,3 +353,63 @@ async fn shutdown_records_running_episodes_as_aborted_and_is_quick() {
         .iter()
         .all(|e| e.end.outcome == Outcome::Aborted));
 }
+
+/// Threads of this process (Linux `/proc/self/status`).
+fn threads() -> usize {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Threads:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|n| n.parse().ok())
+        })
+        .unwrap_or(0)
+}
+
+/// A burst of 150 players leaving mid-episode at once: every episode is recorded (aborted),
+/// through one writer thread and a few re-simulations at a time — no thread per player.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
+    const N: usize = 150;
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = config(dir.path(), "rigid-object", 5.0);
+    cfg.cert_out = None;
+    cfg.limits.max_players_per_address = N;
+    cfg.limits.max_connections_per_address = 2 * N;
+    let server = start(cfg).await;
+    let before = threads();
+    let mut players = Vec::new();
+    for p in 0..N {
+        let mut ws = server.human().await;
+        send(&mut ws, json!({"type": "hello", "name": format!("b{p}")})).await;
+        assert!(matches!(next(&mut ws).await, Ok(ServerMsg::Welcome { .. })));
+        send(&mut ws, json!({"type": "start"})).await;
+        send(&mut ws, json!({"type": "input", "command": [0.2, 0.0]})).await;
+        players.push(ws);
+    }
+    for ws in &mut players {
+        while !matches!(next(ws).await, Ok(ServerMsg::State { k, .. }) if k >= 3) {}
+    }
+    drop(players);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut peak = 0;
+    while server.game.recorded_episodes() < N as u64 {
+        peak = peak.max(threads());
+        assert!(
+            Instant::now() < deadline,
+            "{} recorded",
+            server.game.recorded_episodes()
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    eprintln!("threads: {before} before the burst, peak {peak} while recording {N} episodes");
+    assert!(peak <= before + 16, "threads {before} → {peak}");
+    let files = server.stop().await;
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), N);
+    assert!(ds
+        .episodes
+        .iter()
+        .all(|e| e.end.outcome == Outcome::Aborted));
+}
