@@ -158,11 +158,13 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         "players at once",
         "run several servers for more",
     )?;
-    if args.max_players == 0 || args.max_players_per_address == 0 {
-        return Err(Failure::Input(anyhow!(
-            "--max-players and --max-players-per-address must be at least 1"
-        )));
-    }
+    limits::count(
+        "--max-players-per-address",
+        args.max_players_per_address,
+        limits::MAX_GAME_PLAYERS,
+        "players at once",
+        "run several servers for more",
+    )?;
     cfg.limits = ServerLimits {
         max_players: args.max_players,
         max_players_per_address: args.max_players_per_address.min(args.max_players),

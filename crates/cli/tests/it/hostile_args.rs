@@ -256,6 +256,35 @@ fn game_and_budget_arguments_are_capped() {
     refused(&o, &["--countdown 1e300:", "3600"]);
     let o = playsafe(&["play", "--scenario", "rigid-object", "--speed", "-2"]);
     refused(&o, &["--speed -2:", "positive"]);
+    // Issue 19: who may connect and how many.
+    let o = playsafe(&[
+        "play",
+        "--scenario",
+        "rigid-object",
+        "--allow-origin",
+        "ftp://evil.example",
+    ]);
+    refused(&o, &["--allow-origin", "http:// or https://"]);
+    let o = playsafe(&[
+        "play",
+        "--scenario",
+        "rigid-object",
+        "--allow-origin",
+        "https://x.org/path",
+    ]);
+    refused(&o, &["--allow-origin", "without a path"]);
+    let o = playsafe(&["play", "--scenario", "rigid-object", "--max-players", "0"]);
+    refused(&o, &["--max-players 0", "must be positive"]);
+    let o = limited(&[
+        "play",
+        "--scenario",
+        "rigid-object",
+        "--max-players",
+        "100000000000",
+    ]);
+    refused(&o, &["--max-players 100000000000", "limit of 10000"]);
+    let o = playsafe(&["bot", "--url", "ws://127.0.0.1:1/ws", "--token", "a\"b"]);
+    refused(&o, &["--token", "hex digits"]);
     let o = playsafe(&[
         "certify",
         "--scenario",
