@@ -88,6 +88,19 @@ struct OpenFile {
     index: usize,
 }
 
+/// A recording file once finished (footer written): its SHA-256 changed from the one its
+/// episodes were reported with, so a live certificate citing it is rebound to this one
+/// (`Live::rebind`, DESIGN.md §4.1).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Finished {
+    /// The file.
+    pub path: PathBuf,
+    /// The file as certificates cite it ([`CertSource::file`]).
+    pub file: String,
+    /// SHA-256 of the finished file's bytes, lowercase hex.
+    pub sha256: String,
+}
+
 /// The synchronous recorder (the module's docs): one open file per source kind, each written
 /// with an incremental SHA-256 of its bytes, rotated past [`RecorderConfig::rotate_bytes`].
 ///
@@ -99,6 +112,8 @@ pub struct Recordings {
     open: HashMap<SourceKind, OpenFile>,
     /// Every file created this run, in creation order.
     files: Vec<PathBuf>,
+    /// The files finished so far (on rotation, then on finish), with their final hashes.
+    finished: Vec<Finished>,
     /// The `<n>` of the next file's name.
     next_n: u64,
     /// Unix time in milliseconds, for file names (replaceable in tests).
@@ -119,16 +134,20 @@ impl Recordings {
             config,
             open: HashMap::new(),
             files: Vec::new(),
+            finished: Vec::new(),
             next_n: 0,
             clock: unix_ms,
         }
     }
 
-    /// Records `episode` of source `kind`: written and flushed to the OS when this returns, so
-    /// it is readable from the file at once, and reported with the file's SHA-256 at that
-    /// moment. `kind` must be the episode's own source kind. An invalid episode writes nothing (the file stays usable); an I/O failure
-    /// closes the file, and the next episode of that kind starts a new one. The error text
-    /// names the file (or the folder that could not be made).
+    /// Records `episode` of source `kind` (which must be the episode's own source kind): written
+    /// and flushed to the OS when this returns, so it is readable from the file at once
+    /// (`ReadOptions { recover: true, .. }`), and reported with the file's SHA-256 at that
+    /// moment ([`Recorded::source`]). A file already at [`RecorderConfig::rotate_bytes`] is
+    /// finished first and the episode starts the next one. An invalid episode writes nothing
+    /// (the file stays usable); an I/O failure closes the file, and the next episode of that
+    /// kind starts a new one. The error text names the file (or the folder that could not be
+    /// made).
     pub fn record(&mut self, kind: SourceKind, episode: &Episode) -> Result<Recorded, String> {
         if episode.start.source != kind {
             // Never file an episode under another source kind's folder.
@@ -145,7 +164,7 @@ impl Recordings {
             .is_some_and(|f| f.tally.len() >= self.config.rotate_bytes);
         if full {
             if let Some(f) = self.open.remove(&kind) {
-                close(f);
+                self.finished.extend(close(f));
             }
         }
         if !self.open.contains_key(&kind) {
@@ -159,7 +178,7 @@ impl Recordings {
                 matches!(e.kind, ErrorKind::Io(_) | ErrorKind::Write(_)) || f.tally.len() != before;
             if broken {
                 if let Some(f) = self.open.remove(&kind) {
-                    close(f);
+                    self.finished.extend(close(f));
                 }
             }
             return Err(e.to_string());
@@ -180,11 +199,23 @@ impl Recordings {
     /// rotated ones too, in creation order. A file that cannot be finished is reported on
     /// stderr as `<file>: could not finish: <e>` (its episodes stay recoverable) and still
     /// listed.
-    pub fn finish(mut self) -> Vec<PathBuf> {
+    pub fn finish(self) -> Vec<PathBuf> {
+        self.finish_bound().0
+    }
+
+    /// [`Recordings::finish`], also returning every file finished this run with the SHA-256
+    /// of its finished bytes ([`Finished`]; a file that could not be finished is not among
+    /// them).
+    pub fn finish_bound(mut self) -> (Vec<PathBuf>, Vec<Finished>) {
         let mut open: Vec<OpenFile> = self.open.drain().map(|(_, f)| f).collect();
         open.sort_by_key(|f| f.index);
-        open.into_iter().for_each(close);
-        std::mem::take(&mut self.files)
+        for f in open {
+            self.finished.extend(close(f));
+        }
+        (
+            std::mem::take(&mut self.files),
+            std::mem::take(&mut self.finished),
+        )
     }
 
     /// Creates the next file for `kind`: `<dataset_dir>/<kind>/play-<ms>-<pid>-<n>.mcap`, a new
@@ -231,9 +262,18 @@ fn cert_file(path: &Path, data_root: &Path) -> String {
         .to_string()
 }
 
-/// Finishes `f` (summary and footer), reporting a failure on stderr.
-fn close(f: OpenFile) {
-    if let Err(e) = f.writer.finish() {
-        eprintln!("{}: could not finish: {e}", f.path.display());
+/// Finishes `f` (summary and footer), reporting a failure on stderr; the finished file and
+/// the SHA-256 of all its bytes (the footer passes through the same hasher).
+fn close(f: OpenFile) -> Option<Finished> {
+    match f.writer.finish() {
+        Ok(_) => Some(Finished {
+            sha256: f.tally.get().sha256_hex(),
+            path: f.path,
+            file: f.cert_file,
+        }),
+        Err(e) => {
+            eprintln!("{}: could not finish: {e}", f.path.display());
+            None
+        }
     }
 }

@@ -7,7 +7,7 @@ use std::thread::JoinHandle;
 use playsafe_dataset::{Episode, SourceKind};
 use tokio::sync::{mpsc, oneshot};
 
-use super::{Recorded, RecorderConfig, Recordings};
+use super::{Finished, Recorded, RecorderConfig, Recordings};
 
 /// What [`Recorder::record`] answers once [`Recorder::finish`] has been called.
 const FINISHED: &str = "the recorder has finished";
@@ -17,12 +17,13 @@ enum Job {
     /// Record an episode and answer with the result.
     Record {
         kind: SourceKind,
-        episode: Episode,
+        /// Boxed: the queue's slots stay small.
+        episode: Box<Episode>,
         reply: oneshot::Sender<Result<Recorded, String>>,
     },
     /// Finish every file, answer with the list and stop.
     Finish {
-        reply: oneshot::Sender<Vec<PathBuf>>,
+        reply: oneshot::Sender<(Vec<PathBuf>, Vec<Finished>)>,
     },
 }
 
@@ -37,8 +38,8 @@ enum Job {
 pub struct Recorder {
     /// `None` once finishing has begun.
     jobs: Mutex<Option<mpsc::Sender<Job>>>,
-    /// What the first [`Recorder::finish`] returned.
-    finished: Mutex<Option<Vec<PathBuf>>>,
+    /// What the first [`Recorder::finish`] returned, and the finished files' hashes.
+    finished: Mutex<Option<(Vec<PathBuf>, Vec<Finished>)>>,
     thread: Option<JoinHandle<()>>,
 }
 
@@ -69,7 +70,7 @@ impl Recorder {
         let (reply, answer) = oneshot::channel();
         let job = Job::Record {
             kind,
-            episode,
+            episode: Box::new(episode),
             reply,
         };
         if tx.send(job).await.is_ok() {
@@ -109,16 +110,28 @@ impl Recorder {
             .take();
         let Some(tx) = tx else {
             let done = self.finished.lock().unwrap_or_else(PoisonError::into_inner);
-            return done.clone().unwrap_or_default();
+            return done.as_ref().map(|d| d.0.clone()).unwrap_or_default();
         };
         let (reply, answer) = oneshot::channel();
-        let files = if tx.send(Job::Finish { reply }).await.is_ok() {
+        let done = if tx.send(Job::Finish { reply }).await.is_ok() {
             answer.await.unwrap_or_default()
         } else {
-            Vec::new()
+            Default::default()
         };
-        *self.finished.lock().unwrap_or_else(PoisonError::into_inner) = Some(files.clone());
+        let files = done.0.clone();
+        *self.finished.lock().unwrap_or_else(PoisonError::into_inner) = Some(done);
         files
+    }
+
+    /// After [`Recorder::finish`]: every file finished this run with the SHA-256 of its
+    /// finished bytes ([`Recordings::finish_bound`]); empty before.
+    pub fn finished_files(&self) -> Vec<Finished> {
+        self.finished
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .as_ref()
+            .map(|d| d.1.clone())
+            .unwrap_or_default()
     }
 
     /// How many jobs are waiting in the queue (for diagnostics).
@@ -168,7 +181,7 @@ fn writer_thread(mut recordings: Recordings, mut jobs: mpsc::Receiver<Job>) {
             Job::Finish { reply } => {
                 // Jobs still queued behind it are dropped with the receiver: their callers
                 // get "the recorder has finished".
-                let _ = reply.send(recordings.finish());
+                let _ = reply.send(recordings.finish_bound());
                 return;
             }
         }

@@ -137,6 +137,8 @@ mod tests {
 
     /// A seek that would move is an error, never a silent wrong hash; no-op seeks are fine.
     #[test]
+    // `seek(Current(0))` itself is under test (`stream_position` is overridden).
+    #[allow(clippy::seek_from_current)]
     fn refuses_seeks_that_move() {
         let (mut w, _) = HashingWriter::new(Vec::new());
         w.write_all(b"abcdef").unwrap();

@@ -376,15 +376,16 @@ async fn finish_writes_what_was_queued_before_it() {
 
 /// Dropped without finish, the recorder still writes what was queued and finishes the files:
 /// each `record` here is polled once (its episode queued) and then abandoned, and the
-/// recorder is dropped at once, with episodes (usually) still in its queue. (Whether the
-/// writer thread already answered a job by the one poll is a race, so it is not asserted.)
+/// recorder is dropped at once, with episodes still in its queue.
 #[test]
 fn a_dropped_recorder_finishes_its_files() {
     use futures_util::FutureExt;
     let root = tempfile::tempdir().unwrap();
     let recorder = Recorder::start(config(root.path(), DEFAULT_ROTATE_BYTES, 8));
     for id in 0..6u64 {
-        let _polled_once = recorder
+        // Polled once: queued (there is room), then abandoned (usually before it is written;
+        // the writer thread takes about a millisecond per episode).
+        let _ = recorder
             .record(
                 SourceKind::OperatorModel,
                 episode(id, SourceKind::OperatorModel),
@@ -403,4 +404,35 @@ fn a_dropped_recorder_finishes_its_files() {
         (0..6).collect::<Vec<_>>(),
         "finished: reads strictly"
     );
+}
+
+/// Every file finished this run — rotated ones and the last — is reported with the SHA-256 of
+/// its finished bytes, which is what a certificate citing it must state (DESIGN.md §4.1).
+#[test]
+fn finished_files_are_reported_with_their_final_hashes() {
+    let root = tempfile::tempdir().unwrap();
+    let mut rec = Recordings::new(config(root.path(), 150_000, 4));
+    let mut last = None;
+    for id in 0..8u64 {
+        last = Some(
+            rec.record(SourceKind::Human, &episode(id, SourceKind::Human))
+                .unwrap(),
+        );
+    }
+    let last = last.unwrap();
+    let (files, finished) = rec.finish_bound();
+    assert!(files.len() >= 2, "rotated: {files:?}");
+    assert_eq!(
+        finished.iter().map(|f| f.path.clone()).collect::<Vec<_>>(),
+        files
+    );
+    for f in &finished {
+        let bytes = std::fs::read(&f.path).unwrap();
+        assert_eq!(f.sha256, sha256_hex(&bytes), "{}", f.path.display());
+        assert_eq!(f.file, relative(&f.path, root.path()));
+        read_file(&f.path).unwrap();
+    }
+    // The footer changed the last file's hash from the one its last episode was reported with.
+    let final_last = finished.iter().find(|f| f.path == last.path).unwrap();
+    assert_ne!(final_last.sha256, last.source.sha256);
 }
