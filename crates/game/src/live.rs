@@ -155,6 +155,48 @@ impl Live {
         }
     }
 
+    /// Binds the live certificate to finished files (DESIGN.md §4.1): a recording gets its
+    /// footer when it is finished (on rotation and on shutdown), which changes its SHA-256, so
+    /// every source citing one of `finished` (`(file as cited, its final sha256)`) is given
+    /// the final hash and the certificate is rewritten. The episodes' bytes are unchanged, so
+    /// the proof is too; `playsafe check --data` then binds the certificate to the files as
+    /// they are on disk. Returns the number of trajectories rebound.
+    pub fn rebind(&mut self, finished: &[(String, String)]) -> usize {
+        let find = |file: &str| {
+            finished
+                .iter()
+                .find(|(f, _)| f == file)
+                .map(|(_, h)| h.clone())
+        };
+        for t in &mut self.tubed {
+            if let Some(h) = find(&t.candidate.source.file) {
+                t.candidate.source.sha256 = h;
+            }
+        }
+        let mut n = 0;
+        if let Some(report) = &mut self.report {
+            for t in &mut report.certificate.trajectories {
+                if let Some(h) = find(&t.source.file) {
+                    if t.source.sha256 != h {
+                        t.source.sha256 = h;
+                        n += 1;
+                    }
+                }
+            }
+            if n > 0 {
+                if let Some(path) = &self.cert_out {
+                    if let Err(e) = write_certificate(&report.certificate, path) {
+                        eprintln!(
+                            "{}: could not rewrite the live certificate: {e}",
+                            path.display()
+                        );
+                    }
+                }
+            }
+        }
+        n
+    }
+
     /// The current certificate, if any tube exists.
     pub fn report(&self) -> Option<&Report> {
         self.report.as_ref()
@@ -220,12 +262,14 @@ pub struct LiveJob {
     pub source: CertSource,
 }
 
-/// The live certification worker (issue 19): one thread owning the [`Live`] state, fed
-/// through a bounded queue. When the queue is full an episode is not certified live (it is
-/// recorded all the same; `playsafe certify` on the recordings includes it) and counted in
-/// [`LiveQueue::skipped`], so a burst of finished episodes never grows memory or threads.
+/// The live certification worker (issue 19): one thread certifying with the shared [`Live`]
+/// state, fed through a bounded queue. When the queue is full an episode is not certified live
+/// (it is recorded all the same; `playsafe certify` on the recordings includes it) and counted
+/// in [`LiveQueue::skipped`], so a burst of finished episodes never grows memory or threads.
 pub struct LiveQueue {
     tx: std::sync::mpsc::SyncSender<LiveJob>,
+    live: std::sync::Arc<std::sync::Mutex<Live>>,
+    stopping: std::sync::Arc<std::sync::atomic::AtomicBool>,
     skipped: std::sync::atomic::AtomicU64,
 }
 
@@ -233,28 +277,43 @@ impl LiveQueue {
     /// Starts the worker: each job is certified with [`Live::add`] and `publish` gets the
     /// `certified` message and the new coverage.
     pub fn start(
-        mut live: Live,
+        live: Live,
         queue: usize,
         publish: impl Fn(ServerMsg, CoverageMsg) + Send + 'static,
     ) -> Self {
         let (tx, rx) = std::sync::mpsc::sync_channel::<LiveJob>(queue.max(1));
+        let live = std::sync::Arc::new(std::sync::Mutex::new(live));
+        let stopping = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (state, stop) = (live.clone(), stopping.clone());
         std::thread::Builder::new()
             .name("playsafe-live".into())
             .spawn(move || {
                 while let Ok(job) = rx.recv() {
-                    let (certified, coverage) = live.add(job.player, &job.episode, job.source);
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        break;
+                    }
+                    let (certified, coverage) = state
+                        .lock()
+                        .unwrap_or_else(|e| e.into_inner())
+                        .add(job.player, &job.episode, job.source);
                     publish(certified, coverage);
                 }
             })
             .expect("spawning the live certification thread");
         Self {
             tx,
+            live,
+            stopping,
             skipped: std::sync::atomic::AtomicU64::new(0),
         }
     }
 
-    /// Queues `job`; `false` (and counted as skipped) when the queue is full.
+    /// Queues `job`; `false` (and counted as skipped) when the queue is full or the worker
+    /// is stopping.
     pub fn submit(&self, job: LiveJob) -> bool {
+        if self.stopping.load(std::sync::atomic::Ordering::Relaxed) {
+            return false;
+        }
         match self.tx.try_send(job) {
             Ok(()) => true,
             Err(_) => {
@@ -268,5 +327,33 @@ impl LiveQueue {
     /// Episodes recorded but not certified live because the queue was full.
     pub fn skipped(&self) -> u64 {
         self.skipped.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Stops certifying (queued jobs are dropped) and, once the job in progress is done — at
+    /// most `wait` — rebinds the certificate to the `finished` files ([`Live::rebind`]).
+    /// `None` when the job in progress outlasted `wait` (the live certificate then still cites
+    /// the files' unfinished hashes; `playsafe certify` on the recordings makes a bound one).
+    pub fn stop_and_rebind(
+        &self,
+        finished: &[(String, String)],
+        wait: std::time::Duration,
+    ) -> Option<usize> {
+        self.stopping
+            .store(true, std::sync::atomic::Ordering::Relaxed);
+        let until = std::time::Instant::now() + wait;
+        loop {
+            match self.live.try_lock() {
+                Ok(mut live) => return Some(live.rebind(finished)),
+                Err(std::sync::TryLockError::Poisoned(p)) => {
+                    return Some(p.into_inner().rebind(finished))
+                }
+                Err(std::sync::TryLockError::WouldBlock) => {
+                    if std::time::Instant::now() >= until {
+                        return None;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+            }
+        }
     }
 }

@@ -524,7 +524,28 @@ pub async fn serve(
     })
     .await;
     tasks.abort_all();
-    Ok(game.recorder.finish().await)
+    let files = game.recorder.finish().await;
+    // The finished files have their footers now: bind the live certificate to them.
+    if game.config.cert_out.is_some() {
+        let g = game.clone();
+        let finished: Vec<(String, String)> = game
+            .recorder
+            .finished_files()
+            .into_iter()
+            .map(|f| (f.file, f.sha256))
+            .collect();
+        let wait = limits.shutdown_grace / 4;
+        let rebound = tokio::task::spawn_blocking(move || g.live.stop_and_rebind(&finished, wait))
+            .await
+            .ok()
+            .flatten();
+        if rebound.is_none() {
+            eprintln!(
+                "playsafe play: the live certificate was being updated at shutdown and still cites the recordings' unfinished hashes; `playsafe certify` on the recordings makes one bound to the files"
+            );
+        }
+    }
+    Ok(files)
 }
 
 /// Resolves once the server is stopping (the watch guard is not held across an await).

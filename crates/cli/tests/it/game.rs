@@ -310,3 +310,85 @@ fn sigint_records_running_episodes_as_aborted_and_exits_quickly() {
         .iter()
         .all(|e| e.end.outcome == playsafe_dataset::Outcome::Aborted));
 }
+
+/// The live certificate (`--cert-out`) of a server stopped with Ctrl-C is bound to the
+/// finished recordings: `playsafe check --strict` compares every cited episode and the files'
+/// SHA-256 (the footer written at shutdown changes the hash the live certificate first cited).
+#[test]
+fn the_live_certificate_checks_against_the_finished_recordings() {
+    let root = tempfile::tempdir().unwrap();
+    let datasets = root.path().join("datasets");
+    std::fs::create_dir_all(datasets.join("rigid-object")).unwrap();
+    std::fs::copy(
+        repo().join("datasets/rigid-object/scenario.toml"),
+        datasets.join("rigid-object/scenario.toml"),
+    )
+    .unwrap();
+    let cert = root.path().join("live.cert.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .arg("--datasets")
+        .arg(&datasets)
+        .args([
+            "play",
+            "--scenario",
+            "rigid-object",
+            "--bind",
+            "127.0.0.1:0",
+            "--speed",
+            "25",
+            "--countdown",
+            "0",
+            "--cert-out",
+        ])
+        .arg(&cert)
+        .current_dir(root.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    std::thread::spawn(move || {
+        let mut sink = String::new();
+        while out.read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {
+            sink.clear();
+        }
+    });
+    let addr = line
+        .split("http://")
+        .nth(1)
+        .and_then(|s| s.split('/').next())
+        .unwrap_or_else(|| panic!("no URL in {line:?}"))
+        .to_string();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    rt.block_on(async {
+        let mut ws = human(&addr).await;
+        send(&mut ws, json!({"type": "hello", "name": "bound"})).await;
+        assert_eq!(next(&mut ws).await["type"], "welcome");
+        assert_eq!(play(&mut ws, None).await.as_deref(), Some("goal"));
+        // The live certificate arrives after the certification.
+        while next(&mut ws).await["type"] != "coverage" {}
+    });
+    assert!(cert.is_file(), "the live certificate was written");
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
+    assert!(child.wait().unwrap().success());
+    let o = Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .arg("--datasets")
+        .arg(&datasets)
+        .args(["check", "--strict"])
+        .arg(&cert)
+        .current_dir(root.path())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string() + &String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{text}");
+    assert!(
+        text.contains("valid") && text.contains("provenance checked"),
+        "{text}"
+    );
+}
