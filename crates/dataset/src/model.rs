@@ -198,6 +198,16 @@ impl Episode {
     pub fn steps(&self) -> u64 {
         self.end.steps
     }
+
+    /// Whether the episode is **empty**: it has no step, only the sample `k = 0` at most
+    /// (`samples.len() ≤ 1`). Such an episode records no trajectory — a game session that was
+    /// opened, started or closed without a single step (issue 19) — so it can never get a tube:
+    /// certification and `playsafe compare` skip it, count it apart from the episodes they
+    /// offer (it is neither valid nor rejected) and say how many there were. This is the one
+    /// definition of "empty" they use.
+    pub fn is_empty(&self) -> bool {
+        self.samples.len() <= 1
+    }
 }
 
 /// File-level metadata, stored in the MCAP metadata record named `playsafe`.
@@ -236,6 +246,44 @@ impl Dataset {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_episode_without_a_step_is_empty() {
+        let sample = |k: u64, last: bool| Sample {
+            k,
+            t: k as f64 * 0.1,
+            x: vec![0.0],
+            q: vec![0.0],
+            y: vec![0.0],
+            u: (!last).then(|| vec![0.0]),
+            omega: (!last).then(|| vec![0.0]),
+        };
+        let mut e = Episode {
+            start: EpisodeStart {
+                episode: 0,
+                scenario: "s".into(),
+                source: SourceKind::Human,
+                source_name: "p".into(),
+                settings: serde_json::json!({}),
+                h: 0.1,
+                dims: Dims { n: 1, nq: 1, m: 1 },
+                x0: vec![0.0],
+                init_offset: None,
+            },
+            samples: vec![sample(0, true)],
+            end: EpisodeEnd {
+                episode: 0,
+                outcome: Outcome::Aborted,
+                steps: 0,
+            },
+        };
+        assert!(e.is_empty());
+        e.samples.clear();
+        assert!(e.is_empty());
+        e.samples = vec![sample(0, false), sample(1, true)];
+        e.end.steps = 1;
+        assert!(!e.is_empty());
+    }
 
     #[test]
     fn serde_names_match_as_str() {
