@@ -22,8 +22,12 @@ pub struct Report {
     pub certificate: Certificate,
     /// The cover proof behind it.
     pub proof: CoverProof,
-    /// Episodes offered.
+    /// Episodes offered: the non-empty episodes read, each valid or rejected.
     pub offered: usize,
+    /// Empty episodes read (no step, `playsafe_dataset::Episode::is_empty`): not offered,
+    /// neither valid nor rejected, and not in the certificate file, which records only the
+    /// candidates of the cover. `offered + empty` episodes were read.
+    pub empty: usize,
     /// Episodes that passed validation and got a tube.
     pub valid: usize,
     /// Episodes rejected, with their first reason.
@@ -40,8 +44,10 @@ pub struct Report {
 pub(crate) struct Tally {
     /// Valid episodes (candidates of the cover).
     pub candidates: usize,
-    /// Episodes offered.
+    /// Episodes offered (not the empty ones).
     pub offered: usize,
+    /// Empty episodes read and not offered.
+    pub empty: usize,
     /// The largest covered radius `√τ r_0`.
     pub best_radius: f64,
     /// The episodes without a tube.
@@ -89,6 +95,7 @@ pub(crate) fn build(
         certificate,
         proof,
         offered: tally.offered,
+        empty: tally.empty,
         valid: tally.candidates,
         rejected: tally.rejected,
         best_radius: tally.best_radius,

@@ -1,6 +1,11 @@
 //! Comparing trajectory sources (issue 9): how well the nominals of one source — people, the
 //! operator model, the planner, an external tool — cover Init, measured by certifying each
 //! source's datasets alone (DESIGN.md §2, §2.2).
+//!
+//! Empty episodes (no step, `playsafe_dataset::Episode::is_empty`: a game session opened and
+//! closed without playing) are counted apart ([`SourceStats::empty`]) and nowhere else: they
+//! are not among the [`SourceStats::episodes`], so they do not lower the valid fraction, and
+//! having no trajectory they have no tube, radius or α.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -20,8 +25,10 @@ pub struct SourceStats {
     pub label: String,
     /// The dataset files.
     pub files: Vec<String>,
-    /// Episodes offered.
+    /// Episodes offered: the non-empty episodes of the files, each valid or rejected.
     pub episodes: usize,
+    /// Empty episodes (no step) in the files: not offered, not counted anywhere else.
+    pub empty: usize,
     /// Episodes that got a tube.
     pub valid: usize,
     /// The first rejection reasons (up to 5), for the curious.
@@ -40,7 +47,7 @@ pub struct SourceStats {
 }
 
 impl SourceStats {
-    /// The valid fraction of the episodes.
+    /// The valid fraction of the episodes offered (`valid / episodes`: empty ones left out).
     pub fn valid_fraction(&self) -> f64 {
         if self.episodes == 0 {
             0.0
@@ -103,8 +110,9 @@ pub fn compare_source(
         .map(|t| (t.source.kind.clone(), t.source.name.clone()))
         .collect();
     if kinds.is_empty() {
-        // No valid episode: label by the files' episodes anyway.
-        kinds = files
+        // No valid episode: label by the files' episodes anyway, the non-empty ones if any.
+        let (mut full, mut empty) = (Vec::new(), Vec::new());
+        for e in files
             .iter()
             .filter_map(|f| {
                 let read = playsafe_dataset::ReadOptions {
@@ -114,14 +122,22 @@ pub fn compare_source(
                 playsafe_dataset::EpisodeStream::open(f, &read).ok()
             })
             .flat_map(|s| s.filter_map(Result::ok))
-            .map(|e| (e.start.source.to_string(), e.start.source_name))
-            .collect();
+        {
+            let kind = (e.start.source.to_string(), e.start.source_name.clone());
+            if e.is_empty() {
+                empty.push(kind);
+            } else {
+                full.push(kind);
+            }
+        }
+        kinds = if full.is_empty() { empty } else { full };
     }
     let (rejected, offered) = (&surveyed.rejected, surveyed.offered);
     Ok(SourceStats {
         label: label_of(&kinds),
         files: files.iter().map(|f| f.display().to_string()).collect(),
         episodes: offered,
+        empty: surveyed.empty,
         valid: surveyed.tubes.len(),
         rejections: rejected
             .iter()
@@ -134,4 +150,107 @@ pub fn compare_source(
         curve,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use playsafe_dataset::{read_file, Episode, Outcome, Replace, SourceKind};
+
+    use super::*;
+
+    fn datasets() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets")
+    }
+
+    /// A 0-step aborted `human` episode, as the game used to record on every connect: only
+    /// the sample `k = 0` of `like`.
+    fn empty_episode(like: &Episode, id: u64) -> Episode {
+        let mut e = like.clone();
+        e.samples.truncate(1);
+        e.samples[0].u = None;
+        e.samples[0].omega = None;
+        e.start.episode = id;
+        e.start.source = SourceKind::Human;
+        e.start.source_name = "alice".into();
+        e.end.episode = id;
+        e.end.steps = 0;
+        e.end.outcome = Outcome::Aborted;
+        assert!(e.is_empty());
+        e
+    }
+
+    #[test]
+    fn empty_episodes_are_counted_apart_and_change_nothing_else() {
+        let s = Scenario::resolve("point-mass", &datasets()).unwrap();
+        let planner = read_file(datasets().join("point-mass/planner/point-mass.mcap"))
+            .unwrap()
+            .episodes;
+        let n = planner.len();
+        assert!(n >= 2 && planner.iter().all(|e| !e.is_empty()));
+        // The same episodes with empty ones before, between and after them.
+        let mut with_empty = Vec::new();
+        let mut e = 0;
+        for (i, p) in planner.iter().enumerate() {
+            if i % 2 == 0 {
+                with_empty.push(empty_episode(p, 1000 + e));
+                e += 1;
+            }
+            with_empty.push(p.clone());
+        }
+        with_empty.push(empty_episode(&planner[0], 1000 + e));
+        e += 1;
+        let dir = tempfile::tempdir().unwrap();
+        let (clean, mixed) = (dir.path().join("clean.mcap"), dir.path().join("mixed.mcap"));
+        crate::record::write_dataset(&clean, &s, &planner, Replace::Never).unwrap();
+        crate::record::write_dataset(&mixed, &s, &with_empty, Replace::Never).unwrap();
+        let options = CertifyOptions::default();
+        let a = compare_source(&s, &[clean], &options).unwrap();
+        let b = compare_source(&s, &[mixed], &options).unwrap();
+        assert_eq!((a.episodes, a.empty), (n, 0));
+        assert_eq!((b.episodes, b.empty), (n, e as usize));
+        assert_eq!(b.valid, a.valid);
+        assert!(a.valid > 0);
+        assert_eq!(
+            b.valid_fraction(),
+            a.valid as f64 / n as f64,
+            "the valid fraction is over the {n} non-empty episodes"
+        );
+        // Empty episodes are not rejections.
+        assert_eq!(b.rejections, a.rejections);
+        assert_eq!(
+            (&b.label, &b.radii, &b.alphas, &b.curve, b.needed),
+            (&a.label, &a.radii, &a.alphas, &a.curve, a.needed)
+        );
+
+        // One invalid episode (stopped before Goal) among empty ones: it alone is offered and
+        // rejected, and it alone labels the source.
+        let mut short = planner[0].clone();
+        short.samples.truncate(10);
+        let last = short.samples.last_mut().unwrap();
+        (last.u, last.omega) = (None, None);
+        short.end.steps = 9;
+        let only_empty: Vec<Episode> = (0..3)
+            .map(|i| empty_episode(&planner[0], 100 + i))
+            .collect();
+        let mut one_invalid = only_empty.clone();
+        one_invalid.insert(1, short);
+        let (invalid, none) = (
+            dir.path().join("invalid.mcap"),
+            dir.path().join("none.mcap"),
+        );
+        crate::record::write_dataset(&invalid, &s, &one_invalid, Replace::Never).unwrap();
+        crate::record::write_dataset(&none, &s, &only_empty, Replace::Never).unwrap();
+        let c = compare_source(&s, &[invalid], &options).unwrap();
+        assert_eq!((c.episodes, c.empty, c.valid), (1, 3, 0));
+        assert_eq!(c.rejections.len(), 1, "{:?}", c.rejections);
+        assert!(c.label.starts_with("planner ("), "{}", c.label);
+        assert_eq!(c.valid_fraction(), 0.0);
+        // Only empty episodes: nothing offered, labelled by them.
+        let d = compare_source(&s, &[none], &options).unwrap();
+        assert_eq!((d.episodes, d.empty, d.valid), (0, 3, 0));
+        assert!(d.rejections.is_empty() && d.curve.is_empty() && d.needed.is_none());
+        assert_eq!(d.label, "human (alice)");
+    }
 }

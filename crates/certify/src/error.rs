@@ -152,10 +152,10 @@ pub enum PartialError {
         /// Position of the episode in it.
         position: usize,
     },
-    /// The shards together offered another number of episodes than the files hold.
-    #[error("the shards offered {offered} episodes, the files hold {total}")]
+    /// The shards together read another number of episodes than the files hold.
+    #[error("the shards read {offered} episodes (offered or empty), the files hold {total}")]
     Count {
-        /// Episodes the shards offered.
+        /// Episodes the shards read: offered, or empty (no step) and not offered.
         offered: usize,
         /// Episodes the files hold.
         total: usize,

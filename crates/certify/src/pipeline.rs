@@ -30,6 +30,8 @@ pub fn certify(
 /// The cover of Init by the ellipses of `tubed` (all in memory, as the live game keeps them)
 /// and the certificate (DESIGN.md §2.2, §4): the greedy set cover picks the trajectories, in a
 /// deterministic order. [`certify`] gives the same certificate from the same episodes.
+/// `offered` counts the episodes tubed or rejected; the report counts no empty episode
+/// ([`Report::empty`] is 0: the caller keeps none).
 pub fn assemble(
     scenario: &Scenario,
     tubed: &[Tubed],
@@ -49,6 +51,7 @@ pub fn assemble(
     let tally = Tally {
         candidates: tubed.len(),
         offered,
+        empty: 0,
         best_radius,
         rejected: rejected.to_vec(),
     };
@@ -93,6 +96,7 @@ pub fn finalize(
     let tally = Tally {
         candidates: survey.tubes.len(),
         offered: survey.offered,
+        empty: survey.empty,
         best_radius,
         rejected,
     };

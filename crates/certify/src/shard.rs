@@ -252,11 +252,14 @@ pub fn merge(
         files: first.survey.files.clone(),
         shard: None,
         offered: 0,
+        empty: 0,
         tubes: Vec::new(),
         rejected: Vec::new(),
     };
     for p in partials {
-        merged.offered += p.survey.offered;
+        // Saturating: a hostile partial may state any count (the total check refuses it).
+        merged.offered = merged.offered.saturating_add(p.survey.offered);
+        merged.empty = merged.empty.saturating_add(p.survey.empty);
         merged.tubes.extend(p.survey.tubes.iter().cloned());
         merged.rejected.extend(p.survey.rejected.iter().cloned());
     }
@@ -273,9 +276,10 @@ pub fn merge(
         .into());
     }
     let total: usize = merged.files.iter().map(|f| f.episodes).sum();
-    if merged.offered != total {
+    // Every episode of the files is offered or empty in exactly one shard.
+    if merged.offered.checked_add(merged.empty) != Some(total) {
         return Err(PartialError::Count {
-            offered: merged.offered,
+            offered: merged.offered.saturating_add(merged.empty),
             total,
         }
         .into());

@@ -69,14 +69,23 @@ pub struct SurveyedFile {
 }
 
 /// The first pass of certification: every offered episode validated and tubed, summarised.
+///
+/// An *empty* episode (no step, [`Episode::is_empty`]) is not offered: it is counted in
+/// [`Survey::empty`] only, never tubed and never rejected, so `offered + empty` is the number
+/// of episodes read (in the shard).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Survey {
     /// The input files, in order.
     pub files: Vec<SurveyedFile>,
     /// The slice surveyed (`None`: all episodes).
     pub shard: Option<Shard>,
-    /// Episodes offered (in the shard).
+    /// Episodes offered (in the shard): the non-empty ones, each valid or rejected.
     pub offered: usize,
+    /// Empty episodes read (in the shard) and not offered. Absent from a partial certificate
+    /// without any (and from one written before empty episodes were counted apart, whose
+    /// `offered` still counts them, as rejected).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub empty: usize,
     /// The valid episodes' summaries, ordered by [`Order`].
     pub tubes: Vec<TubeSummary>,
     /// The episodes without a tube, ordered by [`Order`].
@@ -98,6 +107,10 @@ impl<R: Read> Read for Hashing<R> {
         s.1 += n as u64;
         Ok(n)
     }
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 fn io_error(file: &Path, source: std::io::Error) -> CertifyError {
@@ -221,8 +234,10 @@ fn stream_file<T: Send>(
 }
 
 /// The first pass (see the module docs): streams `files` in order and validates and tubes
-/// every episode of `shard` (all when `None`) in parallel; `progress` is called once per
-/// episode processed. Errors: an unreadable or damaged file, or one of another scenario.
+/// every episode of `shard` (all when `None`) in parallel, except the empty ones
+/// ([`Episode::is_empty`]), which are only counted ([`Survey::empty`]); `progress` is called
+/// once per episode processed. Errors: an unreadable or damaged file, or one of another
+/// scenario.
 pub fn survey(
     scenario: &Scenario,
     files: &[PathBuf],
@@ -235,6 +250,7 @@ pub fn survey(
         files: Vec::with_capacity(files.len()),
         shard,
         offered: 0,
+        empty: 0,
         tubes: Vec::new(),
         rejected: Vec::new(),
     };
@@ -243,6 +259,11 @@ pub fn survey(
         let label = name(file, options)?;
         let keep = |position: usize| shard.is_none_or(|s| s.takes(before + position));
         let each = |position: usize, e: Episode| {
+            if e.is_empty() {
+                // No step, no trajectory: counted apart, neither valid nor rejected.
+                progress();
+                return None;
+            }
             let source = CertSource {
                 file: label.clone(),
                 sha256: String::new(),
@@ -254,14 +275,18 @@ pub fn survey(
                 .tube(&e, source)
                 .map(|t| summarise(&t, fi, position));
             progress();
-            r
+            Some(r)
         };
         let (results, episodes, sha256) =
             stream_file(file, options.read_limits, scenario, &keep, None, &each)?;
         let episodes = episodes.expect("a full stream counts its episodes");
         before += episodes;
-        out.offered += results.len();
         for (position, r) in results {
+            let Some(r) = r else {
+                out.empty += 1;
+                continue;
+            };
+            out.offered += 1;
             match r {
                 Ok(mut t) => {
                     t.source.sha256 = sha256.clone();

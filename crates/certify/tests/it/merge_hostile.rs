@@ -19,6 +19,7 @@ fn partial(index: usize, count: usize) -> PartialCertificate {
             files: Vec::new(),
             shard: Some(Shard { index, count }),
             offered: 0,
+            empty: 0,
             tubes: Vec::new(),
             rejected: Vec::new(),
         },
