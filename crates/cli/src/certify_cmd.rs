@@ -175,6 +175,18 @@ fn summary(s: &Scenario, r: &Report) -> String {
     )
 }
 
+/// The line that says how many empty episodes (no step, `playsafe_dataset::Episode::is_empty`)
+/// a run read and did not count, `None` when there were none: `offered` and `valid` count the
+/// other episodes only.
+pub fn empty_note(offered: usize, empty: usize) -> Option<String> {
+    (empty > 0).then(|| {
+        format!(
+            "{} episodes read ({empty} empty, no step: not counted; {offered} offered)",
+            offered + empty
+        )
+    })
+}
+
 const HEADER: &str =
     "scenario           offered  valid  used   covered  best radius     α used  time (s)";
 const DEMO_HEADER: &str =
@@ -253,7 +265,11 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     } else {
         crate::scale_cmd::certify(&s, &files, &opts)?
     };
-    let throughput = crate::scale_cmd::throughput(report.offered, started.elapsed().as_secs_f64());
+    // Every episode read, the empty ones too, went through the survey.
+    let throughput = crate::scale_cmd::throughput(
+        report.offered + report.empty,
+        started.elapsed().as_secs_f64(),
+    );
     if args.until_covered {
         let planned = until_covered(
             &s,
@@ -296,6 +312,9 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
 pub fn print_report(s: &Scenario, r: &Report) {
     println!("{HEADER}");
     println!("{}", summary(s, r));
+    if let Some(note) = empty_note(r.offered, r.empty) {
+        println!("  {note}");
+    }
     for rej in r.rejected.iter().take(20) {
         println!(
             "  not certified: {}: {}",
@@ -388,6 +407,9 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             safe(&shown),
             safe(&robust.column)
         );
+        if let Some(note) = empty_note(report.offered, report.empty) {
+            println!("  {note}");
+        }
         if let Some(w) = &robust.problem {
             incomplete.push(format!("{name} (sampled-data certificate: {w})"));
         }

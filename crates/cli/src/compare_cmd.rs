@@ -60,14 +60,17 @@ fn curve_text(curve: &[f64]) -> String {
     }
 }
 
-/// The comparison as a plain-text table.
+/// The comparison as a plain-text table. *episodes* are the episodes offered, *empty* the
+/// empty episodes (no step) skipped, not among them; *valid* is the valid fraction of the
+/// episodes offered.
 pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
     let mut out = format!(
-        "{}: {} source(s)\n{:<44} {:>8} {:>6} {:>24} {:>8} {:>7}  {:<28} {:>7}\n",
+        "{}: {} source(s)\n{:<44} {:>8} {:>6} {:>6} {:>24} {:>8} {:>7}  {:<28} {:>7}\n",
         s.name,
         stats.len(),
         "source",
         "episodes",
+        "empty",
         "valid",
         "radius median [min–max]",
         "α med.",
@@ -86,15 +89,22 @@ pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
         let alpha = q(&st.alphas, 0.5).map_or("-".into(), |a| fixed(a, 3));
         let label: String = crate::display::safe(&st.label).chars().take(44).collect();
         out += &format!(
-            "{:<44} {:>8} {:>5.0}% {:>24} {:>8} {:>7}  {:<28} {:>6.1}s\n",
+            "{:<44} {:>8} {:>6} {:>5.0}% {:>24} {:>8} {:>7}  {:<28} {:>6.1}s\n",
             label,
             st.episodes,
+            st.empty,
             100.0 * st.valid_fraction(),
             radius,
             alpha,
             st.needed.map_or("-".into(), |n| n.to_string()),
             curve_text(&st.curve),
             st.seconds
+        );
+    }
+    let empty: usize = stats.iter().map(|st| st.empty).sum();
+    if empty > 0 {
+        out += &format!(
+            "{empty} empty episode(s) (no step) skipped: not among the episodes, not in the valid fraction\n"
         );
     }
     out

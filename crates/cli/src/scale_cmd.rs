@@ -63,6 +63,16 @@ pub fn throughput(episodes: usize, seconds: f64) -> String {
     )
 }
 
+/// ` (E empty, no step: not counted)` after the episodes offered, when there are empty
+/// episodes (`playsafe_dataset::Episode::is_empty`).
+fn empty_clause(empty: usize) -> String {
+    if empty == 0 {
+        String::new()
+    } else {
+        format!(" ({empty} empty, no step: not counted)")
+    }
+}
+
 /// `playsafe certify` without a shard: survey, cover, certificate.
 pub fn certify(s: &Scenario, files: &[PathBuf], opts: &CertifyOptions) -> Result<Report, Failure> {
     let started = Instant::now();
@@ -87,14 +97,18 @@ pub fn partial(
     });
     crate::certify_cmd::check_target(&out, playsafe_dataset::Replace::Regular)?;
     let part = surveyed(s, files, opts, Some(shard))?;
-    let (offered, valid) = (part.offered, part.tubes.len());
+    let (offered, empty, valid) = (part.offered, part.empty, part.tubes.len());
     let p = PartialCertificate::new(s, opts, part).map_err(|e| Failure::Input(e.into()))?;
     write_partial(&p, &out).map_err(|e| Failure::Input(e.into()))?;
     println!(
-        "shard {shard}: {offered} episodes offered, {valid} valid; wrote the partial certificate {}",
+        "shard {shard}: {offered} episodes offered, {valid} valid{}; wrote the partial certificate {}",
+        empty_clause(empty),
         out.display()
     );
-    println!("{}", throughput(offered, started.elapsed().as_secs_f64()));
+    println!(
+        "{}",
+        throughput(offered + empty, started.elapsed().as_secs_f64())
+    );
     println!(
         "merge all {} shards with `playsafe merge --scenario {} PARTIAL…`",
         shard.count, s.name
@@ -149,10 +163,11 @@ pub fn run_merge(args: MergeArgs, datasets: &Path) -> Result<Report, Failure> {
     let files: Vec<PathBuf> = merged.files.iter().map(|f| root.join(&f.path)).collect();
     crate::certify_cmd::embedded_scenarios(&s, &files, false)?;
     println!(
-        "merged {} shards: {} episodes offered, {} valid",
+        "merged {} shards: {} episodes offered, {} valid{}",
         partials.len(),
         merged.offered,
-        merged.tubes.len()
+        merged.tubes.len(),
+        empty_clause(merged.empty)
     );
     let report = finalize(&s, &merged, &opts, started).map_err(|e| Failure::Input(e.into()))?;
     playsafe_certify::write_certificate(&report.certificate, &out)

@@ -433,7 +433,7 @@ fn sources(out: &mut String, sources: &[SourceStats]) {
     }
     out.push_str(
         "<div class=\"scroll\"><table class=\"grid\"><thead><tr><th>source</th>\
-         <th>episodes</th><th>valid</th><th>covered radius: median (min – max)</th>\
+         <th>episodes</th><th>empty</th><th>valid</th><th>covered radius: median (min – max)</th>\
          <th>α median</th><th>trajectories for full cover</th><th>time</th></tr></thead><tbody>",
     );
     for (i, s) in sources.iter().enumerate() {
@@ -451,10 +451,11 @@ fn sources(out: &mut String, sources: &[SourceStats]) {
         let _ = write!(
             out,
             "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td><td>{}</td>\
-             <td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+             <td>{}</td><td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             colour_hex(i),
             escape(&s.label),
             s.episodes,
+            s.empty,
             s.valid,
             num(s.valid_fraction() * 100.0, 3),
             radius,
@@ -463,7 +464,14 @@ fn sources(out: &mut String, sources: &[SourceStats]) {
             escape(&duration(s.seconds)),
         );
     }
-    out.push_str("</tbody></table></div></section>");
+    out.push_str("</tbody></table></div>");
+    if sources.iter().any(|s| s.empty > 0) {
+        out.push_str(
+            "<p class=\"note\">Empty: episodes without a step (a session opened and closed \
+             without playing), skipped: not among the episodes, not in the valid fraction.</p>",
+        );
+    }
+    out.push_str("</section>");
 }
 
 fn validation(out: &mut String, v: Option<&Summary>) {
