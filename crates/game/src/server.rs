@@ -453,6 +453,9 @@ async fn refuse_busy(mut tcp: tokio::net::TcpStream, why: String) {
     .await;
 }
 
+/// On shutdown, how long an HTTP request in flight may take to finish.
+const HTTP_GRACE: Duration = Duration::from_millis(250);
+
 /// Serves `game` on `listener` until `shutdown` resolves. Then: no new connections; every
 /// player's running episode is recorded as aborted and the player closed with 1001; after
 /// at most [`ServerLimits::shutdown_grace`] whatever is left is cut; every queued episode is
@@ -504,9 +507,12 @@ pub async fn serve(
                     tokio::pin!(conn);
                     tokio::select! {
                         _ = conn.as_mut() => {}
-                        _ = crate::server::stopped(&mut stop) => {
+                        _ = stopped(&mut stop) => {
+                            // A request in flight (the page, /scenario: small) gets a
+                            // moment; an idle or half-open connection is simply closed.
                             conn.as_mut().graceful_shutdown();
-                            let _ = tokio::time::timeout(limits.shutdown_grace, conn).await;
+                            let grace = HTTP_GRACE.min(limits.shutdown_grace);
+                            let _ = tokio::time::timeout(grace, conn).await;
                         }
                     }
                 });

@@ -283,6 +283,7 @@ fn sigint_records_running_episodes_as_aborted_and_exits_quickly() {
     let status = child.wait().unwrap();
     let took = t.elapsed();
     assert!(status.success(), "{status:?}");
+    eprintln!("SIGINT to exit with 5 players mid-episode: {took:?}");
     assert!(took < Duration::from_secs(2), "exit took {took:?}");
     let codes = rt.block_on(async {
         let mut codes = Vec::new();

@@ -342,6 +342,7 @@ async fn shutdown_records_running_episodes_as_aborted_and_is_quick() {
         .collect();
     let files = server.stop().await;
     let took = t.elapsed();
+    eprintln!("shutdown with 10 players mid-episode: {took:?}");
     assert!(took < Duration::from_secs(2), "shutdown took {took:?}");
     for r in readers {
         assert_eq!(r.await.unwrap(), Some(1001), "told the server is stopping");
