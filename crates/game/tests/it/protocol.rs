@@ -248,3 +248,45 @@ async fn bad_messages_close_only_their_connection() {
     drop(good);
     server.stop().await;
 }
+
+/// With rotation (here: a new file for every episode), the live certificate written after the
+/// server stops cites every recording with the SHA-256 of the finished file on disk, rotated
+/// files included (DESIGN.md §4.1).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_live_certificate_is_rebound_to_rotated_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = config(dir.path(), "rigid-object", 50.0);
+    cfg.limits.rotate_bytes = 1;
+    let server = start(cfg).await;
+    let mut ws = server.human().await;
+    hello(&mut ws).await;
+    let mut files = Vec::new();
+    for _ in 0..3 {
+        let (outcome, _, _, file) = play_one(&mut ws, to_goal).await;
+        assert_eq!(outcome, "goal");
+        files.push(file);
+        // Its certification and the new coverage.
+        loop {
+            if let Some(ServerMsg::Coverage(c)) = next(&mut ws).await {
+                if c.episodes == files.len() {
+                    break;
+                }
+            }
+        }
+    }
+    files.dedup();
+    assert_eq!(files.len(), 3, "one file per episode");
+    drop(ws);
+    server.stop().await;
+    let live = playsafe_certify::read_certificate(&dir.path().join("live.cert.json")).unwrap();
+    assert!(!live.trajectories.is_empty());
+    for t in &live.trajectories {
+        let bytes = std::fs::read(dir.path().join(&t.source.file)).unwrap();
+        assert_eq!(
+            t.source.sha256,
+            playsafe_certify::format::sha256_hex(&bytes),
+            "{}",
+            t.source.file
+        );
+    }
+}
