@@ -289,13 +289,15 @@ impl LiveQueue {
             .name("playsafe-live".into())
             .spawn(move || {
                 while let Ok(job) = rx.recv() {
-                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
-                        break;
-                    }
-                    let (certified, coverage) = state
-                        .lock()
-                        .unwrap_or_else(|e| e.into_inner())
-                        .add(job.player, &job.episode, job.source);
+                    let (certified, coverage) = {
+                        let mut live = state.lock().unwrap_or_else(|e| e.into_inner());
+                        // Checked under the lock: once `stop_and_rebind` has rebound the
+                        // certificate, no job may rewrite it.
+                        if stop.load(std::sync::atomic::Ordering::SeqCst) {
+                            break;
+                        }
+                        live.add(job.player, &job.episode, job.source)
+                    };
                     publish(certified, coverage);
                 }
             })
@@ -339,7 +341,7 @@ impl LiveQueue {
         wait: std::time::Duration,
     ) -> Option<usize> {
         self.stopping
-            .store(true, std::sync::atomic::Ordering::Relaxed);
+            .store(true, std::sync::atomic::Ordering::SeqCst);
         let until = std::time::Instant::now() + wait;
         loop {
             match self.live.try_lock() {
