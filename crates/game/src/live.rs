@@ -143,18 +143,6 @@ impl Live {
         [c[0], c[1]]
     }
 
-    /// The next Init offset to play from: the centre of the largest uncovered region, or, once
-    /// Init is covered, `fallback` (e.g. a random point of Init).
-    pub fn next_offset(&self, fallback: impl FnOnce() -> Vec<f64>) -> Vec<f64> {
-        match &self.report {
-            None => self.center().to_vec(),
-            Some(r) => match r.suggestion {
-                Some(d) if self.scenario.init.contains(&d) => d.to_vec(),
-                _ => fallback(),
-            },
-        }
-    }
-
     /// Binds the live certificate to finished files (DESIGN.md §4.1): a recording gets its
     /// footer when it is finished (on rotation and on shutdown), which changes its SHA-256, so
     /// every source citing one of `finished` (`(file as cited, its final sha256)`) is given

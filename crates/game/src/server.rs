@@ -144,16 +144,23 @@ struct Counts {
 }
 
 impl Counts {
-    fn take(&mut self, ip: IpAddr, max_total: usize, max_per: usize) -> Result<(), String> {
+    /// Counts one more `what` (connections, players) from `ip`, or says why not.
+    fn take(
+        &mut self,
+        ip: IpAddr,
+        max_total: usize,
+        max_per: usize,
+        what: &str,
+    ) -> Result<(), String> {
         let mine = self.per_address.get(&ip).copied().unwrap_or(0);
         if self.total >= max_total {
             return Err(format!(
-                "the game server is full ({max_total} connections); try again later"
+                "the game server is full ({max_total} {what}); try again later"
             ));
         }
         if mine >= max_per {
             return Err(format!(
-                "{max_per} connections from your address already; try again later"
+                "{max_per} {what} from your address already; try again later"
             ));
         }
         self.total += 1;
@@ -225,11 +232,6 @@ pub struct Game {
     pub(crate) rollouts: tokio::sync::Semaphore,
 }
 
-/// The coverage and suggested start before any certification.
-fn empty_coverage(live: &Live) -> CoverageMsg {
-    live.coverage()
-}
-
 impl Game {
     /// A game served on `listen` (the listener's bound address: the `Host` and `Origin`
     /// names allowed derive from it, [`Access::new`]); nothing is written until the first
@@ -244,7 +246,7 @@ impl Game {
         let access = Access::new(listen, &interfaces, &names, &config.allow_origins)?;
         let (events, _) = broadcast::channel(256);
         let live = Live::new(config.scenario.clone(), config.cert_out.clone());
-        let coverage = Arc::new(Mutex::new(empty_coverage(&live)));
+        let coverage = Arc::new(Mutex::new(live.coverage()));
         let (snapshot, publish_events) = (coverage.clone(), events.clone());
         let live = LiveQueue::start(live, config.limits.live_queue, move |certified, cov| {
             *snapshot.lock().unwrap_or_else(|e| e.into_inner()) = cov.clone();
@@ -329,8 +331,7 @@ impl Game {
         self.players
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .take(ip, l.max_players, l.max_players_per_address)
-            .map_err(|e| e.replace("connections", "players"))?;
+            .take(ip, l.max_players, l.max_players_per_address, "players")?;
         self.active.send_modify(|n| *n += 1);
         Ok(Slot {
             counts: self.players.clone(),
@@ -344,7 +345,12 @@ impl Game {
         self.connections
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .take(ip, l.max_connections, l.max_connections_per_address)?;
+            .take(
+                ip,
+                l.max_connections,
+                l.max_connections_per_address,
+                "connections",
+            )?;
         Ok(Slot {
             counts: self.connections.clone(),
             ip,
@@ -581,13 +587,16 @@ mod tests {
     fn counts_cap_per_address_and_in_total() {
         let mut c = Counts::default();
         let (a, b): (IpAddr, IpAddr) = ("127.0.0.1".parse().unwrap(), "::1".parse().unwrap());
-        assert!(c.take(a, 3, 2).is_ok());
-        assert!(c.take(a, 3, 2).is_ok());
-        assert!(c.take(a, 3, 2).unwrap_err().contains("your address"));
-        assert!(c.take(b, 3, 2).is_ok());
-        assert!(c.take(b, 3, 2).unwrap_err().contains("full"));
+        assert!(c.take(a, 3, 2, "players").is_ok());
+        assert!(c.take(a, 3, 2, "players").is_ok());
+        assert!(c
+            .take(a, 3, 2, "players")
+            .unwrap_err()
+            .contains("your address"));
+        assert!(c.take(b, 3, 2, "players").is_ok());
+        assert!(c.take(b, 3, 2, "players").unwrap_err().contains("full"));
         c.give_back(a);
-        assert!(c.take(b, 3, 2).is_ok());
+        assert!(c.take(b, 3, 2, "players").is_ok());
         c.give_back(a);
         c.give_back(b);
         c.give_back(b);

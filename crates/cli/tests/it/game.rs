@@ -13,23 +13,28 @@ use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
 
-/// Starts `playsafe play` on an ephemeral loopback port; returns the child and its address.
-fn spawn_server(dataset: &Path) -> (Child, String) {
+/// Starts `playsafe [global…] play --scenario rigid-object --bind 127.0.0.1:0 --countdown 0
+/// [extra…]` in `cwd`; returns the child, its address (from the first line it prints) and a
+/// thread collecting the rest of its standard output (draining it: a closed pipe would kill
+/// the server at its next line).
+fn start_play(
+    global: &[&std::ffi::OsStr],
+    extra: &[&std::ffi::OsStr],
+    cwd: &Path,
+) -> (Child, String, std::thread::JoinHandle<String>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
+        .args(global)
         .args([
             "play",
             "--scenario",
             "rigid-object",
             "--bind",
             "127.0.0.1:0",
-            "--speed",
-            "25",
             "--countdown",
             "0",
-            "--dataset",
         ])
-        .arg(dataset)
-        .current_dir(repo())
+        .args(extra)
+        .current_dir(cwd)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -37,12 +42,13 @@ fn spawn_server(dataset: &Path) -> (Child, String) {
     let mut line = String::new();
     let mut out = BufReader::new(child.stdout.take().unwrap());
     out.read_line(&mut line).unwrap();
-    // Keep draining stdout: a closed pipe would kill the server at its next line.
-    std::thread::spawn(move || {
-        let mut sink = String::new();
-        while out.read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {
-            sink.clear();
+    let rest = std::thread::spawn(move || {
+        let (mut all, mut l) = (String::new(), String::new());
+        while out.read_line(&mut l).map(|n| n > 0).unwrap_or(false) {
+            all += &l;
+            l.clear();
         }
+        all
     });
     let addr = line
         .split("http://")
@@ -50,7 +56,30 @@ fn spawn_server(dataset: &Path) -> (Child, String) {
         .and_then(|s| s.split('/').next())
         .unwrap_or_else(|| panic!("no URL in {line:?}"))
         .to_string();
+    (child, addr, rest)
+}
+
+/// `playsafe play` at 25× real time recording into `dataset`; the child and its address.
+fn spawn_server(dataset: &Path) -> (Child, String) {
+    let (speed, flag) = (
+        std::ffi::OsStr::new("25"),
+        std::ffi::OsStr::new("--dataset"),
+    );
+    let (child, addr, _) = start_play(
+        &[],
+        &["--speed".as_ref(), speed, flag, dataset.as_os_str()],
+        &repo(),
+    );
     (child, addr)
+}
+
+/// Sends SIGINT (Ctrl-C) to `child`.
+fn sigint(child: &Child) {
+    assert!(Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success());
 }
 
 type Ws =
@@ -198,11 +227,7 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
         assert_eq!(play(&mut ws, None).await.as_deref(), Some("goal"));
         ws.close(None).await.unwrap();
     });
-    let ok = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
+    sigint(&child);
     let status = child.wait().unwrap();
     assert!(status.success(), "{status:?}");
     let files = mcaps(&human_dir);
@@ -224,41 +249,11 @@ fn the_page_is_served_and_a_killed_server_loses_at_most_one_episode() {
 fn sigint_records_running_episodes_as_aborted_and_exits_quickly() {
     let dir = tempfile::tempdir().unwrap();
     let rt = tokio::runtime::Runtime::new().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .args([
-            "play",
-            "--scenario",
-            "rigid-object",
-            "--bind",
-            "127.0.0.1:0",
-            "--countdown",
-            "0",
-            "--dataset",
-        ])
-        .arg(dir.path())
-        .current_dir(repo())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split('/').next())
-        .unwrap_or_else(|| panic!("no URL in {line:?}"))
-        .to_string();
-    let lines = std::thread::spawn(move || {
-        let mut all = String::new();
-        let mut l = String::new();
-        while out.read_line(&mut l).map(|n| n > 0).unwrap_or(false) {
-            all += &l;
-            l.clear();
-        }
-        all
-    });
+    let (mut child, addr, lines) = start_play(
+        &[],
+        &["--dataset".as_ref(), dir.path().as_os_str()],
+        &repo(),
+    );
     let players = rt.block_on(async {
         let mut players = Vec::new();
         for p in 0..5 {
@@ -275,11 +270,7 @@ fn sigint_records_running_episodes_as_aborted_and_exits_quickly() {
         players
     });
     let t = std::time::Instant::now();
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
+    sigint(&child);
     let status = child.wait().unwrap();
     let took = t.elapsed();
     assert!(status.success(), "{status:?}");
@@ -326,42 +317,16 @@ fn the_live_certificate_checks_against_the_finished_recordings() {
     )
     .unwrap();
     let cert = root.path().join("live.cert.json");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_playsafe"))
-        .arg("--datasets")
-        .arg(&datasets)
-        .args([
-            "play",
-            "--scenario",
-            "rigid-object",
-            "--bind",
-            "127.0.0.1:0",
-            "--speed",
-            "25",
-            "--countdown",
-            "0",
-            "--cert-out",
-        ])
-        .arg(&cert)
-        .current_dir(root.path())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    std::thread::spawn(move || {
-        let mut sink = String::new();
-        while out.read_line(&mut sink).map(|n| n > 0).unwrap_or(false) {
-            sink.clear();
-        }
-    });
-    let addr = line
-        .split("http://")
-        .nth(1)
-        .and_then(|s| s.split('/').next())
-        .unwrap_or_else(|| panic!("no URL in {line:?}"))
-        .to_string();
+    let (mut child, addr, _) = start_play(
+        &["--datasets".as_ref(), datasets.as_os_str()],
+        &[
+            "--speed".as_ref(),
+            "25".as_ref(),
+            "--cert-out".as_ref(),
+            cert.as_os_str(),
+        ],
+        root.path(),
+    );
     let rt = tokio::runtime::Runtime::new().unwrap();
     rt.block_on(async {
         let mut ws = human(&addr).await;
@@ -372,11 +337,7 @@ fn the_live_certificate_checks_against_the_finished_recordings() {
         while next(&mut ws).await["type"] != "coverage" {}
     });
     assert!(cert.is_file(), "the live certificate was written");
-    assert!(Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success());
+    sigint(&child);
     assert!(child.wait().unwrap().success());
     let o = Command::new(env!("CARGO_BIN_EXE_playsafe"))
         .arg("--datasets")

@@ -4,33 +4,14 @@
 
 use std::time::{Duration, Instant};
 
-use futures_util::{SinkExt, StreamExt};
+use futures_util::SinkExt;
 use playsafe_dataset::{Outcome, SourceKind};
 use playsafe_game::protocol::ServerMsg;
 use serde_json::json;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::{Error as WsError, Message};
 
-use crate::common::{config, connect, start, Ws};
-
-async fn send(ws: &mut Ws, v: serde_json::Value) {
-    ws.send(Message::Text(v.to_string().into())).await.unwrap();
-}
-
-/// The next protocol message, or the close code (`Err`) — within 20 s.
-async fn next(ws: &mut Ws) -> Result<ServerMsg, Option<u16>> {
-    loop {
-        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
-            .await
-            .expect("server silent for 20 s");
-        match m {
-            Some(Ok(Message::Text(t))) => return Ok(serde_json::from_str(&t).unwrap()),
-            Some(Ok(Message::Close(f))) => return Err(f.map(|f| u16::from(f.code))),
-            None | Some(Err(_)) => return Err(None),
-            Some(Ok(_)) => {}
-        }
-    }
-}
+use crate::common::{config, connect, next, send, start, Ws};
 
 /// The close code the server ends with, skipping messages.
 async fn close_code(ws: &mut Ws) -> Option<u16> {

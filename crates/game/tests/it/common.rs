@@ -4,11 +4,15 @@
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::Duration;
 
+use futures_util::{SinkExt, StreamExt};
+use playsafe_game::protocol::ServerMsg;
 use playsafe_game::{serve, Game, GameConfig};
 use playsafe_plants::Scenario;
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::http::HeaderValue;
+use tokio_tungstenite::tungstenite::Message;
 
 pub type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
@@ -100,4 +104,24 @@ pub async fn connect(
             .insert("origin", HeaderValue::from_str(o).unwrap());
     }
     Ok(tokio_tungstenite::connect_async(req).await?.0)
+}
+
+/// Sends one JSON text frame.
+pub async fn send(ws: &mut Ws, v: serde_json::Value) {
+    ws.send(Message::Text(v.to_string().into())).await.unwrap();
+}
+
+/// The next protocol message, or the close code (`Err`) — within 20 s.
+pub async fn next(ws: &mut Ws) -> Result<ServerMsg, Option<u16>> {
+    loop {
+        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
+            .await
+            .expect("server silent for 20 s");
+        match m {
+            Some(Ok(Message::Text(t))) => return Ok(serde_json::from_str(&t).unwrap()),
+            Some(Ok(Message::Close(f))) => return Err(f.map(|f| u16::from(f.code))),
+            None | Some(Err(_)) => return Err(None),
+            Some(Ok(_)) => {}
+        }
+    }
 }

@@ -9,25 +9,11 @@ use playsafe_game::protocol::ServerMsg;
 use serde_json::json;
 use tokio_tungstenite::tungstenite::Message;
 
-use crate::common::{config, scenario, start, Ws};
+use crate::common::{config, scenario, send, start, Ws};
 
-async fn send(ws: &mut Ws, v: serde_json::Value) {
-    ws.send(Message::Text(v.to_string().into())).await.unwrap();
-}
-
-/// The next server message other than broadcasts (certified/coverage are returned too when
-/// `all`), within 20 s.
+/// The next protocol message; `None` once the connection is closed (within 20 s).
 async fn next(ws: &mut Ws) -> Option<ServerMsg> {
-    loop {
-        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
-            .await
-            .expect("server silent for 20 s")?;
-        match m {
-            Ok(Message::Text(t)) => return Some(serde_json::from_str(&t).unwrap()),
-            Ok(Message::Close(_)) | Err(_) => return None,
-            Ok(_) => continue,
-        }
-    }
+    crate::common::next(ws).await.ok()
 }
 
 async fn hello(ws: &mut Ws) -> u64 {
