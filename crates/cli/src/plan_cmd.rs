@@ -66,13 +66,23 @@ pub struct PlanArgs {
     /// feedback.
     #[arg(long, default_value_t = 0.6, allow_negative_numbers = true)]
     input_fraction: f64,
-    /// Planning horizon in seconds, in (0, T_max] (default 0.8 T_max).
+    /// The latest arrival in Goal the search may choose, in seconds, in (0, T_max] (default
+    /// 0.8 T_max). By default the planner searches for a near-shortest arrival (within 10 %)
+    /// that keeps half the route's clearance and half of Goal's depth for the tube.
     #[arg(long, allow_negative_numbers = true)]
     horizon: Option<f64>,
+    /// A fixed arrival time in seconds, in [h, T_max]: no search, the nominal ends in Goal
+    /// then (the planner's behaviour before the search: `--arrival` = 0.8 T_max).
+    #[arg(long, allow_negative_numbers = true)]
+    arrival: Option<f64>,
     /// α₀ ≥ 0 of the clearance weight e^(−α₀ t) (early clearance matters more for shrinking
     /// tubes).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     clearance_decay: f64,
+    /// Print every probe of the arrival search (arrival tried, feasible or not, clearance,
+    /// goal margin, SCP iterations) under each start.
+    #[arg(long)]
+    show_search: bool,
     /// Overwrite --out if it exists.
     #[arg(long)]
     force: bool,
@@ -138,18 +148,37 @@ pub fn run(args: PlanArgs, datasets: &std::path::Path) -> Result<(), Failure> {
             Ok(p) => {
                 let id = episodes.len() as u64;
                 println!(
-                    "start {d:?}: planned, {} steps ({:.2} s), clearance {:.4} m, peak |ω| {:.3}, {} SCP iterations, {secs:.2} s",
+                    "start {d:?}: planned, arrives at {:.2} s ({} steps; route bound {:.2} s, {} probes), clearance {:.4} m, goal margin {:.4} m, peak |ω| {:.3}, {} SCP iterations, {secs:.2} s",
+                    p.arrival,
                     p.nominal.steps(),
-                    p.nominal.steps() as f64 * scenario.h,
+                    p.route.bound,
+                    p.probes.len(),
                     p.rollout.min_clearance,
+                    p.scp.goal_margin,
                     peak_input(&p.nominal.omega),
                     p.scp.iterations,
                 );
+                if args.show_search {
+                    for probe in &p.probes {
+                        let m = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+                        println!(
+                            "  probe: arrival {:.2} s {}, clearance {} m, goal margin {} m, {} SCP iterations",
+                            probe.arrival,
+                            if probe.feasible { "feasible" } else { "not feasible" },
+                            m(probe.clearance),
+                            m(probe.goal_margin),
+                            probe.iterations
+                        );
+                    }
+                }
                 let info = serde_json::json!({
                     "planner": PLANNER_NAME,
                     "settings": settings,
                     "waypoints": p.waypoints,
                     "scp_iterations": p.scp.iterations,
+                    "arrival": p.arrival,
+                    "route": p.route,
+                    "probes": p.probes,
                     "clearance": p.rollout.min_clearance,
                     "goal_margin": p.scp.goal_margin,
                     "tracking_error": p.tracking_error,
@@ -248,6 +277,16 @@ fn check_args(args: &PlanArgs, scenario: &Scenario) -> Result<(), Failure> {
             )));
         }
     }
+    if let Some(t) = args.arrival {
+        if !(t >= scenario.h && t <= scenario.t_max + 1e-9) {
+            return Err(Failure::Input(anyhow!(
+                "--arrival {}: must be at least h = {} s and at most T_max = {} s",
+                num(t),
+                num(scenario.h),
+                num(scenario.t_max)
+            )));
+        }
+    }
     let a = args.clearance_decay;
     if !(a.is_finite() && a >= 0.0) {
         return Err(Failure::Input(anyhow!(
@@ -266,6 +305,7 @@ fn settings(args: &PlanArgs) -> PlanSettings {
         },
         input_fraction: args.input_fraction,
         horizon: args.horizon,
+        arrival: args.arrival,
         clearance_decay: args.clearance_decay,
         ..PlanSettings::default()
     }

@@ -4,15 +4,25 @@
 //!
 //! 1. [`global`]: a grid search (A*) in the 2-D output space finds a collision-free path from
 //!    the start's output to Goal, keeping to the middle of corridors;
-//! 2. [`scp`]: sequential second-order-cone programming on the linear core (Clarabel) turns the
-//!    path into a dynamically exact nominal `(q*, ω*)`: exact ZOH dynamics, the input bound as
-//!    a cone on a fraction of the bound, Goal as a terminal cone, Unsafe sets by linearised
-//!    signed distances, maximising the clearance the tube will need;
-//! 3. [`plan`] validates the result by re-simulating the **nonlinear** plant through its
-//!    transform ([`playsafe_plants::rollout`]) before returning it.
+//! 2. [`profile`]: the route is timed — the *route bound* on the arrival time, and a speed
+//!    profile (corners slowed to what the input fraction can turn) that times the first
+//!    linearisation points;
+//! 3. [`arrival`]: on a coarse grid (0.1 s), a search over the arrival time finds a
+//!    near-shortest one (within 10 %) that keeps the tube's margins, each probe a run of
+//! 4. [`scp`]: sequential second-order-cone programming on the linear core (Clarabel), which
+//!    turns the path into a dynamically exact nominal `(q*, ω*)`: exact ZOH dynamics, the input
+//!    bound as a cone on a fraction of the bound, Goal as a terminal cone, Unsafe sets by
+//!    linearised signed distances, maximising the clearance the tube will need; the chosen
+//!    coarse nominal is lifted to the scenario's step `h` (exactly) and refined there;
+//! 5. [`plan`] validates the result by re-simulating the **nonlinear** plant through its
+//!    transform ([`playsafe_plants::rollout`]) before returning it. When no plan exists,
+//!    [`diagnose`] says where and why (which Unsafe set, where on the route, which bound).
 
+pub mod arrival;
 pub mod conic;
+pub mod diagnose;
 pub mod global;
+pub mod profile;
 pub mod scp;
 pub mod sweep;
 
@@ -50,8 +60,24 @@ pub struct PlanSettings {
     /// Fraction of the input bound the nominal may use (default 0.6), leaving the rest to the
     /// tube's feedback (DESIGN.md §2.1, `ρ_u`).
     pub input_fraction: f64,
-    /// Planning horizon in seconds; default `0.8 T_max`. The nominal ends deep in Goal then.
+    /// The latest arrival the search may choose, in seconds; default `0.8 T_max`.
     pub horizon: Option<f64>,
+    /// A fixed arrival time in seconds (no search): the nominal ends in Goal then. Default
+    /// `None`: the near-shortest arrival with the tube margins ([`arrival`]) for the
+    /// `Clearance` objective, the horizon for `Energy` (a lazy plan takes its time).
+    pub arrival: Option<f64>,
+    /// The search's tolerance: the arrival is within this fraction of the shortest feasible
+    /// one the search can find (default 0.1).
+    pub arrival_tolerance: f64,
+    /// The tube margins a probe must keep, as a fraction of the route's clearance (at most
+    /// 1 m) and of the depth of its end in Goal (default 0.5).
+    pub margin_fraction: f64,
+    /// Step of the coarse grid in seconds (default 0.1; rounded to a multiple of `h`, `h` or
+    /// less: no coarse grid).
+    pub coarse_step: f64,
+    /// Most SCP iterations of the refinement on the fine grid (default 1; 0: the lifted
+    /// coarse nominal as it is).
+    pub refine_iterations: usize,
     /// `α₀` of the clearance weight `e^{−α₀ t}`: with a shrinking tube (α > 0), early
     /// clearance matters more than late clearance. Default 0.
     pub clearance_decay: f64,
@@ -76,6 +102,11 @@ impl Default for PlanSettings {
             objective: Objective::Clearance,
             input_fraction: 0.6,
             horizon: None,
+            arrival: None,
+            arrival_tolerance: 0.1,
+            margin_fraction: 0.5,
+            coarse_step: 0.1,
+            refine_iterations: 1,
             clearance_decay: 0.0,
             goal_weight: 1.0,
             energy_weight: 1e-3,
@@ -102,6 +133,25 @@ pub struct Plan {
     pub rollout: Rollout,
     /// Largest `|q_rollout − q*|` at the samples: how exactly the nonlinear plant follows.
     pub tracking_error: f64,
+    /// The arrival time (s): the nominal's last sample, in Goal.
+    pub arrival: f64,
+    /// The route's length to Goal, its peak acceleration and the route bound.
+    pub route: RouteSummary,
+    /// The arrival search's probes (one, at the fixed arrival, under `--arrival`).
+    pub probes: Vec<arrival::Probe>,
+    /// Wall-clock seconds of the whole plan.
+    pub seconds: f64,
+}
+
+/// The route's timing as reported with a plan ([`profile`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RouteSummary {
+    /// Length of the grid search's route up to Goal (m).
+    pub length: f64,
+    /// The input fraction's peak acceleration (m/s²).
+    pub peak_acceleration: f64,
+    /// The route bound `T_route` (s): the shortest time of the route at that acceleration.
+    pub bound: f64,
 }
 
 /// Why no valid plan was found from a start.
@@ -122,6 +172,9 @@ pub enum PlanError {
     /// The convex stage failed.
     #[error("infeasible: {0}")]
     Scp(#[from] ScpError),
+    /// No arrival up to the horizon gives a collision-free plan: where and why.
+    #[error("infeasible: {0}")]
+    NoArrival(Box<diagnose::Diagnosis>),
     /// The plan failed the nonlinear re-simulation.
     #[error("the planned trajectory fails its nonlinear re-simulation: {0}")]
     Invalid(String),
@@ -129,28 +182,12 @@ pub enum PlanError {
 
 /// Plans from the Init offset `d` and validates the plan on the nonlinear plant.
 pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<Plan, PlanError> {
+    let started = std::time::Instant::now();
     if !scenario.init.contains(d) {
         return Err(PlanError::OutsideInit(d.to_vec()));
     }
-    if !(settings.input_fraction > 0.0 && settings.input_fraction <= 1.0) {
-        return Err(PlanError::Settings(format!(
-            "input fraction {} must be in (0, 1]",
-            settings.input_fraction
-        )));
-    }
-    if settings.max_iterations == 0 {
-        return Err(PlanError::Settings(
-            "max_iterations must be at least 1".into(),
-        ));
-    }
+    check_settings(scenario, settings)?;
     let horizon = settings.horizon.unwrap_or(0.8 * scenario.t_max);
-    if !(horizon > 0.0 && horizon <= scenario.t_max + 1e-9) {
-        return Err(PlanError::Settings(format!(
-            "horizon {horizon} s must be positive and at most T_max = {} s",
-            scenario.t_max
-        )));
-    }
-    let steps = ((horizon / scenario.h).round() as usize).clamp(1, scenario.max_steps());
     let core = LinearCore::for_plant(&scenario.plant);
     let transform = scenario.transform();
     let x0 = scenario.init.state(d);
@@ -160,8 +197,52 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
         [y[0], y[1]]
     };
     let path = global::find_path(&scenario.unsafe_sets, &scenario.goal, y0, &settings.global)?;
-    let guess = time_along(&path.points, steps);
-    let scp = scp::optimise(scenario, &core, &q0, steps, guess, settings)?;
+    let (peak, every) =
+        profile::accelerations(scenario, settings.input_fraction).map_err(PlanError::Settings)?;
+    // The profile turns and speeds up with half of what every direction allows: room for the
+    // drift and for the turns the polyline's corners do not show.
+    let timing = profile::RouteTiming::new(
+        &path.points,
+        profile::start_velocity(&core, &q0),
+        peak,
+        every / 2.0,
+        every / 2.0,
+        &scenario.unsafe_sets,
+        &scenario.goal,
+    );
+    let target = path.points.last().copied().unwrap_or(y0);
+    let f = settings.margin_fraction;
+    let margins = (
+        f * path.min_clearance.min(1.0),
+        f * scenario.goal.depth(target).max(0.0),
+    );
+    let problem = arrival::Problem {
+        scenario,
+        core: &core,
+        q0: &q0,
+        settings,
+        timing: &timing,
+        margins,
+    };
+    let factor = ((settings.coarse_step / scenario.h).round() as usize).max(1);
+    // A lazy (energy) plan takes the whole horizon unless told otherwise.
+    let fixed = match settings.objective {
+        Objective::Clearance => settings.arrival,
+        Objective::Energy => Some(settings.arrival.unwrap_or(horizon)),
+    };
+    let coarse = match fixed {
+        Some(t) => {
+            let steps = ((t / scenario.h).round() as usize).clamp(1, scenario.max_steps());
+            problem.fixed(steps, factor)
+        }
+        None => problem.shortest(horizon, factor),
+    };
+    let coarse = coarse.map_err(|e| {
+        PlanError::NoArrival(Box::new(diagnose::Diagnosis::new(
+            scenario, &core, &path, &timing, settings, e,
+        )))
+    })?;
+    let scp = problem.refine(&coarse);
     let nominal = Nominal::new(&core, scenario.h, scp.q.clone(), scp.omega.clone())
         .map_err(|e| PlanError::Invalid(e.to_string()))?;
     let run = rollout(
@@ -179,41 +260,68 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
     let tracking_error = run.tracking_error(&nominal.q);
     Ok(Plan {
         d: d.to_vec(),
+        arrival: nominal.steps() as f64 * scenario.h,
         nominal,
         waypoints: path.points,
         scp,
         rollout: run,
         tracking_error,
+        route: RouteSummary {
+            length: timing.length_to_goal,
+            peak_acceleration: timing.peak_acceleration,
+            bound: timing.bound,
+        },
+        probes: coarse.probes,
+        seconds: started.elapsed().as_secs_f64(),
     })
 }
 
-/// `steps + 1` points along a polyline, timed by the smooth profile `3s² − 2s³` of arc
-/// length (starting and ending slowly), as the first linearisation points.
-fn time_along(points: &[Point], steps: usize) -> Vec<Point> {
-    let seg: Vec<f64> = points
-        .windows(2)
-        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-        .collect();
-    let total: f64 = seg.iter().sum();
-    (0..=steps)
-        .map(|k| {
-            let s = k as f64 / steps as f64;
-            let mut target = total * s * s * (3.0 - 2.0 * s);
-            for (i, &len) in seg.iter().enumerate() {
-                if target <= len || i + 1 == seg.len() {
-                    let f = if len > 0.0 {
-                        (target / len).clamp(0.0, 1.0)
-                    } else {
-                        0.0
-                    };
-                    let (a, b) = (points[i], points[i + 1]);
-                    return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-                }
-                target -= len;
-            }
-            points.first().copied().unwrap_or([0.0, 0.0])
-        })
-        .collect()
+/// Every setting in its range (the CLI checks the same before any work).
+fn check_settings(scenario: &Scenario, settings: &PlanSettings) -> Result<(), PlanError> {
+    let bad = |m: String| Err(PlanError::Settings(m));
+    if !(settings.input_fraction > 0.0 && settings.input_fraction <= 1.0) {
+        return bad(format!(
+            "input fraction {} must be in (0, 1]",
+            settings.input_fraction
+        ));
+    }
+    if settings.max_iterations == 0 {
+        return bad("max_iterations must be at least 1".into());
+    }
+    let horizon = settings.horizon.unwrap_or(0.8 * scenario.t_max);
+    if !(horizon > 0.0 && horizon <= scenario.t_max + 1e-9) {
+        return bad(format!(
+            "horizon {horizon} s must be positive and at most T_max = {} s",
+            scenario.t_max
+        ));
+    }
+    if let Some(t) = settings.arrival {
+        if !(t >= scenario.h && t <= scenario.t_max + 1e-9) {
+            return bad(format!(
+                "arrival {t} s must be at least h = {} s and at most T_max = {} s",
+                scenario.h, scenario.t_max
+            ));
+        }
+    }
+    if !(settings.arrival_tolerance > 0.0 && settings.arrival_tolerance.is_finite()) {
+        return bad(format!(
+            "arrival tolerance {} must be positive",
+            settings.arrival_tolerance
+        ));
+    }
+    if !(settings.margin_fraction >= 0.0 && settings.margin_fraction <= 1.0) {
+        return bad(format!(
+            "margin fraction {} must be in [0, 1]",
+            settings.margin_fraction
+        ));
+    }
+    if !(settings.coarse_step >= 0.0 && settings.coarse_step.is_finite()) {
+        return bad(format!(
+            "coarse step {} must be a finite number ≥ 0",
+            settings.coarse_step
+        ));
+    }
+    Ok(())
 }
 
 /// Initial offsets for a batch: an `n × n` grid over Init's bounding box (points outside a

@@ -2,22 +2,29 @@
 //! (DESIGN.md §2, §2.1).
 //!
 //! Decision variables are the nominal states `q_0 … q_K` and inputs `ω_0 … ω_{K−1}` of the
-//! linear core, tied by the exact ZOH dynamics `q_{k+1} = Φ q_k + Γ(B ω_k + c)`. Each
-//! iteration linearises the signed distance to every nearby Unsafe set around the previous
-//! iterate's outputs (a separating half-plane per set and time point, at every sample and at
-//! the midpoint of every step), which is an *inner* approximation of the free space: every
-//! iterate that satisfies it is collision-free at those time points. The objective maximises
-//! the smallest (optionally time-weighted) clearance `τ` and the goal margin `τ_g`, so that the
-//! tube built around the nominal can be wide (DESIGN.md §2.1: `ρ_y` is the minimum clearance).
-//! Input bounds are cones on a chosen fraction of the bound, leaving authority to the feedback.
+//! linear core on a [`Stage`]'s time grid (step `h_s`, a multiple of the scenario's `h`), tied
+//! by the exact ZOH dynamics `q_{k+1} = Φ(h_s) q_k + Γ(h_s)(B ω_k + c)`. Each iteration
+//! linearises the signed distance to every nearby Unsafe set around the previous iterate's
+//! outputs (a separating half-plane per set and time point, at every sample and at the midpoint
+//! of every step), which is an *inner* approximation of the free space: every iterate that
+//! satisfies it is collision-free at those time points. The objective maximises the smallest
+//! (optionally time-weighted) clearance `τ` and the goal margin `τ_g`, so that the tube built
+//! around the nominal can be wide (DESIGN.md §2.1: `ρ_y` is the minimum clearance). Input
+//! bounds are cones on a chosen fraction of the bound, leaving authority to the feedback.
+//!
+//! A nominal on a coarse stage is also an exact nominal on the fine grid: its inputs, held for
+//! `h_s`, are the fine grid's inputs repeated (`crate::refine` lifts it and polishes it there).
+
+mod constraints;
 
 use nalgebra::DVector;
 use playsafe_flat::{LinearCore, Zoh};
-use playsafe_plants::geometry::{point_segment_distance, Point, Region};
-use playsafe_plants::{InputRule, Scenario};
+use playsafe_plants::geometry::Point;
+use playsafe_plants::Scenario;
 
-use crate::conic::{Affine, ConicProgram, SolveError};
+use crate::conic::{ConicProgram, SolveError};
 use crate::{Objective, PlanSettings};
+use constraints::{build, output_value, point_guess, Iterate, Layout};
 
 /// An Unsafe set enters a time point's constraints once some iterate's output at that point
 /// came within this distance of it, and stays in (the active sets only grow, so the iteration
@@ -27,8 +34,80 @@ const PRUNE_DISTANCE: f64 = 0.75;
 /// Cap on the clearance objective, so that a scenario without nearby obstacles stays bounded.
 const TAU_CAP: f64 = 1.0;
 
-/// The result of the convex stage.
+/// Slack (m) on the trust-region pruning of [`Active::Binding`]: covers the midpoints, which
+/// the trust region on the samples bounds only up to the input's `h²/8` effect.
+const BINDING_SLACK: f64 = 0.01;
+
+/// The time grid one program is posed on: its step and the exact ZOH flows of a step and of
+/// half a step (for the midpoint constraints).
 #[derive(Clone, Debug)]
+pub struct Stage {
+    /// The step `h_s` in seconds.
+    pub h: f64,
+    /// `Φ(h_s)`, `Γ(h_s)B`, `Γ(h_s)c`.
+    pub zoh: Zoh,
+    /// The same over `h_s / 2`.
+    pub half: Zoh,
+}
+
+impl Stage {
+    /// The stage of step `h` on `core`.
+    pub fn new(core: &LinearCore, h: f64) -> Self {
+        Self {
+            h,
+            zoh: Zoh::new(core, h),
+            half: Zoh::new(core, h / 2.0),
+        }
+    }
+}
+
+/// Which Unsafe sets constrain which time points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Active {
+    /// A set enters once an iterate came within 0.75 m of it at that point and stays in (no
+    /// trust region needed: the iteration may move far).
+    Grow,
+    /// Under a trust region `δ` (required): a set enters a point when its distance from the
+    /// linearisation point is below `τ_ub w_p + δ + 0.01`, with `τ_ub = min_p (c_p + δ)/w_p`
+    /// an upper bound of the program's `τ` (`c_p` the point's clearance, `w_p` its weight
+    /// `e^{−α₀ t}`): the sets left out cannot bind, so the pruned program has the full one's
+    /// optimum. Re-decided every iteration.
+    Binding,
+}
+
+/// Options of one [`optimise`] run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScpOptions {
+    /// Most iterations.
+    pub max_iterations: usize,
+    /// A box `|y_k − ȳ_k|∞ ≤ δ` on every sample's output around the previous iterate.
+    pub trust: Option<f64>,
+    /// How sets are made active.
+    pub active: Active,
+    /// The energy phase's floors on `(τ, τ_g)`, if already in it (the fine refinement of an
+    /// `Energy` plan starts there).
+    pub floor: Option<(f64, f64)>,
+    /// Stop at the first iterate whose exact clearance and goal margin reach these (a probe of
+    /// the arrival search only asks whether a time is feasible) — and give up once the
+    /// linearised objective has settled below them.
+    pub stop_at: Option<(f64, f64)>,
+}
+
+/// Where an iterate comes closest to Unsafe.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Closest {
+    /// Time from the start, seconds.
+    pub time: f64,
+    /// The output there.
+    pub position: Point,
+    /// Index of the nearest Unsafe set (`None` without Unsafe sets).
+    pub set: Option<usize>,
+    /// The exact clearance there (negative: inside the set).
+    pub clearance: f64,
+}
+
+/// The result of the convex stage.
+#[derive(Clone, Debug, PartialEq)]
 pub struct ScpResult {
     /// `q*_0 … q*_K`.
     pub q: Vec<DVector<f64>>,
@@ -38,10 +117,14 @@ pub struct ScpResult {
     pub clearance: f64,
     /// Goal margin of the last output (`r_goal − ‖y_K − c‖` for a disk).
     pub goal_margin: f64,
+    /// Where the clearance is smallest.
+    pub closest: Closest,
     /// SCP iterations run in all.
     pub iterations: usize,
     /// Total Clarabel time over all iterations, seconds.
     pub solver_time: f64,
+    /// The energy phase's floors, when it was reached.
+    pub floor: Option<(f64, f64)>,
 }
 
 /// Why the convex stage failed.
@@ -58,167 +141,162 @@ pub enum ScpError {
     /// The iterations ended with outputs touching Unsafe.
     #[error(
         "after {iterations} SCP iterations the best trajectory still comes within {clearance:.4} m \
-         of Unsafe (needs > 0): no valid trajectory was found within the horizon and input budget"
+         of Unsafe (needs > 0)",
+        iterations = best.iterations,
+        clearance = best.clearance
     )]
     Collides {
-        /// Iterations used.
-        iterations: usize,
-        /// The exact clearance reached (≤ 0).
-        clearance: f64,
+        /// The best iterate (its `closest` says where it collides).
+        best: Box<ScpResult>,
     },
     /// A combination of plant and input bound the planner cannot express.
     #[error("unsupported: {0}")]
     Unsupported(String),
 }
 
-/// Variable layout of one program.
-struct Layout {
-    n: usize,
-    m: usize,
-    k: usize,
-    q0: usize,
-    w0: usize,
-    tau: usize,
-    tau_g: usize,
-}
-
-impl Layout {
-    fn q(&self, k: usize, i: usize) -> usize {
-        self.q0 + k * self.n + i
-    }
-    fn w(&self, k: usize, j: usize) -> usize {
-        self.w0 + k * self.m + j
+impl ScpError {
+    /// Whether Clarabel proved the program infeasible (the goal cannot be reached with the
+    /// input budget in the time given: the obstacle constraints alone are always feasible).
+    pub fn is_infeasible(&self) -> bool {
+        matches!(self, ScpError::Solver { source: SolveError::Status { status, .. }, .. }
+            if status.contains("Infeasible"))
     }
 }
 
-/// A separating half-plane `n·y ≥ b` that keeps a point `p` (the previous iterate) outside the
-/// convex set `r`: the linearisation of the signed distance at `p`.
-fn separating(r: &Region, p: Point) -> (Point, f64) {
-    match r {
-        Region::Disk { center, radius } => {
-            let v = [p[0] - center[0], p[1] - center[1]];
-            let len = v[0].hypot(v[1]);
-            let n = if len > 1e-12 {
-                [v[0] / len, v[1] / len]
-            } else {
-                [1.0, 0.0]
-            };
-            (n, n[0] * center[0] + n[1] * center[1] + radius)
-        }
-        Region::Polygon(poly) => {
-            if !poly.contains(p) && poly.vertices.len() >= 3 {
-                // Closest point on the boundary; the normal points from it to p.
-                let nv = poly.vertices.len();
-                let mut best = (f64::INFINITY, p);
-                for i in 0..nv {
-                    let (a, b) = (poly.vertices[i], poly.vertices[(i + 1) % nv]);
-                    let d = point_segment_distance(p, a, b);
-                    if d < best.0 {
-                        let ab = [b[0] - a[0], b[1] - a[1]];
-                        let t = (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1])
-                            / (ab[0] * ab[0] + ab[1] * ab[1]))
-                            .clamp(0.0, 1.0);
-                        best = (d, [a[0] + t * ab[0], a[1] + t * ab[1]]);
-                    }
-                }
-                let v = [p[0] - best.1[0], p[1] - best.1[1]];
-                let len = v[0].hypot(v[1]);
-                if len > 1e-12 {
-                    let n = [v[0] / len, v[1] / len];
-                    let support = poly
-                        .vertices
-                        .iter()
-                        .map(|v| n[0] * v[0] + n[1] * v[1])
-                        .fold(f64::NEG_INFINITY, f64::max);
-                    return (n, support);
-                }
-            }
-            // Inside (or on the boundary): leave through the face of least penetration.
-            poly.halfplanes
-                .iter()
-                .copied()
-                .max_by(|a, b| {
-                    let pa = a.0[0] * p[0] + a.0[1] * p[1] - a.1;
-                    let pb = b.0[0] * p[0] + b.0[1] * p[1] - b.1;
-                    pa.total_cmp(&pb)
-                })
-                .unwrap_or(([1.0, 0.0], f64::INFINITY))
-        }
-    }
+/// The exact clearance (where it is smallest) and the goal margin of a nominal on `stage`.
+pub fn assess(
+    scenario: &Scenario,
+    core: &LinearCore,
+    stage: &Stage,
+    q: &[DVector<f64>],
+    omega: &[DVector<f64>],
+) -> (Closest, f64) {
+    let near = closest(scenario, core, stage, q, omega);
+    let last = q.last().map_or([f64::NAN; 2], |q| output_value(core, q));
+    (near, scenario.goal.depth(last))
 }
 
-/// Exact clearance of output `y` to the Unsafe sets.
-fn clearance(scenario: &Scenario, y: Point) -> f64 {
-    scenario.clearance(y)
+/// A lower bound of the distance from `p` to a set: the distance to its bounding box.
+fn box_distance((lo, hi): (Point, Point), p: Point) -> f64 {
+    let dx = (lo[0] - p[0]).max(p[0] - hi[0]).max(0.0);
+    let dy = (lo[1] - p[1]).max(p[1] - hi[1]).max(0.0);
+    dx.hypot(dy)
 }
 
-/// The output `y = C q` as affine expressions of the variables of a state at step `k`
-/// (`at_mid = None`) or of the midpoint of step `k` (`Some(zoh_half)`).
-fn output_exprs(core: &LinearCore, lay: &Layout, k: usize, half: Option<&Zoh>) -> [Affine; 2] {
-    let mut out = [Affine::default(), Affine::default()];
-    for (o, expr) in out.iter_mut().enumerate() {
-        for i in 0..lay.n {
-            let c = core.cy[(o, i)];
-            if c == 0.0 {
+/// The smallest exact clearance over samples and step midpoints, and where it is.
+fn closest(
+    scenario: &Scenario,
+    core: &LinearCore,
+    stage: &Stage,
+    q: &[DVector<f64>],
+    omega: &[DVector<f64>],
+) -> Closest {
+    let boxes: Vec<(Point, Point)> = scenario
+        .unsafe_sets
+        .iter()
+        .map(|u| u.bounding_box())
+        .collect();
+    let mut best = Closest {
+        time: 0.0,
+        position: output_value(core, &q[0]),
+        set: None,
+        clearance: f64::INFINITY,
+    };
+    let mut visit = |time: f64, y: Point| {
+        for (j, u) in scenario.unsafe_sets.iter().enumerate() {
+            if box_distance(boxes[j], y) >= best.clearance {
                 continue;
             }
-            match half {
-                None => expr.terms.push((lay.q(k, i), c)),
-                Some(z) => {
-                    for j in 0..lay.n {
-                        let v = c * z.phi[(i, j)];
-                        if v != 0.0 {
-                            expr.terms.push((lay.q(k, j), v));
-                        }
-                    }
-                    for j in 0..lay.m {
-                        let v = c * z.gamma_b[(i, j)];
-                        if v != 0.0 {
-                            expr.terms.push((lay.w(k, j), v));
-                        }
-                    }
-                    expr.constant += c * z.gamma_c[i];
-                }
+            let c = u.distance(y);
+            if c < best.clearance {
+                best = Closest {
+                    time,
+                    position: y,
+                    set: Some(j),
+                    clearance: c,
+                };
             }
         }
+    };
+    for (k, qk) in q.iter().enumerate() {
+        visit(k as f64 * stage.h, output_value(core, qk));
+        if k < omega.len() {
+            let mid = stage.half.apply(qk, &omega[k]);
+            visit((k as f64 + 0.5) * stage.h, output_value(core, &mid));
+        }
     }
-    out
+    best
 }
 
-fn output_value(core: &LinearCore, q: &DVector<f64>) -> Point {
-    let y = &core.cy * q;
-    [y[0], y[1]]
-}
-
-/// Runs the convex stage from `q0` for `steps` steps, seeded with the outputs `guess`
-/// (`steps + 1` points).
+/// Runs the convex stage from `q0` for `steps` steps of `stage`, seeded with the outputs
+/// `guess` (`steps + 1` points).
+#[allow(clippy::too_many_arguments)] // the program's data, each a different thing
 pub fn optimise(
     scenario: &Scenario,
     core: &LinearCore,
     q0: &DVector<f64>,
+    stage: &Stage,
     steps: usize,
     mut guess: Vec<Point>,
     settings: &PlanSettings,
+    options: &ScpOptions,
 ) -> Result<ScpResult, ScpError> {
-    let h = scenario.h;
-    let zoh = Zoh::new(core, h);
-    let half = Zoh::new(core, h / 2.0);
+    let h = stage.h;
     let (n, m) = (core.state_dim(), core.input_dim());
     let mut solver_time = 0.0;
     let mut best: Option<ScpResult> = None;
     // In the energy objective: floors on the clearance and the goal margin, set from the
     // first collision-free iterate (half of what it reached; the clearance at most 0.02 m).
-    let mut floor: Option<(f64, f64)> = None;
+    let mut floor = options.floor;
     let mut iterations_run = 0;
     let mut previous: Option<(f64, f64)> = None;
+    let sets = scenario.unsafe_sets.len();
+    let boxes: Vec<(Point, Point)> = scenario
+        .unsafe_sets
+        .iter()
+        .map(|u| u.bounding_box())
+        .collect();
+    let weight = |pt: usize| (-settings.clearance_decay * pt as f64 * h / 2.0).exp();
     // active[p][j]: Unsafe set j constrains time point p (2k: sample k, 2k+1: midpoint k).
-    let mut active = vec![vec![false; scenario.unsafe_sets.len()]; 2 * steps + 1];
-    for iteration in 1..=settings.max_iterations {
+    let mut active = vec![vec![false; sets]; 2 * steps + 1];
+    for iteration in 1..=options.max_iterations.max(1) {
         iterations_run = iteration;
-        for (pt, row) in active.iter_mut().enumerate() {
-            let ybar = point_guess(&guess, pt);
-            for (j, u) in scenario.unsafe_sets.iter().enumerate() {
-                row[j] |= u.distance(ybar) <= PRUNE_DISTANCE;
+        match options.active {
+            Active::Grow => {
+                for (pt, row) in active.iter_mut().enumerate() {
+                    let ybar = point_guess(&guess, pt);
+                    for (j, u) in scenario.unsafe_sets.iter().enumerate() {
+                        row[j] |= !row[j]
+                            && box_distance(boxes[j], ybar) <= PRUNE_DISTANCE
+                            && u.distance(ybar) <= PRUNE_DISTANCE;
+                    }
+                }
+            }
+            Active::Binding => {
+                let delta = options.trust.unwrap_or(TAU_CAP);
+                let dist: Vec<Vec<f64>> = (0..active.len())
+                    .map(|pt| {
+                        let ybar = point_guess(&guess, pt);
+                        scenario
+                            .unsafe_sets
+                            .iter()
+                            .map(|u| u.distance(ybar))
+                            .collect()
+                    })
+                    .collect();
+                let tau_ub = dist
+                    .iter()
+                    .enumerate()
+                    .map(|(pt, d)| {
+                        (d.iter().copied().fold(f64::INFINITY, f64::min) + delta) / weight(pt)
+                    })
+                    .fold(TAU_CAP, f64::min);
+                for (pt, row) in active.iter_mut().enumerate() {
+                    let limit = tau_ub * weight(pt) + delta + BINDING_SLACK;
+                    for j in 0..sets {
+                        row[j] = dist[pt][j] < limit;
+                    }
+                }
             }
         }
         let mut p = ConicProgram::new();
@@ -235,9 +313,14 @@ pub fn optimise(
             tau,
             tau_g,
         };
-        build(
-            &mut p, scenario, core, &zoh, &half, &lay, q0, &guess, &active, settings, floor,
-        )?;
+        let it = Iterate {
+            guess: &guess,
+            active: &active,
+            floor,
+            trust: options.trust,
+            q0,
+        };
+        build(&mut p, scenario, core, stage, &lay, &it, settings)?;
         let sol = match p.solve() {
             Ok(sol) => sol,
             // A later iteration that the solver cannot finish leaves the best collision-free
@@ -254,32 +337,22 @@ pub fn optimise(
             .collect();
         // Exact clearance at samples and midpoints, and the new linearisation points.
         let ys: Vec<Point> = q.iter().map(|q| output_value(core, q)).collect();
-        let mut exact = ys
-            .iter()
-            .map(|&y| clearance(scenario, y))
-            .fold(f64::INFINITY, f64::min);
-        for k in 0..steps {
-            let mid = output_value(core, &half.apply(&q[k], &omega[k]));
-            exact = exact.min(clearance(scenario, mid));
-        }
+        let near = closest(scenario, core, stage, &q, &omega);
+        let exact = near.clearance;
         let moved = ys
             .iter()
             .zip(&guess)
             .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
             .fold(0.0, f64::max);
         let goal_margin = scenario.goal.depth(ys[steps]);
-        let result = ScpResult {
-            q,
-            omega,
-            clearance: exact,
-            goal_margin,
-            iterations: iteration,
-            solver_time,
-        };
         // The linearised objective has settled and the exact clearance agrees with it (no
         // inactive set is violated): further iterations only move parts of the trajectory
         // that do not matter to the objective.
         let objective = (sol.x[tau], sol.x[tau_g]);
+        let settled_objective = previous.is_some_and(|(t, g): (f64, f64)| {
+            (objective.0 - t).abs() <= 1e-3 * t.abs().max(0.1)
+                && (objective.1 - g).abs() <= 1e-3 * g.abs().max(0.1)
+        });
         let settled = previous.is_some_and(|(t, g): (f64, f64)| {
             (objective.0 - t).abs() <= 1e-6 * t.abs().max(1.0)
                 && (objective.1 - g).abs() <= 1e-6 * g.abs().max(1.0)
@@ -287,13 +360,27 @@ pub fn optimise(
             >= objective.0 * (-settings.clearance_decay * steps as f64 * h).exp() - 1e-6;
         previous = Some(objective);
         let energy_phase = floor.is_some();
-        let better = best.as_ref().is_none_or(|b| {
-            if energy_phase {
-                result.clearance > 0.0
-            } else {
-                result.clearance > b.clearance
-            }
-        });
+        let result = ScpResult {
+            q,
+            omega,
+            clearance: exact,
+            goal_margin,
+            closest: near,
+            iterations: iteration,
+            solver_time,
+            floor,
+        };
+        let reached = options
+            .stop_at
+            .is_some_and(|(c, g)| exact >= c && goal_margin >= g);
+        let better = reached
+            || best.as_ref().is_none_or(|b| {
+                if energy_phase {
+                    result.clearance > 0.0
+                } else {
+                    result.clearance > b.clearance
+                }
+            });
         if better {
             best = Some(result);
         }
@@ -305,271 +392,17 @@ pub fn optimise(
         if (moved < settings.tolerance || settled) && exact > 0.0 {
             break;
         }
+        if reached || (settled_objective && options.stop_at.is_some()) {
+            break;
+        }
     }
     let mut best = best.expect("at least one iteration ran");
     best.iterations = iterations_run;
+    best.solver_time = solver_time;
     if !(best.clearance > 0.0) {
         return Err(ScpError::Collides {
-            iterations: best.iterations,
-            clearance: best.clearance,
+            best: Box::new(best),
         });
     }
     Ok(best)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn build(
-    p: &mut ConicProgram,
-    scenario: &Scenario,
-    core: &LinearCore,
-    zoh: &Zoh,
-    half: &Zoh,
-    lay: &Layout,
-    q0: &DVector<f64>,
-    guess: &[Point],
-    active: &[Vec<bool>],
-    settings: &PlanSettings,
-    floor: Option<(f64, f64)>,
-) -> Result<(), ScpError> {
-    let (n, m, steps, h) = (lay.n, lay.m, lay.k, scenario.h);
-    // Initial state and exact ZOH dynamics.
-    for i in 0..n {
-        p.eq(Affine::var(lay.q(0, i), 1.0).plus(-q0[i]));
-    }
-    for k in 0..steps {
-        for i in 0..n {
-            let mut e = Affine::var(lay.q(k + 1, i), 1.0).plus(-zoh.gamma_c[i]);
-            for j in 0..n {
-                if zoh.phi[(i, j)] != 0.0 {
-                    e = e.add(lay.q(k, j), -zoh.phi[(i, j)]);
-                }
-            }
-            for j in 0..m {
-                if zoh.gamma_b[(i, j)] != 0.0 {
-                    e = e.add(lay.w(k, j), -zoh.gamma_b[(i, j)]);
-                }
-            }
-            p.eq(e);
-        }
-    }
-    inputs(p, scenario, lay, settings.input_fraction)?;
-    // Obstacles: one separating half-plane per nearby set, at samples and midpoints.
-    p.ge(Affine::constant(TAU_CAP).add(lay.tau, -1.0));
-    for (pt, active) in active.iter().enumerate() {
-        let (k, mid) = (pt / 2, pt % 2 == 1);
-        let t = pt as f64 * h / 2.0;
-        let half = if mid { Some(half) } else { None };
-        let ybar = point_guess(guess, pt);
-        obstacle_constraints(p, scenario, core, lay, k, half, ybar, active, t, settings);
-    }
-    // Goal at the last step, with margin τ_g ≥ 0.
-    let y = output_exprs(core, lay, steps, None);
-    p.ge(Affine::var(lay.tau_g, 1.0));
-    match &scenario.goal {
-        Region::Disk { center, radius } => {
-            p.ge(Affine::constant(*radius).add(lay.tau_g, -1.0));
-            let mut cone = vec![Affine::constant(*radius).add(lay.tau_g, -1.0)];
-            for (o, expr) in y.iter().enumerate() {
-                cone.push(Affine {
-                    terms: expr.terms.clone(),
-                    constant: expr.constant - center[o],
-                });
-            }
-            p.soc(cone);
-        }
-        Region::Polygon(poly) => {
-            for (nn, b) in &poly.halfplanes {
-                let mut e = Affine::constant(*b).add(lay.tau_g, -1.0);
-                for (o, expr) in y.iter().enumerate() {
-                    for &(c, v) in &expr.terms {
-                        e = e.add(c, -nn[o] * v);
-                    }
-                }
-                p.ge(e);
-            }
-        }
-    }
-    // Objective: widest clearance and goal margin, with a little input energy for regularity;
-    // or, in the energy phase, least energy above the clearance floor.
-    let (w_tau, w_goal, w_energy) = match floor {
-        None => (1.0, settings.goal_weight, settings.energy_weight),
-        Some((f, g)) => {
-            p.ge(Affine::var(lay.tau, 1.0).plus(-f));
-            p.ge(Affine::var(lay.tau_g, 1.0).plus(-g));
-            (1e-3, 1e-3, 1.0)
-        }
-    };
-    p.add_linear(lay.tau, -w_tau);
-    p.add_linear(lay.tau_g, -w_goal);
-    for k in 0..steps {
-        for j in 0..m {
-            p.add_square(lay.w(k, j), 2.0 * w_energy * h);
-        }
-    }
-    Ok(())
-}
-
-/// The previous output at time point `pt` (`2k`: sample `k`; `2k + 1`: midpoint of step `k`,
-/// linearised at the mean of its end samples).
-fn point_guess(guess: &[Point], pt: usize) -> Point {
-    let k = pt / 2;
-    if pt.is_multiple_of(2) {
-        guess[k]
-    } else {
-        [
-            (guess[k][0] + guess[k + 1][0]) / 2.0,
-            (guess[k][1] + guess[k + 1][1]) / 2.0,
-        ]
-    }
-}
-
-/// `n·y − b ≥ τ e^{−α₀ t}` for every active Unsafe set, where `y` is the output at step
-/// `k` (or at the midpoint of step `k` when `half` is the half-step discretisation) and
-/// `(n, b)` separates `ybar` from the set.
-#[allow(clippy::too_many_arguments)]
-fn obstacle_constraints(
-    p: &mut ConicProgram,
-    scenario: &Scenario,
-    core: &LinearCore,
-    lay: &Layout,
-    k: usize,
-    half: Option<&Zoh>,
-    ybar: Point,
-    active: &[bool],
-    t: f64,
-    settings: &PlanSettings,
-) {
-    let y = output_exprs(core, lay, k, half);
-    let weight = (-settings.clearance_decay * t).exp();
-    for (u, _) in scenario.unsafe_sets.iter().zip(active).filter(|(_, &a)| a) {
-        let (nn, b) = separating(u, ybar);
-        let mut e = Affine::constant(-b).add(lay.tau, -weight);
-        for (o, expr) in y.iter().enumerate() {
-            for &(c, v) in &expr.terms {
-                e = e.add(c, nn[o] * v);
-            }
-            e = e.plus(nn[o] * expr.constant);
-        }
-        p.ge(e);
-    }
-}
-
-/// Input constraints on a fraction `f` of the bound (DESIGN.md §2.1: `ρ_u` is the margin).
-fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Result<(), ScpError> {
-    let (m, steps) = (lay.m, lay.k);
-    let rule = scenario
-        .plant
-        .seam()
-        .input_rule(&scenario.input)
-        .map_err(ScpError::Unsupported)?;
-    match &rule {
-        InputRule::FlatBand { quad, lower, upper } => {
-            // u1 = m‖a‖ with a affine in q; u2 = θ'' bounded through ‖a'‖ and ‖a''‖:
-            // |θ''| ≤ ‖a''‖/‖a‖ + 2‖a'‖²/‖a‖² (DESIGN.md §3).
-            let (lo1, hi1) = shrink(lower[0], upper[0], f);
-            let (lo2, hi2) = shrink(lower[1], upper[1], f);
-            let u2max = hi2.min(-lo2);
-            if !(lo1 > 0.0 && u2max > 0.0) {
-                return Err(ScpError::Unsupported(
-                    "the quadrotor's thrust band must be positive and u2's band must contain 0"
-                        .into(),
-                ));
-            }
-            let (a_lo, a_hi) = (lo1 / quad.mass, hi1 / quad.mass);
-            let jerk = a_lo * (u2max / 4.0).sqrt();
-            let snap = 0.5 * u2max * a_lo;
-            let mu = quad.drag;
-            for k in 0..=steps {
-                let ax = Affine::var(lay.q(k, 4), 1.0)
-                    .add(lay.q(k, 2), mu)
-                    .plus(-mu * quad.wind[0]);
-                let ay = Affine::var(lay.q(k, 5), 1.0)
-                    .add(lay.q(k, 3), mu)
-                    .plus(-mu * quad.wind[1] + quad.gravity);
-                p.soc(vec![Affine::constant(a_hi), ax, ay.clone()]);
-                p.ge(ay.plus(-a_lo));
-                let dax = Affine::var(lay.q(k, 6), 1.0).add(lay.q(k, 4), mu);
-                let day = Affine::var(lay.q(k, 7), 1.0).add(lay.q(k, 5), mu);
-                p.soc(vec![Affine::constant(jerk), dax, day]);
-                if k < steps {
-                    let ddax = Affine::var(lay.w(k, 0), 1.0).add(lay.q(k, 6), mu);
-                    let dday = Affine::var(lay.w(k, 1), 1.0).add(lay.q(k, 7), mu);
-                    p.soc(vec![Affine::constant(snap), ddax, dday]);
-                }
-            }
-        }
-        InputRule::CoreNorm { max } => {
-            // ‖F‖ = ‖w‖ for the rigid object (R(θ) is orthogonal); u = ω for the point mass.
-            for k in 0..steps {
-                let mut cone = vec![Affine::constant(f * max)];
-                cone.extend((0..m).map(|j| Affine::var(lay.w(k, j), 1.0)));
-                p.soc(cone);
-            }
-        }
-        InputRule::CoreBox { lower, upper } => {
-            for k in 0..steps {
-                for j in 0..m {
-                    let (lo, hi) = shrink(lower[j], upper[j], f);
-                    p.ge(Affine::var(lay.w(k, j), 1.0).plus(-lo));
-                    p.ge(Affine::var(lay.w(k, j), -1.0).plus(hi));
-                }
-            }
-        }
-        InputRule::InscribedBall { lower, upper } => {
-            // F = R(θ) w with θ free: use the ball inscribed in the box around 0.
-            let r = (0..m)
-                .map(|j| (-lower[j]).min(upper[j]))
-                .fold(f64::INFINITY, f64::min);
-            if !(r > 0.0) {
-                return Err(ScpError::Unsupported(
-                    "a rigid-object input box that does not contain F = 0".into(),
-                ));
-            }
-            for k in 0..steps {
-                let mut cone = vec![Affine::constant(f * r)];
-                cone.extend((0..m).map(|j| Affine::var(lay.w(k, j), 1.0)));
-                p.soc(cone);
-            }
-        }
-    }
-    Ok(())
-}
-
-/// The interval `[lo, hi]` shrunk about its centre to the fraction `f` of its width.
-fn shrink(lo: f64, hi: f64, f: f64) -> (f64, f64) {
-    let (c, r) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
-    (c - f * r, c + f * r)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use playsafe_plants::ConvexPolygon;
-
-    #[test]
-    fn separating_planes_are_valid_for_the_set() {
-        let disk = Region::Disk {
-            center: [1.0, 1.0],
-            radius: 0.3,
-        };
-        let (n, b) = separating(&disk, [1.0, 2.0]);
-        assert!((n[1] - 1.0).abs() < 1e-12 && (b - 1.3).abs() < 1e-12);
-        let sq = Region::Polygon(ConvexPolygon::from_box([0.0, 0.0], [1.0, 1.0]));
-        for p in [[2.0, 0.5], [2.0, 2.0], [0.5, 0.9], [-1.0, -3.0]] {
-            let (n, b) = separating(&sq, p);
-            // Every point of the set lies on the other side: n·v ≤ b for all vertices.
-            if let Region::Polygon(poly) = &sq {
-                for v in &poly.vertices {
-                    assert!(n[0] * v[0] + n[1] * v[1] <= b + 1e-12, "{p:?}: {n:?} {b}");
-                }
-            }
-        }
-    }
-
-    #[test]
-    fn shrink_keeps_the_centre() {
-        assert_eq!(shrink(-2.0, 2.0, 0.5), (-1.0, 1.0));
-        let (lo, hi) = shrink(1.962, 19.62, 0.6);
-        assert!((lo + hi - (1.962 + 19.62)).abs() < 1e-12);
-    }
 }

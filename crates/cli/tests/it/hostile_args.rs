@@ -176,6 +176,14 @@ fn plan_caps_its_counts_and_checks_its_settings_first() {
         &["--horizon 1e300:", "T_max = 15 s"],
     );
     refused(
+        &plan(&["--arrival", "0.001"]),
+        &["--arrival 0.001:", "at least h = 0.02 s", "T_max = 15 s"],
+    );
+    refused(
+        &plan(&["--arrival", "NaN"]),
+        &["--arrival NaN:", "T_max = 15 s"],
+    );
+    refused(
         &plan(&["--clearance-decay", "NaN"]),
         &["--clearance-decay NaN", "finite"],
     );
