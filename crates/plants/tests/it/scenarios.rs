@@ -17,6 +17,7 @@ fn shipped(name: &str) -> Scenario {
 fn all_shipped_scenarios_load() {
     let names = Scenario::list(&datasets());
     for expected in [
+        "corridors",
         "point-mass",
         "quadrotor-2d",
         "rigid-object",
@@ -115,6 +116,94 @@ fn maze_has_ten_obstacles_and_a_narrow_passage() {
     // Init's centre and the Goal's centre are clear.
     assert!(s.clearance([0.0, 0.0]) > 0.3);
     assert!(s.clearance([2.05, 2.0]) > 0.2);
+}
+
+/// The way through `corridors` along the corridors' middles (cell centres of its 0.7 m grid,
+/// datasets/README.md), then from the room's door straight to the Goal's centre.
+const CORRIDORS_WAY: [[f64; 2]; 16] = [
+    [0.0, 0.0],
+    [0.0, 3.5],
+    [0.7, 3.5],
+    [0.7, 0.0],
+    [1.4, 0.0],
+    [1.4, 3.5],
+    [6.3, 3.5],
+    [6.3, 0.0],
+    [2.1, 0.0],
+    [2.1, 2.8],
+    [5.6, 2.8],
+    [5.6, 0.7],
+    [2.8, 0.7],
+    [2.8, 2.1],
+    [3.5, 2.1],
+    [4.75, 1.75],
+];
+
+#[test]
+fn corridors_is_a_long_way_through_narrow_corridors() {
+    let s = shipped("corridors");
+    let PlantModel::PointMass(p) = s.plant else {
+        panic!("plant kind")
+    };
+    // Linear drag, no field: p'' = -0.5 p' + w per axis.
+    assert_eq!((p.bias, p.stiffness, p.damping), (0.0, 0.0, -0.5));
+    assert_eq!((s.h, s.t_max), (0.02, 120.0));
+    assert_eq!(
+        s.init.domain,
+        InitDomain::Box {
+            lower: vec![-0.05, -0.05],
+            upper: vec![0.05, 0.05]
+        }
+    );
+    assert_eq!(
+        s.init.state(&[0.05, -0.05]).as_slice(),
+        &[0.05, 0.0, -0.05, 0.0],
+        "at rest"
+    );
+    assert_eq!(
+        s.goal,
+        Region::Disk {
+            center: [4.75, 1.75],
+            radius: 0.2
+        }
+    );
+    assert_eq!(s.input, InputBound::Norm { max: 2.0 });
+    // At least fifteen walls, every one an axis-aligned box.
+    assert!(s.unsafe_sets.len() >= 15, "{}", s.unsafe_sets.len());
+    for (i, u) in s.unsafe_sets.iter().enumerate() {
+        let Region::Polygon(poly) = u else {
+            panic!("unsafe[{i}] is not a box")
+        };
+        let (lo, hi) = u.bounding_box();
+        assert_eq!(poly.vertices.len(), 4, "unsafe[{i}]");
+        assert!((u.area() - (hi[0] - lo[0]) * (hi[1] - lo[1])).abs() < 1e-12, "unsafe[{i}]");
+    }
+    // The way: at least 30 m, 0.25 m from every wall all along (0.2 m required), and from its
+    // door to the room it runs in corridors no wider than 0.6 m (the clearance midway along
+    // each of its pieces is at most 0.3 m).
+    let mut length = 0.0;
+    for (k, w) in CORRIDORS_WAY.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
+        length += (b[0] - a[0]).hypot(b[1] - a[1]);
+        let clear = s
+            .unsafe_sets
+            .iter()
+            .map(|u| u.segment_distance(a, b))
+            .fold(f64::INFINITY, f64::min);
+        assert!(clear >= 0.25 - 1e-9, "piece {k}: clearance {clear}");
+        if k + 2 < CORRIDORS_WAY.len() {
+            let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            assert!(s.clearance(mid) <= 0.3, "piece {k} is wider than 0.6 m");
+        }
+    }
+    assert!(length >= 30.0, "{length} m");
+    assert!((length - 39.098).abs() < 1e-3, "{length} m");
+    // It ends in Goal, and the straight line from Init to Goal is walled off.
+    assert!(s.goal.contains(CORRIDORS_WAY[15]));
+    assert!(s
+        .unsafe_sets
+        .iter()
+        .any(|u| u.segment_distance([0.0, 0.0], [4.75, 1.75]) == 0.0));
 }
 
 const GOOD: &str = include_str!("../../../../datasets/rigid-object/scenario.toml");
