@@ -176,11 +176,14 @@ fn corridors_is_a_long_way_through_narrow_corridors() {
         };
         let (lo, hi) = u.bounding_box();
         assert_eq!(poly.vertices.len(), 4, "unsafe[{i}]");
-        assert!((u.area() - (hi[0] - lo[0]) * (hi[1] - lo[1])).abs() < 1e-12, "unsafe[{i}]");
+        assert!(
+            (u.area() - (hi[0] - lo[0]) * (hi[1] - lo[1])).abs() < 1e-12,
+            "unsafe[{i}]"
+        );
     }
-    // The way: at least 30 m, 0.25 m from every wall all along (0.2 m required), and from its
-    // door to the room it runs in corridors no wider than 0.6 m (the clearance midway along
-    // each of its pieces is at most 0.3 m).
+    // The way: at least 30 m, 0.25 m from every wall all along (0.2 m required), and up to the
+    // room's door it runs in corridors no wider than 0.6 m (the clearance midway along each of
+    // its pieces is at most 0.3 m).
     let mut length = 0.0;
     for (k, w) in CORRIDORS_WAY.windows(2).enumerate() {
         let (a, b) = (w[0], w[1]);
