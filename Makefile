@@ -23,7 +23,7 @@ lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
-SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d
+SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d corridors
 
 ## Regenerates the shipped datasets: the planner's (a 3×3 grid over Init per scenario) and
 ## the example recordings from input files (byte-identical output).

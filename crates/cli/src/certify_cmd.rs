@@ -410,6 +410,12 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         if let Some(note) = empty_note(report.offered, report.empty) {
             println!("  {note}");
         }
+        if let Some(gone) = &robust.removed {
+            println!(
+                "  removed {}: no sampled-data certificate covers Init from these data",
+                gone.display()
+            );
+        }
         if let Some(w) = &robust.problem {
             incomplete.push(format!("{name} (sampled-data certificate: {w})"));
         }

@@ -299,7 +299,27 @@ pub(crate) fn inside(path: &Path, root: &Path) -> bool {
     }
 }
 
+/// A closed standard output (`playsafe plan … | head`) makes `println!` panic; that panic is
+/// not a bug to report: it is silenced, and the unwinding still removes every uncommitted
+/// temporary file (`playsafe_output::OutputFile`'s `Drop`) before the process exits.
+fn quiet_broken_pipe() {
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if text.starts_with("failed printing to stdout") && text.contains("Broken pipe") {
+            return;
+        }
+        report(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_broken_pipe();
     let cli = Cli::parse();
     let explicit = cli.datasets.is_some();
     let datasets = datasets_dir(cli.datasets);

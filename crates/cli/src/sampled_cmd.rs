@@ -131,6 +131,9 @@ pub struct DemoSampled {
     /// The search's runs and the certified `D`, for the report's figure 5; `None` when the
     /// sampled certificate was refused or no `D` covers Init.
     pub curve: Option<DisturbanceCurve>,
+    /// A `<name>.sampled.cert.json` of an earlier run, removed because no `D` covers Init
+    /// from the data now (it would cite data the demo no longer certifies).
+    pub removed: Option<PathBuf>,
 }
 
 /// `playsafe demo`'s sampled-data part of one scenario: `--max-disturbance`, the certificate
@@ -157,26 +160,32 @@ pub fn demo_sampled(
             column: short.into(),
             problem: None,
             curve: None,
+            removed: None,
         };
     }
     let mut curve = Vec::new();
+    let out = out_dir.join(format!("{}.sampled.cert.json", s.name));
     let (d, report) = match max_disturbance(s, files, &mut opts, false, &mut curve) {
         Ok(x) => x,
         Err(_) => {
+            // Only a regular file of that name, never a link or a folder.
+            let stale = std::fs::symlink_metadata(&out).is_ok_and(|m| m.is_file())
+                && std::fs::remove_file(&out).is_ok();
             return DemoSampled {
                 column: "none".into(),
                 problem: None,
                 curve: None,
-            }
+                removed: stale.then_some(out),
+            };
         }
     };
     let curve = Some(DisturbanceCurve::from_runs(Some(d), &curve));
-    let out = out_dir.join(format!("{}.sampled.cert.json", s.name));
     if let Err(e) = write_certificate(&report.certificate, &out) {
         return DemoSampled {
             column: format!("{d:.4}"),
             problem: Some(e.to_string()),
             curve,
+            removed: None,
         };
     }
     let verdict = playsafe_check::check_file(&out, &check_options(Some(root), None, datasets));
@@ -189,5 +198,6 @@ pub fn demo_sampled(
         ),
         problem: (!bound).then(|| verdict.to_string()),
         curve,
+        removed: None,
     }
 }

@@ -8,7 +8,8 @@
 //!
 //! **Search.** A *probe* at arrival `T = K h_c` runs the convex stage for `K` coarse steps and
 //! asks whether some iterate keeps the *tube margins*: an exact clearance of at least
-//! `margin_fraction · min(route clearance, 1 m)` and a goal margin of at least
+//! `margin_fraction · min(room, 1 m)` (the route's room: about half the narrowest passage's
+//! width, [`crate::global::GlobalPath::room`]) and a goal margin of at least
 //! `margin_fraction · depth of the route's end in Goal` (half of the room the world offers, by
 //! default: a plan that arrives sooner but leaves no room for a tube is of no use to
 //! certification, DESIGN.md §2.1). The search assumes feasibility is monotone in `T`:

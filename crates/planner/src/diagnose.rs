@@ -77,6 +77,8 @@ pub struct Diagnosis {
     pub peak_acceleration: f64,
     /// The input fraction.
     pub input_fraction: f64,
+    /// Whether the arrival was fixed (`--arrival`) rather than searched.
+    pub fixed: bool,
     /// What failed.
     pub cause: Cause,
     /// The search's probes.
@@ -251,7 +253,9 @@ impl Diagnosis {
         failure: NoArrival,
     ) -> Self {
         let cause = match &failure.error {
-            e if e.is_infeasible() => Cause::Unreachable,
+            // The route is the only known way around the obstacles: shorter than its bound,
+            // Goal is out of reach whatever the linearisation says.
+            e if e.is_infeasible() || failure.arrival < timing.bound => Cause::Unreachable,
             ScpError::Collides { best } => {
                 let c = best.closest;
                 let set = c.set.unwrap_or(0);
@@ -283,6 +287,7 @@ impl Diagnosis {
             route_bound: timing.bound,
             peak_acceleration: timing.peak_acceleration,
             input_fraction: settings.input_fraction,
+            fixed: settings.arrival.is_some(),
             cause,
             probes: failure.probes,
         }
@@ -296,6 +301,11 @@ impl fmt::Display for Diagnosis {
              bound ({:.3} m/s²) it takes at least {:.2} s",
             self.route_length, self.input_fraction, self.peak_acceleration, self.route_bound
         );
+        let longer = if self.fixed {
+            "a longer --arrival"
+        } else {
+            "a longer --horizon (at most T_max)"
+        };
         match &self.cause {
             Cause::Unreachable => {
                 write!(
@@ -304,12 +314,17 @@ impl fmt::Display for Diagnosis {
                     self.horizon, self.input_fraction
                 )?;
                 if self.route_bound >= self.horizon {
-                    write!(f, "; raise T_max (or --horizon up to it)")
+                    let more = if self.fixed {
+                        "give a longer --arrival"
+                    } else {
+                        "raise T_max (or --horizon up to it)"
+                    };
+                    write!(f, "; {more}")
                 } else {
                     write!(
                         f,
                         " (the drift, the start's velocity and the turns cost the rest); give \
-                         a longer --horizon (at most T_max) or a larger --input-fraction"
+                         {longer} or a larger --input-fraction"
                     )
                 }
             }
@@ -317,11 +332,15 @@ impl fmt::Display for Diagnosis {
                 write!(
                     f,
                     "no collision-free trajectory arriving by {:.2} s: after {} SCP iterations \
-                     the best one still comes within {:.4} m of Unsafe set {} (the {} \
-                     [[unsafe]] table: {}) at t = {:.2} s near {}, {:.2} m along the {:.2} m route",
+                     the best one still {} Unsafe set {} (the {} [[unsafe]] table: {}) at \
+                     t = {:.2} s near {}, {:.2} m along the {:.2} m route",
                     self.horizon,
                     c.iterations,
-                    c.clearance,
+                    if c.clearance > 0.0 {
+                        format!("comes within {:.4} m of", c.clearance)
+                    } else {
+                        "touches or enters".to_string()
+                    },
                     c.set + 1,
                     ordinal(c.set + 1),
                     c.shape,
@@ -344,8 +363,8 @@ impl fmt::Display for Diagnosis {
                         f,
                         "; the input is at its bound ({} of the maximum) on {:.0} % of the steps \
                          in the second before: the input budget binds (the trajectory cannot \
-                         slow down or turn in time) — a larger --input-fraction or a longer \
-                         --horizon gives it room",
+                         slow down or turn in time) — a larger --input-fraction or {longer} \
+                         gives it room",
                         self.input_fraction,
                         100.0 * s
                     ),
@@ -353,13 +372,13 @@ impl fmt::Display for Diagnosis {
                         f,
                         "; the input has room there (at its bound on {:.0} % of the steps in \
                          the second before): the linearised obstacle constraints did not \
-                         settle — try a longer --arrival or a wider passage",
+                         settle — try {longer} or a wider passage",
                         100.0 * s
                     ),
                     None => write!(
                         f,
-                        "; the linearised obstacle constraints did not settle — try a longer \
-                         --arrival or a wider passage"
+                        "; the linearised obstacle constraints did not settle — try {longer} \
+                         or a wider passage"
                     ),
                 }
             }

@@ -49,6 +49,8 @@ use playsafe_plants::geometry::{ConvexPolygon, Point, Region};
 pub const MAX_CELLS: usize = 4_000_000;
 /// Clearances below this count as this in the step cost (avoids division by zero).
 const MIN_PENALTY_CLEARANCE: f64 = 1e-3;
+/// How far [`GlobalPath::room`] looks across the path on either side (m).
+const ROOM_REACH: f64 = 2.0;
 /// Margin on the Lipschitz acceptance of a grid edge, far above floating-point rounding.
 const LIPSCHITZ_SLACK: f64 = 1e-9;
 
@@ -111,6 +113,12 @@ pub struct GlobalPath {
     /// Smallest distance from the polyline (every point of every segment, computed exactly) to
     /// Unsafe; at least the requested clearance. Infinite when there are no Unsafe sets.
     pub min_clearance: f64,
+    /// The *room* along the route: about half the width of the narrowest passage the route
+    /// goes through — at every node of the grid path (before shortcutting), the largest
+    /// clearance across the path there, the least over the nodes; for a straight
+    /// start → target segment, its clearance. What the planner's tube margins are a fraction
+    /// of.
+    pub room: f64,
 }
 
 /// Shows a point as `(x, y)`.
@@ -390,6 +398,56 @@ impl Grid {
         out
     }
 
+    /// The room along a grid path: at every node, the largest cell clearance on the line
+    /// through it across the path (perpendicular to the direction from the previous to the
+    /// next node), walked both ways up to [`ROOM_REACH`] or the first cell below `need`;
+    /// the least of these over the nodes. In a corridor it is about half the corridor's width
+    /// wherever the path runs in it (a path that cuts a corner still crosses the middle).
+    fn room(&self, nodes: &[Point], need: f64) -> f64 {
+        let clearance_at = |p: Point| {
+            let (ix, iy) = self.cell_of(p);
+            self.clear[iy * self.nx + ix]
+        };
+        let inside = |p: Point| {
+            p[0] >= self.lo[0]
+                && p[1] >= self.lo[1]
+                && p[0] <= self.lo[0] + self.nx as f64 * self.res
+                && p[1] <= self.lo[1] + self.ny as f64 * self.res
+        };
+        let mut room = f64::INFINITY;
+        for i in 0..nodes.len() {
+            let (a, b) = (
+                nodes[i.saturating_sub(1)],
+                nodes[(i + 1).min(nodes.len() - 1)],
+            );
+            let d = sub(b, a);
+            let l = d[0].hypot(d[1]);
+            if l == 0.0 {
+                continue;
+            }
+            let n = [-d[1] / l, d[0] / l];
+            let p = nodes[i];
+            let mut best = clearance_at(p);
+            for sign in [-1.0, 1.0] {
+                let steps = (ROOM_REACH / self.res).ceil() as usize;
+                for k in 1..=steps {
+                    let t = sign * k as f64 * self.res;
+                    let q = [p[0] + t * n[0], p[1] + t * n[1]];
+                    if !inside(q) {
+                        break;
+                    }
+                    let c = clearance_at(q);
+                    if !ok(c, need) {
+                        break;
+                    }
+                    best = best.max(c);
+                }
+            }
+            room = room.min(best);
+        }
+        room
+    }
+
     /// Whether the segment certainly violates `need`: at some sample `q` the bound
     /// `dist(q) ≤ clear(centre) + |q − centre|` is already below it.
     fn surely_blocked(&self, a: Point, b: Point, need: f64) -> bool {
@@ -470,7 +528,7 @@ pub fn find_path(
         }
     };
     if segment_ok(unsafe_sets, start, target, need) {
-        return finish(unsafe_sets, vec![start, target], need, start, target);
+        return finish(unsafe_sets, vec![start, target], need, start, target, None);
     }
 
     // A* over nodes 0..n (cells), n (the start), n + 1 (the target).
@@ -566,6 +624,8 @@ pub fn find_path(
         nodes.push(parent[u]);
     }
     nodes.reverse();
+    let path_points: Vec<Point> = nodes.iter().map(|&u| pos(u)).collect();
+    let room = grid.room(&path_points, need);
     // Drop cells in the middle of straight grid runs (exact: the two edges were both verified).
     let step = |a: usize, b: usize| {
         let xy = |i: usize| ((i % grid.nx) as isize, (i / grid.nx) as isize);
@@ -596,16 +656,18 @@ pub fn find_path(
         out.push(points[j]);
         i = j;
     }
-    finish(unsafe_sets, out, need, start, end_point)
+    finish(unsafe_sets, out, need, start, end_point, Some(room))
 }
 
-/// Measures the polyline and enforces the clearance contract.
+/// Measures the polyline and enforces the clearance contract; `room` is the grid path's
+/// (`None`: the polyline's own clearance).
 fn finish(
     sets: &[Region],
     points: Vec<Point>,
     need: f64,
     start: Point,
     goal: Point,
+    room: Option<f64>,
 ) -> Result<GlobalPath, GlobalError> {
     let length = points.windows(2).map(|w| dist(w[0], w[1])).sum();
     let min_clearance = points
@@ -624,6 +686,7 @@ fn finish(
         points,
         length,
         min_clearance,
+        room: room.unwrap_or(min_clearance).max(min_clearance),
     })
 }
 

@@ -213,7 +213,7 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
     let target = path.points.last().copied().unwrap_or(y0);
     let f = settings.margin_fraction;
     let margins = (
-        f * path.min_clearance.min(1.0),
+        f * path.room.min(1.0),
         f * scenario.goal.depth(target).max(0.0),
     );
     let problem = arrival::Problem {

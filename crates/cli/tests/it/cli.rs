@@ -415,6 +415,68 @@ fn plan_writes_planner_episodes_and_reports_infeasible_starts() {
     assert!(text(&o).1.contains("exists"));
 }
 
+/// Issue 20: the arrival is reported with its route bound, `--arrival` fixes it,
+/// `--show-search` lists the probes, and a failure says which set and which bound.
+#[test]
+fn plan_reports_the_arrival_and_explains_a_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.mcap");
+    let out_s = out.to_str().unwrap();
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "rigid-object",
+        "--show-search",
+        "--out",
+        out_s,
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}{err}");
+    for part in [
+        "planned, arrives at ",
+        "route bound 1.79 s",
+        "  probe: arrival ",
+        " feasible",
+    ] {
+        assert!(stdout.contains(part), "missing {part:?}: {stdout}");
+    }
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "rigid-object",
+        "--arrival",
+        "6",
+        "--force",
+        "--out",
+        out_s,
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}{err}");
+    assert!(stdout.contains("arrives at 6.00 s (300 steps;"), "{stdout}");
+
+    let none = dir.path().join("none.mcap");
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "corridors",
+        "--arrival",
+        "20",
+        "--out",
+        none.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 1, "{stdout}{err}");
+    for part in [
+        "infeasible: no collision-free trajectory arriving by 20.00 s",
+        "[[unsafe]] table: box [",
+        "in the passage between Unsafe sets",
+        "the input is at its bound",
+    ] {
+        assert!(stdout.contains(part), "missing {part:?}: {stdout}");
+    }
+    assert!(!none.exists());
+}
+
 #[test]
 fn shipped_planner_datasets_come_from_the_documented_command() {
     // datasets/README.md: `playsafe plan --scenario S --grid 3 --out datasets/S/planner/S.mcap`.

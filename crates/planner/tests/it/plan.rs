@@ -65,6 +65,126 @@ fn quadrotor() {
 }
 
 #[test]
+fn corridors() {
+    check_scenario("corridors", &[vec![0.0, 0.0]]);
+}
+
+/// The arrival search's bracket is closed: the arrival is within 10 % (or one coarse step) of
+/// an arrival that was tried and failed the tube margins, or of the route bound; the route
+/// bound is below every arrival; the margins hold.
+#[test]
+fn the_arrival_is_near_the_shortest_with_the_margins() {
+    for (name, d) in [
+        ("rigid-object", vec![0.0, 0.0]),
+        ("rigid-object-maze", vec![0.1, -0.1]),
+        ("quadrotor-2d", vec![0.0, 0.0]),
+    ] {
+        let s = scenario(name);
+        let p = plan(&s, &d, &PlanSettings::default()).unwrap();
+        let below = p
+            .probes
+            .iter()
+            .filter(|q| !q.feasible && q.arrival < p.arrival)
+            .map(|q| q.arrival)
+            .fold(p.route.bound, f64::max);
+        eprintln!(
+            "{name}: arrival {:.2} s, largest infeasible below {below:.2} s, route bound {:.2} s, \
+             {} probes, {:.3} s",
+            p.arrival,
+            p.route.bound,
+            p.probes.len(),
+            p.seconds
+        );
+        assert!(
+            p.arrival <= 1.1 * below + 0.1 + 1e-9,
+            "{name}: {} vs {below}",
+            p.arrival
+        );
+        assert!(p.route.bound > 0.0 && p.route.bound < p.arrival, "{name}");
+        assert!(p
+            .probes
+            .iter()
+            .any(|q| q.feasible && (q.arrival - p.arrival).abs() < 1e-9));
+        // Shorter than the old fixed horizon of 0.8 T_max, by far.
+        assert!(p.arrival < 0.5 * 0.8 * s.t_max, "{name}: {}", p.arrival);
+    }
+}
+
+#[test]
+fn a_fixed_arrival_is_kept_and_checked() {
+    let s = scenario("rigid-object");
+    let fixed = PlanSettings {
+        arrival: Some(6.0),
+        ..PlanSettings::default()
+    };
+    let p = plan(&s, &[0.0, 0.0], &fixed).unwrap();
+    assert_eq!(p.nominal.steps(), 300);
+    assert_eq!(p.probes.len(), 1);
+    independent_check(&s, &[0.0, 0.0], &p.nominal.omega);
+    // Not a multiple of the coarse step: the coarse factor divides the steps (301 = 7 · 43 has
+    // no divisor from 2 to 5, so that program is posed on h itself).
+    let odd = PlanSettings {
+        arrival: Some(6.02),
+        ..PlanSettings::default()
+    };
+    assert_eq!(plan(&s, &[0.0, 0.0], &odd).unwrap().nominal.steps(), 301);
+    for bad in [0.001, 15.5, f64::NAN] {
+        let settings = PlanSettings {
+            arrival: Some(bad),
+            ..PlanSettings::default()
+        };
+        let e = plan(&s, &[0.0, 0.0], &settings).unwrap_err();
+        assert!(matches!(e, PlanError::Settings(_)), "{bad}: {e}");
+    }
+}
+
+/// Issue 20: never "no valid trajectory was found" alone — which set, where, which passage
+/// and which bound.
+#[test]
+fn a_failure_says_which_set_where_and_which_bound() {
+    let s = scenario("corridors");
+    let short = PlanSettings {
+        arrival: Some(20.0),
+        ..PlanSettings::default()
+    };
+    let e = plan(&s, &[0.0, 0.0], &short).unwrap_err();
+    let PlanError::NoArrival(diag) = &e else {
+        panic!("{e}")
+    };
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    for part in [
+        "infeasible: no collision-free trajectory arriving by 20.00 s",
+        "Unsafe set ",
+        "[[unsafe]] table: box [",
+        "m along the ",
+        "in the passage between Unsafe sets ",
+        "0.500 m wide there",
+        "the input is at its bound",
+        "a longer --arrival",
+    ] {
+        assert!(msg.contains(part), "missing {part:?} in: {msg}");
+    }
+    let playsafe_planner::diagnose::Cause::Collides(c) = &diag.cause else {
+        panic!("{msg}")
+    };
+    assert!(c.clearance <= 0.0 && c.time > 0.0 && c.time < 20.0);
+    // Shorter than the route bound: Goal is out of reach along the route.
+    let hopeless = PlanSettings {
+        horizon: Some(5.0),
+        ..PlanSettings::default()
+    };
+    let msg = plan(&s, &[0.0, 0.0], &hopeless).unwrap_err().to_string();
+    for part in [
+        "Goal cannot be reached by 5.00 s with 0.6 of the input bound",
+        "m long; at the peak acceleration of 0.6 of the input bound (1.200 m/s²) it takes at least",
+        "raise T_max",
+    ] {
+        assert!(msg.contains(part), "missing {part:?} in: {msg}");
+    }
+}
+
+#[test]
 fn walled_off_goal_is_reported_infeasible() {
     let text = std::fs::read_to_string(datasets().join("rigid-object/scenario.toml")).unwrap();
     // A closed ring of four boxes around the goal disk at (2, 0).
