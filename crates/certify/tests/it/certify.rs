@@ -265,6 +265,7 @@ fn shipped_certificates_recheck_and_their_controllers_work() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
     let mut n = 0;
     for name in [
+        "corridors",
         "point-mass",
         "rigid-object",
         "rigid-object-wide",
@@ -291,7 +292,7 @@ fn shipped_certificates_recheck_and_their_controllers_work() {
         }
         n += 1;
     }
-    assert_eq!(n, 4);
+    assert_eq!(n, 5);
 }
 
 #[test]

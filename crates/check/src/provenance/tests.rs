@@ -40,7 +40,8 @@ impl Own {
     }
 }
 
-const CERTS: [&str; 5] = [
+const CERTS: [&str; 6] = [
+    "corridors",
     "point-mass",
     "quadrotor-2d",
     "rigid-object",
@@ -119,10 +120,15 @@ fn every_shipped_certificate_matches_its_data() {
     for cert in CERTS {
         let owns = shipped(cert);
         let n = owns.len();
+        let files = owns
+            .iter()
+            .map(|o| &o.file)
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
         assert_eq!(
             check(&repo(), &owns),
             Ok(Provenance::Checked {
-                files: 1,
+                files,
                 trajectories: n
             }),
             "{cert}"
@@ -134,11 +140,16 @@ fn every_shipped_certificate_matches_its_data() {
     again.file = format!("./{}", again.file.replace('/', "//"));
     all.push(again);
     let n = all.len();
+    let files = all
+        .iter()
+        .map(|o| o.file.trim_start_matches("./").replace("//", "/"))
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
     let got = check(&repo(), &all);
     assert_eq!(
         got,
         Ok(Provenance::Checked {
-            files: 5,
+            files,
             trajectories: n
         })
     );

@@ -8,7 +8,8 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-const CERTS: [&str; 5] = [
+const CERTS: [&str; 6] = [
+    "corridors",
     "rigid-object",
     "point-mass",
     "rigid-object-wide",

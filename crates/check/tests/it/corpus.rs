@@ -12,7 +12,8 @@ fn load(name: &str) -> String {
     std::fs::read_to_string(dir().join(format!("{name}.cert.json"))).unwrap()
 }
 
-const CERTS: [&str; 5] = [
+const CERTS: [&str; 6] = [
+    "corridors",
     "rigid-object",
     "point-mass",
     "rigid-object-wide",
@@ -23,7 +24,8 @@ const CERTS: [&str; 5] = [
 /// The certificates the generic mutation corpus applies to: its mutations address the 4-state
 /// layout `q = (X, Ẋ, Y, Ẏ)`; the quadrotor's own mutations are in tests/quadrotor.rs and
 /// the workspace's tests/quadrotor.rs.
-const MUTATED: [&str; 4] = [
+const MUTATED: [&str; 5] = [
+    "corridors",
     "rigid-object",
     "point-mass",
     "rigid-object-wide",
@@ -241,6 +243,11 @@ fn mutation_corpus_is_rejected() {
             if dup {
                 v.push(v[0].clone());
             }
+            // The other cells of a cover by several trajectories, after the four quarters.
+            let rest = base["coverage"]["cells"]
+                .as_array()
+                .map_or(&[][..], |c| &c[1..]);
+            v.extend(rest.iter().cloned());
             v
         };
         // Sanity: the exact split is still valid.

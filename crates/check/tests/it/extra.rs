@@ -89,6 +89,7 @@ fn dataset_hashes() {
         ..Default::default()
     };
     for name in [
+        "corridors",
         "rigid-object",
         "point-mass",
         "rigid-object-wide",

@@ -35,11 +35,32 @@ fn planner_dataset(name: &str) -> PathBuf {
 }
 
 fn planner_episode(name: &str, id: u64) -> Episode {
-    read_file(planner_dataset(name))
-        .unwrap()
-        .episode(id)
-        .unwrap()
-        .clone()
+    episode_of(&planner_dataset(name), id)
+}
+
+fn episode_of(path: &Path, id: u64) -> Episode {
+    read_file(path).unwrap().episode(id).unwrap().clone()
+}
+
+/// The quadrotor's planner grid at the planner's old fixed arrival, 0.8 `T_max` = 9.6 s, in
+/// `dir`: the slow, smooth trajectories these round trips were measured on. (The shipped
+/// plans arrive near-shortest, in about 2.2 s; their import is tested in
+/// `a_fast_planner_trajectory_imports_within_its_bound`.)
+fn slow_quadrotor_plans(dir: &Path) -> PathBuf {
+    let out = dir.join("slow-quad.mcap");
+    let o = playsafe(&[
+        "plan",
+        "--scenario",
+        "quadrotor-2d",
+        "--grid",
+        "3",
+        "--arrival",
+        "9.6",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}{}", text(&o).0, text(&o).1);
+    out
 }
 
 /// Writes the episode's outputs (only) as `t,X,Y` rows, numbers in shortest round-trip form.
@@ -151,7 +172,8 @@ fn certify_and_check(name: &str, dataset: &Path, dir: &Path) {
 #[test]
 fn quadrotor_round_trip_from_csv_and_mcap() {
     let dir = tempfile::tempdir().unwrap();
-    let reference = planner_episode("quadrotor-2d", 0);
+    let slow = slow_quadrotor_plans(dir.path());
+    let reference = episode_of(&slow, 0);
     let csv = dir.path().join("quad.csv");
     write_csv(&csv, &reference);
     let out = dir.path().join("quad.mcap");
@@ -182,7 +204,7 @@ fn quadrotor_round_trip_from_csv_and_mcap() {
         "--scenario",
         "quadrotor-2d",
         "--flat-output",
-        planner_dataset("quadrotor-2d").to_str().unwrap(),
+        slow.to_str().unwrap(),
         "--episode",
         "0",
         "--out",
@@ -250,7 +272,7 @@ fn rigid_object_round_trip_from_csv_and_mcap() {
 #[test]
 fn non_uniform_times_and_named_columns() {
     let dir = tempfile::tempdir().unwrap();
-    let reference = planner_episode("quadrotor-2d", 2);
+    let reference = episode_of(&slow_quadrotor_plans(dir.path()), 2);
     // Samples k ≡ 0, 3 (mod 4): steps of 0.06 and 0.02 s alternate; a clock that starts at
     // 1000.5 s; a comment line, and the output columns in the order Y, X (matched by name).
     let mut s = String::from("# exported by hand\nt,Y,X\n");
@@ -277,6 +299,31 @@ fn non_uniform_times_and_named_columns() {
     let error = check_imported("quadrotor-2d", &imported, &reference);
     // Measured: 2.145e-4 m (half the samples, non-uniform steps). Bound: 1e-3 m.
     assert!(error < 1e-3, "output error {error:e} m");
+}
+
+/// The shipped quadrotor plans arrive near-shortest (2.2 s, snap at the planner's bound):
+/// the smoothing spline follows them less closely, but well within a centimetre.
+#[test]
+fn a_fast_planner_trajectory_imports_within_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = planner_episode("quadrotor-2d", 0);
+    let csv = dir.path().join("fast.csv");
+    write_csv(&csv, &reference);
+    let out = dir.path().join("fast.mcap");
+    let (c, stdout, err) = import(&[
+        "--scenario",
+        "quadrotor-2d",
+        "--flat-output",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(stdout.contains("outcome goal"), "{stdout}");
+    let error = check_imported("quadrotor-2d", &single_episode(&out), &reference);
+    eprintln!("fast quadrotor plan: output error {error:e} m");
+    // Measured: 5.03e-3 m (111 samples over 2.2 s). Bound: 1e-2 m.
+    assert!(error < 1e-2, "output error {error:e} m");
 }
 
 #[test]

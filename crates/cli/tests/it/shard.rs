@@ -269,6 +269,10 @@ fn a_planner_sweep_is_recorded_and_certifies() {
         "2",
         "--seed",
         "3",
+        // The old fixed arrival: one of these long, shrinking tubes covers Init alone (the
+        // near-shortest ones cover 81 % with six).
+        "--arrival",
+        "12",
         "--out",
         &out_s,
     ]);

@@ -53,7 +53,13 @@ fn check_full(name: &str) {
     }
     // No marker text left over: every tube became a translucent group.
     assert!(!html.contains("PLAYSAFEGROUP"), "{name}");
-    assert!(html.contains("<g opacity=\"0.22\">"), "{name}: tube groups");
+    // Lighter, the more tubes there are (figures/scene.rs): 0.22 for one or two.
+    let tubes = f.certificate.trajectories.len().max(2) as f64;
+    let opacity = (0.22 * (2.0 / tubes).sqrt()).max(0.07);
+    assert!(
+        html.contains(&format!("<g opacity=\"{opacity:.2}\">")),
+        "{name}: tube groups"
+    );
     // Self-contained: no script, no external resource.
     for bad in ["<script", "<link", "src=\"http", "href=\"http", "@import"] {
         assert!(!html.contains(bad), "{name}: {bad}");
@@ -89,6 +95,11 @@ fn report_rigid_object() {
 #[test]
 fn report_rigid_object_wide() {
     check_full("rigid-object-wide");
+}
+
+#[test]
+fn report_corridors() {
+    check_full("corridors");
 }
 
 #[test]
