@@ -35,11 +35,14 @@ os.write(3, f"{wall:.2f} {rss:.0f} {rc}\n".encode())
 EOF
 }
 
-data="$out/rigid-object-wide-sweep-$n.mcap"
+# At the planner's old fixed arrival (12 s = 0.8 T_max): the data the recorded numbers were
+# measured on (845 MiB). The default near-shortest arrivals (3–4.6 s) make a 3.3× smaller file
+# that certifies faster (1,000 starts: 263 against 218 episodes/s; BENCHMARKS.md, planner).
+data="$out/rigid-object-wide-sweep-$n-arrival12.mcap"
 if [ ! -f "$data" ]; then
     echo "== generating the sweep: $n trajectories (cached in $data)"
     read -r gen_s gen_mb _ < <(measure "$bin" plan --scenario rigid-object-wide --sweep "$n" \
-        --seed 10 --out "$data.tmp" --force)
+        --seed 10 --arrival 12 --out "$data.tmp" --force)
     mv "$data.tmp" "$data"
     echo "generated in $gen_s s (peak $gen_mb MiB)" | tee "$out/generation.txt"
 fi
