@@ -126,7 +126,7 @@ struct Pt(Point);
 
 impl fmt::Display for Pt {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "({}, {})", self.0[0], self.0[1])
+        write!(f, "({}, {})", num(self.0[0]), num(self.0[1]))
     }
 }
 
@@ -139,6 +139,22 @@ fn num(x: f64) -> String {
         &s
     };
     s.to_string()
+}
+
+/// `, where Unsafe sets 3 and 5 (counted from 1, as in the file) are nearest`.
+fn blockers(sets: &[usize]) -> String {
+    match sets {
+        [] => String::new(),
+        [a] => format!(
+            ", where Unsafe set {} (counted from 1, as in the file) is nearest",
+            a + 1
+        ),
+        [a, b, ..] => format!(
+            ", where Unsafe sets {} and {} (counted from 1, as in the file) are nearest",
+            a + 1,
+            b + 1
+        ),
+    }
 }
 
 fn start_blocked(start: Point, clearance: f64, distance: f64) -> String {
@@ -166,8 +182,10 @@ pub enum GlobalError {
     /// narrower than twice the clearance (at the grid resolution).
     #[error(
         "no collision-free path from {} to the goal at {} keeping {clearance} m from Unsafe: \
-         the goal is unreachable in output space (walled off, or passages narrower than {} m)",
-        Pt(*.start), Pt(*.goal), 2.0 * .clearance
+         the goal is unreachable in output space (walled off, or passages narrower than {} m); \
+         the start's free region comes no closer than {} m to it, at {}{}",
+        Pt(*.start), Pt(*.goal), 2.0 * .clearance, num(*.gap), Pt(*.nearest),
+        blockers(.blocking)
     )]
     NoPath {
         /// The start point.
@@ -176,6 +194,12 @@ pub enum GlobalError {
         goal: Point,
         /// The required clearance.
         clearance: f64,
+        /// The point of the start's free region (at the clearance) nearest to the goal point.
+        nearest: Point,
+        /// Its distance to the goal point.
+        gap: f64,
+        /// The (at most two) Unsafe sets nearest to that point, by index: what walls it off.
+        blocking: Vec<usize>,
     },
     /// The start is inside Unsafe or closer to it than the clearance.
     #[error("{}", start_blocked(*.start, *.clearance, *.distance))]
@@ -608,11 +632,26 @@ pub fn find_path(
         match best(&mut goal_cells.iter().copied().filter(|&i| closed[i])) {
             Some(i) => (i, grid.centre(i)),
             None => {
+                let nearest = (0..n)
+                    .filter(|&i| closed[i])
+                    .map(|i| grid.centre(i))
+                    .chain([start])
+                    .min_by(|a, b| dist(*a, target).total_cmp(&dist(*b, target)))
+                    .unwrap_or(start);
+                let mut by: Vec<(f64, usize)> = unsafe_sets
+                    .iter()
+                    .enumerate()
+                    .map(|(j, r)| (r.distance(nearest), j))
+                    .collect();
+                by.sort_by(|a, b| a.0.total_cmp(&b.0));
                 return Err(GlobalError::NoPath {
                     start,
                     goal: target,
                     clearance: need,
-                })
+                    nearest,
+                    gap: dist(nearest, target),
+                    blocking: by.iter().take(2).map(|&(_, j)| j).collect(),
+                });
             }
         }
     };
@@ -680,6 +719,9 @@ fn finish(
             start,
             goal,
             clearance: need,
+            nearest: start,
+            gap: dist(start, goal),
+            blocking: Vec::new(),
         });
     }
     Ok(GlobalPath {

@@ -151,6 +151,23 @@ fn walled_off_goal_has_no_path() {
         msg.contains("keeping 0.06 m") && msg.contains("narrower than 0.12 m"),
         "{msg}"
     );
+    // Where the start's free region ends: outside the ring, next to two of its boxes (the
+    // ring is sets 2–5 of the file, after the scenario's disk).
+    let GlobalError::NoPath {
+        nearest,
+        gap,
+        blocking,
+        ..
+    } = &e
+    else {
+        unreachable!()
+    };
+    assert!(*gap > 0.2 && *gap < 0.4, "{gap} at {nearest:?}");
+    assert!(blocking.iter().all(|&j| j >= 1), "{blocking:?}");
+    assert!(
+        msg.contains("comes no closer than") && msg.contains("Unsafe sets "),
+        "{msg}"
+    );
     // The maze goal sits in a corner: two boxes close it off.
     let sc = scenario("rigid-object-maze");
     let mut sets = sc.unsafe_sets.clone();
