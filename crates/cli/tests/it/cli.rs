@@ -481,7 +481,14 @@ fn plan_reports_the_arrival_and_explains_a_failure() {
 fn shipped_planner_datasets_come_from_the_documented_command() {
     // datasets/README.md: `playsafe plan --scenario S --grid 3 --out datasets/S/planner/S.mcap`.
     let dir = tempfile::tempdir().unwrap();
-    for s in ["point-mass", "quadrotor-2d"] {
+    for s in [
+        "point-mass",
+        "quadrotor-2d",
+        "rigid-object",
+        "rigid-object-wide",
+        "rigid-object-maze",
+        "corridors",
+    ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[
             "plan",
