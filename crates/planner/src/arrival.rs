@@ -215,13 +215,7 @@ impl Problem<'_> {
         let factor = coarse_factor(fine_steps, wanted_factor);
         let steps = fine_steps / factor;
         let stage = Stage::new(self.core, factor as f64 * self.scenario.h);
-        let options = ScpOptions {
-            max_iterations: self.settings.max_iterations,
-            trust: None,
-            active: Active::Grow,
-            floor: None,
-            stop_at: None,
-        };
+        let options = ScpOptions::converge(self.settings.max_iterations);
         let arrival = fine_steps as f64 * self.scenario.h;
         match self.run(
             &stage,
@@ -263,11 +257,8 @@ impl Problem<'_> {
             ..self.settings.clone()
         };
         let probe_options = ScpOptions {
-            max_iterations: PROBE_ITERATIONS.min(self.settings.max_iterations),
-            trust: None,
-            active: Active::Grow,
-            floor: None,
             stop_at: Some(self.margins),
+            ..ScpOptions::converge(PROBE_ITERATIONS.min(self.settings.max_iterations))
         };
         let mut state = Search::default();
         // 1. Up from the profile's duration until feasible (the longest arrival, when nothing
@@ -319,13 +310,7 @@ impl Problem<'_> {
         let (_, chosen) = state.feasible.swap_remove(at);
         let probes = state.probes;
         // The chosen arrival's iterate, optimised to convergence with the plan's objective.
-        let options = ScpOptions {
-            max_iterations: self.settings.max_iterations,
-            trust: None,
-            active: Active::Grow,
-            floor: None,
-            stop_at: None,
-        };
+        let options = ScpOptions::converge(self.settings.max_iterations);
         let guess = outputs(self.core, &chosen.q);
         let result = match self.run(&stage, hi, guess, self.settings, &options) {
             Ok(mut r)
@@ -366,11 +351,10 @@ impl Problem<'_> {
             return lifted;
         }
         let options = ScpOptions {
-            max_iterations: self.settings.refine_iterations,
             trust: Some(REFINE_TRUST),
             active: Active::Binding,
             floor: coarse.result.floor,
-            stop_at: None,
+            ..ScpOptions::converge(self.settings.refine_iterations)
         };
         let steps = lifted.omega.len();
         let guess = outputs(self.core, &lifted.q);

@@ -93,6 +93,20 @@ pub struct ScpOptions {
     pub stop_at: Option<(f64, f64)>,
 }
 
+impl ScpOptions {
+    /// Up to `max_iterations` iterations to convergence: no trust region, sets made active as
+    /// iterates come near ([`Active::Grow`]), no floors, no early stop.
+    pub fn converge(max_iterations: usize) -> Self {
+        Self {
+            max_iterations,
+            trust: None,
+            active: Active::Grow,
+            floor: None,
+            stop_at: None,
+        }
+    }
+}
+
 /// Where an iterate comes closest to Unsafe.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Closest {

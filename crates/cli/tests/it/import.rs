@@ -63,6 +63,28 @@ fn slow_quadrotor_plans(dir: &Path) -> PathBuf {
     out
 }
 
+/// Writes `reference`'s outputs to `<stem>.csv` in `dir` and imports them into `<stem>.mcap`:
+/// the exit code, stdout, stderr and the output path.
+fn import_outputs(
+    dir: &Path,
+    scenario: &str,
+    reference: &Episode,
+    stem: &str,
+) -> (i32, String, String, PathBuf) {
+    let csv = dir.join(format!("{stem}.csv"));
+    write_csv(&csv, reference);
+    let out = dir.join(format!("{stem}.mcap"));
+    let (c, stdout, err) = import(&[
+        "--scenario",
+        scenario,
+        "--flat-output",
+        csv.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    (c, stdout, err, out)
+}
+
 /// Writes the episode's outputs (only) as `t,X,Y` rows, numbers in shortest round-trip form.
 fn write_csv(path: &Path, e: &Episode) {
     let mut s = String::from("t,X,Y\n");
@@ -174,17 +196,7 @@ fn quadrotor_round_trip_from_csv_and_mcap() {
     let dir = tempfile::tempdir().unwrap();
     let slow = slow_quadrotor_plans(dir.path());
     let reference = episode_of(&slow, 0);
-    let csv = dir.path().join("quad.csv");
-    write_csv(&csv, &reference);
-    let out = dir.path().join("quad.mcap");
-    let (c, stdout, err) = import(&[
-        "--scenario",
-        "quadrotor-2d",
-        "--flat-output",
-        csv.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (c, stdout, err, out) = import_outputs(dir.path(), "quadrotor-2d", &reference, "quad");
     assert_eq!(c, 0, "{err}");
     assert!(
         stdout.contains("481 samples in, 480 steps out") && stdout.contains("outcome goal"),
@@ -307,17 +319,7 @@ fn non_uniform_times_and_named_columns() {
 fn a_fast_planner_trajectory_imports_within_its_bound() {
     let dir = tempfile::tempdir().unwrap();
     let reference = planner_episode("quadrotor-2d", 0);
-    let csv = dir.path().join("fast.csv");
-    write_csv(&csv, &reference);
-    let out = dir.path().join("fast.mcap");
-    let (c, stdout, err) = import(&[
-        "--scenario",
-        "quadrotor-2d",
-        "--flat-output",
-        csv.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (c, stdout, err, out) = import_outputs(dir.path(), "quadrotor-2d", &reference, "fast");
     assert_eq!(c, 0, "{err}");
     assert!(stdout.contains("outcome goal"), "{stdout}");
     let error = check_imported("quadrotor-2d", &single_episode(&out), &reference);
