@@ -127,8 +127,16 @@ fn mutation_corpus_is_rejected() {
             &["symmetric"],
             format!("{name}: P asymmetric"),
         );
+        // The two mutations below rely on the decay LMI being tight at the certificate's α,
+        // to a relative 1e-4. A tube with a small α (corridors' operator-model tube,
+        // α = 0.014) keeps more than that in absolute slack: P's off-diagonal × 1.01 and
+        // α × (1 + 1e-4) leave it a true claim, so they are not mutations of it.
+        let tight = f(&t0["alpha"]) >= 0.05;
         // P off-diagonal scaled: the decay LMI fails.
         for s in [1.01, 0.99, 1.1] {
+            if !tight && s == 1.01 {
+                continue;
+            }
             run(
                 &m(&|c| {
                     let p = &mut c["trajectories"][0]["P"];
@@ -152,14 +160,16 @@ fn mutation_corpus_is_rejected() {
             );
         }
         // The LMIs failing by a tiny margin: α × (1 + 1e-4), σ_y × (1 − 1e-6).
-        run(
-            &m(&|c| {
-                let a = &mut c["trajectories"][0]["alpha"];
-                *a = json!(f(a) * (1.0 + 1e-4));
-            }),
-            &["decay LMI"],
-            format!("{name}: α × (1 + 1e-4)"),
-        );
+        if tight {
+            run(
+                &m(&|c| {
+                    let a = &mut c["trajectories"][0]["alpha"];
+                    *a = json!(f(a) * (1.0 + 1e-4));
+                }),
+                &["decay LMI"],
+                format!("{name}: α × (1 + 1e-4)"),
+            );
+        }
         run(
             &m(&|c| {
                 let s = &mut c["trajectories"][0]["sigma_y"];
