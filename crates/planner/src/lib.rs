@@ -8,8 +8,9 @@
 //!    profile (corners slowed to what the input fraction can turn) that times the first
 //!    linearisation points;
 //! 3. [`arrival`]: on a coarse grid (0.1 s), a search over the arrival time finds a
-//!    near-shortest one (within 10 %) that keeps the tube's margins, each probe a run of
-//! 4. [`scp`]: sequential second-order-cone programming on the linear core (Clarabel), which
+//!    near-shortest one (within 10 %) that keeps the tube's margins, each probe a run of the
+//!    convex stage;
+//! 4. [`scp`], the convex stage: sequential second-order-cone programming on the linear core (Clarabel), which
 //!    turns the path into a dynamically exact nominal `(q*, ω*)`: exact ZOH dynamics, the input
 //!    bound as a cone on a fraction of the bound, Goal as a terminal cone, Unsafe sets by
 //!    linearised signed distances, maximising the clearance the tube will need; the chosen
@@ -224,7 +225,10 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
         timing: &timing,
         margins,
     };
-    let factor = ((settings.coarse_step / scenario.h).round() as usize).max(1);
+    // The coarse step, a multiple of h, and never longer than the horizon itself.
+    let factor = ((settings.coarse_step / scenario.h).round() as usize)
+        .min((horizon / scenario.h + 1e-9).floor() as usize)
+        .max(1);
     // A lazy (energy) plan takes the whole horizon unless told otherwise.
     let fixed = match settings.objective {
         Objective::Clearance => settings.arrival,
