@@ -47,9 +47,12 @@ datasets:
 ## OPERATOR_EPISODES episodes of every scenario through the game server at 20× real time.
 ## The player reacts to wall-clock message timing, so the files differ from run to run.
 OPERATOR_EPISODES ?= 8
+# Not corridors: its 67 s episodes would double the demo test's time in a debug build (the
+# operator model does reach its goal, in 66.9–67.6 s: datasets/README.md).
+OPERATOR_SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d
 operator-model:
 	$(CARGO) build --release --locked -p playsafe-cli
-	@for s in $(SCENARIOS); do \
+	@for s in $(OPERATOR_SCENARIOS); do \
 	  tmp=$$(mktemp -d); \
 	  $(PLAYSAFE) bot --serve --scenario $$s --episodes $(OPERATOR_EPISODES) --speed 20 --seed 1 --dataset $$tmp || exit 1; \
 	  mkdir -p datasets/$$s/operator-model; \

@@ -128,7 +128,7 @@ fn mutation_corpus_is_rejected() {
             format!("{name}: P asymmetric"),
         );
         // The two mutations below rely on the decay LMI being tight at the certificate's α,
-        // to a relative 1e-4. A tube with a small α (corridors' operator-model tube,
+        // to a relative 1e-4. A tube with a small α (an operator-model tube of corridors had
         // α = 0.014) keeps more than that in absolute slack: P's off-diagonal × 1.01 and
         // α × (1 + 1e-4) leave it a true claim, so they are not mutations of it.
         let tight = f(&t0["alpha"]) >= 0.05;
