@@ -83,8 +83,6 @@ pub struct Problem<'a> {
 
 /// The outcome of the coarse stage: the chosen arrival's converged coarse iterate.
 pub struct Coarse {
-    /// Coarse steps `K` (the arrival is `K c h`).
-    pub steps: usize,
     /// The coarse factor `c`.
     pub factor: usize,
     /// The converged iterate on the coarse grid.
@@ -225,7 +223,6 @@ impl Problem<'_> {
             &options,
         ) {
             Ok(result) => Ok(Coarse {
-                steps,
                 factor,
                 probes: vec![Probe {
                     arrival,
@@ -323,7 +320,6 @@ impl Problem<'_> {
             _ => chosen,
         };
         Ok(Coarse {
-            steps: hi,
             factor,
             result,
             probes,

@@ -16,8 +16,7 @@
 
 use std::fmt;
 
-use playsafe_flat::LinearCore;
-use playsafe_plants::geometry::{point_segment_distance, Point, Region};
+use playsafe_plants::geometry::{segment_nearest_point, Point, Region};
 use playsafe_plants::{InputRule, Scenario};
 
 use crate::arrival::{NoArrival, Probe};
@@ -117,49 +116,11 @@ pub fn shape(r: &Region) -> String {
     }
 }
 
-/// The point of `r` nearest to `p` (outside `r`), or `p` itself inside.
-fn nearest_point(r: &Region, p: Point) -> Point {
-    match r {
-        Region::Disk { center, radius } => {
-            let v = [p[0] - center[0], p[1] - center[1]];
-            let l = v[0].hypot(v[1]);
-            if l <= *radius || l == 0.0 {
-                p
-            } else {
-                [center[0] + v[0] * radius / l, center[1] + v[1] * radius / l]
-            }
-        }
-        Region::Polygon(poly) => {
-            if poly.contains(p) {
-                return p;
-            }
-            let n = poly.vertices.len();
-            let mut best = (f64::INFINITY, p);
-            for i in 0..n {
-                let (a, b) = (poly.vertices[i], poly.vertices[(i + 1) % n]);
-                let ab = [b[0] - a[0], b[1] - a[1]];
-                let len2 = ab[0] * ab[0] + ab[1] * ab[1];
-                let t = if len2 > 0.0 {
-                    (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / len2).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let c = [a[0] + t * ab[0], a[1] + t * ab[1]];
-                let d = (p[0] - c[0]).hypot(p[1] - c[1]);
-                if d < best.0 {
-                    best = (d, c);
-                }
-            }
-            best.1
-        }
-    }
-}
-
 /// The passage at `p`: the nearest set, the nearest set on the other side of `p` (directions
 /// to their nearest points more than 110° apart), and the sum of the two distances.
 pub fn passage(sets: &[Region], p: Point) -> Option<(usize, usize, f64)> {
     let dir = |r: &Region| {
-        let c = nearest_point(r, p);
+        let c = r.nearest_point(p);
         let v = [c[0] - p[0], c[1] - p[1]];
         let l = v[0].hypot(v[1]);
         (l > 0.0).then(|| [v[0] / l, v[1] / l])
@@ -183,19 +144,12 @@ fn along(points: &[Point], p: Point) -> (f64, Point) {
     let mut best = (f64::INFINITY, 0.0, points.first().copied().unwrap_or(p));
     let mut s = 0.0;
     for w in points.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let ab = [b[0] - a[0], b[1] - a[1]];
-        let len = ab[0].hypot(ab[1]);
-        let t = if len > 0.0 {
-            (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1]) / (len * len)).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let d = point_segment_distance(p, a, b);
+        let c = segment_nearest_point(p, w[0], w[1]);
+        let d = (p[0] - c[0]).hypot(p[1] - c[1]);
         if d < best.0 {
-            best = (d, s + t * len, [a[0] + t * ab[0], a[1] + t * ab[1]]);
+            best = (d, s + (c[0] - w[0][0]).hypot(c[1] - w[0][1]), c);
         }
-        s += len;
+        s += (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
     }
     (best.1, best.2)
 }
@@ -246,7 +200,6 @@ impl Diagnosis {
     /// The diagnosis of a failed search (or fixed arrival).
     pub fn new(
         scenario: &Scenario,
-        _core: &LinearCore,
         path: &GlobalPath,
         timing: &RouteTiming,
         settings: &PlanSettings,

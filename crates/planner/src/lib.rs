@@ -243,7 +243,7 @@ pub fn plan(scenario: &Scenario, d: &[f64], settings: &PlanSettings) -> Result<P
     };
     let coarse = coarse.map_err(|e| {
         PlanError::NoArrival(Box::new(diagnose::Diagnosis::new(
-            scenario, &core, &path, &timing, settings, e,
+            scenario, &path, &timing, settings, e,
         )))
     })?;
     let scp = problem.refine(&coarse);

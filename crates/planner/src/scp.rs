@@ -13,7 +13,8 @@
 //! bounds are cones on a chosen fraction of the bound, leaving authority to the feedback.
 //!
 //! A nominal on a coarse stage is also an exact nominal on the fine grid: its inputs, held for
-//! `h_s`, are the fine grid's inputs repeated (`crate::refine` lifts it and polishes it there).
+//! `h_s`, are the fine grid's inputs repeated (`crate::arrival::Problem::refine` lifts it and
+//! polishes it there).
 
 mod constraints;
 
@@ -185,7 +186,7 @@ pub fn assess(
     q: &[DVector<f64>],
     omega: &[DVector<f64>],
 ) -> (Closest, f64) {
-    let near = closest(scenario, core, stage, q, omega);
+    let near = closest(scenario, &bounding_boxes(scenario), core, stage, q, omega);
     let last = q.last().map_or([f64::NAN; 2], |q| output_value(core, q));
     (near, scenario.goal.depth(last))
 }
@@ -197,19 +198,25 @@ fn box_distance((lo, hi): (Point, Point), p: Point) -> f64 {
     dx.hypot(dy)
 }
 
-/// The smallest exact clearance over samples and step midpoints, and where it is.
+/// The bounding box of every Unsafe set, for [`box_distance`].
+fn bounding_boxes(scenario: &Scenario) -> Vec<(Point, Point)> {
+    scenario
+        .unsafe_sets
+        .iter()
+        .map(|u| u.bounding_box())
+        .collect()
+}
+
+/// The smallest exact clearance over samples and step midpoints, and where it is (`boxes`:
+/// [`bounding_boxes`]).
 fn closest(
     scenario: &Scenario,
+    boxes: &[(Point, Point)],
     core: &LinearCore,
     stage: &Stage,
     q: &[DVector<f64>],
     omega: &[DVector<f64>],
 ) -> Closest {
-    let boxes: Vec<(Point, Point)> = scenario
-        .unsafe_sets
-        .iter()
-        .map(|u| u.bounding_box())
-        .collect();
     let mut best = Closest {
         time: 0.0,
         position: output_value(core, &q[0]),
@@ -265,11 +272,7 @@ pub fn optimise(
     let mut iterations_run = 0;
     let mut previous: Option<(f64, f64)> = None;
     let sets = scenario.unsafe_sets.len();
-    let boxes: Vec<(Point, Point)> = scenario
-        .unsafe_sets
-        .iter()
-        .map(|u| u.bounding_box())
-        .collect();
+    let boxes = bounding_boxes(scenario);
     let weight = |pt: usize| (-settings.clearance_decay * pt as f64 * h / 2.0).exp();
     // active[p][j]: Unsafe set j constrains time point p (2k: sample k, 2k+1: midpoint k).
     let mut active = vec![vec![false; sets]; 2 * steps + 1];
@@ -351,7 +354,7 @@ pub fn optimise(
             .collect();
         // Exact clearance at samples and midpoints, and the new linearisation points.
         let ys: Vec<Point> = q.iter().map(|q| output_value(core, q)).collect();
-        let near = closest(scenario, core, stage, &q, &omega);
+        let near = closest(scenario, &boxes, core, stage, &q, &omega);
         let exact = near.clearance;
         let moved = ys
             .iter()

@@ -72,8 +72,8 @@ fn norm(a: Point) -> f64 {
     a[0].hypot(a[1])
 }
 
-/// Euclidean distance from point `p` to the segment `[a, b]`.
-pub fn point_segment_distance(p: Point, a: Point, b: Point) -> f64 {
+/// The point of the segment `[a, b]` nearest to `p` (its orthogonal projection, clamped).
+pub fn segment_nearest_point(p: Point, a: Point, b: Point) -> Point {
     let ab = sub(b, a);
     let len2 = dot(ab, ab);
     let t = if len2 > 0.0 {
@@ -81,7 +81,12 @@ pub fn point_segment_distance(p: Point, a: Point, b: Point) -> f64 {
     } else {
         0.0
     };
-    norm(sub(p, [a[0] + t * ab[0], a[1] + t * ab[1]]))
+    [a[0] + t * ab[0], a[1] + t * ab[1]]
+}
+
+/// Euclidean distance from point `p` to the segment `[a, b]`.
+pub fn point_segment_distance(p: Point, a: Point, b: Point) -> f64 {
+    norm(sub(p, segment_nearest_point(p, a, b)))
 }
 
 /// Whether the closed segments `[a, b]` and `[c, d]` share a point.
@@ -288,6 +293,20 @@ impl ConvexPolygon {
         }
     }
 
+    /// The point of the polygon's boundary nearest to `p` (the first edge's, in vertex order,
+    /// on a tie); `p` itself for a polygon without vertices.
+    pub fn nearest_boundary_point(&self, p: Point) -> Point {
+        let mut best = (f64::INFINITY, p);
+        for (a, b) in self.edges() {
+            let c = segment_nearest_point(p, a, b);
+            let d = norm(sub(p, c));
+            if d < best.0 {
+                best = (d, c);
+            }
+        }
+        best.1
+    }
+
     /// Euclidean distance from `p` to the polygon (0 inside).
     pub fn distance(&self, p: Point) -> f64 {
         if self.contains(p) {
@@ -332,6 +351,23 @@ fn convex_hull(mut pts: Vec<Point>) -> Vec<Point> {
 }
 
 impl Region {
+    /// The point of the region nearest to `p`: `p` itself when inside.
+    pub fn nearest_point(&self, p: Point) -> Point {
+        match self {
+            Region::Disk { center, radius } => {
+                let v = sub(p, *center);
+                let l = norm(v);
+                if l <= *radius {
+                    p
+                } else {
+                    [center[0] + v[0] * radius / l, center[1] + v[1] * radius / l]
+                }
+            }
+            Region::Polygon(poly) if poly.contains(p) => p,
+            Region::Polygon(poly) => poly.nearest_boundary_point(p),
+        }
+    }
+
     /// Whether `p` lies in the closed region.
     pub fn contains(&self, p: Point) -> bool {
         match self {
@@ -564,6 +600,19 @@ mod tests {
             let cx = x.clamp(0.0, 1.0);
             let cy = y.clamp(0.0, 1.0);
             prop_assert!((d - (x - cx).hypot(y - cy)).abs() < 1e-12);
+        }
+
+        #[test]
+        fn the_nearest_point_is_in_the_set_at_the_distance(x in -3.0..3.0f64, y in -3.0..3.0f64) {
+            for r in [Region::Polygon(square()), Region::Disk { center: [0.5, 0.2], radius: 0.7 }] {
+                let c = r.nearest_point([x, y]);
+                // In the closed set (up to rounding), and exactly as far as the distance says.
+                prop_assert!(r.distance(c) < 1e-12);
+                prop_assert!(((x - c[0]).hypot(y - c[1]) - r.distance([x, y])).abs() < 1e-12);
+            }
+            // The square's nearest point is the clamped point.
+            let c = Region::Polygon(square()).nearest_point([x, y]);
+            prop_assert!((c[0] - x.clamp(0.0, 1.0)).abs() < 1e-12 && (c[1] - y.clamp(0.0, 1.0)).abs() < 1e-12);
         }
 
         #[test]

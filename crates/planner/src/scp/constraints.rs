@@ -5,7 +5,7 @@
 
 use nalgebra::DVector;
 use playsafe_flat::{LinearCore, Zoh};
-use playsafe_plants::geometry::{point_segment_distance, Point, Region};
+use playsafe_plants::geometry::{Point, Region};
 use playsafe_plants::{InputRule, Scenario};
 
 use super::{ScpError, Stage, TAU_CAP};
@@ -49,20 +49,8 @@ pub(super) fn separating(r: &Region, p: Point) -> (Point, f64) {
         Region::Polygon(poly) => {
             if !poly.contains(p) && poly.vertices.len() >= 3 {
                 // Closest point on the boundary; the normal points from it to p.
-                let nv = poly.vertices.len();
-                let mut best = (f64::INFINITY, p);
-                for i in 0..nv {
-                    let (a, b) = (poly.vertices[i], poly.vertices[(i + 1) % nv]);
-                    let d = point_segment_distance(p, a, b);
-                    if d < best.0 {
-                        let ab = [b[0] - a[0], b[1] - a[1]];
-                        let t = (((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1])
-                            / (ab[0] * ab[0] + ab[1] * ab[1]))
-                            .clamp(0.0, 1.0);
-                        best = (d, [a[0] + t * ab[0], a[1] + t * ab[1]]);
-                    }
-                }
-                let v = [p[0] - best.1[0], p[1] - best.1[1]];
+                let c = poly.nearest_boundary_point(p);
+                let v = [p[0] - c[0], p[1] - c[1]];
                 let len = v[0].hypot(v[1]);
                 if len > 1e-12 {
                     let n = [v[0] / len, v[1] / len];
