@@ -90,6 +90,14 @@ pub fn refuse(scenario: &Scenario, spec: &SampledSpec) -> Result<(), String> {
              certify it without --disturbance / --state-error (continuous time, DESIGN.md §4)",
             scenario.name
         )),
+        InputRule::CarBand { .. } => Err(format!(
+            "{}: the car has no sampled-data certificate (DESIGN.md §4.2): its plant input \
+             (a, δ) is a nonlinear function of (q, ω) through the flat map, so a held (a, δ) \
+             does not hold ω, and a bound on a physical disturbance gives no bound on ω without \
+             an enclosure of that map's derivatives along the tube; certify it without \
+             --disturbance / --state-error (continuous time, DESIGN.md §4)",
+            scenario.name
+        )),
         InputRule::InscribedBall { .. } => Err(format!(
             "{}: a box bound on the rigid object's force is planned on its inscribed ball but \
              not certified; sampled certificates need a norm bound",

@@ -105,6 +105,10 @@ fn input_margin(
             let band = crate::quadrotor::InputBand::of(&scenario.input)?;
             Ok(crate::quadrotor::omega_budget(quad, &band, ends, omega))
         }
+        InputRule::CarBand { .. } => Err(
+            "the car's input band over the tube is not certified yet (issue 21, in progress)"
+                .into(),
+        ),
         // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
         InputRule::CoreNorm { max } => Ok(margin(max - omega.norm())),
         InputRule::CoreBox { .. } => Ok(margin(scenario.input.margin(omega.as_slice()))),

@@ -177,9 +177,9 @@ fn saturation(
             let (c, r) = ((lower[j] + upper[j]) / 2.0, (upper[j] - lower[j]) / 2.0);
             (w[j] - c).abs() >= SATURATED * f * r
         }),
-        InputRule::FlatBand { .. } => false,
+        InputRule::FlatBand { .. } | InputRule::CarBand { .. } => false,
     };
-    if matches!(rule, InputRule::FlatBand { .. }) {
+    if matches!(rule, InputRule::FlatBand { .. } | InputRule::CarBand { .. }) {
         return None;
     }
     let steps: Vec<_> = omega

@@ -74,6 +74,16 @@ pub fn accelerations(scenario: &Scenario, f: f64) -> Result<(f64, f64), String> 
                 .fold(f64::INFINITY, f64::min);
             (f * r, f * r)
         }
+        InputRule::CarBand { car, lower, upper } => {
+            // Along the path |a| ≤ a_f; across it v² tan δ / L, least at the slowest speed.
+            let a_f = f * (-lower[0]).min(upper[0]);
+            let (v_lo, _) = {
+                let (c, r) = ((car.speed[0] + car.speed[1]) / 2.0, (car.speed[1] - car.speed[0]) / 2.0);
+                (c - f * r, c + f * r)
+            };
+            let lateral = v_lo * v_lo * (f * (-lower[1]).min(upper[1])).tan() / car.wheelbase;
+            (a_f, a_f.min(lateral))
+        }
         InputRule::FlatBand { quad, lower, upper } => {
             let (c, r) = ((lower[0] + upper[0]) / 2.0, (upper[0] - lower[0]) / 2.0);
             let (lo, hi) = ((c - f * r) / quad.mass, (c + f * r) / quad.mass);

@@ -32,6 +32,6 @@ pub mod walk;
 
 pub use geometry::{ConvexPolygon, Point, Region};
 pub use kinds::{CoreLayout, GameCommand, InputRule, PlantKind, StateCheck, ZeroDynamics};
-pub use model::{Plant, PlantModel, PointMass, Quadrotor2d, RigidObject};
+pub use model::{Car, Plant, PlantModel, PointMass, Quadrotor2d, RigidObject};
 pub use scenario::{InitDomain, InitSet, InputBound, Scenario, ScenarioError};
 pub use transform::{CoreTransform, TransformError};

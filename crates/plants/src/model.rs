@@ -4,7 +4,7 @@ use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
 use crate::kinds::PlantKind;
-pub use crate::kinds::{PointMass, Quadrotor2d, RigidObject};
+pub use crate::kinds::{Car, PointMass, Quadrotor2d, RigidObject};
 use crate::transform::CoreTransform;
 
 /// A control-affine plant `dx/dt = f(x) + g(x) u`, `y = h(x)` (DESIGN.md §1).
@@ -70,6 +70,8 @@ pub enum PlantModel {
     /// See [`Quadrotor2d`].
     #[serde(rename = "quadrotor-2d")]
     Quadrotor2d(Quadrotor2d),
+    /// See [`Car`].
+    Car(Car),
 }
 
 impl PlantModel {
@@ -90,6 +92,7 @@ impl PlantModel {
             PlantModel::PointMass(p) => p,
             PlantModel::RigidObject(p) => p,
             PlantModel::Quadrotor2d(p) => p,
+            PlantModel::Car(p) => p,
         }
     }
 }

@@ -318,6 +318,14 @@ impl crate::kinds::Params for PlantParams<'_> {
         self.cx
             .positive(&format!("plant.{name}"), self.number(name)?)
     }
+    fn reject(&self, name: &str, value: &str, why: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.cx.file.to_string(),
+            key: format!("plant.{name}"),
+            value: value.to_string(),
+            reason: why.to_string(),
+        }
+    }
     fn pair(&self, name: &str, shape: &str) -> Result<[f64; 2], ScenarioError> {
         match self.table.get(name) {
             Some(toml::Value::Array(a)) if a.len() == 2 => Ok([
@@ -810,9 +818,14 @@ impl Scenario {
             extension: DVector::from_vec(ext),
         };
         let x0 = init.state(&init.center());
-        transform
-            .core_state(&x0, &init.extension)
-            .map_err(|e| cx.err("init.extension", &raw.extension, e.to_string()))?;
+        // A static transform has no extension: a start outside its domain is the fixed state's.
+        transform.core_state(&x0, &init.extension).map_err(|e| {
+            if transform.extension_dim() == 0 {
+                cx.err("init.fixed", &raw.fixed, e.to_string())
+            } else {
+                cx.err("init.extension", &raw.extension, e.to_string())
+            }
+        })?;
         Ok(init)
     }
 

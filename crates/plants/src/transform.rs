@@ -28,6 +28,26 @@ pub enum TransformError {
         /// The required specific force `a` of DESIGN.md §3.
         accel: [f64; 2],
     },
+    /// The car's speed is (nearly) zero: its heading `θ = atan2(Ẏ, Ẋ)` and the flat maps are
+    /// undefined there (DESIGN.md §3).
+    #[error(
+        "speed v = {speed:.6e} m/s is not above {limit:.1e} m/s: the car's flat maps Ξ/Υ are \
+         singular at v = 0 (a standing car's heading is not a function of its path)"
+    )]
+    SpeedSingular {
+        /// `‖(Ẋ, Ẏ)‖` at the point.
+        speed: f64,
+        /// The smallest speed the transform accepts.
+        limit: f64,
+    },
+    /// The car's speed lies outside the scenario's speed band.
+    #[error("speed v = {speed} m/s outside the car's speed band [{}, {}] m/s", band[0], band[1])]
+    SpeedOutsideBand {
+        /// The speed.
+        speed: f64,
+        /// `[v_min, v_max]`.
+        band: [f64; 2],
+    },
     /// A vector of the wrong length was passed.
     #[error("{what} has length {got}, the plant needs {expected}")]
     Dimension {

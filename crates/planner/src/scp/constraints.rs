@@ -176,7 +176,7 @@ pub(super) fn build(
             }
         }
     }
-    inputs(p, scenario, lay, settings.input_fraction)?;
+    inputs(p, scenario, lay, settings.input_fraction, it, h)?;
     // Obstacles: one separating half-plane per nearby set, at samples and midpoints.
     p.ge(Affine::constant(TAU_CAP).add(lay.tau, -1.0));
     for (pt, active) in active.iter().enumerate() {
@@ -279,7 +279,14 @@ fn obstacle_constraints(
 }
 
 /// Input constraints on a fraction `f` of the bound (DESIGN.md §2.1: `ρ_u` is the margin).
-fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Result<(), ScpError> {
+fn inputs(
+    p: &mut ConicProgram,
+    scenario: &Scenario,
+    lay: &Layout,
+    f: f64,
+    it: &Iterate,
+    h: f64,
+) -> Result<(), ScpError> {
     let (m, steps) = (lay.m, lay.k);
     let rule = scenario
         .plant
@@ -322,6 +329,9 @@ fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Re
                 }
             }
         }
+        InputRule::CarBand { car, lower, upper } => {
+            return car_inputs(p, lay, it, h, car, lower, upper, f)
+        }
         InputRule::CoreNorm { max } => {
             // ‖F‖ = ‖w‖ for the rigid object (R(θ) is orthogonal); u = ω for the point mass.
             for k in 0..steps {
@@ -357,6 +367,87 @@ fn inputs(p: &mut ConicProgram, scenario: &Scenario, lay: &Layout, f: f64) -> Re
         }
     }
     Ok(())
+}
+
+/// The car's bands as convex inner approximations (DESIGN.md §3), on the fraction `f`:
+///
+/// * speed: `‖v_k‖ ≤ v_hi` (a cone), and `d̂_k · v_k ≥ s_k`, `d̂_k · v_{k+1} ≥ s_k` for a unit
+///   direction `d̂_k` (the start's heading at step 0, else the previous iterate's direction of
+///   travel on the step) and a speed floor `s_k ≥ v_lo` (90 % of the previous iterate's speed
+///   there, within the band): since `ω_k` is held, `v` is affine on the step, so
+///   `‖v(t)‖ ≥ d̂_k · v(t) ≥ s_k` throughout — whatever `d̂_k` is;
+/// * input: `|a| = |v̂ · ω| ≤ ‖ω‖` and `|tan δ| = L |v × ω| / ‖v‖³ ≤ L ‖ω‖ / s_k²`, so
+///   `‖ω_k‖ ≤ min(a_f, s_k² tan δ_f / L)` keeps `(a, δ)` in the band (`a_f`, `δ_f` the fraction
+///   `f` of the smaller side of each band, `[v_lo, v_hi]` the speed band shrunk to `f`).
+#[allow(clippy::too_many_arguments)]
+fn car_inputs(
+    p: &mut ConicProgram,
+    lay: &Layout,
+    it: &Iterate,
+    h: f64,
+    car: &playsafe_plants::Car,
+    lower: &[f64; 2],
+    upper: &[f64; 2],
+    f: f64,
+) -> Result<(), ScpError> {
+    let (v_lo, v_hi) = shrink(car.speed[0], car.speed[1], f);
+    let a_f = f * (-lower[0]).min(upper[0]);
+    let tan_f = (f * (-lower[1]).min(upper[1])).tan();
+    let steps = lay.k;
+    let guess = it.guess;
+    let start = [it.q0[2], it.q0[3]];
+    let unit = |v: Point| {
+        let l = v[0].hypot(v[1]);
+        (l > 1e-9).then(|| [v[0] / l, v[1] / l])
+    };
+    let heading0 = unit(start).ok_or_else(|| {
+        ScpError::Unsupported(format!(
+            "the car starts at speed {} m/s: its flat map needs v > 0",
+            start[0].hypot(start[1])
+        ))
+    })?;
+    let speed = |v: Affine, w: Affine| p_soc3(v_hi, v, w);
+    for k in 0..=steps {
+        p.soc(speed(
+            Affine::var(lay.q(k, 2), 1.0),
+            Affine::var(lay.q(k, 3), 1.0),
+        ));
+    }
+    let mut dir = heading0;
+    for k in 0..steps {
+        let travel = guess
+            .get(k + 1)
+            .zip(guess.get(k))
+            .map(|(b, a)| [(b[0] - a[0]) / h, (b[1] - a[1]) / h]);
+        if k > 0 {
+            if let Some(d) = travel.and_then(unit) {
+                dir = d;
+            }
+        }
+        let previous = travel.map_or(v_lo, |v| v[0].hypot(v[1]));
+        let mut s = (0.9 * previous).clamp(v_lo, v_hi);
+        if k == 0 {
+            // The start is fixed: its own speed along its heading is what step 0 has.
+            s = s.min(start[0].hypot(start[1]));
+        }
+        for j in [k, k + 1] {
+            p.ge(Affine::var(lay.q(j, 2), dir[0])
+                .add(lay.q(j, 3), dir[1])
+                .plus(-s));
+        }
+        let w_max = a_f.min(s * s * tan_f / car.wheelbase);
+        p.soc(vec![
+            Affine::constant(w_max),
+            Affine::var(lay.w(k, 0), 1.0),
+            Affine::var(lay.w(k, 1), 1.0),
+        ]);
+    }
+    Ok(())
+}
+
+/// The cone `‖(v, w)‖ ≤ r`.
+fn p_soc3(r: f64, v: Affine, w: Affine) -> Vec<Affine> {
+    vec![Affine::constant(r), v, w]
 }
 
 /// The interval `[lo, hi]` shrunk about its centre to the fraction `f` of its width.

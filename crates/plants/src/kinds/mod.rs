@@ -13,10 +13,12 @@
 //! `PlantModel::{plant, transform, seam}` — a `match` on `PlantModel` anywhere else is a seam
 //! that leaked.
 
+mod car;
 mod point_mass;
 mod quadrotor_2d;
 mod rigid_object;
 
+pub use car::Car;
 pub use point_mass::PointMass;
 pub use quadrotor_2d::{Quadrotor2d, SpecificForce};
 pub use rigid_object::RigidObject;
@@ -78,6 +80,17 @@ pub enum InputRule {
         lower: Vec<f64>,
         /// Upper bounds `(h1, h2)`.
         upper: Vec<f64>,
+    },
+    /// The car: `(a, δ) = Υ(q, ω)`; the box on `(a, δ)` and the speed band
+    /// `v_min ≤ ‖(Ẋ, Ẏ)‖ ≤ v_max` are enforced through the flat map (planner: convex inner
+    /// approximations; synthesis: both bands over the tube, DESIGN.md §3).
+    CarBand {
+        /// The plant: wheelbase and speed band.
+        car: Car,
+        /// `(a_lo, δ_lo)`, both negative.
+        lower: [f64; 2],
+        /// `(a_hi, δ_hi)`, both positive, `δ_hi < π/2`.
+        upper: [f64; 2],
     },
 }
 
@@ -153,6 +166,8 @@ pub trait Params {
     fn positive(&self, name: &str) -> Result<f64, ScenarioError>;
     /// A pair of finite numbers `[a, b]`.
     fn pair(&self, name: &str, shape: &str) -> Result<[f64; 2], ScenarioError>;
+    /// The error for parameter `name` whose `value` breaks a rule of the kind (`why`).
+    fn reject(&self, name: &str, value: &str, why: &str) -> ScenarioError;
 }
 
 /// A plant kind as scenario files name it: its `plant.kind`, its parameters, its reader.
@@ -166,7 +181,12 @@ pub struct KindEntry {
 }
 
 /// Every plant kind of the synthesis side, in the order error messages list them.
-pub const KINDS: &[KindEntry] = &[point_mass::ENTRY, rigid_object::ENTRY, quadrotor_2d::ENTRY];
+pub const KINDS: &[KindEntry] = &[
+    point_mass::ENTRY,
+    rigid_object::ENTRY,
+    quadrotor_2d::ENTRY,
+    car::ENTRY,
+];
 
 /// The entry of `plant.kind = name`.
 pub fn entry(name: &str) -> Option<&'static KindEntry> {
