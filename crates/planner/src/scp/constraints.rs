@@ -419,23 +419,26 @@ fn car_inputs(
             .get(k + 1)
             .zip(guess.get(k))
             .map(|(b, a)| [(b[0] - a[0]) / h, (b[1] - a[1]) / h]);
-        if k > 0 {
-            if let Some(d) = travel.and_then(unit) {
-                dir = d;
-            }
-        }
         let previous = travel.map_or(v_lo, |v| v[0].hypot(v[1]));
         let mut s = (0.9 * previous).clamp(v_lo, v_hi);
         if k == 0 {
             // The start is fixed: its own speed along its heading is what step 0 has.
             s = s.min(start[0].hypot(start[1]));
         }
+        let w_max = a_f.min(s * s * tan_f / car.wheelbase);
+        if k > 0 {
+            // Towards the previous iterate's direction of travel, turning no faster than the
+            // car can at this speed (`w_max / s` rad/s): a first guess drawn along a polyline
+            // has corners no car can take.
+            if let Some(d) = travel.and_then(unit) {
+                dir = turn_towards(dir, d, h * w_max / s);
+            }
+        }
         for j in [k, k + 1] {
             p.ge(Affine::var(lay.q(j, 2), dir[0])
                 .add(lay.q(j, 3), dir[1])
                 .plus(-s));
         }
-        let w_max = a_f.min(s * s * tan_f / car.wheelbase);
         p.soc(vec![
             Affine::constant(w_max),
             Affine::var(lay.w(k, 0), 1.0),
@@ -443,6 +446,16 @@ fn car_inputs(
         ]);
     }
     Ok(())
+}
+
+/// The unit vector `from` turned towards the unit vector `to` by at most `max_angle` rad.
+fn turn_towards(from: Point, to: Point, max_angle: f64) -> Point {
+    let cross = from[0] * to[1] - from[1] * to[0];
+    let dot = from[0] * to[0] + from[1] * to[1];
+    let angle = cross.atan2(dot);
+    let turn = angle.clamp(-max_angle, max_angle);
+    let (s, c) = turn.sin_cos();
+    [c * from[0] - s * from[1], s * from[0] + c * from[1]]
 }
 
 /// The cone `‖(v, w)‖ ≤ r`.
