@@ -639,6 +639,11 @@ impl Scenario {
             .map(|(i, r)| cx.region(&format!("unsafe[{i}]"), r))
             .collect::<Result<Vec<_>, _>>()?;
         let input = Self::input(&cx, &raw.input, plant.input_dim())?;
+        // A bound the plant kind cannot plan with is refused here, with the kind's reason.
+        model
+            .seam()
+            .input_rule(&input)
+            .map_err(|why| cx.err("input", &input, why))?;
         let image = init.output_image(plant.output_coords());
         for (i, u) in unsafe_sets.iter().enumerate() {
             if image.intersects(u) {

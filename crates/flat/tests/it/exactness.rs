@@ -142,3 +142,31 @@ fn quadrotor_run_into_free_fall_fails_clearly() {
     };
     assert!(err.to_string().contains("singular as u1 → 0"), "{err}");
 }
+
+#[test]
+fn car_flat_transform_is_exact_and_xi_recovers_the_state() {
+    let s = scenario("car-sbend");
+    let PlantModel::Car(car) = s.plant else {
+        panic!()
+    };
+    let mut x0 = s.init.state(&[0.05, -0.07]);
+    x0[2] = 0.4; // a heading off the axes exercises the rotation of (a, δ)
+    let (worst, exact, run) = run("car-sbend", x0, DVector::zeros(0), 0.12);
+    assert!(worst < TOL, "max |q - q_exact| = {worst:e}");
+    // Ξ(q) of the flat trajectory equals the nonlinear state (θ up to whole turns).
+    let (mut worst_x, mut turned, mut speeds): (f64, f64, [f64; 2]) = (0.0, 0.0, [f64::INFINITY, 0.0]);
+    for ((x, _), q) in run.iter().zip(&exact) {
+        let xi = car.xi(q).unwrap();
+        let dtheta = (xi[2] - x[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        worst_x = worst_x.max((xi[0] - x[0]).abs().max((xi[1] - x[1]).abs()));
+        worst_x = worst_x.max(dtheta.abs()).max((xi[3] - x[3]).abs());
+        turned = turned.max((x[2] - 0.4).abs());
+        speeds = [speeds[0].min(x[3]), speeds[1].max(x[3])];
+    }
+    assert!(worst_x < TOL, "max |Ξ(q) - x| = {worst_x:e}");
+    // A real manoeuvre inside the speed band: the heading turned and the speed changed.
+    assert!(turned > 0.3, "heading moved by {turned}");
+    assert!(speeds[0] >= car.speed[0] && speeds[1] <= car.speed[1] && speeds[1] - speeds[0] > 0.1, "{speeds:?}");
+    eprintln!("car: max |q - q*| {worst:e}, max |Ξ(q) - x| {worst_x:e}, speeds {speeds:?}");
+}

@@ -65,6 +65,16 @@ fn quadrotor() {
 }
 
 #[test]
+fn car_sbend() {
+    check_scenario("car-sbend", &[vec![0.0, 0.0], vec![0.1, -0.1]]);
+}
+
+#[test]
+fn car_wide() {
+    check_scenario("car-wide", &[vec![-0.6, 0.6], vec![0.6, -0.6]]);
+}
+
+#[test]
 fn corridors() {
     check_scenario("corridors", &[vec![0.0, 0.0]]);
 }

@@ -48,6 +48,8 @@ fn discover_lists_the_shipped_scenarios() {
     assert_eq!(
         Scenario::discover(&shipped).unwrap(),
         [
+            "car-sbend",
+            "car-wide",
             "corridors",
             "point-mass",
             "quadrotor-2d",

@@ -17,6 +17,8 @@ fn shipped(name: &str) -> Scenario {
 fn all_shipped_scenarios_load() {
     let names = Scenario::list(&datasets());
     for expected in [
+        "car-sbend",
+        "car-wide",
         "corridors",
         "point-mass",
         "quadrotor-2d",
@@ -207,6 +209,74 @@ fn corridors_is_a_long_way_through_narrow_corridors() {
         .unsafe_sets
         .iter()
         .any(|u| u.segment_distance([0.0, 0.0], [4.75, 1.75]) == 0.0));
+}
+
+#[test]
+fn the_car_scenarios_are_polygon_worlds() {
+    for (name, obstacles) in [("car-sbend", 9), ("car-wide", 6)] {
+        let s = shipped(name);
+        let PlantModel::Car(car) = s.plant else {
+            panic!("{name}: plant kind")
+        };
+        assert_eq!((car.wheelbase, car.speed), (0.25, [0.5, 2.5]), "{name}");
+        assert_eq!(
+            s.input,
+            InputBound::Box {
+                lower: vec![-1.5, -0.6],
+                upper: vec![1.5, 0.6]
+            },
+            "{name}"
+        );
+        // θ = 0, v = 1: q = (X, Y, 1, 0).
+        let x0 = s.init.state(&[0.1, -0.1]);
+        assert_eq!(x0.as_slice(), &[0.1, -0.1, 0.0, 1.0], "{name}");
+        let q0 = s.transform().core_state(&x0, &s.init.extension).unwrap();
+        assert_eq!(q0.as_slice(), &[0.1, -0.1, 1.0, 0.0], "{name}");
+        // Every obstacle a bounded half-plane set with at least three sides.
+        assert_eq!(s.unsafe_sets.len(), obstacles, "{name}");
+        for (i, u) in s.unsafe_sets.iter().enumerate() {
+            let Region::Polygon(poly) = u else {
+                panic!("{name}: unsafe[{i}] is not a polygon")
+            };
+            assert!(poly.vertices.len() >= 3 && u.area() > 0.0, "{name}: unsafe[{i}]");
+        }
+    }
+    // The S-bend's channel is 1.0 m wide: its middle is 0.5 m from both blocks.
+    let s = shipped("car-sbend");
+    let mid = [3.0, 0.693];
+    assert!((s.clearance(mid) - 0.5).abs() < 1e-3, "{}", s.clearance(mid));
+}
+
+#[test]
+fn bad_car_scenarios_are_rejected_with_key_and_value() {
+    let good = include_str!("../../../../datasets/car-sbend/scenario.toml");
+    let edit = |from: &str, to: &str| {
+        assert!(good.contains(from), "test edits an existing line: {from}");
+        good.replacen(from, to, 1)
+    };
+    let cases: Vec<(String, &[&str])> = vec![
+        (edit("speed = [0.5, 2.5]", "speed = [0.0, 2.5]"), &["plant.speed", "0 < v_min < v_max", "singular"]),
+        (edit("speed = [0.5, 2.5]", "speed = [2.5, 0.5]"), &["plant.speed"]),
+        (edit("speed = [0.5, 2.5]", "speed = 1.0"), &["plant.speed", "[v_min, v_max]"]),
+        (edit("wheelbase = 0.25", "wheelbase = -1"), &["plant.wheelbase", "positive"]),
+        (edit("v = 1.0 }", "v = 3.0 }"), &["init.fixed", "speed band [0.5, 2.5]"]),
+        (edit("v = 1.0 }", "v = 0.0 }"), &["init.fixed", "speed band"]),
+        (edit("lower = [-1.5, -0.6]", "lower = [-1.5, -1.6]"), &["input", "π/2"]),
+        (edit("lower = [-1.5, -0.6]", "lower = [0.5, -0.6]"), &["input", "contain 0"]),
+        (
+            edit("kind = \"box\"\nlower = [-1.5, -0.6]\nupper = [1.5, 0.6]", "kind = \"norm\"\nmax = 1.0"),
+            &["input", "norm bound", "mixes units"],
+        ),
+    ];
+    for (text, needles) in cases {
+        let msg = match Scenario::parse(&text, "bad.toml") {
+            Ok(_) => panic!("accepted a bad car scenario ({needles:?})"),
+            Err(e) => e.to_string(),
+        };
+        for n in needles {
+            assert!(msg.contains(n), "{needles:?}: {msg}");
+        }
+    }
 }
 
 const GOOD: &str = include_str!("../../../../datasets/rigid-object/scenario.toml");
