@@ -23,6 +23,7 @@ pub mod arrival;
 pub mod conic;
 pub mod diagnose;
 pub mod global;
+mod kinds;
 pub mod profile;
 pub mod scp;
 pub mod sweep;

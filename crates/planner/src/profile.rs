@@ -75,25 +75,10 @@ pub fn accelerations(scenario: &Scenario, f: f64) -> Result<(f64, f64), String> 
             (f * r, f * r)
         }
         InputRule::CarBand { car, lower, upper } => {
-            // Along the path |a| ≤ a_f; across it v² tan δ / L, least at the slowest speed.
-            let a_f = f * (-lower[0]).min(upper[0]);
-            let (v_lo, _) = {
-                let (c, r) = ((car.speed[0] + car.speed[1]) / 2.0, (car.speed[1] - car.speed[0]) / 2.0);
-                (c - f * r, c + f * r)
-            };
-            let lateral = v_lo * v_lo * (f * (-lower[1]).min(upper[1])).tan() / car.wheelbase;
-            (a_f, a_f.min(lateral))
+            crate::kinds::car::accelerations(&car, &lower, &upper, f)
         }
         InputRule::FlatBand { quad, lower, upper } => {
-            let (c, r) = ((lower[0] + upper[0]) / 2.0, (upper[0] - lower[0]) / 2.0);
-            let (lo, hi) = ((c - f * r) / quad.mass, (c + f * r) / quad.mass);
-            let g = quad.gravity;
-            // ‖a − (0, g)‖ over a_y ≥ lo, ‖a‖ ∈ [lo, hi]: at (0, hi) or (±√(hi² − lo²), lo).
-            let peak = (hi - g)
-                .abs()
-                .max((hi * hi - lo * lo + (lo - g) * (lo - g)).max(0.0).sqrt());
-            let every = (hi - g).min(g - lo).min((hi * hi - g * g).max(0.0).sqrt());
-            (peak, every.max(0.0))
+            crate::kinds::quadrotor::accelerations(&quad, &lower, &upper, f)
         }
     })
 }

@@ -16,7 +16,7 @@
 //! `h_s`, are the fine grid's inputs repeated (`crate::arrival::Problem::refine` lifts it and
 //! polishes it there).
 
-mod constraints;
+pub(crate) mod constraints;
 
 use nalgebra::DVector;
 use playsafe_flat::{LinearCore, Zoh};

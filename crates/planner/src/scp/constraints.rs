@@ -13,10 +13,10 @@ use crate::conic::{Affine, ConicProgram};
 use crate::PlanSettings;
 
 /// Variable layout of one program.
-pub(super) struct Layout {
-    pub(super) n: usize,
-    pub(super) m: usize,
-    pub(super) k: usize,
+pub(crate) struct Layout {
+    pub(crate) n: usize,
+    pub(crate) m: usize,
+    pub(crate) k: usize,
     pub(super) q0: usize,
     pub(super) w0: usize,
     pub(super) tau: usize,
@@ -24,10 +24,10 @@ pub(super) struct Layout {
 }
 
 impl Layout {
-    pub(super) fn q(&self, k: usize, i: usize) -> usize {
+    pub(crate) fn q(&self, k: usize, i: usize) -> usize {
         self.q0 + k * self.n + i
     }
-    pub(super) fn w(&self, k: usize, j: usize) -> usize {
+    pub(crate) fn w(&self, k: usize, j: usize) -> usize {
         self.w0 + k * self.m + j
     }
 }
@@ -116,7 +116,7 @@ pub(super) fn output_value(core: &LinearCore, q: &DVector<f64>) -> Point {
 
 /// What one iteration's program is built around: the previous outputs, the active sets, the
 /// energy phase's floors and the trust region.
-pub(super) struct Iterate<'a> {
+pub(crate) struct Iterate<'a> {
     /// The previous iterate's outputs at the stage's samples (`steps + 1` points).
     pub guess: &'a [Point],
     /// `active[p][j]`: Unsafe set `j` constrains time point `p` (`2k`: sample `k`, `2k + 1`:
@@ -295,42 +295,10 @@ fn inputs(
         .map_err(ScpError::Unsupported)?;
     match &rule {
         InputRule::FlatBand { quad, lower, upper } => {
-            // u1 = m‖a‖ with a affine in q; u2 = θ'' bounded through ‖a'‖ and ‖a''‖:
-            // |θ''| ≤ ‖a''‖/‖a‖ + 2‖a'‖²/‖a‖² (DESIGN.md §3).
-            let (lo1, hi1) = shrink(lower[0], upper[0], f);
-            let (lo2, hi2) = shrink(lower[1], upper[1], f);
-            let u2max = hi2.min(-lo2);
-            if !(lo1 > 0.0 && u2max > 0.0) {
-                return Err(ScpError::Unsupported(
-                    "the quadrotor's thrust band must be positive and u2's band must contain 0"
-                        .into(),
-                ));
-            }
-            let (a_lo, a_hi) = (lo1 / quad.mass, hi1 / quad.mass);
-            let jerk = a_lo * (u2max / 4.0).sqrt();
-            let snap = 0.5 * u2max * a_lo;
-            let mu = quad.drag;
-            for k in 0..=steps {
-                let ax = Affine::var(lay.q(k, 4), 1.0)
-                    .add(lay.q(k, 2), mu)
-                    .plus(-mu * quad.wind[0]);
-                let ay = Affine::var(lay.q(k, 5), 1.0)
-                    .add(lay.q(k, 3), mu)
-                    .plus(-mu * quad.wind[1] + quad.gravity);
-                p.soc(vec![Affine::constant(a_hi), ax, ay.clone()]);
-                p.ge(ay.plus(-a_lo));
-                let dax = Affine::var(lay.q(k, 6), 1.0).add(lay.q(k, 4), mu);
-                let day = Affine::var(lay.q(k, 7), 1.0).add(lay.q(k, 5), mu);
-                p.soc(vec![Affine::constant(jerk), dax, day]);
-                if k < steps {
-                    let ddax = Affine::var(lay.w(k, 0), 1.0).add(lay.q(k, 6), mu);
-                    let dday = Affine::var(lay.w(k, 1), 1.0).add(lay.q(k, 7), mu);
-                    p.soc(vec![Affine::constant(snap), ddax, dday]);
-                }
-            }
+            crate::kinds::quadrotor::constraints(p, lay, quad, lower, upper, f)?
         }
         InputRule::CarBand { car, lower, upper } => {
-            return car_inputs(p, lay, it, h, car, lower, upper, f)
+            crate::kinds::car::constraints(p, lay, it, h, car, lower, upper, f)?
         }
         InputRule::CoreNorm { max } => {
             // ‖F‖ = ‖w‖ for the rigid object (R(θ) is orthogonal); u = ω for the point mass.
@@ -369,102 +337,8 @@ fn inputs(
     Ok(())
 }
 
-/// The car's bands as convex inner approximations (DESIGN.md §3), on the fraction `f`:
-///
-/// * speed: `‖v_k‖ ≤ v_hi` (a cone), and `d̂_k · v_k ≥ s_k`, `d̂_k · v_{k+1} ≥ s_k` for a unit
-///   direction `d̂_k` (the start's heading at step 0, else the previous iterate's direction of
-///   travel on the step) and a speed floor `s_k ≥ v_lo` (90 % of the previous iterate's speed
-///   there, within the band): since `ω_k` is held, `v` is affine on the step, so
-///   `‖v(t)‖ ≥ d̂_k · v(t) ≥ s_k` throughout — whatever `d̂_k` is;
-/// * input: `|a| = |v̂ · ω| ≤ ‖ω‖` and `|tan δ| = L |v × ω| / ‖v‖³ ≤ L ‖ω‖ / s_k²`, so
-///   `‖ω_k‖ ≤ min(a_f, s_k² tan δ_f / L)` keeps `(a, δ)` in the band (`a_f`, `δ_f` the fraction
-///   `f` of the smaller side of each band, `[v_lo, v_hi]` the speed band shrunk to `f`).
-#[allow(clippy::too_many_arguments)]
-fn car_inputs(
-    p: &mut ConicProgram,
-    lay: &Layout,
-    it: &Iterate,
-    h: f64,
-    car: &playsafe_plants::Car,
-    lower: &[f64; 2],
-    upper: &[f64; 2],
-    f: f64,
-) -> Result<(), ScpError> {
-    let (v_lo, v_hi) = shrink(car.speed[0], car.speed[1], f);
-    let a_f = f * (-lower[0]).min(upper[0]);
-    let tan_f = (f * (-lower[1]).min(upper[1])).tan();
-    let steps = lay.k;
-    let guess = it.guess;
-    let start = [it.q0[2], it.q0[3]];
-    let unit = |v: Point| {
-        let l = v[0].hypot(v[1]);
-        (l > 1e-9).then(|| [v[0] / l, v[1] / l])
-    };
-    let heading0 = unit(start).ok_or_else(|| {
-        ScpError::Unsupported(format!(
-            "the car starts at speed {} m/s: its flat map needs v > 0",
-            start[0].hypot(start[1])
-        ))
-    })?;
-    let speed = |v: Affine, w: Affine| p_soc3(v_hi, v, w);
-    for k in 0..=steps {
-        p.soc(speed(
-            Affine::var(lay.q(k, 2), 1.0),
-            Affine::var(lay.q(k, 3), 1.0),
-        ));
-    }
-    let mut dir = heading0;
-    for k in 0..steps {
-        let travel = guess
-            .get(k + 1)
-            .zip(guess.get(k))
-            .map(|(b, a)| [(b[0] - a[0]) / h, (b[1] - a[1]) / h]);
-        let previous = travel.map_or(v_lo, |v| v[0].hypot(v[1]));
-        let mut s = (0.9 * previous).clamp(v_lo, v_hi);
-        if k == 0 {
-            // The start is fixed: its own speed along its heading is what step 0 has.
-            s = s.min(start[0].hypot(start[1]));
-        }
-        let w_max = a_f.min(s * s * tan_f / car.wheelbase);
-        if k > 0 {
-            // Towards the previous iterate's direction of travel, turning no faster than the
-            // car can at this speed (`w_max / s` rad/s): a first guess drawn along a polyline
-            // has corners no car can take.
-            if let Some(d) = travel.and_then(unit) {
-                dir = turn_towards(dir, d, h * w_max / s);
-            }
-        }
-        for j in [k, k + 1] {
-            p.ge(Affine::var(lay.q(j, 2), dir[0])
-                .add(lay.q(j, 3), dir[1])
-                .plus(-s));
-        }
-        p.soc(vec![
-            Affine::constant(w_max),
-            Affine::var(lay.w(k, 0), 1.0),
-            Affine::var(lay.w(k, 1), 1.0),
-        ]);
-    }
-    Ok(())
-}
-
-/// The unit vector `from` turned towards the unit vector `to` by at most `max_angle` rad.
-fn turn_towards(from: Point, to: Point, max_angle: f64) -> Point {
-    let cross = from[0] * to[1] - from[1] * to[0];
-    let dot = from[0] * to[0] + from[1] * to[1];
-    let angle = cross.atan2(dot);
-    let turn = angle.clamp(-max_angle, max_angle);
-    let (s, c) = turn.sin_cos();
-    [c * from[0] - s * from[1], s * from[0] + c * from[1]]
-}
-
-/// The cone `‖(v, w)‖ ≤ r`.
-fn p_soc3(r: f64, v: Affine, w: Affine) -> Vec<Affine> {
-    vec![Affine::constant(r), v, w]
-}
-
 /// The interval `[lo, hi]` shrunk about its centre to the fraction `f` of its width.
-fn shrink(lo: f64, hi: f64, f: f64) -> (f64, f64) {
+pub(crate) fn shrink(lo: f64, hi: f64, f: f64) -> (f64, f64) {
     let (c, r) = ((lo + hi) / 2.0, (hi - lo) / 2.0);
     (c - f * r, c + f * r)
 }

@@ -47,7 +47,10 @@ pub fn independent_check(s: &Scenario, d: &[f64], omega: &[DVector<f64>]) -> Che
         // The transform's domain at every fine sample (the car's speed band, the quadrotor's
         // positive thrust).
         if let Err(e) = s.transform().core_state(&sample.x, &sample.z) {
-            panic!("leaves the transform's domain at t = {:.3} s: {e}", i as f64 * s.h / FINE as f64);
+            panic!(
+                "leaves the transform's domain at t = {:.3} s: {e}",
+                i as f64 * s.h / FINE as f64
+            );
         }
         if goal.is_none() {
             clearance = clearance.min(s.clearance(y));
