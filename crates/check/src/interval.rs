@@ -1,5 +1,8 @@
 //! A small outward-rounded interval type: every operation is done in f64 and its bounds are
 //! widened by one ulp (`next_down` / `next_up`), which is sound and simple (DESIGN.md §4).
+//! Also the interval matrix exponential enclosure of the tube and interval `sin`/`cos`.
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// A closed interval `[lo, hi]` of reals (NaN bounds make every test fail).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -119,6 +122,29 @@ impl I {
     }
 }
 
+/// The operators, for the plant maps written over `dual::Num`: the methods above.
+macro_rules! op {
+    ($tr:ident, $f:ident) => {
+        impl $tr for I {
+            type Output = I;
+            fn $f(self, o: I) -> I {
+                I::$f(self, o)
+            }
+        }
+    };
+}
+op!(Add, add);
+op!(Sub, sub);
+op!(Mul, mul);
+op!(Div, div);
+
+impl Neg for I {
+    type Output = I;
+    fn neg(self) -> I {
+        I::neg(self)
+    }
+}
+
 /// An upper bound of `x + y` for upper bounds `x`, `y`.
 pub fn up_add(x: f64, y: f64) -> f64 {
     (x + y).next_up()
@@ -216,6 +242,59 @@ pub fn exp_enclosure(a: &[Vec<f64>], s0: f64, s1: f64, deg: u32) -> Option<(Mat,
     Some((phi, gam))
 }
 
+/// Largest `|θ|` the interval `sin`/`cos` accept.
+pub const MAX_ANGLE: f64 = 4.0;
+/// Number of Taylor terms of the interval `sin` and `cos` (degree `2·TERMS − 1`): for
+/// `|θ| ≤ 4` the remainder is below `4^44/44! ≈ 1e-28`.
+const TERMS: u32 = 22;
+
+/// Enclosures of `sin θ` and `cos θ` over the interval `θ` with `|θ| ≤ 4`: the Taylor
+/// polynomials with `TERMS` terms (summed smallest term first), plus the Lagrange remainder
+/// bound `|θ|^{2n+1}/(2n+1)!` (sin) and `|θ|^{2n}/(2n)!` (cos), `n = TERMS`, intersected
+/// with `[−1, 1]`. `None` for a larger or NaN `|θ|`.
+pub fn sin_cos(th: I) -> Option<(I, I)> {
+    let big = th.lo.abs().max(th.hi.abs());
+    if th.lo.is_nan() || th.hi.is_nan() || !(big <= MAX_ANGLE) {
+        return None;
+    }
+    let th2 = th.sq();
+    let (mut s, mut c) = (th, I::pt(1.0)); // θ^{2k+1}/(2k+1)!, θ^{2k}/(2k)!
+    let (mut sins, mut coss) = (Vec::new(), Vec::new());
+    for k in 0..TERMS {
+        sins.push(s);
+        coss.push(c);
+        s = s.mul(th2).div_n((2 * k + 2) * (2 * k + 3));
+        c = c.mul(th2).div_n((2 * k + 1) * (2 * k + 2));
+    }
+    let sum = |terms: &[I]| {
+        terms
+            .iter()
+            .enumerate()
+            .rev()
+            .fold(I::pt(0.0), |acc, (k, t)| {
+                if k % 2 == 0 {
+                    acc.add(*t)
+                } else {
+                    acc.sub(*t)
+                }
+            })
+    };
+    // rem_k = big^k / k!, rounded up.
+    let mut rem = 1.0f64;
+    let mut rem_cos = 1.0;
+    for k in 1..=2 * TERMS + 1 {
+        rem = (up_mul(rem, big) / f64::from(k)).next_up();
+        if k == 2 * TERMS {
+            rem_cos = rem;
+        }
+    }
+    let widen = |x: I, r: f64| {
+        let y = x.add(I::new(-r, r));
+        I::new(y.lo.max(-1.0), y.hi.min(1.0))
+    };
+    Some((widen(sum(&sins), rem), widen(sum(&coss), rem_cos)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -274,5 +353,37 @@ mod tests {
             assert!(r.lo.is_nan() && r.hi.is_nan(), "{r:?}");
         }
         assert!(nan.sqrt_hi().is_nan());
+    }
+
+    #[test]
+    fn interval_sin_cos_contain_f64_and_are_narrow() {
+        for i in -4000..=4000 {
+            let t = f64::from(i) * 1e-3;
+            let (s, c) = sin_cos(I::pt(t)).unwrap();
+            assert!(has(s, t.sin()) && has(c, t.cos()), "{t}: {s:?} {c:?}");
+            let w = if t.abs() <= 1.0 { 1e-14 } else { 1e-12 };
+            assert!(s.hi - s.lo < w && c.hi - c.lo < w, "{t}: {s:?} {c:?}");
+        }
+        // Awkward points: tiny, the range end, near the zeros of sin and cos.
+        for t in [
+            1e-300,
+            -1e-30,
+            4.0,
+            -4.0,
+            std::f64::consts::PI,
+            std::f64::consts::FRAC_PI_2,
+        ] {
+            let (s, c) = sin_cos(I::pt(t)).unwrap();
+            assert!(has(s, t.sin()) && has(c, t.cos()), "{t}");
+        }
+        // An interval argument contains the values at its points.
+        let (s, c) = sin_cos(I::new(0.5, 0.6)).unwrap();
+        for t in [0.5f64, 0.55, 0.6] {
+            assert!(has(s, t.sin()) && has(c, t.cos()));
+        }
+        assert!(sin_cos(I::pt(4.000001)).is_none());
+        assert!(sin_cos(I::pt(100.0)).is_none());
+        assert!(sin_cos(I::pt(f64::NAN)).is_none());
+        assert!(sin_cos(I::new(0.0, f64::INFINITY)).is_none());
     }
 }

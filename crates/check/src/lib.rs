@@ -55,6 +55,7 @@
 
 mod binding;
 mod cover;
+mod dual;
 mod exact;
 mod files;
 mod format;
@@ -216,9 +217,10 @@ fn check_cert(c: &Cert) -> R<()> {
     }
     .ok_or_else(|| format!("init.vary {:?}: must be {}", init.vary, core.vary_rule))?;
     let vq = [vq.0, vq.1];
-    if let Some(quad) = &core.quad {
-        // u1 > 0 and |θ| ≤ 4, reported once for the scenario.
-        quad.core_state(&init.base_state, &init.extension)?;
+    if let Some(flat) = &core.flat {
+        // The flat map's domain (the quadrotor's u1 > 0, the car's speed band, |θ| ≤ 4),
+        // reported once for the scenario.
+        flat.core_state(&init.base_state, &init.extension)?;
     }
     let bound = plant::bound(&core, &s.input)?;
     match &init.domain {
@@ -279,8 +281,9 @@ fn check_traj(
             let en = p_norm_upper(&im(&t.p), &eps);
             if !(en < 1e-3) {
                 return Err(format!(
-                    "q_0 = {:?} is not Ξ⁻¹(x0(init_offset), extension): ‖ε‖_P ≤ {en:e}",
-                    t.q[0]
+                    "q_0 = {:?} is not {}: ‖ε‖_P ≤ {en:e}",
+                    t.q[0],
+                    core.flat.map_or("", |f| f.start_map())
                 ));
             }
             up_add(t.r0, en)
@@ -339,7 +342,7 @@ fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
             t.alpha, t.r0, t.sigma_y, t.sigma_u
         ));
     }
-    let nq = if core.quad.is_some() { n } else { 0 };
+    let nq = if core.flat.is_some() { n } else { 0 };
     if t.sigma_q.len() != nq {
         return Err(if nq == 0 {
             format!(
@@ -382,7 +385,7 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<
     for (j, &i) in s.init.vary.iter().enumerate() {
         x0[i] = d[j];
     }
-    let Some(quad) = &core.quad else {
+    let Some(flat) = &core.flat else {
         if t.q[0][..] != x0[..4] {
             return Err(format!(
                 "q_0 = {:?} ≠ q(x0(init_offset)) = {:?}",
@@ -400,7 +403,7 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<
             ));
         }
     }
-    let qx = quad.core_state(&x0, &s.init.extension)?;
+    let qx = flat.core_state(&x0, &s.init.extension)?;
     Ok(Some(
         qx.iter()
             .zip(&t.q[0])

@@ -10,7 +10,7 @@ use crate::exact::{self, q, qi, PivotFail, D, Q};
 use crate::format::{Cert, SampledTube, Traj};
 use crate::interval::{exp_enclosure, up_add, up_mul, Mat, I};
 use crate::lmi::qm;
-use crate::plant::Core;
+use crate::plant::{Core, Flat};
 use crate::tube::{Flow, DEGREE};
 use num_traits::{ToPrimitive, Zero};
 pub use tube::check_tube;
@@ -44,8 +44,13 @@ pub fn header(c: &Cert, core: &Core) -> R<Option<Loop>> {
         return Ok(None);
     };
     let s = &c.scenario;
-    if core.kind == "quadrotor-2d" {
-        return Err("the quadrotor has no sampled-data certificate (DESIGN.md §4.2)".into());
+    if let Some(flat) = &core.flat {
+        let plant = match flat {
+            Flat::Quad(_) => "quadrotor",
+        };
+        return Err(format!(
+            "the {plant} has no sampled-data certificate (DESIGN.md §4.2)"
+        ));
     }
     if sm.period != s.h {
         return Err(format!(

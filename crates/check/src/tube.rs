@@ -2,11 +2,12 @@
 //! the interval Taylor enclosures of `e^{As}`, the input bound, safety, the defect and the
 //! radius recursion, and finally the goal.
 
+use crate::dual::Dual;
 use crate::exact::q;
 use crate::format::{Scenario, Traj};
 use crate::geometry::{inside_goal, separated, Budget};
 use crate::interval::{exp_enclosure, matvec, up_add, up_mul, Mat, I};
-use crate::plant::{Bound, Core, Quad};
+use crate::plant::{Band, Bound, Core, Flat};
 use num_traits::Signed;
 
 type R<T> = Result<T, String>;
@@ -203,14 +204,14 @@ pub fn check_tube(
         // Input, 4-state plants: ‖ω*_k‖ + r σ_u ≤ max, or the point mass' box.
         let ru = up_mul(r, t.sigma_u);
         check_input(bound, w, ru, "r σ_u", step)?;
-        // The quadrotor's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.
+        // A flat plant's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.
         let gq: Vec<f64> = t.sigma_q.iter().map(|&x| up_mul(r, x)).collect();
-        // Safety (and the quadrotor's input bands) on the swept set.
+        // Safety (and a flat plant's input bands) on the swept set.
         let g = up_mul(r, t.sigma_y);
         for sub in &flow.subs {
             let qb = nominal.at(sub);
-            if let Bound::Band(quad, lo, hi) = bound {
-                check_band(quad, &qb, &gq, w, ru, lo, hi).map_err(|e| {
+            if let Bound::Band(flat, bands) = bound {
+                check_band(flat, bands, &qb, &gq, [w[0], w[1]], ru, &t.k).map_err(|e| {
                     format!(
                         "{e} inside the tube at step {step} (t = {:.3} s)",
                         step as f64 * s.h
@@ -227,43 +228,107 @@ pub fn check_tube(
     check_goal(s, core, t, r)
 }
 
-/// The quadrotor's plant input over one sub-interval's tube box — the swept nominal box `qb`
-/// grown by `gq` per coordinate, and `ω*_k ± ru` — stays in the bands `lo ≤ (u1, u2) ≤ hi`.
+/// A flat plant's bands over one sub-interval's tube box: each component of
+/// [`Flat::band`] within its band, enclosed by [`band_enclosures`].
 fn check_band(
-    quad: &Quad,
+    flat: &Flat,
+    bands: &[Band],
     qb: &[I],
     gq: &[f64],
-    w: &[f64],
+    w: [f64; 2],
     ru: f64,
-    lo: &[f64; 2],
-    hi: &[f64; 2],
+    k: &[Vec<f64>],
 ) -> R<()> {
-    let grown: Vec<I> = qb
-        .iter()
-        .zip(gq)
-        .map(|(x, &g)| x.add(I::new(-g, g)))
-        .collect();
-    if grown.len() != 8 {
-        return Err(format!("tube box of {} coordinates (need 8)", grown.len()));
-    }
-    let wb = [
-        I::pt(w[0]).add(I::new(-ru, ru)),
-        I::pt(w[1]).add(I::new(-ru, ru)),
-    ];
-    let [u1, u2] = quad.input(&grown, wb);
-    if !(lo[0] <= u1.lo && u1.hi <= hi[0]) {
-        return Err(format!(
-            "thrust u1 ∈ [{}, {}] leaves [{}, {}]",
-            u1.lo, u1.hi, lo[0], hi[0]
-        ));
-    }
-    if !(lo[1] <= u2.lo && u2.hi <= hi[1]) {
-        return Err(format!(
-            "u2 ∈ [{}, {}] leaves [{}, {}]",
-            u2.lo, u2.hi, lo[1], hi[1]
-        ));
+    let u = band_enclosures(flat, qb, gq, w, ru, k)?;
+    for (b, u) in bands.iter().zip(u) {
+        if !(b.lo <= u.lo && u.hi <= b.hi) {
+            return Err(format!(
+                "{} ∈ [{}, {}] leaves [{}, {}]{}",
+                b.name, u.lo, u.hi, b.lo, b.hi, b.note
+            ));
+        }
     }
     Ok(())
+}
+
+/// Enclosures of the components `f` of [`Flat::band`] over the tube box of one sub-interval:
+/// `q = q̄ + e` with `q̄` in the swept nominal box `qb`, `|e_i| ≤ gq_i`, and `ω = w + K e`, so
+/// `(q, ω)` lies in the box `(B, W)`, `B = qb ± gq`, `W = w ± ru` (`|(Ke)_j| ≤ r σ_u = ru`).
+/// Each is the intersection of the naive enclosure `f(B, W)` and the centred (mean-value)
+/// form composed through the feedback, with centre `c = (mid qb, w)`:
+///
+/// ```text
+/// f ∈ f([c]) + Σ_i Gq_i (qb_i − c_i) + Σ_i (Gq_i + (Kᵀ Gω)_i) [−gq_i, gq_i],
+/// ```
+///
+/// `Gq`, `Gω` the interval gradients over `(B, W)` (one [`Dual`] evaluation, whose values are
+/// the naive enclosures): the mean value theorem on the segment from `c` to `(q̄ + e, w + K e)`,
+/// which stays in the convex `(B, W)`. NaN bounds where a map is singular on the box.
+pub fn band_enclosures(
+    flat: &Flat,
+    qb: &[I],
+    gq: &[f64],
+    w: [f64; 2],
+    ru: f64,
+    k: &[Vec<f64>],
+) -> R<Vec<I>> {
+    let both = match (flat, qb.len()) {
+        (Flat::Quad(_), 8) => centred::<10>(flat, qb, gq, w, ru, k),
+        (_, n) => return Err(format!("tube box of {n} coordinates for this plant")),
+    };
+    Ok(both.into_iter().map(|[a, b]| meet(a, b)).collect())
+}
+
+/// The naive enclosure and the centred form of each component (see [`band_enclosures`]),
+/// with `V = N + 2` variables (`q`, then `ω`); `gq` and the rows of `k` have `N` entries
+/// (checked with the shapes).
+fn centred<const V: usize>(
+    flat: &Flat,
+    qb: &[I],
+    gq: &[f64],
+    w: [f64; 2],
+    ru: f64,
+    k: &[Vec<f64>],
+) -> Vec<[I; 2]> {
+    let n = V - 2;
+    let grown: Vec<Dual<V>> = (0..n)
+        .map(|i| Dual::var(qb[i] + I::new(-gq[i], gq[i]), i))
+        .collect();
+    let wb = [0, 1].map(|j| Dual::var(I::pt(w[j]) + I::new(-ru, ru), n + j));
+    let over_box = flat.band(&grown, wb);
+    let mid = |x: &I| {
+        let m = 0.5 * x.lo + 0.5 * x.hi;
+        if x.lo <= m && m <= x.hi {
+            m
+        } else {
+            x.lo
+        }
+    };
+    let c: Vec<f64> = qb.iter().map(mid).collect();
+    let at_c = flat.band(
+        &c.iter().map(|&x| I::pt(x)).collect::<Vec<_>>(),
+        w.map(I::pt),
+    );
+    over_box
+        .iter()
+        .zip(at_c)
+        .map(|(f, fc)| {
+            let mut sum = fc;
+            for i in 0..n {
+                let through_k = (0..2).fold(f.d[i], |s, j| s + I::pt(k[j][i]) * f.d[n + j]);
+                sum = sum + f.d[i] * (qb[i] - I::pt(c[i])) + through_k * I::new(-gq[i], gq[i]);
+            }
+            [f.v, sum]
+        })
+        .collect()
+}
+
+/// The intersection of two enclosures of one quantity (NaN if either is).
+fn meet(a: I, b: I) -> I {
+    if [a.lo, a.hi, b.lo, b.hi].iter().any(|x| x.is_nan()) {
+        return I::nan();
+    }
+    I::new(a.lo.max(b.lo), a.hi.min(b.hi))
 }
 
 /// An upper bound of `e^{−αh}`: `1 − x + x²/2 − x³/6 + x⁴/24` (alternating, decreasing terms
@@ -286,6 +351,9 @@ fn exp_neg_upper(alpha: f64, h: f64) -> f64 {
     }
     sum.hi.min(1.0)
 }
+
+#[cfg(test)]
+mod band_tests;
 
 #[cfg(test)]
 mod tests {
