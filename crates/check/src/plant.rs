@@ -2,13 +2,15 @@
 //! `y = C q` of each plant kind, its parameters and the input bound it checks. The 4-state
 //! plants (`q = x[0..4]`, an input bound on `ω` itself) are here; each differentially flat
 //! plant — whose start `q = T(x)` and input bands are nonlinear maps, enclosed with intervals —
-//! is one module: `quadrotor` (the planar quadrotor).
+//! is one module: `quadrotor` (the planar quadrotor) and `car` (the kinematic bicycle).
 
+mod car;
 mod quadrotor;
 
 use crate::dual::Num;
 use crate::format::Input;
 use crate::interval::I;
+pub use car::Car;
 pub use quadrotor::Quad;
 use serde_json::{Map, Value};
 
@@ -21,6 +23,7 @@ pub const KINDS: &[(&str, bool, bool)] = &[
     ("point-mass", true, true),
     ("rigid-object", true, false),
     ("quadrotor-2d", false, true),
+    ("car", false, true),
 ];
 
 /// The state coordinate names of a plant kind (`datasets/README.md`, DESIGN.md §3), as
@@ -30,6 +33,7 @@ pub fn state_names(kind: &str) -> R<&'static [&'static str]> {
         "point-mass" => &["X", "Xdot", "Y", "Ydot"],
         "rigid-object" => &["X", "Xdot", "Y", "Ydot", "theta", "thetadot"],
         "quadrotor-2d" => &["X", "Y", "theta", "Xdot", "Ydot", "thetadot"],
+        "car" => &["X", "Y", "theta", "v"],
         k => return Err(format!("plant.kind = {k:?}: unknown plant")),
     })
 }
@@ -42,7 +46,7 @@ pub enum Bound {
     /// `lower ≤ ω ≤ upper` componentwise: the point mass, whose input is `u = ω`.
     Box([f64; 2], [f64; 2]),
     /// A flat plant: each component of [`Flat::band`] inside its [`Band`] over the tube
-    /// (for the quadrotor the thrust and `u2`).
+    /// (for the quadrotor the thrust and `u2`; for the car the speed, `a` and `tan δ`).
     Band(Flat, Vec<Band>),
 }
 
@@ -74,22 +78,26 @@ impl Band {
 pub enum Flat {
     /// The planar quadrotor.
     Quad(Quad),
+    /// The car.
+    Car(Car),
 }
 
 impl Flat {
     /// The banded components of the core state `q` and input `ω`, in the order of the
-    /// plant's [`Band`]s: the quadrotor's `Υ(q, ω) = (u1, u2)`.
+    /// plant's [`Band`]s: the quadrotor's `Υ(q, ω) = (u1, u2)`, the car's `(s, a, tan δ)`.
     pub fn band<T: Num>(&self, q: &[T], w: [T; 2]) -> Vec<T> {
         match self {
             Flat::Quad(p) => p.input(q, w).to_vec(),
+            Flat::Car(p) => p.band(q, w).to_vec(),
         }
     }
 
     /// An enclosure of the core state of the plant state `x` (and extension state `z`), or why
-    /// `x` is outside the flat map's domain (no thrust, `|θ| > 4`).
+    /// `x` is outside the flat map's domain (no thrust; a speed outside the band; `|θ| > 4`).
     pub fn core_state(&self, x: &[f64], z: &[f64]) -> R<Vec<I>> {
         match self {
             Flat::Quad(p) => p.core_state(x, z),
+            Flat::Car(p) => p.core_state(x),
         }
     }
 
@@ -97,6 +105,7 @@ impl Flat {
     pub fn start_map(&self) -> &'static str {
         match self {
             Flat::Quad(_) => "Ξ⁻¹(x0(init_offset), extension)",
+            Flat::Car(_) => "T(x0(init_offset))",
         }
     }
 }
@@ -116,6 +125,7 @@ pub fn bound(core: &Core, input: &Input) -> R<Bound> {
         (Some(flat), Input::Box { lower, upper }) => {
             let bands = match flat {
                 Flat::Quad(_) => quadrotor::bands(lower, upper)?,
+                Flat::Car(c) => car::bands(c, lower, upper)?,
             };
             Ok(Bound::Band(*flat, bands))
         }
@@ -124,6 +134,7 @@ pub fn bound(core: &Core, input: &Input) -> R<Bound> {
             core.kind,
             match flat {
                 Flat::Quad(_) => "the thrust and u2 bands",
+                Flat::Car(_) => "the acceleration a and the steering angle δ",
             }
         )),
         (_, Input::Norm { max }) if *max > 0.0 && max.is_finite() => Ok(Bound::Norm(*max)),
@@ -183,18 +194,21 @@ fn param(p: &Map<String, Value>, k: &str) -> R<f64> {
 pub fn sample_cost(p: &Map<String, Value>) -> usize {
     match p.get("kind").and_then(Value::as_str) {
         Some("quadrotor-2d") => 8 * 8 / 16 + 2,
+        Some("car") => 1 + 1,
         _ => 1,
     }
 }
 
 /// The work units (see `MAX_WORK`) of one trajectory's exact LMIs: measured ~1.1 ms on one
 /// core for the 4-state plants (4×4 to 6×6 rational LDLᵀ), ~13 ms for the quadrotor (`P`, the
-/// decay LMI, `σ_y`, `σ_u` and eight `σ_q` Schur complements, 8×8 to 10×10). A sampled certificate with grid `J` (`grid`,
+/// decay LMI, `σ_y`, `σ_u` and eight `σ_q` Schur complements, 8×8 to 10×10), and the car's
+/// four `σ_q` (5×5) on top of the 4-state ones. A sampled certificate with grid `J` (`grid`,
 /// capped at its limit: a larger one is refused before any trajectory is checked) adds
 /// `J + 6` exact LMIs per trajectory (DESIGN.md §4.2) of [`SAMPLED_LMI_UNITS`] each.
 pub fn trajectory_units(p: &Map<String, Value>, grid: Option<u64>) -> usize {
     let lmis = match p.get("kind").and_then(Value::as_str) {
         Some("quadrotor-2d") => 50_000,
+        Some("car") => 6_000,
         _ => 4_000,
     };
     let sampled = grid.map_or(0, |j| {
@@ -218,13 +232,16 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         "point-mass" => &["kind", "bias", "stiffness", "damping"],
         "rigid-object" => &["kind", "a", "b", "inertia", "bias", "stiffness", "damping"],
         "quadrotor-2d" => &["kind", "mass", "gravity", "drag", "wind"],
+        "car" => &["kind", "wheelbase", "speed"],
         k => return Err(format!("unknown plant kind \"{k}\"")),
     };
     if let Some(k) = p.keys().find(|k| !keys.contains(&k.as_str())) {
         return Err(format!("unknown plant parameter \"{k}\""));
     }
-    if kind == "quadrotor-2d" {
-        return quadrotor::core(p);
+    match kind {
+        "quadrotor-2d" => return quadrotor::core(p),
+        "car" => return car::core(p),
+        _ => {}
     }
     for k in &keys[1..] {
         param(p, k)?;

@@ -47,6 +47,7 @@ pub fn header(c: &Cert, core: &Core) -> R<Option<Loop>> {
     if let Some(flat) = &core.flat {
         let plant = match flat {
             Flat::Quad(_) => "quadrotor",
+            Flat::Car(_) => "car",
         };
         return Err(format!(
             "the {plant} has no sampled-data certificate (DESIGN.md §4.2)"

@@ -274,6 +274,7 @@ pub fn band_enclosures(
 ) -> R<Vec<I>> {
     let both = match (flat, qb.len()) {
         (Flat::Quad(_), 8) => centred::<10>(flat, qb, gq, w, ru, k),
+        (Flat::Car(_), 4) => centred::<6>(flat, qb, gq, w, ru, k),
         (_, n) => return Err(format!("tube box of {n} coordinates for this plant")),
     };
     Ok(both.into_iter().map(|[a, b]| meet(a, b)).collect())

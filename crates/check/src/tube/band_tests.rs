@@ -4,7 +4,7 @@
 //! against the naive one.
 
 use super::*;
-use crate::plant::Quad;
+use crate::plant::{Car, Quad};
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use proptest::prelude::*;
 
@@ -13,6 +13,10 @@ const QUAD: Flat = Flat::Quad(Quad {
     gravity: 9.81,
     drag: 0.1,
     wind: [2.0, 0.0],
+});
+const CAR: Flat = Flat::Car(Car {
+    wheelbase: 0.5,
+    speed: [0.5, 2.0],
 });
 
 /// The plant's maps at a point, as narrow intervals (the plain values are their midpoints).
@@ -75,10 +79,12 @@ fn inside(x: I, v: I) -> bool {
     x.lo - tol <= m && m <= x.hi + tol
 }
 
-/// The plant at its nominal: a quadrotor near hover (`a_y ≥ 9.81 − 1.2`).
+/// The plant at its nominal: a quadrotor near hover (`a_y ≥ 9.81 − 1.2`), a car driving at
+/// a speed of at least 0.9.
 fn base(flat: &Flat, c: &[f64]) -> Vec<f64> {
     match flat {
         Flat::Quad(_) => c[..8].to_vec(),
+        Flat::Car(_) => vec![c[0], c[1], 0.9 + c[2].abs(), c[3]],
     }
 }
 
@@ -93,7 +99,7 @@ fn check_points(
     z: &[f64],
     t: &[f64],
 ) -> Result<(), TestCaseError> {
-    let n = 8;
+    let n = if matches!(flat, Flat::Quad(_)) { 8 } else { 4 };
     let lo = base(flat, c);
     let tb = tube(n, &lo, wid, m, k, r, z);
     let w = [c[8], c[9]];
@@ -122,6 +128,7 @@ proptest! {
         t in proptest::collection::vec(prop_oneof![Just(0.0), Just(1.0), 0.0..=1.0f64], 8),
     ) {
         check_points(&QUAD, &c, &wid, &m, &k, r, &z, &t)?;
+        check_points(&CAR, &c, &wid[..4], &m[..16], &k[..8], 4.0 * r, &z[..4], &t[..4])?;
     }
 
     #[test]
@@ -134,7 +141,7 @@ proptest! {
         // The ω box the error box itself allows, |(K e)_j| ≤ Σ_i |K_ji| g_i: then the centred
         // form's first-order terms are at most the naive ones, which also pay for the
         // dependency between the repeated variables of u2, a and tan δ.
-        for (flat, n, bands) in [(QUAD, 8, &[1][..])] {
+        for (flat, n, bands) in [(QUAD, 8, &[1][..]), (CAR, 4, &[1, 2][..])] {
             let lo = base(&flat, &c);
             let qb: Vec<I> = (0..n).map(|i| I::new(lo[i], lo[i] + wid[i])).collect();
             let kr: Vec<Vec<f64>> = (0..2).map(|j| k[j * n..(j + 1) * n].to_vec()).collect();
@@ -150,6 +157,23 @@ proptest! {
             }
         }
     }
+}
+
+#[test]
+fn a_singular_box_gives_nan() {
+    // The car's speed box reaching 0: no enclosure (every band test on it fails).
+    let qb = [I::pt(0.0), I::pt(0.0), I::new(-0.1, 0.1), I::pt(0.0)];
+    let u = band_enclosures(
+        &CAR,
+        &qb,
+        &[0.0; 4],
+        [0.0, 0.0],
+        0.0,
+        &[vec![0.0; 4], vec![0.0; 4]],
+    );
+    assert!(u.unwrap()[1].lo.is_nan());
+    // A tube box of the wrong dimension is an error, not a panic.
+    assert!(band_enclosures(&CAR, &[I::pt(1.0); 8], &[0.0; 8], [0.0; 2], 0.0, &[]).is_err());
 }
 
 /// Measured on the shipped quadrotor certificate, naive against centred (∩ naive): the widest
@@ -246,4 +270,48 @@ fn the_dual_values_are_the_naive_enclosures() {
     let dw = [Dual::var(w[0], 8), Dual::var(w[1], 9)];
     let v: Vec<I> = QUAD.band(&d, dw).iter().map(|x| x.v).collect();
     assert_eq!(v, QUAD.band(&q, w));
+}
+
+/// Measured on the tube box of the hand-built car certificate of the integration tests
+/// (`r0 = 0.0158`, `σ_q = (1, 1, √5, √5)`, `σ_u = √37`, `K` = −(2, 3) per axis), at speed 1
+/// with lateral acceleration `a_lat`: naive against centred ∩ naive, printed with
+/// `-- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn car_bands_naive_and_centred() {
+    let r = (2.5e-4f64).sqrt();
+    let gq: Vec<f64> = [1.0, 1.0, 5f64.sqrt(), 5f64.sqrt()]
+        .iter()
+        .map(|s| r * s)
+        .collect();
+    let ru = r * 37f64.sqrt();
+    let k = vec![vec![-2.0, 0.0, -3.0, 0.0], vec![0.0, -2.0, 0.0, -3.0]];
+    for (scale, a_lat) in [(1.0, 0.0), (1.0, 1.2), (0.1, 0.0), (0.1, 1.2)] {
+        let gs: Vec<f64> = gq.iter().map(|g| g * scale).collect();
+        let qb = [
+            I::new(0.0, 0.02),
+            I::pt(0.0),
+            I::pt(1.0),
+            I::new(0.0, 0.02 * a_lat),
+        ];
+        let both = centred::<6>(&CAR, &qb, &gs, [0.0, a_lat], ru * scale, &k);
+        let show: Vec<String> = ["s", "a", "tan δ"]
+            .iter()
+            .zip(&both)
+            .map(|(name, [nv, c])| {
+                let m = meet(*nv, *c);
+                format!(
+                    "{name}: naive width {:.4}, centred alone {:.4}, ∩ {:.4}",
+                    nv.hi - nv.lo,
+                    c.hi - c.lo,
+                    m.hi - m.lo
+                )
+            })
+            .collect();
+        eprintln!(
+            "car, r = {:.4}, a_lat = {a_lat}: {}",
+            r * scale,
+            show.join("; ")
+        );
+    }
 }

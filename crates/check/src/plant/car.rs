@@ -1,0 +1,293 @@
+//! The car, a kinematic bicycle made linear by flatness (DESIGN.md §3): state
+//! `x = (X, Y, θ, v)`, input `u = (a, δ)`, `Ẋ = v cos θ`, `Ẏ = v sin θ`, `θ̇ = v tan δ / L`,
+//! `v̇ = a`. Flat output `(X, Y)`; core `q = (X, Y, Ẋ, Ẏ)`, `ω = (Ẍ, Ÿ)` (a double integrator
+//! per axis). Its start `q = T(x) = (X, Y, v cos θ, v sin θ)` is enclosed with interval
+//! `sin`/`cos`; its bands — speed `s = ‖(q2, q3)‖`, `a = (q2 ω0 + q3 ω1)/s`,
+//! `tan δ = L (q2 ω1 − q3 ω0)/s³` — are written over [`Num`] for the tube's centred form.
+
+use super::{pair, param, Band, Core, Flat, R};
+use crate::dual::Num;
+use crate::interval::{sin_cos, I, MAX_ANGLE};
+use serde_json::{Map, Value};
+use std::f64::consts::FRAC_PI_2;
+
+/// The car's parameters: wheelbase `L > 0` and speed band `0 < v_min < v_max`.
+#[derive(Clone, Copy, Debug)]
+pub struct Car {
+    /// `L` (m).
+    pub wheelbase: f64,
+    /// `[v_min, v_max]` (m/s): the flat map is singular at `v = 0`.
+    pub speed: [f64; 2],
+}
+
+/// The car's core: `q0' = q2`, `q1' = q3`, `ω_j` entering row `2 + j`, `c = 0`,
+/// `y = (q0, q1)`; only the positions may be varied.
+pub fn core(p: &Map<String, Value>) -> R<Core> {
+    let wheelbase = param(p, "wheelbase")?;
+    let speed = p
+        .get("speed")
+        .and_then(Value::as_array)
+        .and_then(|v| v.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
+        .and_then(|v| pair(&v))
+        .ok_or("plant parameter \"speed\" missing or not two numbers [v_min, v_max]")?;
+    if !(wheelbase > 0.0 && wheelbase.is_finite() && 0.0 < speed[0] && speed[0] < speed[1]) {
+        return Err(format!(
+            "car needs wheelbase > 0 and speed = [v_min, v_max] with 0 < v_min < v_max (finite): wheelbase = {wheelbase}, speed = {speed:?}"
+        ));
+    }
+    let mut a = vec![vec![0.0; 4]; 4];
+    a[0][2] = 1.0;
+    a[1][3] = 1.0;
+    Ok(Core {
+        kind: "car",
+        n: 4,
+        a,
+        c: vec![0.0; 4],
+        b: [2, 3],
+        out: [0, 1],
+        nx: 4,
+        nz: 0,
+        varyable: &[(0, 0), (1, 1)],
+        vary_rule: "two distinct plant coordinates among {0, 1} (the positions X, Y)",
+        flat: Some(Flat::Car(Car { wheelbase, speed })),
+    })
+}
+
+/// The bands of the input box `lower = [a_lo, δ_lo]`, `upper = [a_hi, δ_hi]`
+/// (`a_lo < 0 < a_hi`, `−π/2 < δ_lo < 0 < δ_hi < π/2`), after the speed band: `s` in
+/// `[v_min, v_max]`, `a` in `[a_lo, a_hi]`, and `tan δ` in an inner enclosure of
+/// `[tan δ_lo, tan δ_hi]` (tan increases on `(−π/2, π/2)`, so that bounds `δ`).
+pub fn bands(car: &Car, lower: &[f64], upper: &[f64]) -> R<Vec<Band>> {
+    let refuse = || {
+        format!(
+            "input box lower {lower:?}, upper {upper:?}: need [a_lo, δ_lo], [a_hi, δ_hi] with a_lo < 0 < a_hi and −π/2 < δ_lo < 0 < δ_hi < π/2"
+        )
+    };
+    let ([a_lo, d_lo], [a_hi, d_hi]) = pair(lower).zip(pair(upper)).ok_or_else(refuse)?;
+    if !(a_lo < 0.0
+        && 0.0 < a_hi
+        && -FRAC_PI_2 < d_lo
+        && d_lo < 0.0
+        && 0.0 < d_hi
+        && d_hi < FRAC_PI_2)
+    {
+        return Err(refuse());
+    }
+    let tan = |d: f64| {
+        sin_cos(I::pt(d))
+            .map(|(s, c)| s / c)
+            .filter(|t| !t.lo.is_nan())
+            .ok_or_else(|| format!("steering bound δ = {d} too close to ±π/2 for the interval tan"))
+    };
+    let (t_lo, t_hi) = (tan(d_lo)?.hi, tan(d_hi)?.lo);
+    Ok(vec![
+        Band::new("speed s", car.speed[0], car.speed[1]),
+        Band::new("acceleration a", a_lo, a_hi),
+        Band {
+            name: "steering tan δ",
+            lo: t_lo,
+            hi: t_hi,
+            note: format!(" (inside tan of δ ∈ [{d_lo}, {d_hi}])"),
+        },
+    ])
+}
+
+impl Car {
+    /// The banded components `(s, a, tan δ)` of the core state `q` (4 entries) and input
+    /// `w = ω`. Over boxes: NaN bounds where the box reaches `s = 0`.
+    pub fn band<T: Num>(&self, q: &[T], w: [T; 2]) -> [T; 3] {
+        let s2 = q[2].sq() + q[3].sq();
+        let s = s2.sqrt();
+        let a = (q[2] * w[0] + q[3] * w[1]) / s;
+        let tan = T::cst(self.wheelbase) * (q[2] * w[1] - q[3] * w[0]) / (s2 * s);
+        [s, a, tan]
+    }
+
+    /// `T(x) = (X, Y, v cos θ, v sin θ)` for `x = (X, Y, θ, v)`, with `v` in the speed band
+    /// and `|θ| ≤ 4`.
+    pub fn core_state(&self, x: &[f64]) -> R<Vec<I>> {
+        let [v_min, v_max] = self.speed;
+        let v = x[3];
+        if !(v > 0.0) {
+            return Err(format!(
+                "init: speed v = {v} must be positive (the car's flat map is singular at v = 0)"
+            ));
+        }
+        if !(v_min <= v && v <= v_max) {
+            return Err(format!(
+                "init: speed v = {v} outside the speed band [{v_min}, {v_max}]"
+            ));
+        }
+        let (s, c) = sin_cos(I::pt(x[2])).ok_or_else(|| {
+            format!(
+                "init: θ = {} outside |θ| ≤ {MAX_ANGLE} (interval sin/cos)",
+                x[2]
+            )
+        })?;
+        let v = I::pt(v);
+        Ok(vec![I::pt(x[0]), I::pt(x[1]), v * c, v * s])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use serde_json::json;
+
+    fn car() -> Car {
+        Car {
+            wheelbase: 0.5,
+            speed: [0.5, 2.0],
+        }
+    }
+
+    fn has(x: I, v: f64) -> bool {
+        let tol = 1e-12 * (1.0 + v.abs());
+        x.lo - tol <= v && v <= x.hi + tol
+    }
+
+    /// The maps in plain f64, as the spec states them.
+    fn band_f64(q: [f64; 4], w: [f64; 2]) -> [f64; 3] {
+        let s = q[2].hypot(q[3]);
+        let a = (q[2] * w[0] + q[3] * w[1]) / s;
+        [s, a, 0.5 * (q[2] * w[1] - q[3] * w[0]) / (s * s * s)]
+    }
+
+    #[test]
+    fn the_core_and_its_parameters() {
+        let c = core(
+            json!({"kind": "car", "wheelbase": 0.5, "speed": [0.5, 2.0]})
+                .as_object()
+                .unwrap(),
+        )
+        .unwrap();
+        assert_eq!((c.n, c.b, c.out, c.nx, c.nz), (4, [2, 3], [0, 1], 4, 0));
+        assert_eq!(c.a[0][2] + c.a[1][3], 2.0);
+        assert_eq!(c.a.iter().flatten().filter(|x| **x != 0.0).count(), 2);
+        assert_eq!(
+            (c.vary_index(0), c.vary_index(1), c.vary_index(2)),
+            (Some(0), Some(1), None)
+        );
+        for (wheelbase, speed, words) in [
+            (json!(0.0), json!([0.5, 2.0]), "wheelbase > 0"),
+            (json!(-1.0), json!([0.5, 2.0]), "wheelbase > 0"),
+            (json!(0.5), json!([0.0, 2.0]), "0 < v_min < v_max"),
+            (json!(0.5), json!([-1.0, 2.0]), "0 < v_min < v_max"),
+            (json!(0.5), json!([2.0, 2.0]), "0 < v_min < v_max"),
+            (json!(0.5), json!([2.0, 1.0]), "0 < v_min < v_max"),
+            (
+                json!(0.5),
+                json!([1.0]),
+                "\"speed\" missing or not two numbers",
+            ),
+            (json!(0.5), json!("fast"), "\"speed\" missing"),
+            (json!("long"), json!([0.5, 2.0]), "\"wheelbase\" missing"),
+        ] {
+            let p = json!({"kind": "car", "wheelbase": wheelbase, "speed": speed});
+            let e = core(p.as_object().unwrap()).err().unwrap();
+            assert!(e.contains(words), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_bands_of_the_input_box() {
+        let b = bands(&car(), &[-1.0, -0.5], &[1.0, 0.5]).unwrap();
+        assert_eq!((b[0].lo, b[0].hi, b[1].lo, b[1].hi), (0.5, 2.0, -1.0, 1.0));
+        // An inner enclosure of [tan(−0.5), tan(0.5)], tight.
+        let t = 0.5f64.tan();
+        assert!(-t <= b[2].lo && b[2].hi <= t && b[2].hi > t - 1e-15 && b[2].lo < -t + 1e-15);
+        for (lo, hi) in [
+            ([0.0, -0.5], [1.0, 0.5]),
+            ([-1.0, -0.5], [0.0, 0.5]),
+            ([-1.0, 0.0], [1.0, 0.5]),
+            ([-1.0, -0.5], [1.0, 0.0]),
+            ([-1.0, -0.5], [1.0, FRAC_PI_2]),
+            ([-1.0, -2.0], [1.0, 0.5]),
+            ([1.0, -0.5], [-1.0, 0.5]),
+        ] {
+            let e = bands(&car(), &lo, &hi).err().unwrap();
+            assert!(
+                e.contains("a_lo < 0 < a_hi and −π/2 < δ_lo < 0 < δ_hi < π/2"),
+                "{e}"
+            );
+        }
+        assert!(bands(&car(), &[-1.0], &[1.0]).is_err());
+        assert!(bands(&car(), &[-1.0, -0.5, 0.0], &[1.0, 0.5, 1.0]).is_err());
+        // Near π/2: tan 1.57 ≈ 1256 is enclosed; an ulp below π/2, the interval cos reaches 0.
+        let b = bands(&car(), &[-1.0, -0.5], &[1.0, 1.57]).unwrap();
+        assert!(b[2].hi <= 1.57f64.tan() && b[2].hi > 1255.0, "{}", b[2].hi);
+        let e = bands(&car(), &[-1.0, -0.5], &[1.0, FRAC_PI_2.next_down()]).err();
+        assert!(e.unwrap().contains("too close to ±π/2"));
+    }
+
+    #[test]
+    fn the_start_encloses_t_of_x() {
+        for (th, v) in [
+            (0.0, 1.0),
+            (0.3, 0.5),
+            (-3.0, 2.0),
+            (std::f64::consts::PI, 1.25),
+        ] {
+            let q = car().core_state(&[1.5, -2.0, th, v]).unwrap();
+            assert_eq!((q[0], q[1]), (I::pt(1.5), I::pt(-2.0)));
+            let want = [v * th.cos(), v * th.sin()];
+            for j in 0..2 {
+                let x = q[2 + j];
+                assert!(
+                    has(x, want[j]) && x.hi - x.lo < 1e-12,
+                    "{th} {v}: {x:?} {want:?}"
+                );
+            }
+        }
+        for (th, v, words) in [
+            (0.0, 0.0, "v = 0 must be positive"),
+            (0.0, -1.0, "must be positive"),
+            (0.0, 0.4, "v = 0.4 outside the speed band [0.5, 2]"),
+            (0.0, 2.5, "outside the speed band"),
+            (4.5, 1.0, "θ = 4.5 outside |θ| ≤ 4"),
+        ] {
+            let e = car().core_state(&[0.0, 0.0, th, v]).err().unwrap();
+            assert!(e.contains(words), "{e}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn the_band_boxes_contain_their_points(
+            c in proptest::collection::vec(-3.0..3.0f64, 6),
+            wid in proptest::collection::vec(0.0..0.3f64, 6),
+            t in proptest::collection::vec(0.0..=1.0f64, 6),
+        ) {
+            // Keep the speed box away from 0: (q2, q3) in a box with q2 ≥ 0.5.
+            let lo: Vec<f64> = (0..6).map(|i| if i == 2 { c[i].abs() + 0.5 } else { c[i] }).collect();
+            let bx: Vec<I> = (0..4).map(|i| I::new(lo[i], lo[i] + wid[i])).collect();
+            let wb = [I::new(lo[4], lo[4] + wid[4]), I::new(lo[5], lo[5] + wid[5])];
+            let enc = car().band(&bx, wb);
+            let pt: Vec<f64> = (0..6).map(|i| lo[i] + t[i] * wid[i]).collect();
+            let want = band_f64([pt[0], pt[1], pt[2], pt[3]], [pt[4], pt[5]]);
+            let at = car().band(&pt[..4].iter().map(|&x| I::pt(x)).collect::<Vec<_>>(), [I::pt(pt[4]), I::pt(pt[5])]);
+            for l in 0..3 {
+                prop_assert!(has(enc[l], want[l]), "{} {:?} ∌ {}", l, enc[l], want[l]);
+                prop_assert!(has(at[l], want[l]) && at[l].hi - at[l].lo < 1e-12 * (1.0 + want[l].abs()));
+            }
+        }
+
+        #[test]
+        fn the_maps_invert_the_core_input_of_a_plant_input(
+            th in -3.2..3.2f64, v in 0.5..2.0f64, a in -3.0..3.0f64, delta in -1.2..1.2f64,
+        ) {
+            // ω of (θ, v, a, δ) by the inverse map; then (s, a, tan δ) of (T(x), ω).
+            let (s, c) = th.sin_cos();
+            let k = v * v * delta.tan() / 0.5;
+            let w = [a * c - k * s, a * s + k * c];
+            let q = car().core_state(&[0.0, 0.0, th, v]).unwrap();
+            let [sv, av, tv] = car().band(&q, [I::pt(w[0]), I::pt(w[1])]);
+            let tol = |x: f64| 1e-12 * (1.0 + x.abs()) * (1.0 + k.abs());
+            prop_assert!((sv.lo - v).abs() < tol(v) && (sv.hi - v).abs() < tol(v));
+            prop_assert!(av.lo - tol(a) <= a && a <= av.hi + tol(a), "{:?} {}", av, a);
+            let td = delta.tan();
+            prop_assert!(tv.lo - tol(td) <= td && td <= tv.hi + tol(td), "{:?} {}", tv, td);
+        }
+    }
+}
