@@ -221,8 +221,8 @@ pub struct Traj {
     pub r0: f64,
     pub sigma_y: f64,
     pub sigma_u: f64,
-    /// Per-coordinate gains: `|e_i| ≤ r σ_q[i]` whenever `‖e‖_P ≤ r` (the quadrotor's only;
-    /// absent, i.e. empty, for the other plants).
+    /// Per-coordinate gains: `|e_i| ≤ r σ_q[i]` whenever `‖e‖_P ≤ r` (the flat plants' only,
+    /// `N` of them; absent, i.e. empty, for the 4-state plants).
     #[serde(default)]
     pub sigma_q: Vec<f64>,
     pub ellipse: Ellipse,

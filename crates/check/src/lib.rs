@@ -2,35 +2,45 @@
 //!
 //! It shares no code with the synthesis crates: it reads the format with its own serde types,
 //! derives the linear core `dq/dt = A q + c + B ω`, `y = C q` from the plant kind with its own
-//! model (module `plant`, DESIGN.md §3), verifies the LMIs exactly in rational arithmetic
+//! model (module `plant`, DESIGN.md §3: the 4-state plants there, each flat plant one module,
+//! `plant/quadrotor.rs` and `plant/car.rs`), verifies the LMIs exactly in rational arithmetic
 //! (LDLᵀ), the tubes with outward-rounded interval Taylor enclosures of `e^{As}` (module
 //! `tube`; robust sampled-data tubes, DESIGN.md §4.2, module `sampled`), and the cover proof
 //! exactly (module `cover`).
 //!
-//! Per trajectory (`N` = 4 for the point mass and the rigid object, 8 for the quadrotor):
+//! Per trajectory (`N` = 4 for the point mass, the rigid object and the car, 8 for the
+//! quadrotor):
 //!
 //! 1. shapes (`q` rows of `N`, `ω` rows of 2, `K` 2×`N`, `P` `N`×`N` exactly symmetric),
 //!    `k_g h ≤ T_max`, the init offset in `D` and the ellipse centred on it;
 //! 2. the initial state: `q*_0` is the core state of `x0(d_i)`, exactly for the 4-state plants
-//!    (`q = x[0..4]`); for the quadrotor exactly in the varied positions, and up to a constant
-//!    `ε = Ξ⁻¹(x0, z0) − q*_0` elsewhere, enclosed with intervals (interval `sin`/`cos`);
-//!    the radius recursion then starts at `r0 + ‖ε‖_P`;
+//!    (`q = x[0..4]`); for a flat plant exactly in the varied positions, and up to a constant
+//!    `ε` elsewhere, enclosed with intervals (interval `sin`/`cos`): the quadrotor's
+//!    `ε = Ξ⁻¹(x0, z0) − q*_0`, the car's `ε = T(x0) − q*_0`, `T(x) = (X, Y, v cos θ, v sin θ)`,
+//!    with `v` inside the speed band; the radius recursion then starts at `r0 + ‖ε‖_P`;
 //! 3. exactly: `P ≻ 0`, `−((A+BK)ᵀP + P(A+BK) + 2αP) ⪰ 0` (not for a sampled certificate,
 //!    item 6), `[σ_y² I, C; Cᵀ, P] ⪰ 0`,
-//!    `[σ_u² I, K; Kᵀ, P] ⪰ 0`, and for the quadrotor `[σ_q[i]², e_iᵀ; e_i, P] ⪰ 0` for each `i`
-//!    (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`); the stated ellipse `S ⪯ m ⪯ (1 + 10⁻⁹) S`,
+//!    `[σ_u² I, K; Kᵀ, P] ⪰ 0`, and for a flat plant `[σ_q[i]², e_iᵀ; e_i, P] ⪰ 0` for each
+//!    `i` (so `|e_i| ≤ r σ_q[i]` on `‖e‖_P ≤ r`); the stated ellipse `S ⪯ m ⪯ (1 + 10⁻⁹) S`,
 //!    `S = ΠᵀPΠ / r0²` (module `lmi`);
-//! 4. per step `k` with radius `r_k`: the input bound — `‖ω*_k‖ + r_k σ_u ≤ max` for the
-//!    4-state plants; for the quadrotor, on each sub-interval, the plant input `Υ` over the
-//!    swept nominal box grown by `r_k σ_q` and `ω*_k ± r_k σ_u` lies inside the thrust and `u2`
-//!    bands (the thrust band's lower end > 0 keeps the flat map regular along the whole tube,
-//!    condition (C1)); the swept output grown by `r_k σ_y` avoids every unsafe set; the defect
-//!    `d_k = q̄_k(h) − q*_{k+1}` is small and `r_{k+1} = e^{−αh} r_k + ‖d_k‖_P` (bounded above);
+//! 4. per step `k` with radius `r_k`: the input bound — `‖ω*_k‖ + r_k σ_u ≤ max` (or the
+//!    point mass' box) for the 4-state plants; for a flat plant, on each sub-interval, its band
+//!    maps over the tube box (the swept nominal box grown by `r_k σ_q`, and `ω*_k ± r_k σ_u`)
+//!    lie inside their bands: the quadrotor's plant input `Υ = (u1, u2)` inside the thrust and
+//!    `u2` bands (the thrust band's lower end > 0 keeps the flat map regular along the whole
+//!    tube, condition (C1)); the car's speed `s = ‖(Ẋ, Ẏ)‖` inside `[v_min, v_max]`
+//!    (`v_min > 0`: regularity), `a` inside `[a_lo, a_hi]` and `tan δ` inside an inner
+//!    enclosure of `[tan δ_lo, tan δ_hi]`. Each map is enclosed by the naive interval
+//!    evaluation intersected, where that alone leaves a band, with the centred (mean-value)
+//!    form composed through the feedback `ω = ω*_k + K e` (interval gradients by forward-mode
+//!    differentiation, module `dual`). The swept output grown by `r_k σ_y` avoids every unsafe
+//!    set; the defect `d_k = q̄_k(h) − q*_{k+1}` is small and
+//!    `r_{k+1} = e^{−αh} r_k + ‖d_k‖_P` (bounded above);
 //! 5. the goal: `C q*_{k_g}` grown by `r_{k_g} σ_y` inside Goal;
 //! 6. a robust sampled-data certificate (DESIGN.md §4.2, module `sampled`; top-level
 //!    `sampled` present): first, once, its loop — `period = h` exactly, `hold` zero-order,
 //!    `0 ≤ D, E ≤ 10⁶`, grid `1 ≤ J ≤ 1024`, the point mass or the rigid object (the quadrotor
-//!    has none), for the rigid object Init fixing `θ, θ̇`; per trajectory its `sampled`
+//!    and the car have none), for the rigid object Init fixing `θ, θ̇`; per trajectory its `sampled`
 //!    constants present, `α = 0` (the decay LMI is not claimed), `thetadot_max` exactly for
 //!    the rigid object, and each constant of the table of claims: `growth`, `bk_pp`, `bk_2p`,
 //!    `b_2p`, `k_norm` by exact LMIs, `λ ≥ ‖M(h)‖_{P→P}` (`M(s) = Φ(s) + Γ(s)BK`) by an exact
@@ -92,11 +102,10 @@ pub const MAX_CELLS: usize = 2_000_000;
 /// one core of the reference machine).
 pub const SAMPLE_UNITS: usize = 200;
 /// Largest amount of work, in units of one unsafe-vertex test on one sample: samples ×
-/// (`SAMPLE_UNITS` × the plant's per-sample cost, 1 for a 4-state plant and 6 for the
-/// quadrotor, + unsafe-set vertices) for the tube checks, plus trajectories × (their exact
-/// LMIs, `plant::trajectory_units`, with a sampled certificate's `J + 6` more, + goal
-/// vertices), plus every polygon vertex once for the
-/// convexity checks. At the limit a check takes about 8 s on one core of the reference
+/// (`SAMPLE_UNITS` × the plant's per-sample cost, `plant::sample_cost`: 1 for a 4-state plant,
+/// 6 for the car, 14 for the quadrotor, + unsafe-set vertices) for the tube checks, plus
+/// trajectories × (their exact LMIs, `plant::trajectory_units`, with a sampled certificate's
+/// `J + 6` more, + goal vertices), plus every polygon vertex once for the convexity checks. At the limit a check takes about 8 s on one core of the reference
 /// machine (2 vCPU); more is refused.
 pub const MAX_WORK: usize = 25_000_000;
 
@@ -366,10 +375,10 @@ fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
 
 /// The initial state (check 2): the offset `d_i` lies in `D`, the ellipse is centred on it,
 /// and `q*_0` is the core state of `x0(d_i)` — exactly for the 4-state plants
-/// (`q = x[0..4]`, returns `None`); for the quadrotor exactly in the varied positions, and the
-/// enclosure of `ε = Ξ⁻¹(x0, z0) − q*_0` is returned. Since `Ξ⁻¹` moves `q[vq[j]]` with
-/// `x[vary[j]]` one to one and no other coordinate, every covered `d` starts at
-/// `e(0) = Π(d − d_i) + ε`.
+/// (`q = x[0..4]`, returns `None`); for a flat plant exactly in the varied positions, and the
+/// enclosure of `ε = q(x0(d_i)) − q*_0` is returned (the quadrotor's `q = Ξ⁻¹(x, z)`, the
+/// car's `q = T(x)`). Since these maps move `q[vq[j]]` with `x[vary[j]]` one to one and no
+/// other coordinate, every covered `d` starts at `e(0) = Π(d − d_i) + ε`.
 fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<Vec<I>>> {
     let d = &t.init_offset;
     if d.len() != 2 || t.ellipse.center != *d {

@@ -188,13 +188,15 @@ fn param(p: &Map<String, Value>, k: &str) -> R<f64> {
 }
 
 /// The relative cost of checking one sample of this plant kind, in units of a 4-state sample
-/// (for `MAX_WORK`): the swept-set matrix products grow like `N²`, and a flat plant also
-/// evaluates its band maps on every sub-interval, over the box with their gradients and at
-/// its centre (the centred form, module `tube`).
+/// (for `MAX_WORK`): the swept-set matrix products grow like `N²`; a flat plant also evaluates
+/// its band maps on every sub-interval (`+ 2`, `+ 1`), and where the naive enclosure leaves a
+/// band, their centred form (module `tube`). That runs only there but is counted everywhere:
+/// measured (release build, one core) ~340 µs per quadrotor sample and ~150 µs per car sample,
+/// against ~50 µs for a whole 4-state sample (`+ 8`, `+ 4`).
 pub fn sample_cost(p: &Map<String, Value>) -> usize {
     match p.get("kind").and_then(Value::as_str) {
-        Some("quadrotor-2d") => 8 * 8 / 16 + 2,
-        Some("car") => 1 + 1,
+        Some("quadrotor-2d") => 8 * 8 / 16 + 2 + 8,
+        Some("car") => 1 + 1 + 4,
         _ => 1,
     }
 }

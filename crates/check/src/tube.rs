@@ -229,7 +229,8 @@ pub fn check_tube(
 }
 
 /// A flat plant's bands over one sub-interval's tube box: each component of
-/// [`Flat::band`] within its band, enclosed by [`band_enclosures`].
+/// [`Flat::band`] within its band, enclosed by [`band_enclosures`] — or, first and cheaper, by
+/// the naive enclosure alone: where that fits, so does its intersection with the centred form.
 fn check_band(
     flat: &Flat,
     bands: &[Band],
@@ -239,16 +240,31 @@ fn check_band(
     ru: f64,
     k: &[Vec<f64>],
 ) -> R<()> {
+    let leaves = |u: &[I]| {
+        bands
+            .iter()
+            .zip(u)
+            .position(|(b, u)| !(b.lo <= u.lo && u.hi <= b.hi))
+    };
+    let grown: Vec<I> = qb
+        .iter()
+        .zip(gq)
+        .map(|(x, &g)| *x + I::new(-g, g))
+        .collect();
+    if leaves(&flat.band(&grown, w.map(|x| I::pt(x) + I::new(-ru, ru)))).is_none() {
+        return Ok(());
+    }
     let u = band_enclosures(flat, qb, gq, w, ru, k)?;
-    for (b, u) in bands.iter().zip(u) {
-        if !(b.lo <= u.lo && u.hi <= b.hi) {
-            return Err(format!(
+    match leaves(&u) {
+        None => Ok(()),
+        Some(l) => {
+            let (b, u) = (&bands[l], u[l]);
+            Err(format!(
                 "{} ∈ [{}, {}] leaves [{}, {}]{}",
                 b.name, u.lo, u.hi, b.lo, b.hi, b.note
-            ));
+            ))
         }
     }
-    Ok(())
 }
 
 /// Enclosures of the components `f` of [`Flat::band`] over the tube box of one sub-interval:

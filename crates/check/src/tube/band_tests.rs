@@ -315,3 +315,59 @@ fn car_bands_naive_and_centred() {
         );
     }
 }
+
+/// A small car tube in a curve, where the centred form is the narrower: a steering band
+/// between its upper end and the naive one holds only by the centred form, and a failure names
+/// the intersection.
+#[test]
+fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
+    let r = 0.0016;
+    let gq: Vec<f64> = [1.0, 1.0, 5f64.sqrt(), 5f64.sqrt()]
+        .iter()
+        .map(|s| r * s)
+        .collect();
+    let ru = r * 37f64.sqrt();
+    let k = vec![vec![-2.0, 0.0, -3.0, 0.0], vec![0.0, -2.0, 0.0, -3.0]];
+    let qb = [
+        I::new(0.0, 0.02),
+        I::pt(0.0),
+        I::pt(1.0),
+        I::new(0.0, 0.024),
+    ];
+    let w = [0.0, 1.2];
+    let [nv, c] = centred::<6>(&CAR, &qb, &gq, w, ru, &k)[2];
+    let m = meet(nv, c);
+    assert!(m.hi < nv.hi, "{nv:?} {c:?}");
+    let band = |hi: f64| Band {
+        name: "steering tan δ",
+        lo: -1.0,
+        hi,
+        note: String::new(),
+    };
+    let mut bands = vec![band(0.5 * (m.hi + nv.hi))];
+    bands.insert(
+        0,
+        Band {
+            name: "speed s",
+            lo: 0.5,
+            hi: 2.0,
+            note: String::new(),
+        },
+    );
+    bands.insert(
+        1,
+        Band {
+            name: "acceleration a",
+            lo: -10.0,
+            hi: 10.0,
+            note: String::new(),
+        },
+    );
+    assert!(check_band(&CAR, &bands, &qb, &gq, w, ru, &k).is_ok());
+    bands[2] = band(m.hi.next_down());
+    let e = check_band(&CAR, &bands, &qb, &gq, w, ru, &k).unwrap_err();
+    assert!(
+        e.starts_with(&format!("steering tan δ ∈ [{}, {}] leaves", m.lo, m.hi)),
+        "{e}"
+    );
+}
