@@ -154,7 +154,8 @@ fn car_flat_transform_is_exact_and_xi_recovers_the_state() {
     let (worst, exact, run) = run("car-sbend", x0, DVector::zeros(0), 0.12);
     assert!(worst < TOL, "max |q - q_exact| = {worst:e}");
     // Ξ(q) of the flat trajectory equals the nonlinear state (θ up to whole turns).
-    let (mut worst_x, mut turned, mut speeds): (f64, f64, [f64; 2]) = (0.0, 0.0, [f64::INFINITY, 0.0]);
+    let (mut worst_x, mut turned, mut speeds): (f64, f64, [f64; 2]) =
+        (0.0, 0.0, [f64::INFINITY, 0.0]);
     for ((x, _), q) in run.iter().zip(&exact) {
         let xi = car.xi(q).unwrap();
         let dtheta = (xi[2] - x[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
@@ -167,6 +168,9 @@ fn car_flat_transform_is_exact_and_xi_recovers_the_state() {
     assert!(worst_x < TOL, "max |Ξ(q) - x| = {worst_x:e}");
     // A real manoeuvre inside the speed band: the heading turned and the speed changed.
     assert!(turned > 0.3, "heading moved by {turned}");
-    assert!(speeds[0] >= car.speed[0] && speeds[1] <= car.speed[1] && speeds[1] - speeds[0] > 0.1, "{speeds:?}");
+    assert!(
+        speeds[0] >= car.speed[0] && speeds[1] <= car.speed[1] && speeds[1] - speeds[0] > 0.1,
+        "{speeds:?}"
+    );
     eprintln!("car: max |q - q*| {worst:e}, max |Ξ(q) - x| {worst_x:e}, speeds {speeds:?}");
 }

@@ -332,12 +332,18 @@ mod tests {
         let p = car();
         let q = DVector::from_vec(vec![0.0, 0.0, 1.0, 0.0]);
         let u = p.upsilon(&q, &DVector::from_vec(vec![0.0, 0.5])).unwrap();
-        assert!(u[0].abs() < 1e-15 && (u[1] - 0.25f64.atan()).abs() < 1e-15, "{u}");
+        assert!(
+            u[0].abs() < 1e-15 && (u[1] - 0.25f64.atan()).abs() < 1e-15,
+            "{u}"
+        );
         let bound = InputBound::Box {
             lower: vec![-1.0, -0.5],
             upper: vec![1.0, 0.5],
         };
-        assert!(matches!(p.input_rule(&bound), Ok(InputRule::CarBand { .. })));
+        assert!(matches!(
+            p.input_rule(&bound),
+            Ok(InputRule::CarBand { .. })
+        ));
         let wide = InputBound::Box {
             lower: vec![-1.0, -2.0],
             upper: vec![1.0, 0.5],

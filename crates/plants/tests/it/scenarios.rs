@@ -238,13 +238,20 @@ fn the_car_scenarios_are_polygon_worlds() {
             let Region::Polygon(poly) = u else {
                 panic!("{name}: unsafe[{i}] is not a polygon")
             };
-            assert!(poly.vertices.len() >= 3 && u.area() > 0.0, "{name}: unsafe[{i}]");
+            assert!(
+                poly.vertices.len() >= 3 && u.area() > 0.0,
+                "{name}: unsafe[{i}]"
+            );
         }
     }
     // The S-bend's channel is 1.0 m wide: its middle is 0.5 m from both blocks.
     let s = shipped("car-sbend");
     let mid = [3.0, 0.693];
-    assert!((s.clearance(mid) - 0.5).abs() < 1e-3, "{}", s.clearance(mid));
+    assert!(
+        (s.clearance(mid) - 0.5).abs() < 1e-3,
+        "{}",
+        s.clearance(mid)
+    );
 }
 
 #[test]
@@ -255,16 +262,43 @@ fn bad_car_scenarios_are_rejected_with_key_and_value() {
         good.replacen(from, to, 1)
     };
     let cases: Vec<(String, &[&str])> = vec![
-        (edit("speed = [0.5, 2.5]", "speed = [0.0, 2.5]"), &["plant.speed", "0 < v_min < v_max", "singular"]),
-        (edit("speed = [0.5, 2.5]", "speed = [2.5, 0.5]"), &["plant.speed"]),
-        (edit("speed = [0.5, 2.5]", "speed = 1.0"), &["plant.speed", "[v_min, v_max]"]),
-        (edit("wheelbase = 0.25", "wheelbase = -1"), &["plant.wheelbase", "positive"]),
-        (edit("v = 1.0 }", "v = 3.0 }"), &["init.fixed", "speed band [0.5, 2.5]"]),
-        (edit("v = 1.0 }", "v = 0.0 }"), &["init.fixed", "speed band"]),
-        (edit("lower = [-1.5, -0.6]", "lower = [-1.5, -1.6]"), &["input", "π/2"]),
-        (edit("lower = [-1.5, -0.6]", "lower = [0.5, -0.6]"), &["input", "contain 0"]),
         (
-            edit("kind = \"box\"\nlower = [-1.5, -0.6]\nupper = [1.5, 0.6]", "kind = \"norm\"\nmax = 1.0"),
+            edit("speed = [0.5, 2.5]", "speed = [0.0, 2.5]"),
+            &["plant.speed", "0 < v_min < v_max", "singular"],
+        ),
+        (
+            edit("speed = [0.5, 2.5]", "speed = [2.5, 0.5]"),
+            &["plant.speed"],
+        ),
+        (
+            edit("speed = [0.5, 2.5]", "speed = 1.0"),
+            &["plant.speed", "[v_min, v_max]"],
+        ),
+        (
+            edit("wheelbase = 0.25", "wheelbase = -1"),
+            &["plant.wheelbase", "positive"],
+        ),
+        (
+            edit("v = 1.0 }", "v = 3.0 }"),
+            &["init.fixed", "speed band [0.5, 2.5]"],
+        ),
+        (
+            edit("v = 1.0 }", "v = 0.0 }"),
+            &["init.fixed", "speed band"],
+        ),
+        (
+            edit("lower = [-1.5, -0.6]", "lower = [-1.5, -1.6]"),
+            &["input", "π/2"],
+        ),
+        (
+            edit("lower = [-1.5, -0.6]", "lower = [0.5, -0.6]"),
+            &["input", "contain 0"],
+        ),
+        (
+            edit(
+                "kind = \"box\"\nlower = [-1.5, -0.6]\nupper = [1.5, 0.6]",
+                "kind = \"norm\"\nmax = 1.0",
+            ),
             &["input", "norm bound", "mixes units"],
         ),
     ];
