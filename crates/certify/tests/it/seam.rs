@@ -14,11 +14,15 @@ fn repo_path(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
 }
 
-/// A model of every synthesis kind, from the shipped scenario of that name.
+/// A model of every synthesis kind, from the first shipped scenario of that kind.
 fn model(kind: &str) -> PlantModel {
-    Scenario::load(&repo_path(&format!("datasets/{kind}/scenario.toml")))
+    let datasets = repo_path("datasets");
+    Scenario::discover(&datasets)
         .unwrap()
-        .plant
+        .iter()
+        .map(|name| Scenario::resolve(name, &datasets).unwrap().plant)
+        .find(|m| m.plant().kind() == kind)
+        .unwrap_or_else(|| panic!("no shipped scenario of kind {kind}"))
 }
 
 /// Whether the synthesis certifies tubes of `model` under `bound`.
@@ -32,11 +36,19 @@ fn both_sides_know_the_same_kinds_and_bounds() {
     let checker: Vec<&str> = playsafe_check::PLANT_KINDS.iter().map(|k| k.0).collect();
     assert_eq!(synthesis, checker, "plant kinds");
     let norm = InputBound::Norm { max: 2.0 };
-    let boxed = InputBound::Box {
-        lower: vec![1.0, -1.0],
-        upper: vec![20.0, 1.0],
-    };
     for &(kind, check_norm, check_box) in playsafe_check::PLANT_KINDS {
+        // A box each kind's rules accept when it takes boxes at all: the quadrotor's thrust
+        // band is positive, the car's bands contain 0.
+        let boxed = match kind {
+            "car" => InputBound::Box {
+                lower: vec![-1.0, -0.5],
+                upper: vec![1.0, 0.5],
+            },
+            _ => InputBound::Box {
+                lower: vec![1.0, -1.0],
+                upper: vec![20.0, 1.0],
+            },
+        };
         let m = model(kind);
         assert_eq!(m.plant().kind(), kind);
         assert_eq!(
