@@ -9,7 +9,8 @@
 //!   validation);
 //! * [`validate`]: dataset episode → [`validate::Candidate`] nominal (defects, swept clearance
 //!   per step, goal margins, input margins) or the first reason it cannot be certified;
-//! * [`quadrotor`]: the planar quadrotor's input band over the tube (`Υ` by intervals);
+//! * [`band`]: a flat plant's input band over the tube (the quadrotor's `Υ`, the car's speed,
+//!   acceleration and steering; interval and mean-value enclosures);
 //! * `tube`: tubing — [`Certifier`] validates one episode and synthesises its tube
 //!   ([`Tubed`], or [`Rejected`] with the first reason), the α search of `playsafe-lmi`;
 //! * `split`: [`Order`] (the cover's deterministic tie-breaking) and [`Shard`] (a slice of the
@@ -42,6 +43,7 @@
 //! Architecture invariant: the chain split/tube → survey → certificate → pipeline → shard has
 //! no edge back (a test reads the `use crate::` lines), and nothing here prints.
 
+pub mod band;
 mod certificate;
 pub mod closed_loop;
 pub mod compare;
@@ -52,7 +54,6 @@ mod error;
 pub mod format;
 pub mod import;
 mod pipeline;
-pub mod quadrotor;
 pub mod record;
 pub mod sampled;
 pub mod sampled_loop;

@@ -7,11 +7,11 @@ use nalgebra::DMatrix;
 use playsafe_coverage::{CoverSettings, Domain, Ellipse};
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
-use playsafe_plants::{InitDomain, InputRule, Scenario};
+use playsafe_plants::{InitDomain, Scenario};
 
+use crate::band::{coordinate_gains, Band, TubeBounds};
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
-use crate::quadrotor::{coordinate_gains, largest_r0, InputBand, TubeBounds};
 use crate::sampled::{GridFlows, SampledSpec};
 use crate::validate::{offset_map, validate, Candidate};
 
@@ -75,10 +75,10 @@ pub struct Tubed {
     pub tube: Tube,
     /// The goal step for the tube's α.
     pub goal_step: usize,
-    /// The initial radius `r_0` claimed: [`R0`], or less where the quadrotor's input band
-    /// binds over the tube ([`crate::quadrotor::largest_r0`]).
+    /// The initial radius `r_0` claimed: [`R0`], or less where a flat plant's input band
+    /// binds over the tube ([`crate::band::largest_r0`]).
     pub r0: f64,
-    /// Per-coordinate gains `σ_q` (quadrotor only, else empty).
+    /// Per-coordinate gains `σ_q` (flat plants with an input band only, else empty).
     pub sigma_q: Vec<f64>,
     /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}`.
     pub ellipse: Ellipse,
@@ -161,9 +161,9 @@ impl<'a> Certifier<'a> {
             .seam()
             .input_rule(&scenario.input)
             .map_err(reject)?;
-        let (r0, sigma_q) = match &rule {
-            InputRule::FlatBand { quad, .. } => {
-                let band = InputBand::of(&scenario.input).map_err(reject)?;
+        let (r0, sigma_q) = match Band::of(&rule) {
+            Some(band) => {
+                let band = band.map_err(reject)?;
                 let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
                 let bounds = TubeBounds {
                     alpha: tube.alpha,
@@ -171,11 +171,12 @@ impl<'a> Certifier<'a> {
                     sigma_u: tube.sigma_u,
                     goal_step,
                 };
-                let r0 = largest_r0(quad, &band, core, &cand.nominal, &bounds, R0)
+                let r0 = band
+                    .largest_r0(core, &cand.nominal, &bounds, R0)
                     .map_err(|e| reject(format!("input band over the tube: {e}")))?;
                 (r0, sigma_q)
             }
-            _ => (R0, Vec::new()),
+            None => (R0, Vec::new()),
         };
         // The stated ellipse must lie inside the proved one, exactly (DESIGN.md §4.1: the
         // checker requires `S ⪯ m ⪯ (1 + 1e-9) S`, `S = ΠᵀPΠ / r_0²`): the f64 quotient is

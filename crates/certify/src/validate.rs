@@ -11,6 +11,7 @@ use playsafe_flat::{LinearCore, Nominal, Zoh};
 use playsafe_plants::geometry::Point;
 use playsafe_plants::{InputRule, Scenario};
 
+use crate::band::Band;
 use crate::consistency::{check_episode, Tolerances};
 use crate::format::CertSource;
 
@@ -84,12 +85,14 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
 
 /// The input margin of a core input on one step (the inner error says why it is not
 /// positive), for the SDP's budget `ρ_u` of `‖K e‖`:
-/// `u_max − ‖ω*_k‖` where the bound is expressible on `ω` (point mass, rigid object), and for
-/// the quadrotor the ω-share of the `u2` slack through `Υ` ([`crate::quadrotor::omega_budget`];
-/// the thrust band is enforced over the tube box after the SDP).
+/// `u_max − ‖ω*_k‖` where the bound is expressible on `ω` (point mass, rigid object), and for a
+/// flat plant's input band (quadrotor, car) the ω-share of its slack
+/// ([`crate::band::FlatBand::omega_budget`]; the band is enforced over the tube box after the
+/// SDP).
 fn input_margin(
     scenario: &Scenario,
     rule: &InputRule,
+    band: Option<&Band>,
     ends: [&DVector<f64>; 2],
     omega: &DVector<f64>,
 ) -> Result<Result<f64, String>, String> {
@@ -100,15 +103,10 @@ fn input_margin(
             Err(format!("margin {m:.4}"))
         }
     };
+    if let Some(band) = band {
+        return Ok(band.omega_budget(ends, omega));
+    }
     match rule {
-        InputRule::FlatBand { quad, .. } => {
-            let band = crate::quadrotor::InputBand::of(&scenario.input)?;
-            Ok(crate::quadrotor::omega_budget(quad, &band, ends, omega))
-        }
-        InputRule::CarBand { .. } => Err(
-            "the car's input band over the tube is not certified yet (issue 21, in progress)"
-                .into(),
-        ),
         // ‖F‖ = ‖w‖ for the rigid object: R(θ) is orthogonal.
         InputRule::CoreNorm { max } => Ok(margin(max - omega.norm())),
         InputRule::CoreBox { .. } => Ok(margin(scenario.input.margin(omega.as_slice()))),
@@ -116,6 +114,9 @@ fn input_margin(
             "a box bound on the {} plant's inputs is not certifiable on ω (only a norm bound is)",
             scenario.plant.plant().kind()
         )),
+        InputRule::FlatBand { .. } | InputRule::CarBand { .. } => {
+            Err("internal: the band of a flat input rule was not built".into())
+        }
     }
 }
 
@@ -238,6 +239,7 @@ pub fn validate(
         .position(|&g| g > 0.0)
         .ok_or_else(|| format!("does not reach Goal by T_max = {} s", scenario.t_max))?;
     let rule = scenario.plant.seam().input_rule(&scenario.input)?;
+    let band = Band::of(&rule).transpose()?;
     let mut step_clearance = Vec::with_capacity(nominal.steps());
     let mut input = Vec::with_capacity(nominal.steps());
     for k in 0..nominal.steps() {
@@ -259,7 +261,7 @@ pub fn validate(
             ));
         }
         step_clearance.push(c);
-        let margin = match input_margin(scenario, &rule, [qa, qb], w)? {
+        let margin = match input_margin(scenario, &rule, band.as_ref(), [qa, qb], w)? {
             Ok(m) => m,
             Err(why) if k < first_goal => {
                 return Err(format!(

@@ -1,0 +1,350 @@
+//! A flat plant's nonlinear input band over the tube (DESIGN.md §2 conditions 3–4, §2.1
+//! "Quadrotor", §3, Errata 5; issues 6, 21).
+//!
+//! On the flat linear core the tube is an ellipsoid `‖e‖_P ≤ r_k` around the nominal `q̄_k(s)`,
+//! and the core input is `ω = ω*_k + K e`. A flat plant's input `u = Υ(q, ω)` is nonlinear, so
+//! its bound is stated as a *band*: a few smooth components `f_c(q, ω)`, each kept in an
+//! interval `[l_c, h_c]` — the quadrotor's thrust and `u2` (`quadrotor`), the car's speed,
+//! acceleration and `tan δ` (`car`). A band whose regularity component has a positive floor
+//! (the thrust, the speed) also keeps the flat maps smooth along the whole tube (the paper's
+//! (C1)).
+//!
+//! A plant is one [`FlatBand`] implementor: its components written once over [`Num`]; the rest
+//! is generic:
+//!
+//! 1. **In the SDP's input budget** ([`FlatBand::omega_budget`]): at the step's two ends, each
+//!    component's slack in its band divided by `‖∂f_c/∂ω‖`, halved, bounds the `‖K e‖` the SDP
+//!    may use (`ρ_u`). The quadrotor's `u1` and the car's speed do not depend on `ω`; they
+//!    bind only through the tube box below.
+//! 2. **Over the tube box** ([`tube_inputs`]): with per-coordinate gains `|e_i| ≤ r σ_q,i`
+//!    ([`coordinate_gains`]) and `|(K e)_j| ≤ r σ_u`, each component is enclosed over each
+//!    step's box ([`enclose`]); the largest initial radius `r_0 ≤ 1` for which every step stays
+//!    inside the (slightly shrunk) bands is found by bisection ([`largest_r0`]). The
+//!    certificate then claims that `r_0`.
+//!
+//! [`Band`] is the one dispatch point from an [`InputRule`] to its implementor.
+//!
+//! These f64 intervals are the synthesis side's own (not rigorous, with safety factors); the
+//! independent checker re-verifies the same conditions with outward rounding.
+
+mod interval;
+mod quadrotor;
+
+pub use interval::{Dual, Iv, Num};
+pub use quadrotor::QuadrotorBand;
+
+use nalgebra::{DMatrix, DVector};
+use playsafe_flat::{LinearCore, Nominal, Zoh};
+use playsafe_plants::InputRule;
+
+/// Relative shrink of each input band (of its width) kept as room for the checker's wider,
+/// outward-rounded enclosures.
+pub const BAND_SAFETY: f64 = 1e-3;
+
+/// Relative growth of the synthesis side's tube boxes, for the same reason.
+pub const BOX_SAFETY: f64 = 1e-2;
+
+/// One component `f_c(q, ω)` of a band and the interval it must stay in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Component {
+    /// Its name in errors, e.g. `"thrust u1"`.
+    pub name: &'static str,
+    /// Its unit in errors (`""` for none).
+    pub unit: &'static str,
+    /// `[l_c, h_c]`.
+    pub band: Iv,
+}
+
+impl Component {
+    /// The band shrunk by [`BAND_SAFETY`] of its width on both sides.
+    fn shrunk(&self) -> Iv {
+        let pad = BAND_SAFETY * self.band.width();
+        Iv::new(self.band.lo + pad, self.band.hi - pad)
+    }
+}
+
+/// A flat plant's input band. `V = N + m`, the variables of the forward-mode differentiation:
+/// `q` (`N` of them) then `ω`.
+pub trait FlatBand<const V: usize> {
+    /// `N`, the core dimension.
+    const N: usize;
+    /// What the flat maps' singularity is called in errors, e.g. `"zero thrust"`.
+    const SINGULAR: &'static str;
+
+    /// The components, in the order [`FlatBand::eval`] returns them.
+    fn components(&self) -> &[Component];
+
+    /// The components at `(q, ω)` (`q` of length `N`, `ω` of length `V − N`), or `None` where
+    /// they are not smooth throughout (the flat maps are singular there).
+    fn eval<T: Num>(&self, q: &[T], w: &[T]) -> Option<Vec<T>>;
+
+    /// The ω-budget of one step (DESIGN.md §2.1's `ρ_u` for a flat band): the smaller over the
+    /// step's two ends `(q*_k, ω*_k)`, `(q*_{k+1}, ω*_k)` and over the components of
+    /// `½ · slack_c / ‖∂f_c/∂ω‖` (components that do not depend on `ω` do not bound it); an
+    /// error naming the component if the nominal itself leaves its band there.
+    fn omega_budget(&self, ends: [&DVector<f64>; 2], omega: &DVector<f64>) -> Result<f64, String> {
+        let mut budget = f64::INFINITY;
+        for q in ends {
+            let qd: Vec<Dual<V>> = (0..Self::N).map(|i| Dual::var(Iv::pt(q[i]), i)).collect();
+            let wd: Vec<Dual<V>> = (Self::N..V)
+                .map(|j| Dual::var(Iv::pt(omega[j - Self::N]), j))
+                .collect();
+            let f = self
+                .eval(&qd, &wd)
+                .ok_or_else(|| format!("the nominal reaches {}", Self::SINGULAR))?;
+            for (c, f) in self.components().iter().zip(f) {
+                let v = f.v.mid();
+                let slack = (v - c.band.lo).min(c.band.hi - v);
+                if !(slack > 0.0) {
+                    return Err(format!(
+                        "{} = {v:.4}{} outside [{}, {}]",
+                        c.name,
+                        unit(c.unit),
+                        c.band.lo,
+                        c.band.hi
+                    ));
+                }
+                let gain = f.g[Self::N..]
+                    .iter()
+                    .map(|g| g.mid().powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                if gain > 0.0 {
+                    budget = budget.min(0.5 * slack / gain);
+                }
+            }
+        }
+        Ok(budget)
+    }
+}
+
+fn unit(u: &str) -> String {
+    if u.is_empty() {
+        String::new()
+    } else {
+        format!(" {u}")
+    }
+}
+
+/// Per-coordinate gains `σ_q,i ≥ sqrt((P⁻¹)_ii)`, the largest `|e_i|` on `{eᵀ P e ≤ 1}`,
+/// claimed with the same inflation as `σ_y`, `σ_u` ([`playsafe_lmi::claimed_gain`]).
+pub fn coordinate_gains(p: &DMatrix<f64>) -> Result<Vec<f64>, String> {
+    let inv = p
+        .clone()
+        .cholesky()
+        .ok_or("P is not positive definite")?
+        .inverse();
+    Ok((0..p.nrows())
+        .map(|i| playsafe_lmi::claimed_gain(inv[(i, i)].max(0.0).sqrt()))
+        .collect())
+}
+
+/// The tube data [`tube_inputs`] needs.
+#[derive(Clone, Copy, Debug)]
+pub struct TubeBounds<'a> {
+    /// The decay rate `α`.
+    pub alpha: f64,
+    /// Per-coordinate gains `σ_q`.
+    pub sigma_q: &'a [f64],
+    /// The input gain `σ_u` (`‖K e‖ ≤ r σ_u`).
+    pub sigma_u: f64,
+    /// The goal step `k_g`: steps `0..k_g` are checked.
+    pub goal_step: usize,
+}
+
+/// The enclosure of each component over one tube box: the nominal's swept box `qb` grown by
+/// `e_i` per coordinate, and `ω ± g`. `None` where the box reaches the flat maps' singularity.
+pub fn enclose<const V: usize, B: FlatBand<V>>(
+    band: &B,
+    qb: &[Iv],
+    e: &[f64],
+    w: &[f64],
+    g: f64,
+) -> Option<Vec<Iv>> {
+    let q: Vec<Iv> = (0..B::N)
+        .map(|i| Iv::new(qb[i].lo - e[i], qb[i].hi + e[i]))
+        .collect();
+    let w: Vec<Iv> = w.iter().map(|&w| Iv::around(w, g)).collect();
+    band.eval(&q, &w)
+}
+
+/// The swept nominal box of each step, `[min, max]` per coordinate over 9 points of the exact
+/// flow, grown by [`BOX_SAFETY`] of its width on both sides.
+fn swept_boxes(core: &LinearCore, nominal: &Nominal, steps: usize) -> Vec<Vec<Iv>> {
+    const POINTS: usize = 8;
+    let parts: Vec<Zoh> = (1..POINTS)
+        .map(|j| Zoh::new(core, nominal.h * j as f64 / POINTS as f64))
+        .collect();
+    (0..steps)
+        .map(|k| {
+            let (q, w) = (&nominal.q[k], &nominal.omega[k]);
+            let (mut lo, mut hi) = (q.clone(), q.clone());
+            for p in parts
+                .iter()
+                .map(|z| z.apply(q, w))
+                .chain([nominal.q[k + 1].clone()])
+            {
+                lo = lo.inf(&p);
+                hi = hi.sup(&p);
+            }
+            (0..q.len())
+                .map(|i| {
+                    let pad = BOX_SAFETY * (hi[i] - lo[i]);
+                    Iv::new(lo[i] - pad, hi[i] + pad)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The band over the tube of initial radius `r0` on every step of the precomputed boxes.
+fn check_boxes<const V: usize, B: FlatBand<V>>(
+    band: &B,
+    nominal: &Nominal,
+    boxes: &[Vec<Iv>],
+    tube: &TubeBounds,
+    r0: f64,
+) -> Result<(), String> {
+    let h = nominal.h;
+    for (k, qb) in boxes.iter().enumerate() {
+        // The radius at the step's start (the tube does not grow within a step); the recorded
+        // defects are ~1e-12 and covered by the box growth.
+        let r = r0 * (-tube.alpha * k as f64 * h).exp() * (1.0 + BOX_SAFETY);
+        let e: Vec<f64> = tube.sigma_q.iter().map(|s| r * s).collect();
+        let t = k as f64 * h;
+        let f = enclose(band, qb, &e, nominal.omega[k].as_slice(), r * tube.sigma_u).ok_or_else(
+            || {
+                format!(
+                    "the tube reaches {} at step {k} (t = {t:.2} s)",
+                    B::SINGULAR
+                )
+            },
+        )?;
+        for (c, f) in band.components().iter().zip(f) {
+            let b = c.shrunk();
+            if !f.within(b) {
+                return Err(format!(
+                    "{} ∈ [{:.4}, {:.4}]{} leaves [{}, {}] inside the tube at step {k} \
+                     (t = {t:.2} s)",
+                    c.name,
+                    f.lo,
+                    f.hi,
+                    unit(c.unit),
+                    c.band.lo,
+                    c.band.hi
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Checks the input band over the tube of initial radius `r0` on every step before the goal
+/// step; the error names the first failing step, the component and its enclosure.
+pub fn tube_inputs<const V: usize, B: FlatBand<V>>(
+    band: &B,
+    core: &LinearCore,
+    nominal: &Nominal,
+    tube: &TubeBounds,
+    r0: f64,
+) -> Result<(), String> {
+    let boxes = swept_boxes(core, nominal, tube.goal_step.min(nominal.steps()));
+    check_boxes(band, nominal, &boxes, tube, r0)
+}
+
+/// The largest initial radius `r_0 ∈ (0, r_max]` whose tube keeps the input band
+/// ([`tube_inputs`]), to a relative `10⁻³` (bisection; the condition is monotone in `r_0`
+/// because the boxes grow with it). An error if even a vanishing tube fails, i.e. the nominal
+/// itself leaves the band.
+pub fn largest_r0<const V: usize, B: FlatBand<V>>(
+    band: &B,
+    core: &LinearCore,
+    nominal: &Nominal,
+    tube: &TubeBounds,
+    r_max: f64,
+) -> Result<f64, String> {
+    let boxes = swept_boxes(core, nominal, tube.goal_step.min(nominal.steps()));
+    let ok = |r: f64| check_boxes(band, nominal, &boxes, tube, r);
+    if ok(r_max).is_ok() {
+        return Ok(r_max);
+    }
+    let floor = r_max * 1e-6;
+    ok(floor).map_err(|e| format!("even a vanishing tube fails: {e}"))?;
+    let (mut good, mut bad) = (floor, r_max);
+    while bad - good > 1e-3 * good {
+        let mid = 0.5 * (good + bad);
+        if ok(mid).is_ok() {
+            good = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Ok(good)
+}
+
+/// The input band of a flat plant's [`InputRule`]: the one place that maps a rule to its
+/// [`FlatBand`] implementor.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Band {
+    /// The planar quadrotor's thrust and `u2` ([`InputRule::FlatBand`]).
+    Quadrotor(QuadrotorBand),
+}
+
+/// Runs `$body` with `$b` bound to the implementor inside `$band`.
+macro_rules! dispatch {
+    ($band:expr, $b:ident => $body:expr) => {
+        match $band {
+            Band::Quadrotor($b) => $body,
+        }
+    };
+}
+
+impl Band {
+    /// The band of `rule`; `None` for the rules that bound `ω` directly (point mass, rigid
+    /// object), an error for an unusable band.
+    pub fn of(rule: &InputRule) -> Option<Result<Self, String>> {
+        match rule {
+            InputRule::FlatBand { quad, lower, upper } => {
+                Some(QuadrotorBand::new(*quad, lower, upper).map(Self::Quadrotor))
+            }
+            InputRule::CarBand { .. } => Some(Err(
+                "the car's input band over the tube is not certified yet (issue 21, in progress)"
+                    .into(),
+            )),
+            InputRule::CoreNorm { .. }
+            | InputRule::CoreBox { .. }
+            | InputRule::InscribedBall { .. } => None,
+        }
+    }
+
+    /// [`FlatBand::omega_budget`].
+    pub fn omega_budget(
+        &self,
+        ends: [&DVector<f64>; 2],
+        omega: &DVector<f64>,
+    ) -> Result<f64, String> {
+        dispatch!(self, b => b.omega_budget(ends, omega))
+    }
+
+    /// [`tube_inputs`].
+    pub fn tube_inputs(
+        &self,
+        core: &LinearCore,
+        nominal: &Nominal,
+        tube: &TubeBounds,
+        r0: f64,
+    ) -> Result<(), String> {
+        dispatch!(self, b => tube_inputs(b, core, nominal, tube, r0))
+    }
+
+    /// [`largest_r0`].
+    pub fn largest_r0(
+        &self,
+        core: &LinearCore,
+        nominal: &Nominal,
+        tube: &TubeBounds,
+        r_max: f64,
+    ) -> Result<f64, String> {
+        dispatch!(self, b => largest_r0(b, core, nominal, tube, r_max))
+    }
+}
