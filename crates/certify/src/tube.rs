@@ -167,6 +167,7 @@ impl<'a> Certifier<'a> {
                 let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
                 let bounds = TubeBounds {
                     alpha: tube.alpha,
+                    k: &tube.k,
                     sigma_q: &sigma_q,
                     sigma_u: tube.sigma_u,
                     goal_step,

@@ -45,7 +45,7 @@ pub const BAND_SAFETY: f64 = 1e-3;
 pub const BOX_SAFETY: f64 = 1e-2;
 
 /// One component `f_c(q, ω)` of a band and the interval it must stay in.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Component {
     /// Its name in errors, e.g. `"thrust u1"`.
     pub name: &'static str,
@@ -53,6 +53,8 @@ pub struct Component {
     pub unit: &'static str,
     /// `[l_c, h_c]`.
     pub band: Iv,
+    /// The band as errors state it, in the scenario's terms, e.g. `"[1.962, 19.62] N"`.
+    pub stated: String,
 }
 
 impl Component {
@@ -97,11 +99,10 @@ pub trait FlatBand<const V: usize> {
                 let slack = (v - c.band.lo).min(c.band.hi - v);
                 if !(slack > 0.0) {
                     return Err(format!(
-                        "{} = {v:.4}{} outside [{}, {}]",
+                        "{} = {v:.4}{} outside {}",
                         c.name,
                         unit(c.unit),
-                        c.band.lo,
-                        c.band.hi
+                        c.stated
                     ));
                 }
                 let gain = f.g[Self::N..]
@@ -144,6 +145,9 @@ pub fn coordinate_gains(p: &DMatrix<f64>) -> Result<Vec<f64>, String> {
 pub struct TubeBounds<'a> {
     /// The decay rate `α`.
     pub alpha: f64,
+    /// The feedback gain `K` (`m × N`, `ω = ω*_k + K e`), through which the centred form
+    /// couples the core input to the state error.
+    pub k: &'a DMatrix<f64>,
     /// Per-coordinate gains `σ_q`.
     pub sigma_q: &'a [f64],
     /// The input gain `σ_u` (`‖K e‖ ≤ r σ_u`).
@@ -152,20 +156,70 @@ pub struct TubeBounds<'a> {
     pub goal_step: usize,
 }
 
-/// The enclosure of each component over one tube box: the nominal's swept box `qb` grown by
-/// `e_i` per coordinate, and `ω ± g`. `None` where the box reaches the flat maps' singularity.
+/// The enclosures of one component over a tube box ([`enclose`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Enclosure {
+    /// The naive interval evaluation over the grown box `(B, W)`.
+    pub naive: Iv,
+    /// The mean-value form composed through the feedback `ω = ω*_k + K e`.
+    pub centred: Iv,
+}
+
+impl Enclosure {
+    /// `naive ∩ centred`, what the band is checked with.
+    pub fn tight(&self) -> Iv {
+        self.naive.meet(self.centred)
+    }
+}
+
+/// The enclosures of each component over one tube box (DESIGN.md §2.1 "Quadrotor"): `q = q̄ + e`
+/// with `q̄` in the nominal's swept box `qb` and `|e_i| ≤ e[i]`, `ω = w + K e` with
+/// `|(K e)_j| ≤ g`. `None` where the grown box reaches the flat maps' singularity.
+///
+/// * naive: `f(B, W)` with `B = qb ± e`, `W = w ± g`;
+/// * centred: with `c = (mid(qb), w)` and the interval gradients `Gq`, `Gω` over `(B, W)` (one
+///   forward-mode evaluation, which also gives the naive enclosure),
+///   `f(c) + Σ_i Gq_i · (qb_i − c_i) + Σ_i (Gq_i + (Kᵀ Gω)_i) · [−e_i, e_i]` — the mean value
+///   theorem on the segment from `c` to `(q̄ + e, w + K e)`, which stays in the convex box
+///   `(B, W)`. Its excess over the true range is second order in the box size, the naive
+///   one's first order; and it sees that the feedback moves `ω` together with `e`.
 pub fn enclose<const V: usize, B: FlatBand<V>>(
     band: &B,
     qb: &[Iv],
     e: &[f64],
     w: &[f64],
     g: f64,
-) -> Option<Vec<Iv>> {
-    let q: Vec<Iv> = (0..B::N)
-        .map(|i| Iv::new(qb[i].lo - e[i], qb[i].hi + e[i]))
+    k: &DMatrix<f64>,
+) -> Option<Vec<Enclosure>> {
+    let (n, m) = (B::N, V - B::N);
+    debug_assert!(qb.len() == n && e.len() == n && w.len() == m);
+    debug_assert!(k.nrows() == m && k.ncols() == n);
+    let qd: Vec<Dual<V>> = (0..n)
+        .map(|i| Dual::var(Iv::new(qb[i].lo - e[i], qb[i].hi + e[i]), i))
         .collect();
-    let w: Vec<Iv> = w.iter().map(|&w| Iv::around(w, g)).collect();
-    band.eval(&q, &w)
+    let wd: Vec<Dual<V>> = (0..m)
+        .map(|j| Dual::var(Iv::around(w[j], g), n + j))
+        .collect();
+    let f = band.eval(&qd, &wd)?;
+    let c: Vec<Iv> = qb.iter().map(|b| Iv::pt(b.mid())).collect();
+    let wc: Vec<Iv> = w.iter().map(|&w| Iv::pt(w)).collect();
+    let fc = band.eval(&c, &wc)?;
+    Some(
+        f.iter()
+            .zip(fc)
+            .map(|(f, fc)| {
+                let centred = (0..n).fold(fc, |acc, i| {
+                    let gq = f.g[i];
+                    let kg = (0..m).fold(Iv::pt(0.0), |s, j| s + f.g[n + j].scale(k[(j, i)]));
+                    acc + gq * (qb[i] - c[i]) + (gq + kg) * Iv::sym(e[i])
+                });
+                Enclosure {
+                    naive: f.v,
+                    centred,
+                }
+            })
+            .collect(),
+    )
 }
 
 /// The swept nominal box of each step, `[min, max]` per coordinate over 9 points of the exact
@@ -212,26 +266,23 @@ fn check_boxes<const V: usize, B: FlatBand<V>>(
         let r = r0 * (-tube.alpha * k as f64 * h).exp() * (1.0 + BOX_SAFETY);
         let e: Vec<f64> = tube.sigma_q.iter().map(|s| r * s).collect();
         let t = k as f64 * h;
-        let f = enclose(band, qb, &e, nominal.omega[k].as_slice(), r * tube.sigma_u).ok_or_else(
-            || {
-                format!(
-                    "the tube reaches {} at step {k} (t = {t:.2} s)",
-                    B::SINGULAR
-                )
-            },
-        )?;
+        let w = nominal.omega[k].as_slice();
+        let f = enclose(band, qb, &e, w, r * tube.sigma_u, tube.k).ok_or_else(|| {
+            format!(
+                "the tube reaches {} at step {k} (t = {t:.2} s)",
+                B::SINGULAR
+            )
+        })?;
         for (c, f) in band.components().iter().zip(f) {
-            let b = c.shrunk();
-            if !f.within(b) {
+            let f = f.tight();
+            if !f.within(c.shrunk()) {
                 return Err(format!(
-                    "{} ∈ [{:.4}, {:.4}]{} leaves [{}, {}] inside the tube at step {k} \
-                     (t = {t:.2} s)",
+                    "{} ∈ [{:.4}, {:.4}]{} leaves {} inside the tube at step {k} (t = {t:.2} s)",
                     c.name,
                     f.lo,
                     f.hi,
                     unit(c.unit),
-                    c.band.lo,
-                    c.band.hi
+                    c.stated
                 ));
             }
         }

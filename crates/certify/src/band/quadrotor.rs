@@ -36,11 +36,13 @@ impl QuadrotorBand {
                     name: "thrust u1",
                     unit: "N",
                     band: Iv::new(lower[0], upper[0]),
+                    stated: format!("[{}, {}] N", lower[0], upper[0]),
                 },
                 Component {
                     name: "u2",
                     unit: "rad/s²",
                     band: Iv::new(lower[1], upper[1]),
+                    stated: format!("[{}, {}] rad/s²", lower[1], upper[1]),
                 },
             ],
         })
@@ -78,9 +80,9 @@ impl FlatBand<10> for QuadrotorBand {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{largest_r0, tube_inputs, TubeBounds};
+    use super::super::{enclose, largest_r0, tube_inputs, TubeBounds};
     use super::*;
-    use nalgebra::DVector;
+    use nalgebra::{DMatrix, DVector};
     use playsafe_flat::{LinearCore, Nominal, Zoh};
 
     fn quad() -> Quadrotor2d {
@@ -140,8 +142,10 @@ mod tests {
         // 0.1 % of the band) binds at 1.01 r = 9.81 − 1.9797, r ≈ 7.75.
         let mut sigma_q = vec![0.0; 8];
         sigma_q[5] = 1.0;
+        let k = DMatrix::zeros(2, 8);
         let tube = TubeBounds {
             alpha: 0.0,
+            k: &k,
             sigma_q: &sigma_q,
             sigma_u: 0.0,
             goal_step: 10,
@@ -172,6 +176,61 @@ mod tests {
             .omega_budget([&q0, &q], &DVector::zeros(2))
             .unwrap_err();
         assert!(err.starts_with("thrust u1 = 19.8"), "{err}");
+    }
+
+    /// The mean-value form through `K` contains `Υ` at random points `q = q̄ + e`,
+    /// `ω = ω* + K e` of the tube box; after the intersection it is never looser than the
+    /// naive enclosure, and on small boxes `u2`'s centred form alone is strictly tighter.
+    #[test]
+    fn the_centred_form_is_sound_and_tighter_on_small_boxes() {
+        let (p, b) = (quad(), band());
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for scale in [0.1, 1e-2, 1e-3] {
+            for _ in 0..50 {
+                let c: Vec<f64> = (0..8).map(|_| rnd()).collect();
+                let wc = [3.0 * rnd(), 3.0 * rnd()];
+                let k = DMatrix::from_fn(2, 8, |_, _| 5.0 * rnd());
+                let qb: Vec<Iv> = c
+                    .iter()
+                    .map(|&c| Iv::around(c, 0.5 * scale * (1.0 + rnd())))
+                    .collect();
+                let e: Vec<f64> = (0..8).map(|_| scale * (1.0 + rnd())).collect();
+                let g = (0..2)
+                    .map(|j| (0..8).map(|i| k[(j, i)].abs() * e[i]).sum::<f64>())
+                    .fold(0.0, f64::max);
+                let f = enclose(&b, &qb, &e, &wc, g, &k).unwrap();
+                for f in &f {
+                    assert!(f.tight().within(f.naive), "{f:?}");
+                }
+                if scale <= 1e-2 {
+                    assert!(
+                        f[1].centred.width() < f[1].naive.width(),
+                        "{scale}: {:?}",
+                        f[1]
+                    );
+                }
+                for _ in 0..20 {
+                    let ev = DVector::from_iterator(8, e.iter().map(|e| e * rnd()));
+                    let q = DVector::from_iterator(
+                        8,
+                        (0..8).map(|i| qb[i].mid() + 0.5 * qb[i].width() * rnd() + ev[i]),
+                    );
+                    let w = DVector::from_vec(wc.to_vec()) + &k * &ev;
+                    let (u, _) = p.upsilon(&q, &w).unwrap();
+                    for j in 0..2 {
+                        let t = f[j].tight();
+                        let tol = 1e-12 * (1.0 + u[j].abs());
+                        assert!(t.lo - tol <= u[j] && u[j] <= t.hi + tol, "{} ∉ {t:?}", u[j]);
+                    }
+                }
+            }
+        }
     }
 
     #[test]
