@@ -187,6 +187,8 @@ impl<const V: usize> Sub for Dual<V> {
 
 impl<const V: usize> Mul for Dual<V> {
     type Output = Self;
+    /// The product rule `(a b)' = a b' + b a'`.
+    #[allow(clippy::suspicious_arithmetic_impl)]
     fn mul(self, o: Self) -> Self {
         Self {
             v: self.v * o.v,
