@@ -27,9 +27,11 @@
 //! These f64 intervals are the synthesis side's own (not rigorous, with safety factors); the
 //! independent checker re-verifies the same conditions with outward rounding.
 
+mod car;
 mod interval;
 mod quadrotor;
 
+pub use car::CarBand;
 pub use interval::{Dual, Iv, Num};
 pub use quadrotor::QuadrotorBand;
 
@@ -339,6 +341,8 @@ pub fn largest_r0<const V: usize, B: FlatBand<V>>(
 pub enum Band {
     /// The planar quadrotor's thrust and `u2` ([`InputRule::FlatBand`]).
     Quadrotor(QuadrotorBand),
+    /// The car's speed, acceleration and steering ([`InputRule::CarBand`]).
+    Car(CarBand),
 }
 
 /// Runs `$body` with `$b` bound to the implementor inside `$band`.
@@ -346,6 +350,7 @@ macro_rules! dispatch {
     ($band:expr, $b:ident => $body:expr) => {
         match $band {
             Band::Quadrotor($b) => $body,
+            Band::Car($b) => $body,
         }
     };
 }
@@ -358,10 +363,9 @@ impl Band {
             InputRule::FlatBand { quad, lower, upper } => {
                 Some(QuadrotorBand::new(*quad, lower, upper).map(Self::Quadrotor))
             }
-            InputRule::CarBand { .. } => Some(Err(
-                "the car's input band over the tube is not certified yet (issue 21, in progress)"
-                    .into(),
-            )),
+            InputRule::CarBand { car, lower, upper } => {
+                Some(CarBand::new(*car, *lower, *upper).map(Self::Car))
+            }
             InputRule::CoreNorm { .. }
             | InputRule::CoreBox { .. }
             | InputRule::InscribedBall { .. } => None,
