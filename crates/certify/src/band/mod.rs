@@ -18,9 +18,17 @@
 //!    bind only through the tube box below.
 //! 2. **Over the tube box** ([`tube_inputs`]): with per-coordinate gains `|e_i| ≤ r σ_q,i`
 //!    ([`coordinate_gains`]) and `|(K e)_j| ≤ r σ_u`, each component is enclosed over each
-//!    step's box ([`enclose`]); the largest initial radius `r_0 ≤ 1` for which every step stays
-//!    inside the (slightly shrunk) bands is found by bisection ([`largest_r0`]). The
-//!    certificate then claims that `r_0`.
+//!    step's box ([`enclose`]) by the intersection of the naive interval evaluation and the
+//!    mean-value form composed through the feedback `ω = ω*_k + K e` (interval gradients by
+//!    forward-mode differentiation, [`Dual`]); the largest initial radius `r_0 ≤ 1` for which
+//!    every step stays inside the (slightly shrunk) bands is found by bisection
+//!    ([`largest_r0`]). The certificate then claims that `r_0`.
+//!
+//! On the shipped tubes the mean-value form is the looser of the two at the steps that bind
+//! (it bounds `K e` coordinate by coordinate, `Σ_i |K_ji| r σ_q,i`, where the naive form has
+//! the ellipsoid's `r σ_u`, and its gradients are evaluated over a box that is not small):
+//! the quadrotor's `r_0` stays 0.3755. It wins on small boxes, and the intersection never
+//! loses.
 //!
 //! [`Band`] is the one dispatch point from an [`InputRule`] to its implementor.
 //!
