@@ -249,6 +249,22 @@ impl ConvexPolygon {
         Ok(Self::from_ccw_unchecked(hull))
     }
 
+    /// The polygon scaled by `factor > 0` about the mean of its vertices (an interior point):
+    /// a factor above 1 grows it, below 1 shrinks it.
+    pub fn scaled(&self, factor: f64) -> Self {
+        let n = self.vertices.len() as f64;
+        let c = self
+            .vertices
+            .iter()
+            .fold([0.0, 0.0], |a, v| [a[0] + v[0] / n, a[1] + v[1] / n]);
+        let vertices = self
+            .vertices
+            .iter()
+            .map(|v| [c[0] + factor * (v[0] - c[0]), c[1] + factor * (v[1] - c[1])])
+            .collect();
+        Self::from_ccw_unchecked(vertices)
+    }
+
     fn from_ccw_unchecked(vertices: Vec<Point>) -> Self {
         let n = vertices.len();
         let halfplanes = (0..n)
@@ -525,6 +541,16 @@ mod tests {
             })
             .collect();
         assert!(ConvexPolygon::from_vertices(&star).is_err());
+    }
+
+    #[test]
+    fn scaling_grows_and_shrinks_about_the_centre() {
+        let sq = ConvexPolygon::from_box([0.0, 0.0], [2.0, 2.0]);
+        let big = sq.scaled(1.5);
+        assert_eq!(big.vertices[0], [-0.5, -0.5]);
+        assert!(big.contains([2.4, 2.4]) && !sq.contains([2.4, 2.4]));
+        let small = sq.scaled(0.5);
+        assert!(small.contains([1.4, 1.4]) && !small.contains([1.6, 1.6]));
     }
 
     #[test]

@@ -310,6 +310,11 @@ impl PlantParams<'_> {
     }
 }
 
+/// Relative growth (Unsafe) or shrink (Goal) of a `halfplanes` set's f64 polygon about its
+/// centroid: far above the rounding of its vertices (a few ulps of the offsets over the sine
+/// of the angle between adjacent normals), far below any length that matters.
+pub const HALFPLANE_ROUNDING: f64 = 1e-9;
+
 impl crate::kinds::Params for PlantParams<'_> {
     fn number(&self, name: &str) -> Result<f64, ScenarioError> {
         self.value(&format!("plant.{name}"), self.table.get(name))
@@ -499,10 +504,18 @@ impl Ctx<'_> {
                     .collect::<Result<Vec<_>, _>>()?;
                 let offsets = self.required(&k("offsets"), &r.offsets, shape)?;
                 let offsets = self.vector(&k("offsets"), &offsets, normals.len())?;
-                Region::Polygon(
-                    ConvexPolygon::from_halfplanes(&normals, &offsets)
-                        .map_err(|e| self.err(k("normals"), &raw, e.to_string()))?,
-                )
+                let poly = ConvexPolygon::from_halfplanes(&normals, &offsets)
+                    .map_err(|e| self.err(k("normals"), &raw, e.to_string()))?;
+                // The f64 vertices are within rounding of the exact ones; an Unsafe set is
+                // grown and Goal shrunk by a relative 1e-9 about the centroid, so that the
+                // polygon a certificate embeds contains the exact Unsafe set (lies inside the
+                // exact Goal), as the checker verifies exactly (DESIGN.md §4.1).
+                let grow = if key == "goal" {
+                    1.0 - HALFPLANE_ROUNDING
+                } else {
+                    1.0 + HALFPLANE_ROUNDING
+                };
+                Region::Polygon(poly.scaled(grow))
             }
             other => {
                 return Err(self.err(
