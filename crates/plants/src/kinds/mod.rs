@@ -7,7 +7,9 @@
 //!
 //! [`crate::PlantModel`] is the one dispatch point; no other file matches on the plant kind.
 //! Adding a plant is adding a file here, an entry in [`KINDS`] and a variant of `PlantModel`
-//! (and, in the independent checker, its own `plant.rs`).
+//! (and, for a plant whose input bound is not a set of core inputs, an [`InputRule`] variant
+//! with one module in each of the planner, the synthesis and the independent checker): the
+//! whole path, file by file, with the tests a plant must pass, is `docs/adding-a-plant.md`.
 //!
 //! Architecture invariant: everything outside this folder reaches a plant through
 //! `PlantModel::{plant, transform, seam}` — a `match` on `PlantModel` anywhere else is a seam
