@@ -4,7 +4,8 @@
 //
 // Opens URL (a running `playsafe play`, e.g. http://127.0.0.1:PORT/) and checks, in order:
 //  1. the server put a page token into the page, and the course (Goal, Unsafe sets, Init) is on
-//     the canvas before Play is pressed, from GET /scenario (screenshot OUT-start.png);
+//     the canvas before Play is pressed, from GET /scenario, which also says what the stick
+//     commands (the assist checkbox only for a core-input command) (screenshot OUT-start.png);
 //  2. entering the name "browser-test" and pressing Play connects, recorded as human; steering
 //     with the arrow keys until the episode ends (Escape after 30 s so that an `end` still
 //     arrives), the episode is recorded (`end.recorded`, "saved …" on the banner)
@@ -73,6 +74,12 @@ try {
   check(start.green >= 100, `the Goal is not drawn on the start screen (${start.green} green pixels)`);
   check(start.red >= 100, `no Unsafe set is drawn on the start screen (${start.red} red pixels)`);
   check(await page.isVisible('#play'), 'no Play button on the start screen');
+  // What the stick commands, from GET /scenario: a velocity command (quadrotor, car) has its
+  // assist always on, so the page offers no assist checkbox.
+  summary.command = hook.command;
+  check(['core-input', 'velocity'].includes(hook.command), `GET /scenario says no command kind (${JSON.stringify(hook.command)})`);
+  const assistShown = await page.isVisible('#assistRow');
+  check(assistShown === (hook.command !== 'velocity'), `the assist checkbox is ${assistShown ? 'shown' : 'hidden'} for a ${hook.command} command`);
   await snap('start');
 
   // The sentences for close codes (PROTOCOL.md): each code its own, none the bare number.

@@ -405,6 +405,7 @@ async fn play(
     let s = &game.config.scenario;
     let assist =
         player.assist || s.plant.seam().game_command() == playsafe_plants::GameCommand::Velocity;
+    let (command, speeds) = crate::session::stick(s);
     let welcome = ServerMsg::Welcome {
         player: player.id,
         kind,
@@ -413,6 +414,8 @@ async fn play(
         rate_hz: game.config.speed / s.h,
         cap: game.config.cap,
         assist,
+        command,
+        speeds,
         coverage: game.coverage(),
     };
     if !push(out, &welcome) {

@@ -31,6 +31,19 @@ impl std::fmt::Display for PlayerKind {
     }
 }
 
+/// What the player's stick commands (`welcome.command`, PROTOCOL.md), from the plant kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CommandKind {
+    /// The stick sets the linear-core input `ω` (the rigid object, the point mass): with the
+    /// assist an acceleration command with the drift cancelled.
+    #[default]
+    CoreInput,
+    /// The stick sets a velocity — direction and speed — that the server tracks (the
+    /// quadrotor, the car); the assist is always on.
+    Velocity,
+}
+
 /// A message from a client.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
@@ -108,6 +121,13 @@ pub enum ServerMsg {
         cap: f64,
         /// Whether the assist is on.
         assist: bool,
+        /// What the stick commands (absent from an older server: `core-input`).
+        #[serde(default)]
+        command: CommandKind,
+        /// For a velocity command, the speeds `[released, full stick]` (m/s): the car keeps
+        /// going at the first along its heading with the stick released.
+        #[serde(skip_serializing_if = "Option::is_none", default)]
+        speeds: Option<[f64; 2]>,
         /// The coverage so far.
         coverage: CoverageMsg,
     },

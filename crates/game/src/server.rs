@@ -434,8 +434,11 @@ async fn scenario(State(game): State<Arc<Game>>, headers: HeaderMap) -> Response
     if let Err(r) = game.access.check_host(host(&headers)) {
         return refuse(StatusCode::FORBIDDEN, r.to_string());
     }
+    let (command, speeds) = crate::session::stick(&game.config.scenario);
     let body = serde_json::json!({
         "scenario": playsafe_certify::cert_scenario(&game.config.scenario),
+        "command": command,
+        "speeds": speeds,
         "coverage": game.coverage(),
     });
     let mut resp = axum::Json(body).into_response();

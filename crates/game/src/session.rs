@@ -1,5 +1,6 @@
 //! One player's authoritative simulation of one episode (issue 8): the player's command becomes
-//! the linear-core input `ω` (with the optional assist), the nonlinear plant is stepped through
+//! the linear-core input `ω` (with the optional assist; for the quadrotor and the car, a
+//! velocity command tracked by the assist), the nonlinear plant is stepped through
 //! its exact transform, and at the end the whole `ω` sequence is re-run by the independent
 //! validated rollout (`plants::rollout`), which is what gets recorded.
 
@@ -10,6 +11,8 @@ use playsafe_flat::LinearCore;
 use playsafe_plants::rollout::{rollout, Drive, StopAt};
 use playsafe_plants::sim::simulate_through_transform;
 use playsafe_plants::{CoreLayout, GameCommand, InputBound, InputRule, Scenario};
+
+use crate::protocol::CommandKind;
 
 /// Velocity damping of the rigid-object family's assist, 1/s: with the assist the command is an
 /// acceleration command, `p'' = cap · u_max · c − ASSIST_DAMPING · p'` per axis.
@@ -43,6 +46,16 @@ pub const GOAL_DWELL: f64 = 1.0;
 /// RK4 sub-steps per step for the live display (the recorded run is re-simulated by the
 /// validated rollout at its own, finer step).
 const LIVE_SUBSTEPS: usize = 4;
+
+/// What the stick commands in scenario `s`: the welcome's `command` and, for a velocity
+/// command, its speeds `[released, full stick]` (m/s; the quadrotor hovers when released).
+pub fn stick(s: &Scenario) -> (CommandKind, Option<[f64; 2]>) {
+    match Law::of(s) {
+        Law::Core => (CommandKind::CoreInput, None),
+        Law::Quadrotor => (CommandKind::Velocity, Some([0.0, QUAD_SPEED])),
+        Law::Car(car) => (CommandKind::Velocity, Some(car.speeds)),
+    }
+}
 
 /// How the session turns the stick into the core input `ω` (from the seam: the kind's
 /// [`GameCommand`], its core layout and its input rule).
