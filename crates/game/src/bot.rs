@@ -8,7 +8,8 @@
 //! to rest, since the server wants the output to stay in Goal for a while) with a pull back
 //! onto the route, turned into a stick command by the server's command law (an acceleration
 //! command with light damping for the rigid object and the point mass, a velocity command for
-//! the quadrotor).
+//! the quadrotor and the car; the car, which cannot stop, drives through the goal point along
+//! the route's last stretch at the assist's lower speed).
 //!
 //! Like a person it
 //! * reacts late: each decision uses the state of `reaction` seconds before (counted in steps
@@ -37,7 +38,7 @@ use tokio_tungstenite::{connect_async, MaybeTlsStream, WebSocketStream};
 
 use crate::protocol::{ClientMsg, PlayerKind, ServerMsg};
 use pilot::Pilot;
-use scene::{PlantKind, Scene};
+use scene::Scene;
 
 /// How long the bot waits for any server message before giving up.
 pub const RECEIVE_TIMEOUT: Duration = Duration::from_secs(30);
@@ -215,11 +216,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                 break (id, x0);
             }
         };
-        let y0 = match scene.kind {
-            PlantKind::Quadrotor => [x0.first(), x0.get(1)],
-            _ => [x0.first(), x0.get(2)],
-        };
-        let y0 = [y0[0].copied().unwrap_or(0.0), y0[1].copied().unwrap_or(0.0)];
+        let y0 = scene.output(&x0);
         let mut pilot = Pilot::new(
             &scene,
             y0,

@@ -4,7 +4,7 @@
 use playsafe_planner::global::{self, GlobalSettings};
 use playsafe_plants::geometry::Point;
 
-use super::scene::Scene;
+use super::scene::{PlantKind, Scene};
 
 /// Route clearances tried in turn (m): the first one that has a path is used, so open
 /// scenarios get a wide berth and the maze's 0.25 m passages still fit.
@@ -86,6 +86,11 @@ impl Route {
         let last = self.seg + 2 == self.points.len();
         let t = unit(a, b);
         let along = (p[0] - a[0]) * t[0] + (p[1] - a[1]) * t[1];
+        if last && scene.kind == PlantKind::Car {
+            // A car cannot stop: it drives on through the goal point along the last stretch
+            // (slowed by the assist to its lower speed), kept on that line.
+            return follow(p, a, b, speed, handling.k_cross);
+        }
         if last && (dist(p, b) < 0.3 || along > dist(a, b)) {
             // Close to (or past) the goal point: head straight for it and stop there.
             let u = unit(p, b);

@@ -6,7 +6,7 @@ use anyhow::{anyhow, bail, Context};
 use playsafe_plants::geometry::{ConvexPolygon, Point, Region};
 use serde_json::Value;
 
-use crate::session::{ASSIST_DAMPING, QUAD_GAINS, QUAD_SPEED};
+use crate::session::{CarAssist, ASSIST_DAMPING, QUAD_GAINS, QUAD_SPEED};
 
 /// The internal model's state of each axis: `[position, velocity, acceleration, jerk]`.
 pub(crate) type Axes = [[f64; 4]; 2];
@@ -25,6 +25,9 @@ pub(crate) enum PlantKind {
     RigidObject,
     /// `x = (X, Y, θ, Ẋ, Ẏ, θ̇)`; velocity command.
     Quadrotor,
+    /// `x = (X, Y, θ, v)`; velocity command, tracked as a speed and a heading by the car's
+    /// assist ([`CarAssist`]); it never stops.
+    Car,
 }
 
 /// The per-axis force field `bias − stiffness p + damping v` of the rigid family.
@@ -70,6 +73,8 @@ pub(crate) struct Scene {
     pub h: f64,
     pub cap: f64,
     pub assist: bool,
+    /// The car's assist (the server's, rebuilt from the scenario), for [`PlantKind::Car`].
+    pub car: Option<CarAssist>,
 }
 
 fn number(v: &Value, what: &str) -> anyhow::Result<f64> {
@@ -115,9 +120,10 @@ impl Scene {
             Some("point-mass") => PlantKind::PointMass,
             Some("rigid-object") => PlantKind::RigidObject,
             Some("quadrotor-2d") => PlantKind::Quadrotor,
+            Some("car") => PlantKind::Car,
             other => bail!("scenario: unknown plant kind {other:?}"),
         };
-        let drift = if kind == PlantKind::Quadrotor {
+        let drift = if matches!(kind, PlantKind::Quadrotor | PlantKind::Car) {
             Drift {
                 bias: 0.0,
                 stiffness: 0.0,
@@ -145,6 +151,27 @@ impl Scene {
         if !(h > 0.0 && cap > 0.0 && u_max > 0.0) {
             bail!("welcome: h = {h}, cap = {cap} and the input bound {u_max} must be positive");
         }
+        let car = if kind == PlantKind::Car {
+            let pair = |v: &Value, what: &str| -> anyhow::Result<[f64; 2]> {
+                let p = point(v, what)?;
+                Ok([p[0], p[1]])
+            };
+            let band = pair(&plant["speed"], "plant.speed")?;
+            let wheelbase = number(&plant["wheelbase"], "plant.wheelbase")?;
+            if input["kind"].as_str() != Some("box") {
+                bail!("scenario: the car needs a box input bound on (a, δ)");
+            }
+            let (lower, upper) = (
+                pair(&input["lower"], "input.lower")?,
+                pair(&input["upper"], "input.upper")?,
+            );
+            if !(wheelbase > 0.0 && 0.0 < band[0] && band[0] < band[1]) {
+                bail!("scenario: the car's wheelbase {wheelbase} or speed band {band:?}");
+            }
+            Some(CarAssist::new(wheelbase, band, lower, upper, h))
+        } else {
+            None
+        };
         Ok(Self {
             kind,
             drift,
@@ -154,7 +181,20 @@ impl Scene {
             h,
             cap,
             assist,
+            car,
         })
+    }
+
+    /// The output `y = (X, Y)` of a plant state.
+    pub fn output(&self, x: &[f64]) -> Point {
+        let j = match self.kind {
+            PlantKind::Quadrotor | PlantKind::Car => 1,
+            PlantKind::PointMass | PlantKind::RigidObject => 2,
+        };
+        [
+            x.first().copied().unwrap_or(0.0),
+            x.get(j).copied().unwrap_or(0.0),
+        ]
     }
 
     /// The output velocity `(Ẋ, Ẏ)` in a plant state.
@@ -162,6 +202,11 @@ impl Scene {
         let (i, j) = match self.kind {
             PlantKind::PointMass | PlantKind::RigidObject => (1, 3),
             PlantKind::Quadrotor => (3, 4),
+            PlantKind::Car => {
+                let (theta, v) = (x.get(2).copied(), x.get(3).copied());
+                let (theta, v) = (theta.unwrap_or(0.0), v.unwrap_or(0.0));
+                return [v * theta.cos(), v * theta.sin()];
+            }
         };
         [
             x.get(i).copied().unwrap_or(0.0),
@@ -174,6 +219,15 @@ impl Scene {
     /// rigid family's acceleration and jerk are not tracked (left 0).
     pub fn model_step(&self, x: Axes, c: Point) -> Axes {
         let h = self.h;
+        if let Some(car) = &self.car {
+            // The car's assist couples the axes (speed and heading); its core is a double
+            // integrator, stepped exactly under the held ω.
+            let w = car.core_input([x[0][1], x[1][1]], c);
+            return [0, 1].map(|i| {
+                let [p, v, _, _] = x[i];
+                [p + v * h + 0.5 * w[i] * h * h, v + w[i] * h, w[i], 0.0]
+            });
+        }
         let gain = self.cap * self.u_max;
         let mut out = x;
         for (i, [p, v, a, j]) in x.into_iter().enumerate() {
@@ -210,6 +264,16 @@ impl Scene {
                 k_cross: 0.5,
                 k_arrive: 0.4,
             },
+            // The car turns with a 0.5 s heading lag and never stops: it anticipates a little,
+            // slows (to the assist's lower speed) before corners and the goal, and drives
+            // through the goal point along the last stretch.
+            PlantKind::Car => Handling {
+                cruise: 1.1,
+                decel: 0.3,
+                lead: 0.3,
+                k_cross: 1.2,
+                k_arrive: 1.0,
+            },
             _ => Handling {
                 cruise: 0.8,
                 decel: 0.3,
@@ -223,6 +287,20 @@ impl Scene {
     /// The (unclipped, noise-free) stick command that tracks the velocity `vd` from the
     /// believed position `p` and velocity `v`.
     pub fn command_for(&self, p: Point, v: Point, vd: Point) -> Point {
+        if let Some(car) = &self.car {
+            // Direction and speed; never the released stick (a noisy zero would point
+            // anywhere): slower than the assist's lower speed is that speed, straight on.
+            let [slow, full] = car.speeds;
+            let n = vd[0].hypot(vd[1]);
+            let (dir, speed) = if n > 1e-9 {
+                ([vd[0] / n, vd[1] / n], n)
+            } else {
+                let s = v[0].hypot(v[1]).max(1e-9);
+                ([v[0] / s, v[1] / s], slow)
+            };
+            let m = (speed / full).clamp(slow / full, 1.0);
+            return [dir[0] * m, dir[1] * m];
+        }
         let mut c = [0.0; 2];
         for i in 0..2 {
             c[i] = match self.kind {

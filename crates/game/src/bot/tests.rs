@@ -11,15 +11,12 @@ use super::route::{dist, Route};
 use super::scene::{PlantKind, Scene};
 use crate::session::{ASSIST_DAMPING, QUAD_GAINS, QUAD_SPEED};
 
-/// The certificate's scenario object of a committed scenario (what `welcome` carries).
+/// The certificate's scenario object of a shipped scenario: what `welcome` carries (the
+/// server sends `cert_scenario` of its scenario).
 fn scenario_json(name: &str) -> Value {
-    let path = format!(
-        "{}/../../certificates/{name}.cert.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let cert: Value = serde_json::from_str(&text).unwrap();
-    cert["scenario"].clone()
+    let datasets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
+    let s = playsafe_plants::Scenario::resolve(name, &datasets).unwrap();
+    serde_json::to_value(playsafe_certify::cert_scenario(&s)).unwrap()
 }
 
 fn scene(name: &str, assist: bool) -> (Scene, Value) {
@@ -39,11 +36,7 @@ fn initial(scene: &Scene, json: &Value, d: [f64; 2]) -> (Point, Point) {
     for (i, idx) in json["init"]["vary"].as_array().unwrap().iter().enumerate() {
         x[idx.as_u64().unwrap() as usize] = d[i];
     }
-    let y = match scene.kind {
-        PlantKind::Quadrotor => [x[0], x[1]],
-        _ => [x[0], x[2]],
-    };
-    (y, scene.velocity(&x))
+    (scene.output(&x), scene.velocity(&x))
 }
 
 #[derive(Debug, PartialEq, Eq)]
@@ -56,9 +49,12 @@ enum Outcome {
 /// The core input under the held command `c` (the server's laws, `session.rs`): for the rigid
 /// family the command plus the assist (drift cancelled, damping 1/s), clipped to 0.8 of the
 /// bound; for the quadrotor the assist's tracking of the velocity command on the chain
-/// (velocity, acceleration, jerk) per axis, poles −2, −2.5, −3.
+/// (velocity, acceleration, jerk) per axis, poles −2, −2.5, −3; for the car its assist.
 fn core_input(scene: &Scene, q: &[[f64; 2]; 4], c: Point) -> Point {
     let [p, v, a, j] = q;
+    if let Some(car) = &scene.car {
+        return car.core_input(*v, c);
+    }
     let mut w = [0.0; 2];
     for i in 0..2 {
         w[i] = match scene.kind {
@@ -76,7 +72,7 @@ fn core_input(scene: &Scene, q: &[[f64; 2]; 4], c: Point) -> Point {
     }
     let n = w[0].hypot(w[1]);
     let limit = 0.8 * scene.u_max;
-    if scene.kind != PlantKind::Quadrotor && n > limit {
+    if !matches!(scene.kind, PlantKind::Quadrotor) && n > limit {
         w = [w[0] * limit / n, w[1] * limit / n];
     }
     w
@@ -135,6 +131,7 @@ fn simulate(
                         q[2][i] += q[3][i] * dt;
                         q[2][i]
                     }
+                    PlantKind::Car => omega[i],
                     _ => scene.drift.accel(p, v) + omega[i],
                 };
                 q[1][i] += acc * dt;
@@ -263,6 +260,41 @@ fn scene_reads_the_welcome_scenario() {
     .is_err());
 }
 
+/// The car's scene: its assist is the server's (the same speeds and bands), its output and
+/// velocity come from `x = (X, Y, θ, v)`, and the model never asks it to stop.
+#[test]
+fn the_car_scene_is_the_servers_command_law() {
+    let (s, _) = scene("car-sbend", true);
+    assert_eq!(s.kind, PlantKind::Car);
+    assert_eq!(s.unsafe_sets.len(), 9);
+    let datasets = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../datasets");
+    let scenario = playsafe_plants::Scenario::resolve("car-sbend", &datasets).unwrap();
+    let (command, speeds) = crate::session::stick(&scenario);
+    assert_eq!(command, crate::protocol::CommandKind::Velocity);
+    let car = s.car.unwrap();
+    assert_eq!(speeds, Some(car.speeds));
+    let x = [1.0, 2.0, std::f64::consts::FRAC_PI_2, 0.8];
+    assert_eq!(s.output(&x), [1.0, 2.0]);
+    let v = s.velocity(&x);
+    assert!(v[0].abs() < 1e-15 && (v[1] - 0.8).abs() < 1e-15, "{v:?}");
+    // Asked for rest, the model drives on along its heading at the lower speed.
+    let c = s.command_for([0.0, 0.0], v, [0.0, 0.0]);
+    let m = c[0].hypot(c[1]);
+    assert!(c[0].abs() < 1e-12 && c[1] > 0.0, "{c:?}");
+    assert!((m * car.speeds[1] - car.speeds[0]).abs() < 1e-12, "{c:?}");
+    // A fast request is the full stick in its direction.
+    let c = s.command_for([0.0, 0.0], v, [3.0, 4.0]);
+    assert!(
+        (c[0] - 0.6).abs() < 1e-12 && (c[1] - 0.8).abs() < 1e-12,
+        "{c:?}"
+    );
+    // One model step is the session's: ω held on the double integrator.
+    let next = s.model_step([[0.0, 0.8, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]], [0.0, 1.0]);
+    let w = car.core_input([0.8, 0.0], [0.0, 1.0]);
+    assert!((next[0][1] - (0.8 + w[0] * s.h)).abs() < 1e-15);
+    assert!((next[1][1] - w[1] * s.h).abs() < 1e-15 && w[1] > 0.0);
+}
+
 #[test]
 fn routes_keep_clear_and_end_at_the_goal_centre() {
     // The widest clearance with a path: 0.3 m in the open scenarios, 0.1 m in the maze.
@@ -359,6 +391,8 @@ fn most_episodes_reach_the_goal_in_every_scenario() {
         ("point-mass", 16),
         ("rigid-object-maze", 10),
         ("quadrotor-2d", 10),
+        ("car-sbend", 14),
+        ("car-wide", 14),
     ] {
         let (goals, all, failures) = rate(name, 4, true);
         eprintln!("{name}: {goals}/{all} goals; {failures:?}");
@@ -379,6 +413,8 @@ fn success_rates() {
         "point-mass",
         "rigid-object-maze",
         "quadrotor-2d",
+        "car-sbend",
+        "car-wide",
     ] {
         let (s, _) = scene(name, true);
         let route = Route::plan(&s, [0.0, 0.0]);
@@ -418,7 +454,12 @@ fn success_rates() {
 fn trace() {
     let name = std::env::var("BOT_TRACE").unwrap_or_else(|_| "rigid-object-maze".into());
     let (scene, json) = scene(&name, true);
-    let (y0, v0) = initial(&scene, &json, [-0.1, -0.1]);
+    // BOT_OFFSET="dx,dy": the Init offset (default the corner (−0.1, −0.1)).
+    let d: Vec<f64> = std::env::var("BOT_OFFSET")
+        .map(|s| s.split(',').map(|v| v.trim().parse().unwrap()).collect())
+        .unwrap_or_else(|_| vec![-0.1, -0.1]);
+    let (y0, v0) = initial(&scene, &json, [d[0], d[1]]);
+    eprintln!("route {:.3?}", Route::plan(&scene, y0).points);
     let t_max = json["t_max"].as_f64().unwrap();
     let play = Play {
         trace: true,
