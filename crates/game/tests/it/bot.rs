@@ -50,6 +50,29 @@ async fn the_bot_plays_two_rigid_object_episodes_to_the_goal() {
     }
 }
 
+/// The operator model drives the car through car-sbend's S-bend to the goal, against the real
+/// server (its episodes recorded whether or not they can be certified live yet).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_bot_drives_the_car_through_the_s_bend() {
+    let dir = tempfile::tempdir().unwrap();
+    let settings = BotSettings {
+        name: "test-bot".into(),
+        episodes: 2,
+        seed: 1,
+        ..BotSettings::default()
+    };
+    let (report, files) = play_against_server("car-sbend", 10.0, &settings, dir.path()).await;
+    assert_eq!(report.outcomes, ["goal", "goal"], "{report:?}");
+    assert_eq!(report.dropped_steps, 0);
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), 2);
+    for e in &ds.episodes {
+        assert_eq!(e.end.outcome, playsafe_dataset::Outcome::Goal);
+        // x = (X, Y, θ, v): never outside the assist's speeds.
+        assert!(e.samples.iter().all(|s| 0.69 < s.x[3] && s.x[3] < 1.51));
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_unreachable_server_is_a_clear_error() {
     // A port that was just free: nothing listens there any more.
@@ -89,6 +112,8 @@ async fn success_rates_against_the_server() {
         "point-mass",
         "rigid-object-maze",
         "quadrotor-2d",
+        "car-sbend",
+        "car-wide",
     ] {
         let dir = tempfile::tempdir().unwrap();
         let settings = BotSettings {

@@ -149,6 +149,84 @@ async fn an_episode_is_played_recorded_and_certified_live() {
     assert_eq!(live.coverage, fresh.coverage);
 }
 
+/// The car (issue 21): the welcome says the stick is a velocity command with its speeds; an
+/// episode steered to car-wide's Goal is recorded as a valid run of the plant; its live
+/// certification arrives, as a certificate or — while the car's input band over the tube is
+/// not certified — as a reason, and the coverage counts the episode either way.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_car_episode_is_recorded_and_its_live_certification_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let server = start(config(dir.path(), "car-wide", 50.0)).await;
+    let mut ws = server.human().await;
+    send(&mut ws, json!({"type": "hello", "name": "driver"})).await;
+    match next(&mut ws).await {
+        Some(ServerMsg::Welcome {
+            command,
+            speeds,
+            assist,
+            scenario,
+            ..
+        }) => {
+            assert_eq!(command, playsafe_game::protocol::CommandKind::Velocity);
+            assert_eq!(speeds, Some([0.7, 1.5]));
+            assert!(assist);
+            assert_eq!(scenario["plant"]["kind"], "car");
+        }
+        m => panic!("expected welcome, got {m:?}"),
+    }
+    // Towards the goal (6, 0) with a small stick: the lower command speed, 0.7 m/s.
+    let (outcome, steps, states, file) = play_one(&mut ws, |x| {
+        let (dx, dy) = (6.0 - x[0], -x[1]);
+        let n = dx.hypot(dy).max(1e-9);
+        [0.1 * dx / n, 0.1 * dy / n]
+    })
+    .await;
+    assert_eq!(outcome, "goal");
+    assert_eq!(steps, states);
+    let (valid, reason) = loop {
+        if let Some(ServerMsg::Certified { valid, reason, .. }) = next(&mut ws).await {
+            break (valid, reason);
+        }
+    };
+    let coverage = loop {
+        if let Some(ServerMsg::Coverage(c)) = next(&mut ws).await {
+            break c;
+        }
+    };
+    assert_eq!(coverage.episodes, 1);
+    assert_eq!(coverage.valid_episodes, usize::from(valid));
+    if !valid {
+        let reason = reason.expect("a reason");
+        assert!(!reason.is_empty());
+        eprintln!("not certified live: {reason}");
+    }
+    drop(ws);
+    let files = server.stop().await;
+    assert_eq!(files.len(), 1);
+    assert!(file.contains("/human/"), "{file}");
+    let ds = playsafe_dataset::read_file(&files[0]).unwrap();
+    assert_eq!(ds.episodes.len(), 1);
+    let e = &ds.episodes[0];
+    assert_eq!(e.end.outcome, playsafe_dataset::Outcome::Goal);
+    // The recording re-run from its core inputs is a valid trajectory of the car.
+    let s = scenario("car-wide");
+    let omegas: Vec<nalgebra::DVector<f64>> = e
+        .samples
+        .iter()
+        .filter_map(|x| x.omega.clone().map(nalgebra::DVector::from_vec))
+        .collect();
+    let run = playsafe_plants::rollout::rollout(
+        &s,
+        e.start.init_offset.as_deref().unwrap(),
+        playsafe_plants::rollout::Drive::Core(&omegas),
+        s.h / 10.0,
+        playsafe_plants::rollout::StopAt::InputsEnd,
+    )
+    .unwrap();
+    run.is_valid(&s).unwrap();
+    assert!(e.samples.iter().all(|x| 0.5 < x.x[3] && x.x[3] < 2.5));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_messages_close_only_their_connection() {
     let dir = tempfile::tempdir().unwrap();
