@@ -4,7 +4,7 @@
 use playsafe_certify::format::{CertEllipse, CertTrajectory};
 use playsafe_certify::Certificate;
 use playsafe_flat::core::LinearCore;
-use playsafe_plants::{Region, Scenario};
+use playsafe_plants::{InputRule, Region, Scenario};
 
 /// A point of the plane.
 pub type Pt = (f64, f64);
@@ -281,16 +281,58 @@ pub struct TrajView {
     pub ellipse: Option<EllipseShape>,
     /// The Init offset the nominal starts from.
     pub offset: Option<Pt>,
+    /// The car's heading `θ_k` along the nominal, the `θ` of `Ξ(q*_k)`, `k = 0..=k_g` (the
+    /// direction of travel `atan2(Ẏ, Ẋ)`); empty for the other plants, whose angle (if any)
+    /// is not a heading in the output plane.
+    pub headings: Vec<f64>,
+}
+
+/// The car's wheelbase `L` (m) when the scenario's plant is a car (the figures then draw its
+/// body along the nominal), from the seam's input rule.
+pub fn car_wheelbase(scenario: &Scenario) -> Option<f64> {
+    match scenario.plant.seam().input_rule(&scenario.input) {
+        Ok(InputRule::CarBand { car, .. }) => Some(car.wheelbase),
+        _ => None,
+    }
 }
 
 /// The figure data of every trajectory of `cert` (the output map `C` of the scenario's plant).
 pub fn trajectory_views(cert: &Certificate, scenario: &Scenario) -> Vec<TrajView> {
     let cy = LinearCore::for_plant(&scenario.plant).cy;
     let h = cert.scenario.h;
+    let car = car_wheelbase(scenario).is_some();
     cert.trajectories
         .iter()
-        .map(|t| view_of(t, &cy, h))
+        .map(|t| {
+            let mut view = view_of(t, &cy, h);
+            if car && !view.outputs.is_empty() {
+                view.headings = headings(scenario, &t.q[..view.outputs.len()]);
+            }
+            view
+        })
         .collect()
+}
+
+/// `θ` of `Ξ(q)` per core state (the car's `x = (X, Y, θ, v)`); empty if any `q` is outside the
+/// flat map's domain.
+fn headings(scenario: &Scenario, q: &[Vec<f64>]) -> Vec<f64> {
+    let transform = scenario.transform();
+    let theta = scenario
+        .plant
+        .plant()
+        .state_names()
+        .iter()
+        .position(|n| *n == "theta");
+    let Some(i) = theta else {
+        return Vec::new();
+    };
+    q.iter()
+        .map(|q| {
+            let q = nalgebra::DVector::from_column_slice(q);
+            transform.plant_state(&q).ok().map(|(x, _)| x[i])
+        })
+        .collect::<Option<Vec<f64>>>()
+        .unwrap_or_default()
 }
 
 fn view_of(t: &CertTrajectory, cy: &nalgebra::DMatrix<f64>, h: f64) -> TrajView {
@@ -317,6 +359,7 @@ fn view_of(t: &CertTrajectory, cy: &nalgebra::DMatrix<f64>, h: f64) -> TrajView 
         h,
         ellipse: EllipseShape::of(&t.ellipse),
         offset: (t.init_offset.len() == 2).then(|| (t.init_offset[0], t.init_offset[1])),
+        headings: Vec::new(),
     }
 }
 

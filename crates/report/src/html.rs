@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use playsafe_certify::closed_loop::Summary;
 use playsafe_certify::compare::SourceStats;
 use playsafe_certify::Certificate;
-use playsafe_plants::{InitDomain, InputBound, Region, Scenario};
+use playsafe_plants::{InitDomain, InputBound, InputRule, Region, Scenario};
 
 use crate::geom::{colour_hex, covered_radius};
 use crate::{DisturbanceCurve, Figure, ReportInput, DISTURBANCE_FILE, FIGURE_FILES};
@@ -119,8 +119,32 @@ fn init_text(s: &Scenario) -> String {
     }
 }
 
-fn input_text(b: &InputBound) -> String {
-    match b {
+/// The plant: its kind, and for the car its wheelbase and speed band.
+fn plant_text(s: &Scenario) -> String {
+    let kind = s.plant.plant().kind();
+    match s.plant.seam().input_rule(&s.input) {
+        Ok(InputRule::CarBand { car, .. }) => format!(
+            "{kind} (kinematic bicycle: wheelbase {} m, speed band [{}, {}] m/s)",
+            num(car.wheelbase, 4),
+            num(car.speed[0], 4),
+            num(car.speed[1], 4)
+        ),
+        _ => kind.to_string(),
+    }
+}
+
+/// The input bound; the car's box names its inputs `(a, δ)` with their units.
+fn input_text(s: &Scenario) -> String {
+    if let Ok(InputRule::CarBand { lower, upper, .. }) = s.plant.seam().input_rule(&s.input) {
+        return format!(
+            "a ∈ [{}, {}] m/s², δ ∈ [{}, {}] rad",
+            num(lower[0], 4),
+            num(upper[0], 4),
+            num(lower[1], 4),
+            num(upper[1], 4)
+        );
+    }
+    match &s.input {
         InputBound::Norm { max } => format!("‖u‖ ≤ {}", num(*max, 4)),
         InputBound::Box { lower, upper } => {
             let parts: Vec<String> = lower
@@ -140,13 +164,26 @@ pub fn is_valid(verdict: &str) -> bool {
 }
 
 /// Caption of figure 1.
-pub fn caption_scene() -> String {
-    "Figure 1. The output plane: Unsafe sets (red), Goal (green), Init's output image (grey), \
-     each certified trajectory's nominal output path C&nbsp;q*<sub>k</sub> (its start a dot) \
-     and its output tube, the union of the disks of radius r<sub>k</sub>&nbsp;σ<sub>y</sub>, \
-     r<sub>k</sub> = r<sub>0</sub>&nbsp;e<sup>−α k h</sup>, around the nominal outputs \
-     (shaded), up to the goal step, whose disk is outlined."
-        .into()
+pub fn caption_scene(s: &Scenario) -> String {
+    let mut caption = "Figure 1. The output plane: Unsafe sets (red), Goal (green), Init's output \
+         image (grey), each certified trajectory's nominal output path C&nbsp;q*<sub>k</sub> (its \
+         start a dot) and its output tube, the union of the disks of radius \
+         r<sub>k</sub>&nbsp;σ<sub>y</sub>, r<sub>k</sub> = r<sub>0</sub>&nbsp;e<sup>−α k h</sup>, \
+         around the nominal outputs (shaded), up to the goal step, whose disk is outlined."
+        .to_string();
+    if let Some(l) = crate::geom::car_wheelbase(s) {
+        let _ = write!(
+            caption,
+            " The car is drawn along each nominal every {} s, from the start: its rear axle on \
+             the path (the output y = (X, Y)), pointed along its heading \
+             θ = atan2(Ẏ*, Ẋ*) of the nominal's Ξ(q*<sub>k</sub>); to scale (wheelbase {} m), \
+             or {} pixels between the axles where that is larger.",
+            num(crate::figures::CAR_EVERY, 3),
+            num(l, 4),
+            crate::figures::CAR_MIN_PX,
+        );
+    }
+    caption
 }
 
 /// Caption of figure 2.
@@ -304,7 +341,7 @@ fn cards(out: &mut String, input: &ReportInput) {
 
     out.push_str("<div class=\"card\"><h3>Scenario</h3><table class=\"kv\">");
     row(out, "name", &escape(&s.name));
-    row(out, "plant", &escape(s.plant.plant().kind()));
+    row(out, "plant", &escape(&plant_text(s)));
     row(out, "step h", &format!("{} s", num(s.h, 4)));
     row(out, "deadline T_max", &format!("{} s", num(s.t_max, 4)));
     row(out, "Init", &escape(&init_text(s)));
@@ -322,7 +359,7 @@ fn cards(out: &mut String, input: &ReportInput) {
         }
     };
     row(out, "Unsafe", &escape(&unsafe_text));
-    row(out, "input bound", &escape(&input_text(&s.input)));
+    row(out, "input bound", &escape(&input_text(s)));
     out.push_str("</table></div>");
 
     out.push_str("<div class=\"card\"><h3>Certificate</h3><table class=\"kv\">");

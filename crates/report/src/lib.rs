@@ -9,7 +9,8 @@
 //! 1. `scene.svg` — the output plane (like the paper's Fig. 5): Unsafe (red), Goal (green),
 //!    Init's output image, each certified trajectory's nominal output path `C q*_k` and its
 //!    output tube, the union of the disks of radius `r_k σ_y`, `r_k = r_0 e^{−α k h}`
-//!    (DESIGN.md §2), around the nominal outputs;
+//!    (DESIGN.md §2), around the nominal outputs; for the car, its body every second along
+//!    each nominal, pointed along the heading `θ` of `Ξ(q*_k)`;
 //! 2. `coverage.svg` — the cover proof (DESIGN.md §2.2) in Init-offset coordinates: cells by
 //!    serving trajectory, outside `D` grey, unproved red and hatched, covered ellipses, `D`;
 //! 3. `radius.svg` — `r_k σ_y` against `t = k h` up to each goal step;
@@ -180,6 +181,15 @@ pub fn write_report(input: &ReportInput, out_dir: &Path) -> Result<PathBuf, Repo
     Ok(index)
 }
 
+/// The car's heading `θ_k` along each trajectory's nominal up to its goal step, as figure 1
+/// draws it (the `θ` of `Ξ(q*_k)`); an empty list per trajectory for the other plants.
+pub fn trajectory_headings(certificate: &Certificate, scenario: &Scenario) -> Vec<Vec<f64>> {
+    geom::trajectory_views(certificate, scenario)
+        .into_iter()
+        .map(|t| t.headings)
+        .collect()
+}
+
 /// Every report file goes through the safe output path (unique temporary, fsync, rename; a
 /// link, FIFO or device in the report folder is refused, not written through).
 fn write(path: &Path, text: &str) -> Result<(), ReportError> {
@@ -198,7 +208,7 @@ fn draw_figures(input: &ReportInput, out_dir: &Path) -> Result<Vec<Figure>, Repo
     let mut out = vec![
         Figure {
             file: FIGURE_FILES[0],
-            caption: html::caption_scene(),
+            caption: html::caption_scene(input.scenario),
             svg: figures::scene(input.scenario, &trajs).map_err(plot(FIGURE_FILES[0]))?,
         },
         Figure {

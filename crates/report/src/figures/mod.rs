@@ -13,7 +13,7 @@ mod scene;
 pub use charts::{coverage_curves, tube_radii};
 pub use coverage::coverage_map;
 pub use disturbance::disturbance_curve;
-pub use scene::scene;
+pub use scene::{scene, CAR_EVERY, CAR_MIN_PX};
 
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;

@@ -8,7 +8,9 @@ use super::{
     chart, group, legend_label, marker, series_colour, side_legend, text, title, DrawResult, Frame,
     Mark, Ticks, GOAL, INK, NEUTRAL, UNSAFE,
 };
-use crate::geom::{plane_layout, region_polygon, Pt, Rect, TrajView, MARGIN, TITLE, Y_LABELS};
+use crate::geom::{
+    car_wheelbase, plane_layout, region_polygon, Pt, Rect, TrajView, MARGIN, TITLE, Y_LABELS,
+};
 
 /// Width of the legend band right of the plot (pixels).
 pub const LEGEND: u32 = 170;
@@ -35,6 +37,36 @@ fn tube_samples(t: &TrajView, px_per_m: f64) -> Vec<usize> {
     out
 }
 
+/// The car is drawn along its nominal about this often (s).
+pub const CAR_EVERY: f64 = 1.0;
+
+/// The car at least this many pixels between its axles (at true scale it can be a few pixels).
+pub const CAR_MIN_PX: f64 = 9.0;
+
+/// The steps at which the car is drawn along a nominal of `n` samples: the start, then every
+/// [`CAR_EVERY`] seconds.
+fn car_samples(n: usize, h: f64) -> impl Iterator<Item = usize> {
+    let every = ((CAR_EVERY / h).round() as usize).max(1);
+    (0..n).step_by(every)
+}
+
+/// The car's outline at its rear axle `p` with heading `theta`: a body pointed along the
+/// heading, `1.65 L` long (from `0.3 L` behind the rear axle), `0.64 L` wide.
+fn car_outline(p: Pt, theta: f64, l: f64) -> Vec<Pt> {
+    let (s, c) = theta.sin_cos();
+    let w = 0.32 * l;
+    [
+        (-0.3 * l, -w),
+        (1.1 * l, -w),
+        (1.35 * l, 0.0),
+        (1.1 * l, w),
+        (-0.3 * l, w),
+    ]
+    .iter()
+    .map(|&(a, b)| (p.0 + c * a - s * b, p.1 + s * a + c * b))
+    .collect()
+}
+
 fn region_label(r: &Region) -> &'static str {
     match r {
         Region::Disk { .. } => "disk",
@@ -54,9 +86,15 @@ pub fn scene(scenario: &Scenario, trajs: &[TrajView]) -> DrawResult<String> {
     for p in sets.iter().chain([&goal, &init_poly]) {
         p.iter().for_each(|&q| content.add(q));
     }
+    let wheelbase = car_wheelbase(scenario);
     for t in trajs {
         for (&c, &r) in t.outputs.iter().zip(&t.radii) {
             content.add_disk(c, r);
+        }
+        if let Some(l) = wheelbase {
+            for k in car_samples(t.headings.len(), t.h) {
+                content.add_disk(t.outputs[k], 1.4 * l);
+            }
         }
     }
     let layout = plane_layout(content.padded(0.04), 780 - LEGEND, 380, 640);
@@ -174,6 +212,28 @@ pub fn scene(scenario: &Scenario, trajs: &[TrajView]) -> DrawResult<String> {
             let r_goal = t.radii.last().copied().unwrap_or(0.0);
             let r = (r_goal * px_per_m).round().max(2.0) as u32;
             chart.draw_series(std::iter::once(Circle::new(last, r, c.stroke_width(1))))?;
+        }
+        // The car along each nominal (its rear axle is the output): heading θ = atan2(Ẏ, Ẋ).
+        if let Some(l) = wheelbase {
+            let drawn = l.max(CAR_MIN_PX / px_per_m);
+            let mut any = false;
+            for t in trajs {
+                let c = series_colour(t.id);
+                for k in car_samples(t.headings.len(), t.h) {
+                    let body = car_outline(t.outputs[k], t.headings[k], drawn);
+                    let mut closed = body.clone();
+                    closed.push(body[0]);
+                    chart.draw_series([Polygon::new(body, c.mix(0.85).filled())])?;
+                    chart.draw_series([PathElement::new(closed, INK.stroke_width(1))])?;
+                    any = true;
+                }
+            }
+            if any {
+                legend.push((
+                    Mark::Fill(NEUTRAL.mix(0.85)),
+                    format!("car heading, every {CAR_EVERY} s"),
+                ));
+            }
         }
         legend.push((
             Mark::Fill(series_colour(0).mix(0.22)),

@@ -2,6 +2,7 @@
 //! one link step per crate instead of one per file).
 
 mod browser;
+mod car;
 mod common;
 mod disturbance;
 mod report;
