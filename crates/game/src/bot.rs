@@ -18,7 +18,10 @@
 //!   accounted for), and steers from where that model says it will be a moment later (0.3 s;
 //!   0.8 s for the quadrotor's slow velocity tracking);
 //! * corrects intermittently: a new command only every 0.1–0.3 s (random), held in between;
-//! * is imprecise: Gaussian noise of std `noise` on each command, clipped to the unit disk.
+//! * is imprecise: Gaussian noise of std `noise` on each command, clipped to the unit disk;
+//! * looks at the result: after a recorded episode it waits for that episode's live
+//!   certification (at most [`CERTIFIED_WAIT`]) before asking for the next one, whose start
+//!   the server then takes from the updated cover.
 //!
 //! All randomness comes from ChaCha8 generators seeded by [`BotSettings::seed`].
 
@@ -42,6 +45,11 @@ use scene::Scene;
 
 /// How long the bot waits for any server message before giving up.
 pub const RECEIVE_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// How long, after a recorded episode, the bot waits for its live certification before asking
+/// for the next one (as a person reads the banner's "certifying…"): the next start is then the
+/// one the updated cover suggests. A server that does not certify live only costs this wait.
+pub const CERTIFIED_WAIT: Duration = Duration::from_secs(5);
 
 /// How the operator model plays.
 #[derive(Clone, Debug, PartialEq)]
@@ -155,6 +163,19 @@ fn episode_seed(seed: u64, episode: usize) -> u64 {
     seed ^ (episode as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
+/// Waits (at most [`CERTIFIED_WAIT`]) for the live certification of episode `id`.
+async fn await_certified(ws: &mut Socket, id: u64) -> anyhow::Result<()> {
+    let deadline = tokio::time::Instant::now() + CERTIFIED_WAIT;
+    loop {
+        match tokio::time::timeout_at(deadline, receive(ws)).await {
+            Err(_) => return Ok(()),
+            Ok(Ok(ServerMsg::Certified { id: done, .. })) if done == id => return Ok(()),
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => return Err(e),
+        }
+    }
+}
+
 /// Connects to the game server at `url` (e.g. `ws://127.0.0.1:8080/ws`) as an operator model
 /// and plays `settings.episodes` episodes one after the other.
 pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport> {
@@ -248,6 +269,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                     id: ended,
                     outcome,
                     steps,
+                    recorded,
                     ..
                 } if ended == id => {
                     let missing = (1..=steps)
@@ -257,6 +279,9 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                     report.steps_ended += steps;
                     report.outcomes.push(outcome);
                     report.episodes += 1;
+                    if recorded {
+                        await_certified(&mut ws, id).await?;
+                    }
                     break;
                 }
                 _ => {}

@@ -48,6 +48,11 @@ async fn the_bot_plays_two_rigid_object_episodes_to_the_goal() {
         assert_eq!(e.start.source, playsafe_dataset::SourceKind::OperatorModel);
         assert_eq!(e.start.source_name, "test-bot");
     }
+    // The bot waited for the first episode's live certification, so the second starts where
+    // the updated cover says (not at Init's centre again, the first suggestion).
+    let offset = |i: usize| ds.episodes[i].start.init_offset.clone().unwrap();
+    assert_eq!(offset(0), [0.0, 0.0]);
+    assert_ne!(offset(1), offset(0));
 }
 
 /// The operator model drives the car through car-sbend's S-bend to the goal, against the real
