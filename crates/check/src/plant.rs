@@ -92,6 +92,22 @@ impl Flat {
         }
     }
 
+    /// A plant's own further enclosure of each banded component over the tube box — `q = q̄ + e`,
+    /// `q̄ ∈ qb`, `|e_i| ≤ gq_i`, `ω = w + K e` with `‖K e‖₂ ≤ ru` — which the tube intersects
+    /// with the naive and centred ones: the car's [`Car::polar`] form of `a` and `tan δ`;
+    /// unbounded where there is none (the quadrotor, the car's speed, a box meeting `s = 0`).
+    pub fn polar(&self, qb: &[I], gq: &[f64], w: [f64; 2], ru: f64) -> Vec<I> {
+        let all = I::new(f64::NEG_INFINITY, f64::INFINITY);
+        match self {
+            Flat::Quad(_) => vec![all; 2],
+            Flat::Car(p) => {
+                let v = [2, 3].map(|i| qb[i] + I::new(-gq[i], gq[i]));
+                let [a, tan] = p.polar(v, w, ru).unwrap_or([all; 2]);
+                vec![all, a, tan]
+            }
+        }
+    }
+
     /// An enclosure of the core state of the plant state `x` (and extension state `z`), or why
     /// `x` is outside the flat map's domain (no thrust; a speed outside the band; `|θ| > 4`).
     pub fn core_state(&self, x: &[f64], z: &[f64]) -> R<Vec<I>> {

@@ -279,7 +279,8 @@ fn check_band(
 ///
 /// `Gq`, `Gω` the interval gradients over `(B, W)` (one [`Dual`] evaluation, whose values are
 /// the naive enclosures): the mean value theorem on the segment from `c` to `(q̄ + e, w + K e)`,
-/// which stays in the convex `(B, W)`. NaN bounds where a map is singular on the box.
+/// which stays in the convex `(B, W)`; and with the plant's own [`Flat::polar`] form (the
+/// car's `a`, `tan δ`). NaN bounds where a map is singular on the box.
 pub fn band_enclosures(
     flat: &Flat,
     qb: &[I],
@@ -293,7 +294,12 @@ pub fn band_enclosures(
         (Flat::Car(_), 4) => centred::<6>(flat, qb, gq, w, ru, k),
         (_, n) => return Err(format!("tube box of {n} coordinates for this plant")),
     };
-    Ok(both.into_iter().map(|[a, b]| meet(a, b)).collect())
+    let polar = flat.polar(qb, gq, w, ru);
+    Ok(both
+        .into_iter()
+        .zip(polar)
+        .map(|([a, b], p)| meet(meet(a, b), p))
+        .collect())
 }
 
 /// The naive enclosure and the centred form of each component (see [`band_enclosures`]),

@@ -10,6 +10,15 @@
 //! `|∂a/∂ω| = 1` and `|∂ tan δ/∂ω| = L/s²`, so the SDP's budget
 //! ([`super::FlatBand::omega_budget`]) is `min(½ slack(a), ½ slack(tan δ) · s²/L)`; the speed
 //! does not depend on `ω` and binds only through the tube box.
+//!
+//! Over the tube box, `a` and `tan δ` are also enclosed by a **polar form** ([`polar`], the
+//! band's [`FlatBand::polar`]), intersected with the naive and centred ones: with
+//! `v = (Ẋ, Ẏ) = s v̂`, `a = v̂ · ω` and `tan δ = L (v̂ × ω)/s²`. Over the velocity box (not
+//! meeting 0) `v̂` ranges over the arc between the box's two angularly extreme corners; for
+//! the fixed `ω*` the functions `v̂ · ω*` and `v̂ × ω*` are extremal on the arc at its ends or
+//! equal `±‖ω*‖` where the maximising (minimising) direction lies inside it; the feedback adds
+//! at most `‖K e‖ ≤ r σ_u` to either. `a` then no longer pays for the speed's range at all,
+//! and neither pays for the box `ω* ± r σ_u` around the disk that holds `ω`.
 
 use playsafe_plants::Car;
 
@@ -93,6 +102,71 @@ impl FlatBand<6> for CarBand {
             .scale(self.wheelbase);
         Some(vec![s, a, tan_delta])
     }
+
+    /// The polar form of `a` and `tan δ` ([`polar`]); the speed has none.
+    fn polar(&self, b: &[Iv], w: &[f64], g: f64) -> Vec<Option<Iv>> {
+        match polar(self.wheelbase, [b[2], b[3]], [w[0], w[1]], g) {
+            Some([a, tan_delta]) => vec![None, Some(a), Some(tan_delta)],
+            None => vec![None; 3],
+        }
+    }
+}
+
+/// The polar enclosures of `(a, tan δ)` (module doc) for the velocity `v` in the box `vb` and
+/// `ω = w + d`, `‖d‖₂ ≤ g`, wheelbase `l`; `None` where the box meets 0 or a bound is not
+/// finite. f64, rounding to nearest; a direction within `10⁻⁹` (relative) of the arc's ends
+/// counts as inside it, which only widens the enclosure.
+pub fn polar(l: f64, vb: [Iv; 2], w: [f64; 2], g: f64) -> Option<[Iv; 2]> {
+    let finite = vb
+        .iter()
+        .all(|b| b.lo.is_finite() && b.hi.is_finite() && b.lo <= b.hi)
+        && w.iter().all(|x| x.is_finite())
+        && g.is_finite()
+        && g >= 0.0;
+    let [x, y] = vb;
+    if !finite || (x.contains(0.0) && y.contains(0.0)) {
+        return None;
+    }
+    let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+    let norm = |u: [f64; 2]| u[0].hypot(u[1]);
+    // The directions of a box that does not meet 0 span less than π, ordered by `cross`.
+    let corners = [[x.lo, y.lo], [x.lo, y.hi], [x.hi, y.lo], [x.hi, y.hi]];
+    let (mut first, mut last) = (corners[0], corners[0]);
+    for c in corners {
+        if cross(first, c) < 0.0 {
+            first = c;
+        }
+        if cross(last, c) > 0.0 {
+            last = c;
+        }
+    }
+    let inside = |d: [f64; 2]| {
+        let tol = 1e-9 * norm(d);
+        cross(first, d) >= -tol * norm(first) && cross(d, last) >= -tol * norm(last)
+    };
+    let ends = [first, last].map(|c| [c[0] / norm(c), c[1] / norm(c)]);
+    let wn = norm(w);
+    // The range over the arc of `f(v̂)`, whose maximum on the circle is `‖w‖` at `v̂ ∥ top`
+    // and minimum `−‖w‖` at `−top`, then `± g`.
+    let range = |f: &dyn Fn([f64; 2]) -> f64, top: [f64; 2]| {
+        let [p, q] = ends.map(f);
+        if !(p.is_finite() && q.is_finite()) {
+            return Iv::pt(f64::NAN);
+        }
+        let hi = if inside(top) { wn } else { p.max(q) };
+        let lo = if inside([-top[0], -top[1]]) {
+            -wn
+        } else {
+            p.min(q)
+        };
+        Iv::new(lo - g, hi + g)
+    };
+    let a = range(&|u| u[0] * w[0] + u[1] * w[1], w);
+    let c = range(&|u| u[0] * w[1] - u[1] * w[0], [w[1], -w[0]]);
+    let s2 = x.sq() + y.sq();
+    let tan_delta = c.div_pos(s2)?.scale(l);
+    let ok = |b: Iv| b.lo.is_finite() && b.hi.is_finite();
+    (ok(a) && ok(tan_delta)).then_some([a, tan_delta])
 }
 
 #[cfg(test)]
@@ -143,10 +217,12 @@ mod tests {
             let centre = [c[0], c[1], speed * heading.cos(), speed * heading.sin()];
             let qb: Vec<Iv> = (0..4).map(|i| Iv::around(centre[i], widths[i])).collect();
             let k = DMatrix::from_row_slice(2, 4, &k);
-            // |(K e)_j| ≤ Σ_i |K_ji| e_i: the ω half-width that covers every e of the box.
+            // |(K e)_j| ≤ Σ_i |K_ji| e_i: ‖K e‖₂ ≤ g, the disk (and box) that cover every e of
+            // the box.
             let g = (0..2)
-                .map(|j| (0..4).map(|i| k[(j, i)].abs() * radii[i]).sum::<f64>())
-                .fold(0.0, f64::max);
+                .map(|j| (0..4).map(|i| k[(j, i)].abs() * radii[i]).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt();
             let f = enclose(&b, &qb, &radii, &wc, g, &k).unwrap();
             for s in samples.chunks(8) {
                 let e = DVector::from_iterator(4, (0..4).map(|i| radii[i] * (2.0 * s[i] - 1.0)));
@@ -163,6 +239,102 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A velocity box of half-widths `wid` around speed `speed` at `heading`.
+    fn vbox(speed: f64, heading: f64, wid: [f64; 2]) -> [Iv; 2] {
+        let c = [speed * heading.cos(), speed * heading.sin()];
+        [Iv::around(c[0], wid[0]), Iv::around(c[1], wid[1])]
+    }
+
+    /// The naive enclosures of `(a, tan δ)` over the velocity box and `w ± g`.
+    fn naive(vb: [Iv; 2], w: [f64; 2], g: f64) -> [Iv; 2] {
+        let q = [Iv::pt(0.0), Iv::pt(0.0), vb[0], vb[1]];
+        let f = band()
+            .eval(&q, &[Iv::around(w[0], g), Iv::around(w[1], g)])
+            .unwrap();
+        [f[1], f[2]]
+    }
+
+    proptest! {
+        /// The polar form contains `a` and `tan δ` of the plant's `Υ` at random points: `v` in
+        /// a box that does not meet 0 (any heading, corners included), `ω` in the disk
+        /// `‖ω − w‖ ≤ g`.
+        #[test]
+        fn the_polar_form_contains_point_values(
+            speed in 0.3..3.0f64,
+            heading in -3.2..3.2f64,
+            wid in proptest::collection::vec(0.0..0.2f64, 2),
+            w in proptest::collection::vec(-3.0..3.0f64, 2),
+            g in prop_oneof![Just(0.0), 0.0..1.0f64],
+            t in proptest::collection::vec(prop_oneof![Just(0.0), Just(1.0), 0.0..=1.0f64], 2),
+            dir in 0.0..6.3f64,
+            rad in prop_oneof![Just(1.0), 0.0..=1.0f64],
+        ) {
+            let vb = vbox(speed, heading, [wid[0], wid[1]]);
+            let [a, tan] = polar(0.5, vb, [w[0], w[1]], g).unwrap();
+            let v = [0, 1].map(|i| vb[i].lo + t[i] * vb[i].width());
+            let d = rad * g * (1.0 - 1e-12);
+            let q = DVector::from_vec(vec![0.0, 0.0, v[0], v[1]]);
+            let om = DVector::from_vec(vec![w[0] + d * dir.cos(), w[1] + d * dir.sin()]);
+            let u = car().upsilon(&q, &om).unwrap();
+            let tol = |x: f64| 1e-12 * (1.0 + x.abs());
+            prop_assert!(a.lo - tol(u[0]) <= u[0] && u[0] <= a.hi + tol(u[0]), "{:?} ∌ {}", a, u[0]);
+            let td = u[1].tan();
+            prop_assert!(tan.lo - tol(td) <= td && td <= tan.hi + tol(td), "{:?} ∌ {}", tan, td);
+        }
+
+        /// On typical tube boxes (speed ≥ 0.5, the box small beside it) the polar form is at
+        /// least as tight as the naive one over `w ± g` (which contains the disk).
+        #[test]
+        fn the_polar_form_is_at_least_as_tight_as_the_naive_one(
+            speed in 0.5..2.5f64,
+            heading in -3.2..3.2f64,
+            wid in proptest::collection::vec(0.0..0.1f64, 2),
+            w in proptest::collection::vec(-2.0..2.0f64, 2),
+            g in 0.0..0.5f64,
+        ) {
+            let vb = vbox(speed, heading, [wid[0], wid[1]]);
+            let p = polar(0.5, vb, [w[0], w[1]], g).unwrap();
+            let n = naive(vb, [w[0], w[1]], g);
+            for l in 0..2 {
+                prop_assert!(p[l].width() <= n[l].width() + 1e-12, "{}: {:?} vs naive {:?}", l, p[l], n[l]);
+            }
+        }
+    }
+
+    /// Boxes that meet 0 or have non-finite or reversed bounds, and non-finite or negative
+    /// `ω` data, have no polar form (and `enclose` none at all where the box meets 0).
+    #[test]
+    fn hostile_boxes_have_no_polar_form() {
+        let (nan, inf) = (f64::NAN, f64::INFINITY);
+        let ok = [Iv::new(0.9, 1.1), Iv::new(-0.1, 0.1)];
+        for (vb, w, g) in [
+            ([Iv::sym(0.1), Iv::sym(0.1)], [0.0, 1.0], 0.1),
+            ([Iv::new(0.0, 0.1), Iv::new(0.0, 0.1)], [0.0, 1.0], 0.1),
+            ([Iv::pt(0.0), Iv::pt(0.0)], [0.0, 0.0], 0.0),
+            ([Iv::new(nan, 1.1), ok[1]], [0.0, 1.0], 0.1),
+            ([ok[0], Iv::new(-0.1, nan)], [0.0, 1.0], 0.1),
+            ([Iv::new(0.9, inf), ok[1]], [0.0, 1.0], 0.1),
+            ([Iv::new(1.1, 0.9), ok[1]], [0.0, 1.0], 0.1),
+            (ok, [nan, 1.0], 0.1),
+            (ok, [0.0, inf], 0.1),
+            (ok, [0.0, 1.0], nan),
+            (ok, [0.0, 1.0], -0.1),
+            (
+                [Iv::new(1e-300, 2e-300), Iv::new(1e-300, 2e-300)],
+                [0.0, 1.0],
+                0.1,
+            ),
+        ] {
+            assert!(polar(0.5, vb, w, g).is_none(), "{vb:?} {w:?} {g}");
+        }
+        let qb = [Iv::pt(0.0), Iv::pt(0.0), Iv::sym(0.1), Iv::pt(0.0)];
+        let k = DMatrix::zeros(2, 4);
+        assert!(enclose(&band(), &qb, &[0.0; 4], &[0.0, 1.0], 0.1, &k).is_none());
+        let qb = [Iv::pt(0.0), Iv::pt(0.0), Iv::new(0.9, 1.1), Iv::pt(0.0)];
+        let f = enclose(&band(), &qb, &[0.0; 4], &[0.0, 1.0], 0.1, &k).unwrap();
+        assert!(f[0].polar.is_none() && f[1].polar.is_some() && f[2].polar.is_some());
     }
 
     /// The mean-value form through `K` is never looser than the naive one after the

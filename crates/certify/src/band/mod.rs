@@ -24,6 +24,10 @@
 //!    every step stays inside the (slightly shrunk) bands is found by bisection
 //!    ([`largest_r0`]). The certificate then claims that `r_0`.
 //!
+//! A plant may add its own form ([`FlatBand::polar`]), intersected in too: the car's polar
+//! form of `a` and `tan δ` (module `car`), which sees that the feedback moves `ω` in a disk
+//! and that `a` depends only on the direction of the velocity.
+//!
 //! On the shipped tubes the mean-value form is the looser of the two at the steps that bind
 //! (it bounds `K e` coordinate by coordinate, `Σ_i |K_ji| r σ_q,i`, where the naive form has
 //! the ellipsoid's `r σ_u`, and its gradients are evaluated over a box that is not small):
@@ -127,6 +131,15 @@ pub trait FlatBand<const V: usize> {
         }
         Ok(budget)
     }
+
+    /// A plant's own further enclosure of each component over the tube box — `q` in the grown
+    /// box `b`, `ω = w + d` with `‖d‖₂ ≤ g` (the disk that the `σ_u` Schur test proves, not
+    /// the box `w ± g`) — which [`enclose`] intersects with the naive and centred ones; `None`
+    /// for a component without one. By default there is none.
+    fn polar(&self, b: &[Iv], w: &[f64], g: f64) -> Vec<Option<Iv>> {
+        let _ = (b, w, g);
+        vec![None; self.components().len()]
+    }
 }
 
 fn unit(u: &str) -> String {
@@ -173,12 +186,15 @@ pub struct Enclosure {
     pub naive: Iv,
     /// The mean-value form composed through the feedback `ω = ω*_k + K e`.
     pub centred: Iv,
+    /// The plant's own form ([`FlatBand::polar`]), if it has one for this component.
+    pub polar: Option<Iv>,
 }
 
 impl Enclosure {
-    /// `naive ∩ centred`, what the band is checked with.
+    /// `naive ∩ centred` (`∩ polar`), what the band is checked with.
     pub fn tight(&self) -> Iv {
-        self.naive.meet(self.centred)
+        let t = self.naive.meet(self.centred);
+        self.polar.map_or(t, |p| t.meet(p))
     }
 }
 
@@ -192,7 +208,9 @@ impl Enclosure {
 ///   `f(c) + Σ_i Gq_i · (qb_i − c_i) + Σ_i (Gq_i + (Kᵀ Gω)_i) · [−e_i, e_i]` — the mean value
 ///   theorem on the segment from `c` to `(q̄ + e, w + K e)`, which stays in the convex box
 ///   `(B, W)`. Its excess over the true range is second order in the box size, the naive
-///   one's first order; and it sees that the feedback moves `ω` together with `e`.
+///   one's first order; and it sees that the feedback moves `ω` together with `e`;
+/// * polar: the plant's own form over `(B, w ⊕ disk of radius g)`, if any
+///   ([`FlatBand::polar`]: the car's `a` and `tan δ`).
 pub fn enclose<const V: usize, B: FlatBand<V>>(
     band: &B,
     qb: &[Iv],
@@ -214,10 +232,13 @@ pub fn enclose<const V: usize, B: FlatBand<V>>(
     let c: Vec<Iv> = qb.iter().map(|b| Iv::pt(b.mid())).collect();
     let wc: Vec<Iv> = w.iter().map(|&w| Iv::pt(w)).collect();
     let fc = band.eval(&c, &wc)?;
+    let grown: Vec<Iv> = qd.iter().map(|d| d.v).collect();
+    let polar = band.polar(&grown, w, g);
     Some(
         f.iter()
             .zip(fc)
-            .map(|(f, fc)| {
+            .zip(polar)
+            .map(|((f, fc), polar)| {
                 let centred = (0..n).fold(fc, |acc, i| {
                     let gq = f.g[i];
                     let kg = (0..m).fold(Iv::pt(0.0), |s, j| s + f.g[n + j].scale(k[(j, i)]));
@@ -226,6 +247,7 @@ pub fn enclose<const V: usize, B: FlatBand<V>>(
                 Enclosure {
                     naive: f.v,
                     centred,
+                    polar,
                 }
             })
             .collect(),

@@ -4,9 +4,18 @@
 //! per axis). Its start `q = T(x) = (X, Y, v cos θ, v sin θ)` is enclosed with interval
 //! `sin`/`cos`; its bands — speed `s = ‖(q2, q3)‖`, `a = (q2 ω0 + q3 ω1)/s`,
 //! `tan δ = L (q2 ω1 − q3 ω0)/s³` — are written over [`Num`] for the tube's centred form.
+//!
+//! [`Car::polar`] is a third enclosure of `a` and `tan δ`, intersected with the naive and
+//! centred ones: with `v = (q2, q3) = s v̂`, `a = v̂ · ω` and `tan δ = L (v̂ × ω)/s²`. Over the
+//! velocity box (not meeting 0) the direction `v̂` ranges over the arc between the box's two
+//! angularly extreme corners (found by exact signs of cross products); `v̂ · ω*` and `v̂ × ω*`
+//! over the arc are extremal at its ends or, where `±ω*` (resp. `ω*` turned by ∓90°) lies
+//! inside it, equal `±‖ω*‖`; the feedback adds at most `‖ω − ω*‖ ≤ r σ_u` to either (the
+//! disk of §2, not the box `ω* ± r σ_u`). `s²` is enclosed over the box independently of `v̂`.
 
 use super::{pair, param, Band, Core, Flat, R};
 use crate::dual::Num;
+use crate::exact::D;
 use crate::interval::{sin_cos, I, MAX_ANGLE};
 use serde_json::{Map, Value};
 use std::f64::consts::FRAC_PI_2;
@@ -101,6 +110,73 @@ impl Car {
         let a = (q[2] * w[0] + q[3] * w[1]) / s;
         let tan = T::cst(self.wheelbase) * (q[2] * w[1] - q[3] * w[0]) / (s2 * s);
         [s, a, tan]
+    }
+
+    /// The polar enclosures of `(a, tan δ)` (module doc) over the velocity box `vb` with
+    /// `ω = w + d`, `‖d‖₂ ≤ g`. `None` — no enclosure — for a box that meets 0 or a non-finite
+    /// or reversed bound, or where the rounding leaves no finite result.
+    pub fn polar(&self, vb: [I; 2], w: [f64; 2], g: f64) -> Option<[I; 2]> {
+        let ok = |x: f64| x.is_finite();
+        if !(vb.iter().all(|b| ok(b.lo) && ok(b.hi) && b.lo <= b.hi)
+            && w.iter().all(|&x| ok(x))
+            && ok(g)
+            && g >= 0.0)
+        {
+            return None;
+        }
+        let [x, y] = vb;
+        let meets0 = |b: I| b.lo <= 0.0 && 0.0 <= b.hi;
+        if meets0(x) && meets0(y) {
+            return None;
+        }
+        // `u × v ≥ 0` exactly: `v` is counter-clockwise of `u` (or on its line).
+        let ccw = |u: [f64; 2], v: [f64; 2]| {
+            let c = D::of(u[0])
+                .mul(&D::of(v[1]))
+                .sub(&D::of(u[1]).mul(&D::of(v[0])));
+            D::of(0.0).le(&c)
+        };
+        // The box's directions span less than π: its corners are ordered by `ccw`; the arc
+        // runs from the first to the last, and holds `d` iff `first ≤ d ≤ last`.
+        let corners = [[x.lo, y.lo], [x.lo, y.hi], [x.hi, y.lo], [x.hi, y.hi]];
+        let first = *corners
+            .iter()
+            .find(|&&u| corners.iter().all(|&c| ccw(u, c)))?;
+        let last = *corners
+            .iter()
+            .find(|&&u| corners.iter().all(|&c| ccw(c, u)))?;
+        let inside = |d: [f64; 2]| ccw(first, d) && ccw(d, last);
+        let wi = w.map(I::pt);
+        let norm = (wi[0].sq() + wi[1].sq()).sqrt().hi;
+        let unit = |c: [f64; 2]| {
+            let n = (I::pt(c[0]).sq() + I::pt(c[1]).sq()).sqrt();
+            [I::pt(c[0]) / n, I::pt(c[1]) / n]
+        };
+        let ends = [unit(first), unit(last)];
+        let finite = |b: &I| ok(b.lo) && ok(b.hi);
+        if !ends.iter().flatten().all(finite) {
+            return None;
+        }
+        // The range over the arc of `f(v̂)`, whose maximum on the circle is `‖w‖`, at `v̂ = top`,
+        // and minimum `−‖w‖`, at `−top`.
+        let range = |f: &dyn Fn([I; 2]) -> I, top: [f64; 2]| {
+            let [p, q] = ends.map(f);
+            if !(finite(&p) && finite(&q)) {
+                return I::nan();
+            }
+            let hi = if inside(top) { norm } else { p.hi.max(q.hi) };
+            let lo = if inside(top.map(|t| -t)) {
+                -norm
+            } else {
+                p.lo.min(q.lo)
+            };
+            I::new(lo, hi) + I::new(-g, g)
+        };
+        let a = range(&|u| u[0] * wi[0] + u[1] * wi[1], w);
+        let cross = range(&|u| u[0] * wi[1] - u[1] * wi[0], [w[1], -w[0]]);
+        let s2 = x.sq() + y.sq();
+        let tan = I::pt(self.wheelbase) * cross / s2;
+        (s2.lo > 0.0 && finite(&a) && finite(&tan)).then_some([a, tan])
     }
 
     /// `T(x) = (X, Y, v cos θ, v sin θ)` for `x = (X, Y, θ, v)`, with `v` in the speed band
@@ -252,7 +328,99 @@ mod tests {
         }
     }
 
+    /// A velocity box of half-widths `wid` around speed `speed` at `heading`, and the naive
+    /// enclosures of `(a, tan δ)` over it with the box `w ± g` (what the polar form refines).
+    fn vbox(speed: f64, heading: f64, wid: [f64; 2]) -> [I; 2] {
+        let c = [speed * heading.cos(), speed * heading.sin()];
+        [0, 1].map(|i| I::new(c[i] - wid[i], c[i] + wid[i]))
+    }
+
+    fn naive(vb: [I; 2], w: [f64; 2], g: f64) -> [I; 2] {
+        let q = [I::pt(0.0), I::pt(0.0), vb[0], vb[1]];
+        let [_, a, tan] = car().band(&q, w.map(|x| I::pt(x) + I::new(-g, g)));
+        [a, tan]
+    }
+
+    /// Boxes that meet 0, or with NaN, infinite or reversed bounds, and NaN, infinite or
+    /// negative ω data, have no polar enclosure; a huge box has none or a finite one.
+    #[test]
+    fn hostile_boxes_have_no_polar_enclosure() {
+        let (nan, inf) = (f64::NAN, f64::INFINITY);
+        let ok = [I::new(0.9, 1.1), I::new(-0.1, 0.1)];
+        for (vb, w, g) in [
+            ([I::new(-0.1, 0.1), I::new(-0.1, 0.1)], [0.0, 1.0], 0.1),
+            ([I::new(0.0, 0.1), I::new(0.0, 0.1)], [0.0, 1.0], 0.1),
+            ([I::new(-0.1, 0.0), I::new(0.0, 0.0)], [0.0, 1.0], 0.1),
+            ([I::pt(0.0), I::pt(0.0)], [0.0, 0.0], 0.0),
+            ([I::new(nan, 1.1), ok[1]], [0.0, 1.0], 0.1),
+            ([ok[0], I::new(-0.1, nan)], [0.0, 1.0], 0.1),
+            ([I::nan(), I::nan()], [0.0, 1.0], 0.1),
+            ([I::new(0.9, inf), ok[1]], [0.0, 1.0], 0.1),
+            ([I::new(-inf, -0.9), ok[1]], [0.0, 1.0], 0.1),
+            ([I::new(1.1, 0.9), ok[1]], [0.0, 1.0], 0.1),
+            (ok, [nan, 1.0], 0.1),
+            (ok, [0.0, inf], 0.1),
+            (ok, [0.0, 1.0], nan),
+            (ok, [0.0, 1.0], -0.1),
+            (ok, [0.0, 1.0], inf),
+            // Tiny corners: the squares underflow, so there is no positive s².
+            (
+                [I::new(1e-300, 2e-300), I::new(1e-300, 2e-300)],
+                [0.0, 1.0],
+                0.1,
+            ),
+        ] {
+            assert!(car().polar(vb, w, g).is_none(), "{vb:?} {w:?} {g}");
+        }
+        if let Some(u) = car().polar([I::new(1e300, 1e301), ok[1]], [1e300, 1e300], 1e300) {
+            assert!(u.iter().all(|x| x.lo.is_finite() && x.hi.is_finite()));
+        }
+        assert!(car().polar(ok, [0.0, 1.0], 0.1).is_some());
+    }
+
     proptest! {
+        /// The polar form contains `a` and `tan δ` at random points: `v` in a box that does
+        /// not meet 0 (any heading, corners included) and `ω` in the disk `‖ω − w‖ ≤ g`.
+        #[test]
+        fn the_polar_form_contains_its_points(
+            speed in 0.3..3.0f64,
+            heading in -3.2..3.2f64,
+            wid in proptest::collection::vec(0.0..0.2f64, 2),
+            w in proptest::collection::vec(-3.0..3.0f64, 2),
+            g in prop_oneof![Just(0.0), 0.0..1.0f64],
+            t in proptest::collection::vec(prop_oneof![Just(0.0), Just(1.0), 0.0..=1.0f64], 2),
+            dir in 0.0..6.3f64,
+            rad in prop_oneof![Just(1.0), 0.0..=1.0f64],
+        ) {
+            let vb = vbox(speed, heading, [wid[0], wid[1]]);
+            let [a, tan] = car().polar(vb, [w[0], w[1]], g).unwrap();
+            let v = [0, 1].map(|i| vb[i].lo + t[i] * (vb[i].hi - vb[i].lo));
+            let d = rad * g * (1.0 - 1e-12);
+            let om = [w[0] + d * dir.cos(), w[1] + d * dir.sin()];
+            let [_, wa, wt] = band_f64([0.0, 0.0, v[0], v[1]], om);
+            prop_assert!(has(a, wa), "{:?} ∌ {}", a, wa);
+            prop_assert!(has(tan, wt), "{:?} ∌ {}", tan, wt);
+        }
+
+        /// On typical tube boxes (speed ≥ 0.5, the box small beside it, `‖ω − w‖ ≤ g` for the
+        /// naive form's `w ± g`) the polar form is at least as tight as the naive one.
+        #[test]
+        fn the_polar_form_is_at_least_as_tight_as_the_naive_one(
+            speed in 0.5..2.5f64,
+            heading in -3.2..3.2f64,
+            wid in proptest::collection::vec(0.0..0.1f64, 2),
+            w in proptest::collection::vec(-2.0..2.0f64, 2),
+            g in 0.0..0.5f64,
+        ) {
+            let vb = vbox(speed, heading, [wid[0], wid[1]]);
+            let p = car().polar(vb, [w[0], w[1]], g).unwrap();
+            let n = naive(vb, [w[0], w[1]], g);
+            for l in 0..2 {
+                let tol = 1e-12 * (1.0 + n[l].hi.abs().max(n[l].lo.abs()));
+                prop_assert!(p[l].hi - p[l].lo <= n[l].hi - n[l].lo + tol, "{}: {:?} vs naive {:?}", l, p[l], n[l]);
+            }
+        }
+
         #[test]
         fn the_band_boxes_contain_their_points(
             c in proptest::collection::vec(-3.0..3.0f64, 6),

@@ -316,9 +316,9 @@ fn car_bands_naive_and_centred() {
     }
 }
 
-/// A small car tube in a curve, where the centred form is the narrower: a steering band
-/// between its upper end and the naive one holds only by the centred form, and a failure names
-/// the intersection.
+/// A small car tube in a curve, where the centred (and polar) forms are the narrower: a
+/// steering band between the intersection's upper end and the naive one holds only by them, and
+/// a failure names the intersection.
 #[test]
 fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
     let r = 0.0016;
@@ -336,8 +336,11 @@ fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
     ];
     let w = [0.0, 1.2];
     let [nv, c] = centred::<6>(&CAR, &qb, &gq, w, ru, &k)[2];
-    let m = meet(nv, c);
-    assert!(m.hi < nv.hi, "{nv:?} {c:?}");
+    let m = band_enclosures(&CAR, &qb, &gq, w, ru, &k).unwrap()[2];
+    assert!(
+        m.hi <= meet(nv, c).hi && meet(nv, c).hi < nv.hi,
+        "{nv:?} {c:?} {m:?}"
+    );
     let band = |hi: f64| Band {
         name: "steering tan δ",
         lo: -1.0,
