@@ -18,6 +18,9 @@
 //!   accounted for), and steers from where that model says it will be a moment later (0.3 s;
 //!   0.8 s for the quadrotor's slow velocity tracking);
 //! * corrects intermittently: a new command only every 0.1–0.3 s (random), held in between;
+//! * looks at the present: states that queued up while it was busy (planning its route as the
+//!   episode starts, a loaded machine) are taken in first, and only its newest decision is
+//!   sent;
 //! * is imprecise: Gaussian noise of std `noise` on each command, clipped to the unit disk;
 //! * looks at the result: after a recorded episode it waits for that episode's live
 //!   certification (at most [`CERTIFIED_WAIT`]) before asking for the next one, whose start
@@ -34,7 +37,7 @@ mod tests;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
-use futures_util::{SinkExt, StreamExt};
+use futures_util::{FutureExt, SinkExt, StreamExt};
 use tokio::net::TcpStream;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{connect_async, MaybeTlsStream, WebSocketStream};
@@ -249,8 +252,14 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         let command = pilot.first_command();
         send(&mut ws, &ClientMsg::Input { command }).await?;
         let mut seen: Vec<bool> = Vec::new();
+        // A decided command not sent yet, and a message already taken from the socket.
+        let (mut pending, mut waiting) = (None, None);
         loop {
-            match receive(&mut ws).await? {
+            let msg = match waiting.take() {
+                Some(m) => m,
+                None => receive(&mut ws).await?,
+            };
+            match msg {
                 ServerMsg::State {
                     k, x, y, command, ..
                 } => {
@@ -262,7 +271,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                         seen[i] = true;
                     }
                     if let Some(command) = pilot.observe(k, y, scene.velocity(&x), command) {
-                        send(&mut ws, &ClientMsg::Input { command }).await?;
+                        pending = Some(command);
                     }
                 }
                 ServerMsg::End {
@@ -285,6 +294,17 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                     break;
                 }
                 _ => {}
+            }
+            // Like a person, act on what is on the screen now: states that queued up while the
+            // model was busy (planning its route as the episode started, a loaded machine) are
+            // taken in first, and only the newest decision is sent.
+            match receive(&mut ws).now_or_never() {
+                Some(next) => waiting = Some(next?),
+                None => {
+                    if let Some(command) = pending.take() {
+                        send(&mut ws, &ClientMsg::Input { command }).await?;
+                    }
+                }
             }
         }
     }

@@ -16,6 +16,12 @@ const CORNER_SPEED: f64 = 0.1;
 const TURN_TIME: f64 = 1.0;
 /// The next segment is taken this close to the end of the current one (m).
 const SWITCH_RADIUS: f64 = 0.05;
+/// The route's grid: cells of the world's span (the sets' bounding box) over this many, but
+/// never finer than the planner's 0.02 m nor coarser than 0.05 m. In a large world (the car's
+/// 11 m S-bend) a finer grid costs a person's planning time the car spends coasting: the
+/// episode runs while the route is planned.
+const ROUTE_CELLS: f64 = 300.0;
+
 /// Below this clearance from Unsafe the model slows down in proportion (m).
 const CAUTION: f64 = 0.3;
 /// Never slower than this fraction of the route speed because of nearby obstacles.
@@ -34,9 +40,18 @@ impl Route {
     /// Plans the route with the planner's grid A*, with the widest clearance that has a path;
     /// the straight line to the Goal centre when none has.
     pub fn plan(scene: &Scene, start: Point) -> Self {
+        let (mut lo, mut hi) = (start, start);
+        for r in scene.unsafe_sets.iter().chain([&scene.goal]) {
+            let (a, b) = r.bounding_box();
+            lo = [lo[0].min(a[0]), lo[1].min(a[1])];
+            hi = [hi[0].max(b[0]), hi[1].max(b[1])];
+        }
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let resolution = (span / ROUTE_CELLS).clamp(GlobalSettings::default().resolution, 0.05);
         for clearance in ROUTE_CLEARANCES {
             let settings = GlobalSettings {
                 clearance,
+                resolution,
                 ..GlobalSettings::default()
             };
             if let Ok(path) = global::find_path(&scene.unsafe_sets, &scene.goal, start, &settings) {
