@@ -265,6 +265,8 @@ fn shipped_certificates_recheck_and_their_controllers_work() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../certificates");
     let mut n = 0;
     for name in [
+        "car-sbend",
+        "car-wide",
         "corridors",
         "point-mass",
         "rigid-object",
@@ -292,7 +294,7 @@ fn shipped_certificates_recheck_and_their_controllers_work() {
         }
         n += 1;
     }
-    assert_eq!(n, 5);
+    assert_eq!(n, 7);
 }
 
 #[test]

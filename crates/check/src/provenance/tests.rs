@@ -40,7 +40,9 @@ impl Own {
     }
 }
 
-const CERTS: [&str; 6] = [
+const CERTS: [&str; 8] = [
+    "car-sbend",
+    "car-wide",
     "corridors",
     "point-mass",
     "quadrotor-2d",

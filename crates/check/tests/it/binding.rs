@@ -8,7 +8,9 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-const CERTS: [&str; 6] = [
+const CERTS: [&str; 8] = [
+    "car-sbend",
+    "car-wide",
     "corridors",
     "rigid-object",
     "point-mass",

@@ -12,7 +12,9 @@ fn load(name: &str) -> String {
     std::fs::read_to_string(dir().join(format!("{name}.cert.json"))).unwrap()
 }
 
-const CERTS: [&str; 6] = [
+const CERTS: [&str; 8] = [
+    "car-sbend",
+    "car-wide",
     "corridors",
     "rigid-object",
     "point-mass",

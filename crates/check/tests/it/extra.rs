@@ -89,6 +89,8 @@ fn dataset_hashes() {
         ..Default::default()
     };
     for name in [
+        "car-sbend",
+        "car-wide",
         "corridors",
         "rigid-object",
         "point-mass",

@@ -488,6 +488,8 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         "rigid-object-wide",
         "rigid-object-maze",
         "corridors",
+        "car-sbend",
+        "car-wide",
     ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[

@@ -98,6 +98,11 @@ fn report_rigid_object_wide() {
 }
 
 #[test]
+fn report_car_sbend() {
+    check_full("car-sbend");
+}
+
+#[test]
 fn report_corridors() {
     check_full("corridors");
 }
