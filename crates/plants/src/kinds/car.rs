@@ -97,6 +97,13 @@ impl Car {
         1e-6 * self.speed[0]
     }
 
+    /// `T(x) = (X, Y, v cos θ, v sin θ)` without the speed-band check of
+    /// [`CoreTransform::core_state`].
+    fn flat_state(x: &DVector<f64>) -> DVector<f64> {
+        let (s, c) = x[2].sin_cos();
+        DVector::from_vec(vec![x[0], x[1], x[3] * c, x[3] * s])
+    }
+
     fn check_speed(&self, q: &DVector<f64>) -> Result<f64, TransformError> {
         let v = q[2].hypot(q[3]);
         // `!(>)` also rejects NaN.
@@ -154,20 +161,16 @@ impl CoreTransform for Car {
                 band: self.speed,
             });
         }
-        let (s, c) = x[2].sin_cos();
-        Ok(DVector::from_vec(vec![x[0], x[1], v * c, v * s]))
+        Ok(Self::flat_state(x))
     }
     fn plant_input(
         &self,
         x: &DVector<f64>,
-        z: &DVector<f64>,
+        _z: &DVector<f64>,
         omega: &DVector<f64>,
     ) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
         check_len("x", x, 4)?;
-        let (s, c) = x[2].sin_cos();
-        let q = DVector::from_vec(vec![x[0], x[1], x[3] * c, x[3] * s]);
-        let _ = z;
-        Ok((self.upsilon(&q, omega)?, empty()))
+        Ok((self.upsilon(&Self::flat_state(x), omega)?, empty()))
     }
     /// `ω = (a cos θ − v² sin θ tan δ / L, a sin θ + v² cos θ tan δ / L)`.
     fn core_input(
