@@ -9,7 +9,7 @@ use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
 use playsafe_plants::{InitDomain, Scenario};
 
-use crate::band::{coordinate_gains, Band, TubeBounds};
+use crate::band::{coordinate_gains, Band, Conditioning, TubeBounds};
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
 use crate::sampled::{GridFlows, SampledSpec};
@@ -165,7 +165,9 @@ impl<'a> Certifier<'a> {
             Some(band) => {
                 let band = band.map_err(reject)?;
                 let sigma_q = coordinate_gains(&tube.p).map_err(reject)?;
+                let conditioning = Conditioning::all(&tube.p, &tube.k);
                 let bounds = TubeBounds {
+                    conditioning: &conditioning,
                     alpha: tube.alpha,
                     k: &tube.k,
                     sigma_q: &sigma_q,

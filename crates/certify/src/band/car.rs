@@ -413,6 +413,7 @@ mod tests {
             alpha: 0.0,
             k: &k,
             sigma_q: &sigma_q,
+            conditioning: &[],
             sigma_u: 0.1,
             goal_step: 5,
         };

@@ -48,6 +48,10 @@ impl Iv {
     pub fn meet(self, o: Self) -> Self {
         Self::new(self.lo.max(o.lo), self.hi.min(o.hi))
     }
+    /// The smallest interval holding both.
+    pub fn hull(self, o: Self) -> Self {
+        Self::new(self.lo.min(o.lo), self.hi.max(o.hi))
+    }
     /// Whether `x ∈ self`.
     pub fn contains(self, x: f64) -> bool {
         self.lo <= x && x <= self.hi

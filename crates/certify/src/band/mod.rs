@@ -28,11 +28,17 @@
 //! form of `a` and `tan δ` (module `car`), which sees that the feedback moves `ω` in a disk
 //! and that `a` depends only on the direction of the velocity.
 //!
-//! On the shipped tubes the mean-value form is the looser of the two at the steps that bind
-//! (it bounds `K e` coordinate by coordinate, `Σ_i |K_ji| r σ_q,i`, where the naive form has
-//! the ellipsoid's `r σ_u`, and its gradients are evaluated over a box that is not small):
-//! the quadrotor's `r_0` stays 0.3755. It wins on small boxes, and the intersection never
-//! loses.
+//! Where these still leave a band, the **conditioned slices** (module `slices`,
+//! [`enclose_sliced`]): the ellipsoid cut along one coordinate `e_i` into [`SLICES`] parts, on
+//! each of which every other coordinate and `K e` lie within their conditional spread around
+//! `β t` — the correlation that the box `|e_i| ≤ r σ_q,i` forgets. Each coordinate is tried
+//! (the one that worked at the previous step first) and the enclosures intersected until the
+//! band holds.
+//!
+//! On the shipped tubes the box's mean-value form is the looser of the two at the steps that
+//! bind (it bounds `K e` coordinate by coordinate and its gradients are evaluated over a box
+//! that is not small); the slices are what moves the quadrotor's `r_0` from 0.3755 (naive)
+//! to 0.53 (32 slices; 128 give 0.546). The intersection never loses.
 //!
 //! [`Band`] is the one dispatch point from an [`InputRule`] to its implementor.
 //!
@@ -42,10 +48,12 @@
 mod car;
 mod interval;
 mod quadrotor;
+mod slices;
 
 pub use car::CarBand;
 pub use interval::{Dual, Iv, Num};
 pub use quadrotor::QuadrotorBand;
+pub use slices::{enclose_sliced, Conditioning, SLICES};
 
 use nalgebra::{DMatrix, DVector};
 use playsafe_flat::{LinearCore, Nominal, Zoh};
@@ -177,6 +185,9 @@ pub struct TubeBounds<'a> {
     pub sigma_u: f64,
     /// The goal step `k_g`: steps `0..k_g` are checked.
     pub goal_step: usize,
+    /// The tube ellipsoid conditioned on each coordinate ([`Conditioning::all`]), for the
+    /// sliced enclosure where the box one leaves a band; empty: the box only.
+    pub conditioning: &'a [Conditioning],
 }
 
 /// The enclosures of one component over a tube box ([`enclose`]).
@@ -292,6 +303,7 @@ fn check_boxes<const V: usize, B: FlatBand<V>>(
     r0: f64,
 ) -> Result<(), String> {
     let h = nominal.h;
+    let mut first = 0;
     for (k, qb) in boxes.iter().enumerate() {
         // The radius at the step's start (the tube does not grow within a step); the recorded
         // defects are ~1e-12 and covered by the box growth.
@@ -299,14 +311,35 @@ fn check_boxes<const V: usize, B: FlatBand<V>>(
         let e: Vec<f64> = tube.sigma_q.iter().map(|s| r * s).collect();
         let t = k as f64 * h;
         let w = nominal.omega[k].as_slice();
-        let f = enclose(band, qb, &e, w, r * tube.sigma_u, tube.k).ok_or_else(|| {
+        let singular = || {
             format!(
                 "the tube reaches {} at step {k} (t = {t:.2} s)",
                 B::SINGULAR
             )
-        })?;
-        for (c, f) in band.components().iter().zip(f) {
-            let f = f.tight();
+        };
+        let g = r * tube.sigma_u;
+        let mut f: Vec<Iv> = enclose(band, qb, &e, w, g, tube.k)
+            .ok_or_else(singular)?
+            .iter()
+            .map(Enclosure::tight)
+            .collect();
+        let comps = band.components();
+        let fits = |f: &[Iv]| comps.iter().zip(f).all(|(c, f)| f.within(c.shrunk()));
+        // Where the box leaves a band, the conditioned slices, the coordinate that worked
+        // last first; each is an enclosure, so their intersection is one too.
+        let count = tube.conditioning.len();
+        let mut tried = 0;
+        while !fits(&f) && tried < count {
+            let cond = &tube.conditioning[(first + tried) % count];
+            if let Some(s) = enclose_sliced(band, cond, qb, r, &e, w, g) {
+                f = f.iter().zip(s).map(|(a, b)| a.meet(b)).collect();
+                if fits(&f) {
+                    first = (first + tried) % count;
+                }
+            }
+            tried += 1;
+        }
+        for (c, f) in comps.iter().zip(f) {
             if !f.within(c.shrunk()) {
                 return Err(format!(
                     "{} ∈ [{:.4}, {:.4}]{} leaves {} inside the tube at step {k} (t = {t:.2} s)",
