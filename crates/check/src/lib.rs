@@ -76,6 +76,7 @@ mod plant;
 mod provenance;
 mod sampled;
 mod scenario;
+mod slices;
 mod tube;
 
 pub use binding::{Binding, CheckOptions, DataBound, ScenarioBound, ScenarioSource, Verdict};

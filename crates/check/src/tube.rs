@@ -8,6 +8,7 @@ use crate::format::{Scenario, Traj};
 use crate::geometry::{inside_goal, separated, Budget};
 use crate::interval::{exp_enclosure, matvec, up_add, up_mul, Mat, I};
 use crate::plant::{Band, Bound, Core, Flat};
+use crate::slices::{self, Conditioner, Size};
 use num_traits::Signed;
 
 type R<T> = Result<T, String>;
@@ -198,6 +199,8 @@ pub fn check_tube(
     let kg = t.goal_step as usize;
     let pi = im(&t.p);
     let decay = exp_neg_upper(t.alpha, s.h);
+    // A flat plant's conditioning data, computed where first needed (module `slices`).
+    let mut cond = Conditioner::new(&t.p, &t.k);
     for step in 0..kg {
         let nominal = Nominal::new(core, t, step);
         let w = &t.omega[step];
@@ -205,13 +208,17 @@ pub fn check_tube(
         let ru = up_mul(r, t.sigma_u);
         check_input(bound, w, ru, "r σ_u", step)?;
         // A flat plant's tube around the swept nominal: |e_i| ≤ r σ_q[i], |(Ke)_j| ≤ r σ_u.
-        let gq: Vec<f64> = t.sigma_q.iter().map(|&x| up_mul(r, x)).collect();
+        let size = Size {
+            r,
+            gq: t.sigma_q.iter().map(|&x| up_mul(r, x)).collect(),
+            ru,
+        };
         // Safety (and a flat plant's input bands) on the swept set.
         let g = up_mul(r, t.sigma_y);
         for sub in &flow.subs {
             let qb = nominal.at(sub);
             if let Bound::Band(flat, bands) = bound {
-                check_band(flat, bands, &qb, &gq, [w[0], w[1]], ru, &t.k).map_err(|e| {
+                check_band(flat, bands, &qb, [w[0], w[1]], &size, &mut cond).map_err(|e| {
                     format!(
                         "{e} inside the tube at step {step} (t = {:.3} s)",
                         step as f64 * s.h
@@ -228,17 +235,19 @@ pub fn check_tube(
     check_goal(s, core, t, r)
 }
 
-/// A flat plant's bands over one sub-interval's tube box: each component of
-/// [`Flat::band`] within its band, enclosed by [`band_enclosures`] — or, first and cheaper, by
-/// the naive enclosure alone: where that fits, so does its intersection with the centred form.
-fn check_band(
+/// A flat plant's bands over one sub-interval's tube box: each component of [`Flat::band`]
+/// within its band. Cheapest first: the naive enclosure alone (where that fits, so does any
+/// intersection with it); then [`band_enclosures`]; then, coordinate by coordinate (the one
+/// that last succeeded first), the conditioned slices of module `slices`, intersected into
+/// the enclosures found so far (an intersection of sound enclosures is sound) until every
+/// component fits. A failure names the tightest enclosure found.
+pub(crate) fn check_band(
     flat: &Flat,
     bands: &[Band],
     qb: &[I],
-    gq: &[f64],
     w: [f64; 2],
-    ru: f64,
-    k: &[Vec<f64>],
+    size: &Size,
+    cond: &mut Conditioner,
 ) -> R<()> {
     let leaves = |u: &[I]| {
         bands
@@ -246,6 +255,7 @@ fn check_band(
             .zip(u)
             .position(|(b, u)| !(b.lo <= u.lo && u.hi <= b.hi))
     };
+    let (gq, ru) = (&size.gq, size.ru);
     let grown: Vec<I> = qb
         .iter()
         .zip(gq)
@@ -254,8 +264,24 @@ fn check_band(
     if leaves(&flat.band(&grown, w.map(|x| I::pt(x) + I::new(-ru, ru)))).is_none() {
         return Ok(());
     }
-    let u = band_enclosures(flat, qb, gq, w, ru, k)?;
-    match leaves(&u) {
+    let mut u = band_enclosures(flat, qb, gq, w, ru, cond.k())?;
+    let mut out = leaves(&u);
+    for i in cond.order() {
+        if out.is_none() {
+            break;
+        }
+        let Some(c) = cond.get(i) else { continue };
+        if let Some(s) = slices::enclosures(flat, c, qb, w, size) {
+            for (u, s) in u.iter_mut().zip(s) {
+                *u = slices::tighter(*u, s);
+            }
+            out = leaves(&u);
+            if out.is_none() {
+                cond.succeeded(i);
+            }
+        }
+    }
+    match out {
         None => Ok(()),
         Some(l) => {
             let (b, u) = (&bands[l], u[l]);
@@ -319,14 +345,6 @@ fn centred<const V: usize>(
         .collect();
     let wb = [0, 1].map(|j| Dual::var(I::pt(w[j]) + I::new(-ru, ru), n + j));
     let over_box = flat.band(&grown, wb);
-    let mid = |x: &I| {
-        let m = 0.5 * x.lo + 0.5 * x.hi;
-        if x.lo <= m && m <= x.hi {
-            m
-        } else {
-            x.lo
-        }
-    };
     let c: Vec<f64> = qb.iter().map(mid).collect();
     let at_c = flat.band(
         &c.iter().map(|&x| I::pt(x)).collect::<Vec<_>>(),
@@ -346,8 +364,18 @@ fn centred<const V: usize>(
         .collect()
 }
 
+/// A point of the interval `x`: its midpoint (or `x.lo` should that round outside).
+pub fn mid(x: &I) -> f64 {
+    let m = 0.5 * x.lo + 0.5 * x.hi;
+    if x.lo <= m && m <= x.hi {
+        m
+    } else {
+        x.lo
+    }
+}
+
 /// The intersection of two enclosures of one quantity (NaN if either is).
-fn meet(a: I, b: I) -> I {
+pub fn meet(a: I, b: I) -> I {
     if [a.lo, a.hi, b.lo, b.hi].iter().any(|x| x.is_nan()) {
         return I::nan();
     }

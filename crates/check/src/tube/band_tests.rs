@@ -366,11 +366,81 @@ fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
             note: String::new(),
         },
     );
-    assert!(check_band(&CAR, &bands, &qb, &gq, w, ru, &k).is_ok());
+    // Without a P to condition on (no slices): the cheap path alone decides.
+    let size = Size { r, gq, ru };
+    let check =
+        |bands: &[Band]| check_band(&CAR, bands, &qb, w, &size, &mut Conditioner::new(&[], &k));
+    assert!(check(&bands).is_ok());
     bands[2] = band(m.hi.next_down());
-    let e = check_band(&CAR, &bands, &qb, &gq, w, ru, &k).unwrap_err();
+    let e = check(&bands).unwrap_err();
     assert!(
         e.starts_with(&format!("steering tan δ ∈ [{}, {}] leaves", m.lo, m.hi)),
         "{e}"
     );
+}
+
+/// Measured on the shipped quadrotor certificate: the largest factor of `r0` its input bands
+/// admit along the tube (bands only, from `r0 · factor`), without and with the conditioned
+/// slices, and the time of one pass at that factor. A measurement, printed:
+/// `cargo test -p playsafe-check --lib shipped_quadrotor_sliced -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn shipped_quadrotor_sliced() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../certificates/quadrotor-2d.cert.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cert: crate::format::Cert = serde_json::from_str(&text).unwrap();
+    let s = &cert.scenario;
+    let core = crate::plant::core(&s.plant).unwrap();
+    let flow = flow(&core.a, s.h).unwrap();
+    let Bound::Band(flat, bands) = crate::plant::bound(&core, &s.input).unwrap() else {
+        panic!("the quadrotor has bands");
+    };
+    let t = &cert.trajectories[0];
+    let none: Vec<Vec<f64>> = Vec::new();
+    let holds = |scale: f64, sliced: bool| {
+        let pi = im(&t.p);
+        let decay = exp_neg_upper(t.alpha, s.h);
+        let mut r = t.r0 * scale;
+        // Without a P to condition on, no slices.
+        let mut cond = Conditioner::new(if sliced { &t.p } else { &none }, &t.k);
+        for step in 0..t.goal_step as usize {
+            let nominal = Nominal::new(&core, t, step);
+            let w = [t.omega[step][0], t.omega[step][1]];
+            let size = Size {
+                r,
+                gq: t.sigma_q.iter().map(|&x| up_mul(r, x)).collect(),
+                ru: up_mul(r, t.sigma_u),
+            };
+            for sub in &flow.subs {
+                if check_band(&flat, &bands, &nominal.at(sub), w, &size, &mut cond).is_err() {
+                    return false;
+                }
+            }
+            r = up_add(up_mul(decay, r), defect(&flow, &nominal, &pi, t, step));
+        }
+        true
+    };
+    let mut found = [0.0; 2];
+    for (sliced, f) in [false, true].into_iter().zip(&mut found) {
+        let (mut lo, mut hi) = (0.5, 3.0);
+        for _ in 0..14 {
+            let mid = 0.5 * (lo + hi);
+            if holds(mid, sliced) {
+                lo = mid
+            } else {
+                hi = mid
+            }
+        }
+        let start = std::time::Instant::now();
+        holds(lo, sliced);
+        eprintln!(
+            "quadrotor-2d, r0 = {}: slices {sliced}: largest factor {lo:.4} (r0 ≤ {:.4}), one pass at it {:?}",
+            t.r0,
+            lo * t.r0,
+            start.elapsed()
+        );
+        *f = lo;
+    }
+    assert!(found[1] >= found[0] && found[0] >= 1.0);
 }
