@@ -33,7 +33,11 @@
 //!    enclosure of `[tan δ_lo, tan δ_hi]`. Each map is enclosed by the naive interval
 //!    evaluation intersected, where that alone leaves a band, with the centred (mean-value)
 //!    form composed through the feedback `ω = ω*_k + K e` (interval gradients by forward-mode
-//!    differentiation, module `dual`). The swept output grown by `r_k σ_y` avoids every unsafe
+//!    differentiation, module `dual`); where that still leaves a band, with the conditioned
+//!    slices of module `slices` (DESIGN.md §2.1): the tube ellipsoid cut along one coordinate
+//!    `e_i` into 32 slices, on each of which every other coordinate and `K e` lie within an
+//!    exactly verified conditional spread around `β e_i`, tried coordinate by coordinate and
+//!    intersected in. The swept output grown by `r_k σ_y` avoids every unsafe
 //!    set; the defect `d_k = q̄_k(h) − q*_{k+1}` is small and
 //!    `r_{k+1} = e^{−αh} r_k + ‖d_k‖_P` (bounded above);
 //! 5. the goal: `C q*_{k_g}` grown by `r_{k_g} σ_y` inside Goal;
