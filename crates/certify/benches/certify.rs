@@ -61,7 +61,12 @@ fn benches(c: &mut Criterion) {
     });
     let mut group = c.benchmark_group("certify");
     group.sample_size(10);
-    for name in ["rigid-object", "rigid-object-maze", "quadrotor-2d"] {
+    for name in [
+        "rigid-object",
+        "rigid-object-maze",
+        "quadrotor-2d",
+        "car-sbend",
+    ] {
         let s = Scenario::resolve(name, &datasets()).unwrap();
         let files = vec![datasets()
             .join(name)

@@ -97,8 +97,20 @@ fn norm_upper(a: &Q, b: &Q) -> Q {
 /// refused rather than checked for minutes.
 pub const MAX_EXACT_VERTICES: usize = 50_000_000;
 
-/// The work left for the exact fallback of [`separated`], shared by the parallel checks.
-pub struct Budget(std::sync::atomic::AtomicUsize);
+/// The work left for the exact fallback of [`separated`] and for the conditioned-slice
+/// enclosures of the flat plants' bands (module `slices`, [`MAX_SLICE_ENCLOSURES`]), shared
+/// by the parallel checks: counts, so the refusal does not depend on the machine.
+pub struct Budget {
+    vertices: std::sync::atomic::AtomicUsize,
+    slices: std::sync::atomic::AtomicUsize,
+}
+
+/// Largest number of conditioned-slice enclosures (one coordinate's parts over one
+/// sub-interval, about 0.15 ms each in a release build) over a whole certificate: the shipped
+/// quadrotor certificate uses about 1,300, and a certificate within the work limit's samples
+/// uses at most ~30,000 at that rate; beyond this one it is refused rather than checked for
+/// minutes.
+pub const MAX_SLICE_ENCLOSURES: usize = 60_000;
 
 impl Default for Budget {
     fn default() -> Self {
@@ -107,28 +119,49 @@ impl Default for Budget {
 }
 
 impl Budget {
-    /// The budget of [`MAX_EXACT_VERTICES`].
+    /// The budget of [`MAX_EXACT_VERTICES`] and [`MAX_SLICE_ENCLOSURES`].
     pub fn new() -> Self {
         Self::of(MAX_EXACT_VERTICES)
     }
 
-    /// A budget of `units`.
+    /// A budget of `units` vertex visits (and [`MAX_SLICE_ENCLOSURES`]).
     pub fn of(units: usize) -> Self {
-        Budget(std::sync::atomic::AtomicUsize::new(units))
+        Self::with(units, MAX_SLICE_ENCLOSURES)
+    }
+
+    /// A budget of `vertices` vertex visits and `slices` slice enclosures.
+    pub fn with(vertices: usize, slices: usize) -> Self {
+        Budget {
+            vertices: std::sync::atomic::AtomicUsize::new(vertices),
+            slices: std::sync::atomic::AtomicUsize::new(slices),
+        }
     }
 
     /// Spends `n` vertex visits, or says the limit is reached.
     fn spend(&self, n: usize) -> R<()> {
-        use std::sync::atomic::Ordering;
-        self.0
-            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |left| left.checked_sub(n))
-            .map(|_| ())
-            .map_err(|_| {
-                format!(
-                    "refused: the exact polygon separation checks exceed their work limit of {MAX_EXACT_VERTICES} vertex visits (the tube passes close to polygon corners too often)"
-                )
-            })
+        take(&self.vertices, n).ok_or_else(|| {
+            format!(
+                "refused: the exact polygon separation checks exceed their work limit of {MAX_EXACT_VERTICES} vertex visits (the tube passes close to polygon corners too often)"
+            )
+        })
     }
+
+    /// Spends `n` conditioned-slice enclosures, or says the limit is reached.
+    pub fn spend_slices(&self, n: usize) -> R<()> {
+        take(&self.slices, n).ok_or_else(|| {
+            format!(
+                "refused: the tubes' input bands need more than {MAX_SLICE_ENCLOSURES} conditioned-slice enclosures, the checker's work limit"
+            )
+        })
+    }
+}
+
+/// Takes `n` from `left`, or `None` if fewer are left.
+fn take(left: &std::sync::atomic::AtomicUsize, n: usize) -> Option<()> {
+    use std::sync::atomic::Ordering;
+    left.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |l| l.checked_sub(n))
+        .ok()
+        .map(|_| ())
 }
 
 /// Whether the box `bx × by` grown by `g` avoids `set` (sound; outward rounding): for a

@@ -208,7 +208,9 @@ fn param(p: &Map<String, Value>, k: &str) -> R<f64> {
 /// its band maps on every sub-interval (`+ 2`, `+ 1`), and where the naive enclosure leaves a
 /// band, their centred form (module `tube`). That runs only there but is counted everywhere:
 /// measured (release build, one core) ~340 µs per quadrotor sample and ~150 µs per car sample,
-/// against ~50 µs for a whole 4-state sample (`+ 8`, `+ 4`).
+/// against ~50 µs for a whole 4-state sample (`+ 8`, `+ 4`). Where even that leaves a band,
+/// the conditioned slices (module `slices`) are charged as they run, to the certificate's
+/// `geometry::Budget` (`MAX_SLICE_ENCLOSURES`), not here.
 pub fn sample_cost(p: &Map<String, Value>) -> usize {
     match p.get("kind").and_then(Value::as_str) {
         Some("quadrotor-2d") => 8 * 8 / 16 + 2 + 8,

@@ -34,6 +34,7 @@
 
 use crate::dual::Dual;
 use crate::exact::{psd, D};
+use crate::geometry::Budget;
 use crate::interval::{up_mul, I};
 use crate::plant::Flat;
 use crate::tube::{meet, mid};
@@ -370,27 +371,45 @@ pub fn tighter(a: I, b: I) -> I {
     }
 }
 
+/// What computing and exactly verifying one coordinate's conditioning data costs, in slice
+/// enclosures (measured: ~1.2 ms for a quadrotor coordinate's nine 10×10 exact tests in the
+/// test build, against ~0.2 ms for one slice enclosure).
+pub const CONDITIONING_UNITS: usize = 8;
+
 /// The conditioning data of one trajectory, computed lazily per coordinate (once per
 /// trajectory and coordinate: `P` and `K` are the trajectory's), with the coordinate that
-/// last succeeded, tried first.
+/// last succeeded, tried first, and the certificate's work budget its slice enclosures are
+/// charged to.
 pub struct Conditioner<'a> {
     p: &'a [Vec<f64>],
     k: &'a [Vec<f64>],
     sigma: Option<Option<Vec<Vec<f64>>>>,
     cond: Vec<Option<Option<Conditioning>>>,
     last: Option<usize>,
+    budget: &'a Budget,
 }
 
 impl<'a> Conditioner<'a> {
-    /// For a trajectory's `P` (`N × N`) and `K` (`2 × N`); nothing is computed yet.
-    pub fn new(p: &'a [Vec<f64>], k: &'a [Vec<f64>]) -> Self {
+    /// For a trajectory's `P` (`N × N`) and `K` (`2 × N`), charging its slice enclosures to
+    /// `budget`; nothing is computed yet.
+    pub fn new(p: &'a [Vec<f64>], k: &'a [Vec<f64>], budget: &'a Budget) -> Self {
         Conditioner {
             p,
             k,
             sigma: None,
             cond: vec![None; p.len()],
             last: None,
+            budget,
         }
+    }
+
+    /// Charges trying coordinate `i` to the certificate's budget ([`Budget::spend_slices`]):
+    /// one slice enclosure, and [`CONDITIONING_UNITS`] more when its conditioning data is yet
+    /// to be computed and verified.
+    pub fn spend(&self, i: usize) -> Result<(), String> {
+        let fresh = self.cond.get(i).is_some_and(Option::is_none);
+        self.budget
+            .spend_slices(1 + if fresh { CONDITIONING_UNITS } else { 0 })
     }
 
     /// `K`.

@@ -200,7 +200,7 @@ pub fn check_tube(
     let pi = im(&t.p);
     let decay = exp_neg_upper(t.alpha, s.h);
     // A flat plant's conditioning data, computed where first needed (module `slices`).
-    let mut cond = Conditioner::new(&t.p, &t.k);
+    let mut cond = Conditioner::new(&t.p, &t.k, budget);
     for step in 0..kg {
         let nominal = Nominal::new(core, t, step);
         let w = &t.omega[step];
@@ -270,6 +270,7 @@ pub(crate) fn check_band(
         if out.is_none() {
             break;
         }
+        cond.spend(i)?;
         let Some(c) = cond.get(i) else { continue };
         if let Some(s) = slices::enclosures(flat, c, qb, w, size) {
             for (u, s) in u.iter_mut().zip(s) {

@@ -101,8 +101,9 @@ impl Conditioning {
     }
 
     /// The slices at radius `r` with box gains `e` (`|e_j| ≤ e_j`) and `g` (`|(K e)_l| ≤ g`):
-    /// per part, the box of `e` and the box of `K e` (module docs).
-    pub fn slices(&self, r: f64, e: &[f64], g: f64) -> Vec<(Vec<Iv>, Vec<Iv>)> {
+    /// per part, the box of `e` and the box of `K e` (module docs); `None` for a part that
+    /// holds no point of the ellipsoid.
+    pub fn slices(&self, r: f64, e: &[f64], g: f64) -> Vec<Option<(Vec<Iv>, Vec<Iv>)>> {
         let span = e[self.i];
         (0..SLICES)
             .map(|part| {
@@ -120,7 +121,12 @@ impl Conditioning {
                 } else {
                     t.lo.abs().min(t.hi.abs()).powi(2)
                 };
-                let rho = (r * r - least / self.s).max(0.0).sqrt();
+                // An empty part (no e of the ellipsoid has e_i there) gives `None`.
+                let left = r * r - least / self.s;
+                if left < 0.0 {
+                    return None;
+                }
+                let rho = left.sqrt();
                 let cond = |beta: f64, gamma: f64, cap: f64| {
                     (t.scale(beta) + Iv::sym(gamma * rho)).meet(Iv::sym(cap))
                 };
@@ -139,7 +145,7 @@ impl Conditioning {
                     .zip(&self.gamma_k)
                     .map(|(&b, &c)| cond(b, c, g))
                     .collect();
-                (eb, kb)
+                Some((eb, kb))
             })
             .collect()
     }
@@ -159,7 +165,7 @@ pub fn enclose_sliced<const V: usize, B: FlatBand<V>>(
 ) -> Option<Vec<Iv>> {
     let n = B::N;
     let mut hull: Option<Vec<Iv>> = None;
-    for (eb, kb) in cond.slices(r, e, g) {
+    for (eb, kb) in cond.slices(r, e, g).into_iter().flatten() {
         let vars: Vec<Iv> = (0..n)
             .map(|i| qb[i] + eb[i])
             .chain(w.iter().zip(&kb).map(|(&w, &k)| Iv::pt(w) + k))
@@ -242,7 +248,11 @@ mod tests {
             for c in &all {
                 let slices = c.slices(r, &gq, g);
                 let tol = 1e-9 * r;
-                let hit = slices.iter().find(|(eb, _)| eb[c.i].contains(e[c.i])).unwrap();
+                let hit = slices
+                    .iter()
+                    .flatten()
+                    .find(|(eb, _)| eb[c.i].contains(e[c.i]))
+                    .unwrap();
                 for j in 0..n {
                     let b = hit.0[j];
                     prop_assert!(b.lo - tol <= e[j] && e[j] <= b.hi + tol, "e_{} = {} ∉ {:?}", j, e[j], b);

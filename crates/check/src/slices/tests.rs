@@ -127,7 +127,7 @@ proptest! {
         let q: Vec<I> = (0..8).map(|i| I::pt(c[i] + t[i] * wid[i] + e[i])).collect();
         let kev = ke(&k, &e);
         let at = QUAD.band(&q, [I::pt(w[0] + kev[0]), I::pt(w[1] + kev[1])]);
-        let mut cond = Conditioner::new(&p, &k);
+        let mut cond = Conditioner::new(&p, &k, budget());
         for i in 0..8 {
             let c = cond.get(i).expect("verified").clone();
             let s = enclosures(&QUAD, &c, &qb, w, &size).unwrap();
@@ -195,7 +195,7 @@ fn hostile_matrices_give_no_conditioning() {
         assert!(inverse(bad).is_none());
         // Even with a good Σ guess, the exact test refuses (NaN or ∞ before any arithmetic).
         assert!((0..8).all(|i| Conditioning::new(bad, &sigma, &k, i).is_none()));
-        let mut cond = Conditioner::new(bad, &k);
+        let mut cond = Conditioner::new(bad, &k, budget());
         assert!((0..8).all(|i| cond.get(i).is_none()));
     }
     // A non-finite Σ guess, a K of the wrong shape, an out-of-range coordinate.
@@ -204,11 +204,11 @@ fn hostile_matrices_give_no_conditioning() {
     assert!(Conditioning::new(&p, &s2, &k, 1).is_none());
     assert!(Conditioning::new(&p, &sigma, &k[..1], 1).is_none());
     assert!(Conditioning::new(&p, &sigma, &k, 8).is_none());
-    let mut cond = Conditioner::new(&p, &k);
+    let mut cond = Conditioner::new(&p, &k, budget());
     assert!(cond.get(8).is_none() && cond.get(0).is_some());
     let ragged = vec![vec![1.0; 3], vec![1.0; 2]];
     assert!(inverse(&ragged).is_none());
-    assert!(Conditioner::new(&ragged, &k).get(0).is_none());
+    assert!(Conditioner::new(&ragged, &k, budget()).get(0).is_none());
     // A non-finite conditioning datum is refused by the exact test itself.
     let mut c = Conditioning::new(&p, &sigma, &k, 0).unwrap();
     c.gamma[3] = f64::INFINITY;
@@ -286,7 +286,7 @@ fn on_a_correlated_tube_the_slices_are_tighter() {
     let Correlated { p, k, qb, size } = correlated();
     let w = [0.0, 0.0];
     let whole = band_enclosures(&QUAD, &qb, &size.gq, w, size.ru, &k).unwrap();
-    let mut cond = Conditioner::new(&p, &k);
+    let mut cond = Conditioner::new(&p, &k, budget());
     let mut best = whole.clone();
     for i in 0..8 {
         let c = cond.get(i).expect("verified").clone();
@@ -337,7 +337,7 @@ fn the_slices_hold_a_band_the_whole_box_leaves() {
     let w = [0.0, 0.0];
     let whole = band_enclosures(&QUAD, &qb, &size.gq, w, size.ru, &k).unwrap();
     let mut best = whole.clone();
-    let mut cond = Conditioner::new(&p, &k);
+    let mut cond = Conditioner::new(&p, &k, budget());
     for i in 0..8 {
         let s = enclosures(&QUAD, cond.get(i).unwrap(), &qb, w, &size).unwrap();
         for l in 0..2 {
@@ -361,7 +361,7 @@ fn the_slices_hold_a_band_the_whole_box_leaves() {
         ]
     };
     let h = 0.5 * (best[1].hi.max(-best[1].lo) + whole[1].hi.min(-whole[1].lo));
-    let mut cond = Conditioner::new(&p, &k);
+    let mut cond = Conditioner::new(&p, &k, budget());
     assert!(check_band(&QUAD, &bands(h), &qb, w, &size, &mut cond).is_ok());
     assert_eq!(cond.order()[0], 0);
     let h = 0.00296;
@@ -376,11 +376,64 @@ fn the_slices_hold_a_band_the_whole_box_leaves() {
         &qb,
         w,
         &size,
-        &mut Conditioner::new(&p, &k),
+        &mut Conditioner::new(&p, &k, budget()),
     )
     .unwrap_err();
     assert!(
         e.starts_with(&format!("u2 ∈ [{}, {}] leaves", best[1].lo, best[1].hi)),
         "{e}"
     );
+}
+
+/// A trajectory that has used its allowance of slice enclosures is refused, not checked on.
+#[test]
+fn slices_past_the_allowance_are_refused() {
+    let Correlated { p, k, qb, size } = correlated();
+    let bands = vec![
+        Band {
+            name: "thrust u1",
+            lo: 1.962,
+            hi: 19.62,
+            note: String::new(),
+        },
+        Band {
+            name: "u2",
+            lo: -0.00296,
+            hi: 0.00296,
+            note: String::new(),
+        },
+    ];
+    let w = [0.0, 0.0];
+    // The band needs the slices; with 4 enclosures allowed, the first check passes and later
+    // ones run out.
+    let budget = Budget::with(0, 4 * (1 + CONDITIONING_UNITS));
+    let mut cond = Conditioner::new(&p, &k, &budget);
+    assert!(check_band(&QUAD, &bands, &qb, w, &size, &mut cond).is_ok());
+    let mut refused = None;
+    for _ in 0..100 {
+        if let Err(e) = check_band(&QUAD, &bands, &qb, w, &size, &mut cond) {
+            refused = Some(e);
+            break;
+        }
+    }
+    let e = refused.expect("the allowance runs out");
+    assert!(
+        e.starts_with("refused: the tubes' input bands need more than"),
+        "{e}"
+    );
+    let none = Budget::with(0, 0);
+    assert!(check_band(
+        &QUAD,
+        &bands,
+        &qb,
+        w,
+        &size,
+        &mut Conditioner::new(&p, &k, &none)
+    )
+    .is_err());
+}
+
+/// A full budget that lives as long as the test.
+fn budget() -> &'static Budget {
+    Box::leak(Box::new(Budget::new()))
 }

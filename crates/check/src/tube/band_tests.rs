@@ -368,8 +368,16 @@ fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
     );
     // Without a P to condition on (no slices): the cheap path alone decides.
     let size = Size { r, gq, ru };
-    let check =
-        |bands: &[Band]| check_band(&CAR, bands, &qb, w, &size, &mut Conditioner::new(&[], &k));
+    let check = |bands: &[Band]| {
+        check_band(
+            &CAR,
+            bands,
+            &qb,
+            w,
+            &size,
+            &mut Conditioner::new(&[], &k, budget()),
+        )
+    };
     assert!(check(&bands).is_ok());
     bands[2] = band(m.hi.next_down());
     let e = check(&bands).unwrap_err();
@@ -403,7 +411,7 @@ fn shipped_quadrotor_sliced() {
         let decay = exp_neg_upper(t.alpha, s.h);
         let mut r = t.r0 * scale;
         // Without a P to condition on, no slices.
-        let mut cond = Conditioner::new(if sliced { &t.p } else { &none }, &t.k);
+        let mut cond = Conditioner::new(if sliced { &t.p } else { &none }, &t.k, budget());
         for step in 0..t.goal_step as usize {
             let nominal = Nominal::new(&core, t, step);
             let w = [t.omega[step][0], t.omega[step][1]];
@@ -443,4 +451,9 @@ fn shipped_quadrotor_sliced() {
         *f = lo;
     }
     assert!(found[1] >= found[0] && found[0] >= 1.0);
+}
+
+/// A full budget that lives as long as the test.
+fn budget() -> &'static crate::geometry::Budget {
+    Box::leak(Box::new(crate::geometry::Budget::new()))
 }
