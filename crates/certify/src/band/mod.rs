@@ -37,8 +37,8 @@
 //!
 //! On the shipped tubes the box's mean-value form is the looser of the two at the steps that
 //! bind (it bounds `K e` coordinate by coordinate and its gradients are evaluated over a box
-//! that is not small); the slices are what moves the quadrotor's `r_0` from 0.3755 (naive)
-//! to 0.53 (32 slices; 128 give 0.546). The intersection never loses.
+//! that is not small); the slices are what grows each shipped quadrotor episode's covered
+//! radius 1.6–1.7× (32 slices; 128 add another 3 %). The intersection never loses.
 //!
 //! [`Band`] is the one dispatch point from an [`InputRule`] to its implementor.
 //!
