@@ -61,8 +61,8 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
             let v = col[i].round();
             if (col[i] - v).abs() > 1e-9 {
                 return Err(format!(
-                    "Init coordinate {} does not map to the linear core by a 0/±1 matrix",
-                    scenario.init.vary_names[j]
+                    "Init varies {}, which does not map to the linear core by a 0/±1 matrix (for the car, a heading enters the core state as (v cos θ, v sin θ)); playsafe certifies Init offsets that map to the core linearly, such as positions: fix {} in init.fixed",
+                    scenario.init.vary_names[j], scenario.init.vary_names[j]
                 ));
             }
             pi[(i, j)] = v;

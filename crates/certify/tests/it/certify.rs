@@ -379,3 +379,24 @@ fn a_half_plane_scenario_binds_through_the_synthesis_embedding() {
 fn repo_path(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
 }
+
+/// A car Init that varies the heading is refused by name, with what to do: its core state
+/// `(X, Y, v cos θ, v sin θ)` is not linear in the offset (issue 21 item 2 is not built).
+#[test]
+fn a_varied_heading_is_refused_with_the_way_out() {
+    let text = std::fs::read_to_string(repo_path("datasets/car-wide/scenario.toml")).unwrap();
+    let text = text
+        .replace("vary = [\"X\", \"Y\"]", "vary = [\"X\", \"Y\", \"theta\"]")
+        .replace("lower = [-0.6, -0.6]", "lower = [-0.6, -0.6, -0.2]")
+        .replace("upper = [0.6, 0.6]", "upper = [0.6, 0.6, 0.2]")
+        .replace("fixed = { theta = 0.0, v = 1.0 }", "fixed = { v = 1.0 }");
+    let s = Scenario::parse(&text, "car-heading.toml").unwrap();
+    assert_eq!(s.init.dim(), 3);
+    let e = offset_map(&s).unwrap_err();
+    assert!(
+        e.contains("Init varies theta") && e.contains("fix theta in init.fixed"),
+        "{e}"
+    );
+    let e = certify(&s, &[], &CertifyOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("Init varies theta"), "{e}");
+}
