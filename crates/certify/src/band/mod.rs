@@ -50,6 +50,32 @@ mod interval;
 mod quadrotor;
 mod slices;
 
+/// Fixtures shared by the band modules' tests.
+#[cfg(test)]
+pub(crate) mod fixtures {
+    use playsafe_plants::Quadrotor2d;
+
+    /// The shipped quadrotor's parameters (DESIGN.md §3).
+    pub fn quad() -> Quadrotor2d {
+        Quadrotor2d {
+            mass: 1.0,
+            gravity: 9.81,
+            drag: 0.1,
+            wind: [2.0, 0.0],
+        }
+    }
+
+    /// A deterministic generator of numbers in `[−1, 1)` (an LCG seeded by `seed`).
+    pub fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+}
+
 pub use car::CarBand;
 pub use interval::{Dual, Iv, Num};
 pub use quadrotor::QuadrotorBand;

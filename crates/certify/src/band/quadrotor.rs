@@ -80,19 +80,11 @@ impl FlatBand<10> for QuadrotorBand {
 
 #[cfg(test)]
 mod tests {
+    use super::super::fixtures::{quad, uniform};
     use super::super::{enclose, largest_r0, tube_inputs, TubeBounds};
     use super::*;
     use nalgebra::{DMatrix, DVector};
     use playsafe_flat::{LinearCore, Nominal, Zoh};
-
-    fn quad() -> Quadrotor2d {
-        Quadrotor2d {
-            mass: 1.0,
-            gravity: 9.81,
-            drag: 0.1,
-            wind: [2.0, 0.0],
-        }
-    }
 
     fn band() -> QuadrotorBand {
         QuadrotorBand::new(quad(), &[1.962, -10.0], &[19.62, 10.0]).unwrap()
@@ -102,13 +94,7 @@ mod tests {
     #[test]
     fn the_enclosure_contains_upsilon() {
         let (p, b) = (quad(), band());
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(7);
         for _ in 0..200 {
             let c: Vec<f64> = (0..8).map(|_| rnd()).collect();
             let wc = [3.0 * rnd(), 3.0 * rnd()];
@@ -185,13 +171,7 @@ mod tests {
     #[test]
     fn the_centred_form_is_sound_and_tighter_on_small_boxes() {
         let (p, b) = (quad(), band());
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(11);
         for scale in [0.1, 1e-2, 1e-3] {
             for _ in 0..50 {
                 let c: Vec<f64> = (0..8).map(|_| rnd()).collect();

@@ -196,10 +196,10 @@ pub fn enclose_sliced<const V: usize, B: FlatBand<V>>(
 
 #[cfg(test)]
 mod tests {
+    use super::super::fixtures::{quad, uniform};
     use super::super::{enclose, QuadrotorBand};
     use super::*;
     use nalgebra::DVector;
-    use playsafe_plants::Quadrotor2d;
     use proptest::prelude::*;
 
     /// `P = A Aᵀ + 0.1 I` from the entries of `A`.
@@ -265,15 +265,6 @@ mod tests {
         }
     }
 
-    fn quad() -> Quadrotor2d {
-        Quadrotor2d {
-            mass: 1.0,
-            gravity: 9.81,
-            drag: 0.1,
-            wind: [2.0, 0.0],
-        }
-    }
-
     /// A tube whose acceleration, jerk and feedback move together (as the LMI's are): the
     /// sliced enclosure contains `Υ` at points of the tube and is strictly tighter than the
     /// box's naive ∩ centred one for `u2`.
@@ -320,13 +311,7 @@ mod tests {
             "sliced u2 width {best} vs box {:?}",
             boxed[1].tight()
         );
-        let mut seed = 3u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = uniform(3);
         for _ in 0..2000 {
             let u = DVector::from_iterator(8, (0..8).map(|_| rnd()));
             let u = if u.norm() > 1.0 { &u / u.norm() } else { u };

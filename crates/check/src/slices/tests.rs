@@ -344,22 +344,7 @@ fn the_slices_hold_a_band_the_whole_box_leaves() {
             best[l] = tighter(best[l], s[l]);
         }
     }
-    let bands = |hi: f64| {
-        vec![
-            Band {
-                name: "thrust u1",
-                lo: 1.962,
-                hi: 19.62,
-                note: String::new(),
-            },
-            Band {
-                name: "u2",
-                lo: -hi,
-                hi,
-                note: String::new(),
-            },
-        ]
-    };
+    let bands = quad_bands;
     let h = 0.5 * (best[1].hi.max(-best[1].lo) + whole[1].hi.min(-whole[1].lo));
     let mut cond = Conditioner::new(&p, &k, budget());
     assert!(check_band(&QUAD, &bands(h), &qb, w, &size, &mut cond).is_ok());
@@ -389,20 +374,7 @@ fn the_slices_hold_a_band_the_whole_box_leaves() {
 #[test]
 fn slices_past_the_allowance_are_refused() {
     let Correlated { p, k, qb, size } = correlated();
-    let bands = vec![
-        Band {
-            name: "thrust u1",
-            lo: 1.962,
-            hi: 19.62,
-            note: String::new(),
-        },
-        Band {
-            name: "u2",
-            lo: -0.00296,
-            hi: 0.00296,
-            note: String::new(),
-        },
-    ];
+    let bands = quad_bands(0.00296);
     let w = [0.0, 0.0];
     // The band needs the slices; with 4 enclosures allowed, the first check passes and later
     // ones run out.
@@ -436,4 +408,22 @@ fn slices_past_the_allowance_are_refused() {
 /// A full budget that lives as long as the test.
 fn budget() -> &'static Budget {
     Box::leak(Box::new(Budget::new()))
+}
+
+/// The quadrotor's thrust band `[1.962, 19.62]` and `|u2| ≤ hi`.
+fn quad_bands(hi: f64) -> Vec<Band> {
+    vec![
+        Band {
+            name: "thrust u1",
+            lo: 1.962,
+            hi: 19.62,
+            note: String::new(),
+        },
+        Band {
+            name: "u2",
+            lo: -hi,
+            hi,
+            note: String::new(),
+        },
+    ]
 }

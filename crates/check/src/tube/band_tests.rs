@@ -183,16 +183,8 @@ fn a_singular_box_gives_nan() {
 #[test]
 #[ignore]
 fn shipped_quadrotor_bands_naive_and_centred() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../certificates/quadrotor-2d.cert.json");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let cert: crate::format::Cert = serde_json::from_str(&text).unwrap();
+    let (cert, core, flow, flat, bands) = shipped_quadrotor();
     let s = &cert.scenario;
-    let core = crate::plant::core(&s.plant).unwrap();
-    let flow = flow(&core.a, s.h).unwrap();
-    let Bound::Band(flat, bands) = crate::plant::bound(&core, &s.input).unwrap() else {
-        panic!("the quadrotor has bands");
-    };
     let t = &cert.trajectories[0];
     // [naive, centred alone] of (u1, u2) on every sub-interval of the tube from r0 · scale.
     let sweep = |scale: f64, each: &mut dyn FnMut(usize, &[[I; 2]])| {
@@ -394,16 +386,8 @@ fn the_centred_form_holds_a_band_the_naive_enclosure_leaves() {
 #[test]
 #[ignore]
 fn shipped_quadrotor_sliced() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../certificates/quadrotor-2d.cert.json");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let cert: crate::format::Cert = serde_json::from_str(&text).unwrap();
+    let (cert, core, flow, flat, bands) = shipped_quadrotor();
     let s = &cert.scenario;
-    let core = crate::plant::core(&s.plant).unwrap();
-    let flow = flow(&core.a, s.h).unwrap();
-    let Bound::Band(flat, bands) = crate::plant::bound(&core, &s.input).unwrap() else {
-        panic!("the quadrotor has bands");
-    };
     let t = &cert.trajectories[0];
     let none: Vec<Vec<f64>> = Vec::new();
     let holds = |scale: f64, sliced: bool| {
@@ -456,4 +440,19 @@ fn shipped_quadrotor_sliced() {
 /// A full budget that lives as long as the test.
 fn budget() -> &'static crate::geometry::Budget {
     Box::leak(Box::new(crate::geometry::Budget::new()))
+}
+
+/// The shipped quadrotor certificate with its core, flow and bands (for the measurements).
+fn shipped_quadrotor() -> (crate::format::Cert, Core, Flow, Flat, Vec<Band>) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../certificates/quadrotor-2d.cert.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cert: crate::format::Cert = serde_json::from_str(&text).unwrap();
+    let s = &cert.scenario;
+    let core = crate::plant::core(&s.plant).unwrap();
+    let flow = flow(&core.a, s.h).unwrap();
+    let Bound::Band(flat, bands) = crate::plant::bound(&core, &s.input).unwrap() else {
+        panic!("the quadrotor has bands");
+    };
+    (cert, core, flow, flat, bands)
 }
