@@ -248,7 +248,9 @@ fn shipped_quadrotor_bands_naive_and_centred() {
         "quadrotor-2d, r0 = {}: widest u2 enclosure naive {:.4}, centred ∩ naive {:.4}; max |u2| naive {:.4}, centred ∩ naive {:.4}; largest factor of r0 the bands admit: naive {fn_:.4} (r0 ≤ {:.4}), centred ∩ naive {fc:.4} (r0 ≤ {:.4}); at the largest |u2| (step {}) naive {:?}, centred alone {:?}; the centred form alone is narrower on {:?} (u1, u2) of {subs} sub-intervals",
         t.r0, wide[0], wide[1], big[0], big[1], fn_ * t.r0, fc * t.r0, worst.0, worst.1[0], worst.1[1], narrower
     );
-    assert!(wide[1] <= wide[0] && big[1] <= big[0] && fc >= fn_ && fn_ >= 1.0);
+    // The shipped certificate's r0 is set with the conditioned slices (issue 21): the naive and
+    // centred forms alone need not admit it.
+    assert!(wide[1] <= wide[0] && big[1] <= big[0] && fc >= fn_);
 }
 
 /// The maps are evaluated on [`Num`]: the dual evaluation's values are the naive ones.
@@ -434,7 +436,8 @@ fn shipped_quadrotor_sliced() {
         );
         *f = lo;
     }
-    assert!(found[1] >= found[0] && found[0] >= 1.0);
+    // With the slices the shipped r0 holds (measured 1.0113×; 0.6454× without them).
+    assert!(found[1] >= found[0] && found[1] >= 1.0);
 }
 
 /// A full budget that lives as long as the test.
