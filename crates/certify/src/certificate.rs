@@ -9,11 +9,47 @@ use playsafe_coverage::{CoverProof, Ellipse, Verdict};
 use playsafe_plants::{InitDomain, Scenario};
 
 use crate::error::CertificateError;
+use crate::heading::HeadingProof;
 use crate::format::{
     CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertTrajectory, Certificate,
     Generator, CERT_FORMAT,
 };
 use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
+
+/// The cover proof of a certification run (DESIGN.md §2.2).
+#[derive(Clone, Debug)]
+pub enum Cover {
+    /// The cover of a 2-D Init by the trajectories' ellipses.
+    Plane(CoverProof),
+    /// The cover of an Init over a heading, slab by slab (§2.2 "Heading slabs").
+    Heading(HeadingProof),
+}
+
+impl Cover {
+    /// Whether every point of Init is proved covered.
+    pub fn complete(&self) -> bool {
+        match self {
+            Cover::Plane(p) => p.complete,
+            Cover::Heading(p) => p.complete,
+        }
+    }
+
+    /// The covered share of Init (a lower bound; by volume over a heading).
+    pub fn covered_fraction(&self) -> f64 {
+        match self {
+            Cover::Plane(p) => p.covered_fraction,
+            Cover::Heading(p) => p.covered_fraction,
+        }
+    }
+
+    /// The 2-D proof, if Init is 2-D.
+    pub fn plane(&self) -> Option<&CoverProof> {
+        match self {
+            Cover::Plane(p) => Some(p),
+            Cover::Heading(_) => None,
+        }
+    }
+}
 
 /// The result of [`crate::certify`].
 #[derive(Clone, Debug)]
@@ -21,7 +57,7 @@ pub struct Report {
     /// The certificate (its coverage may be incomplete).
     pub certificate: Certificate,
     /// The cover proof behind it.
-    pub proof: CoverProof,
+    pub proof: Cover,
     /// Episodes offered: the non-empty episodes read, each valid or rejected.
     pub offered: usize,
     /// Empty episodes read (no step, `playsafe_dataset::Episode::is_empty`): not offered,
@@ -58,15 +94,16 @@ pub(crate) struct Tally {
 pub(crate) fn build(
     scenario: &Scenario,
     chosen: &[&Tubed],
-    proof: CoverProof,
+    proof: Cover,
     tally: Tally,
     options: &CertifyOptions,
     started: Instant,
 ) -> Report {
     let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
-    let suggestion = domain(scenario)
-        .ok()
-        .and_then(|d| playsafe_coverage::suggest_next(&d, &chosen_ellipses, &proof));
+    let suggestion = match (domain(scenario), &proof) {
+        (Ok(d), Cover::Plane(p)) => playsafe_coverage::suggest_next(&d, &chosen_ellipses, p),
+        _ => None,
+    };
     let certificate = Certificate {
         format: CERT_FORMAT.into(),
         generator: Generator {
@@ -178,7 +215,17 @@ fn cert_trajectory(id: usize, t: &Tubed) -> CertTrajectory {
     }
 }
 
-fn cert_coverage(proof: &CoverProof) -> CertCoverage {
+fn cert_coverage(cover: &Cover) -> CertCoverage {
+    let proof = match cover {
+        Cover::Plane(p) => p,
+        Cover::Heading(h) => {
+            return CertCoverage {
+                covered_fraction: h.covered_fraction,
+                complete: h.complete,
+                cells: h.cells(),
+            }
+        }
+    };
     CertCoverage {
         covered_fraction: proof.covered_fraction,
         complete: proof.complete,
@@ -192,10 +239,11 @@ fn cert_coverage(proof: &CoverProof) -> CertCoverage {
                     Verdict::Unproved => ("unproved", None),
                 };
                 CertCell {
-                    lower: cell.lower,
-                    upper: cell.upper,
+                    lower: cell.lower.to_vec(),
+                    upper: cell.upper.to_vec(),
                     verdict: v.into(),
                     trajectory,
+                    rho: None,
                 }
             })
             .collect(),

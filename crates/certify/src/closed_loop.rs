@@ -330,6 +330,9 @@ pub fn initial_states(
     seed: u64,
 ) -> Vec<(SampleKind, Vec<f64>)> {
     let init = &scenario.init;
+    if init.dim() != 2 {
+        return initial_states_box(cert, scenario, n, seed);
+    }
     let mut out: Vec<(SampleKind, Vec<f64>)> = Vec::new();
     // Points on the boundary, just inside (rounding of cos/sin must not leave Init).
     let on_boundary = |u: f64| -> Vec<f64> {
@@ -418,6 +421,79 @@ pub fn initial_states(
         if init.contains(&d) {
             out.push((SampleKind::Uniform, d));
         }
+    }
+    out
+}
+
+/// [`initial_states`] for a box Init of any dimension `p ≠ 2` (an Init over a heading): the
+/// `2^p` corners, about 10 % uniform on random faces, about 10 % adversarial — the vertices of
+/// the proof's covered cells whose start error `‖q(x0(d)) − q*_0‖_P` is closest to their
+/// trajectory's `r_0` —, the rest uniform (seeded).
+fn initial_states_box(
+    cert: &Certificate,
+    scenario: &Scenario,
+    n: usize,
+    seed: u64,
+) -> Vec<(SampleKind, Vec<f64>)> {
+    let init = &scenario.init;
+    let InitDomain::Box { lower, upper } = &init.domain else {
+        return Vec::new();
+    };
+    let p = lower.len();
+    let mut out: Vec<(SampleKind, Vec<f64>)> = (0..1usize << p.min(16))
+        .map(|bits| {
+            let c = (0..p)
+                .map(|i| if bits >> i & 1 == 1 { upper[i] } else { lower[i] })
+                .collect();
+            (SampleKind::Corner, c)
+        })
+        .collect();
+    let rest = n.saturating_sub(out.len());
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let uniform = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<f64> {
+        (0..p).map(|i| rng.gen_range(lower[i]..=upper[i])).collect()
+    };
+    for _ in 0..rest / 10 {
+        let mut d = uniform(&mut rng);
+        let i = rng.gen_range(0..p);
+        d[i] = if rng.gen_bool(0.5) { upper[i] } else { lower[i] };
+        out.push((SampleKind::Boundary, d));
+    }
+    // The proof's vertices, by how little of the tube's radius they leave.
+    let transform = scenario.transform();
+    let ratio = |d: &[f64], id: usize| -> Option<f64> {
+        let t = cert.trajectories.iter().find(|t| t.id == id)?;
+        let q = transform.core_state(&init.state(d), &init.extension).ok()?;
+        let e: Vec<f64> = q.iter().zip(t.q.first()?).map(|(a, b)| a - b).collect();
+        if t.p.len() != e.len() || t.p.iter().any(|r| r.len() != e.len()) {
+            return None;
+        }
+        let v: f64 = (0..e.len())
+            .map(|i| (0..e.len()).map(|j| e[i] * t.p[i][j] * e[j]).sum::<f64>())
+            .sum();
+        Some(v.max(0.0).sqrt() / t.r0)
+    };
+    let mut tight: Vec<(f64, Vec<f64>)> = Vec::new();
+    for c in cert.coverage.cells.iter().filter(|c| c.verdict == "covered") {
+        let (Some(id), true) = (c.trajectory, c.lower.len() == p && c.upper.len() == p) else {
+            continue;
+        };
+        for bits in 0..1usize << p {
+            let d: Vec<f64> = (0..p)
+                .map(|i| if bits >> i & 1 == 1 { c.upper[i] } else { c.lower[i] })
+                .collect();
+            if let Some(r) = ratio(&d, id) {
+                tight.push((r, d));
+            }
+        }
+    }
+    tight.sort_by(|a, b| b.0.total_cmp(&a.0));
+    tight.dedup_by(|a, b| a.1 == b.1);
+    for (_, d) in tight.into_iter().take(rest / 10) {
+        out.push((SampleKind::Adversarial, d));
+    }
+    while out.len() < n {
+        out.push((SampleKind::Uniform, uniform(&mut rng)));
     }
     out
 }

@@ -10,11 +10,14 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use playsafe_coverage::{greedy_cover, prove_cover, Ellipse};
+use playsafe_coverage::{prove_cover, Ellipse};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
 use crate::error::CertifyError;
+use crate::certificate::Cover;
+use crate::heading::{covered_on_slabs, HeadingInit, HeadingTube};
+use crate::pipeline::choose;
 use crate::survey::survey;
 use crate::tube::{domain, CertifyOptions};
 
@@ -88,17 +91,33 @@ pub fn compare_source(
     options: &CertifyOptions,
 ) -> Result<SourceStats, CertifyError> {
     let started = Instant::now();
-    let dom = domain(scenario)?;
+    let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
+    if heading.is_none() {
+        domain(scenario)?;
+    }
     let surveyed = survey(scenario, files, options, None, &|| {})?;
     let ellipses: Vec<Ellipse> = surveyed.tubes.iter().map(|t| t.ellipse.clone()).collect();
-    let selection = greedy_cover(&dom, &ellipses, &options.cover)?;
-    let mut curve = Vec::with_capacity(selection.chosen.len());
-    for n in 1..=selection.chosen.len() {
-        let first: Vec<Ellipse> = selection.chosen[..n]
-            .iter()
-            .map(|&i| ellipses[i].clone())
-            .collect();
-        curve.push(prove_cover(&dom, &first, &options.cover)?.covered_fraction);
+    let tubes: Vec<Option<HeadingTube>> =
+        surveyed.tubes.iter().map(|t| t.heading.clone()).collect();
+    let (chosen, cover) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let mut curve = Vec::with_capacity(chosen.len());
+    for n in 1..=chosen.len() {
+        let first: Vec<Ellipse> = chosen[..n].iter().map(|&i| ellipses[i].clone()).collect();
+        curve.push(match &heading {
+            None => prove_cover(&domain(scenario)?, &first, &options.cover)?.covered_fraction,
+            // Over a heading: the first n trajectories on the whole cover's slabs.
+            Some(h) => {
+                let Cover::Heading(proof) = &cover else {
+                    unreachable!("a heading Init has a heading cover")
+                };
+                let slabs: Vec<[f64; 2]> = proof.slabs.iter().map(|s| s.theta).collect();
+                let sub: Vec<HeadingTube> = chosen[..n]
+                    .iter()
+                    .filter_map(|&i| tubes[i].clone())
+                    .collect();
+                covered_on_slabs(h, &slabs, &first, &sub, &options.cover)?
+            }
+        });
     }
     let mut radii: Vec<f64> = surveyed.tubes.iter().map(|t| t.radius).collect();
     radii.sort_by(f64::total_cmp);
@@ -146,7 +165,7 @@ pub fn compare_source(
             .collect(),
         radii,
         alphas,
-        needed: selection.proof.complete.then_some(selection.chosen.len()),
+        needed: cover.complete().then_some(chosen.len()),
         curve,
         seconds: started.elapsed().as_secs_f64(),
     })

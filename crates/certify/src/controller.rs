@@ -74,9 +74,33 @@ pub fn ellipse_value(t: &CertTrajectory, d: &[f64]) -> f64 {
         .sum()
 }
 
+/// The trajectory serving Init offset `d`: for a 2-D Init the first whose stated ellipse
+/// contains `d`; for an Init over a heading (no ellipse in `D`, DESIGN.md §2) the trajectory of
+/// the first covered cell of the proof that contains `d`.
+pub fn serving<'c>(cert: &'c Certificate, d: &[f64]) -> Option<(usize, &'c CertTrajectory)> {
+    if d.len() == 2 {
+        return cert
+            .trajectories
+            .iter()
+            .enumerate()
+            .find(|(_, t)| ellipse_value(t, d) <= 1.0);
+    }
+    let id = cert
+        .coverage
+        .cells
+        .iter()
+        .find(|c| c.verdict == "covered" && c.contains(d))?
+        .trajectory?;
+    cert.trajectories
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.id == id)
+}
+
 impl Controller {
     /// The controller serving the initial plant state `x0`: the first certified trajectory
-    /// whose covered ellipse contains `x0`'s Init offset.
+    /// whose covered ellipse contains `x0`'s Init offset ([`serving`]; over a heading, the
+    /// trajectory of the proof's cell containing it).
     pub fn from_certificate(
         cert: &Certificate,
         scenario: &Scenario,
@@ -110,12 +134,7 @@ impl Controller {
                 "offset {d:?} is outside Init"
             )));
         }
-        let (id, t) = cert
-            .trajectories
-            .iter()
-            .enumerate()
-            .find(|(_, t)| ellipse_value(t, &d) <= 1.0)
-            .ok_or_else(|| ControllerError::Uncovered(d.clone()))?;
+        let (id, t) = serving(cert, &d).ok_or_else(|| ControllerError::Uncovered(d.clone()))?;
         let core = LinearCore::for_plant(&scenario.plant);
         let (n, m) = (core.state_dim(), core.input_dim());
         let q =

@@ -32,8 +32,9 @@ pub enum CertifyError {
         /// The scenario being certified.
         expected: String,
     },
-    /// Init varies other than two coordinates: cover proofs are 2-D (DESIGN.md §2.2).
-    #[error("Init varies {dim} coordinates; cover proofs are 2-D")]
+    /// Init varies other than two coordinates where a 2-D Init is needed (DESIGN.md §2.2: the
+    /// game, `compare`, `--until-covered` and the coverage suggestion).
+    #[error("Init varies {dim} coordinates; this serves 2-D Inits only (certify and check take an Init over a car's heading, DESIGN.md §2.2)")]
     InitDimension {
         /// The number of varied coordinates.
         dim: usize,

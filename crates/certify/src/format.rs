@@ -216,16 +216,33 @@ pub struct CertCoverage {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CertCell {
-    /// Lower corner.
-    pub lower: [f64; 2],
+    /// Lower corner, one entry per varied coordinate of `d` (`p = 2`: a rectangle of `D`;
+    /// `p = 3` for an Init over a heading, `[X, Y, θ]`, DESIGN.md §2.2 "Heading slabs").
+    pub lower: Vec<f64>,
     /// Upper corner.
-    pub upper: [f64; 2],
+    pub upper: Vec<f64>,
     /// `"covered"` (all four vertices in the ellipse of `trajectory`), `"outside"` (the cell
     /// does not meet a disk `D`) or `"unproved"`.
     pub verdict: String,
     /// The covering trajectory's `id` for `"covered"` cells.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub trajectory: Option<usize>,
+    /// For a covered cell of an Init over a heading: `ρ ≥ ‖(0, w)‖_P` over the cell's heading
+    /// interval (`w` the velocity part of the start error), so that its XY vertices lie in
+    /// the trajectory's ellipse shrunk to `r_0 − ρ` (DESIGN.md §2 "Init over a heading").
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub rho: Option<f64>,
+}
+
+impl CertCell {
+    /// Whether `d` (of the cell's dimension) lies in the closed cell.
+    pub fn contains(&self, d: &[f64]) -> bool {
+        d.len() == self.lower.len()
+            && self.lower.len() == self.upper.len()
+            && d.iter()
+                .zip(self.lower.iter().zip(&self.upper))
+                .all(|(v, (lo, hi))| lo <= v && v <= hi)
+    }
 }
 
 /// Lowercase hex of `bytes`, two digits a byte (how certificates write SHA-256 digests).

@@ -52,6 +52,7 @@ pub mod controller;
 pub mod embedded;
 mod error;
 pub mod format;
+pub mod heading;
 pub mod import;
 mod pipeline;
 pub mod record;
@@ -64,7 +65,7 @@ mod tube;
 pub mod until_covered;
 pub mod validate;
 
-pub use certificate::{cert_scenario, read_certificate, write_certificate, Report};
+pub use certificate::{cert_scenario, read_certificate, write_certificate, Cover, Report};
 pub use controller::{Controller, ControllerError};
 pub use error::{CertificateError, CertifyError, PartialError};
 pub use format::{Certificate, CERT_FORMAT};

@@ -9,8 +9,9 @@ use std::time::Instant;
 use playsafe_coverage::{greedy_cover, Ellipse};
 use playsafe_plants::Scenario;
 
-use crate::certificate::{build, Report, Tally};
+use crate::certificate::{build, Cover, Report, Tally};
 use crate::error::CertifyError;
+use crate::heading::{heading_cover, HeadingInit, HeadingTube};
 use crate::survey::{rederive, survey, Survey};
 use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
 
@@ -40,10 +41,14 @@ pub fn assemble(
     options: &CertifyOptions,
     started: Instant,
 ) -> Result<Report, CertifyError> {
-    let domain = domain(scenario)?;
     let ellipses: Vec<Ellipse> = tubed.iter().map(|t| t.ellipse.clone()).collect();
-    let selection = greedy_cover(&domain, &ellipses, &options.cover)?;
-    let chosen: Vec<&Tubed> = selection.chosen.iter().map(|&i| &tubed[i]).collect();
+    let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
+    let tubes: Vec<Option<HeadingTube>> = tubed
+        .iter()
+        .map(|t| heading.as_ref().map(|h| HeadingTube::of(t, h)))
+        .collect();
+    let (picked, proof) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let chosen: Vec<&Tubed> = picked.iter().map(|&i| &tubed[i]).collect();
     let best_radius = tubed
         .iter()
         .map(|t| t.tube.tau.sqrt() * t.r0)
@@ -55,14 +60,7 @@ pub fn assemble(
         best_radius,
         rejected: rejected.to_vec(),
     };
-    Ok(build(
-        scenario,
-        &chosen,
-        selection.proof,
-        tally,
-        options,
-        started,
-    ))
+    Ok(build(scenario, &chosen, proof, tally, options, started))
 }
 
 /// The cover of Init by the surveyed ellipses and the certificate (DESIGN.md §2.2, §4): the
@@ -80,10 +78,11 @@ pub fn finalize(
             count: s.count,
         });
     }
-    let dom = domain(scenario)?;
     let ellipses: Vec<Ellipse> = survey.tubes.iter().map(|t| t.ellipse.clone()).collect();
-    let selection = greedy_cover(&dom, &ellipses, &options.cover)?;
-    let chosen = rederive(scenario, survey, &selection.chosen, options)?;
+    let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
+    let tubes: Vec<Option<HeadingTube>> = survey.tubes.iter().map(|t| t.heading.clone()).collect();
+    let (picked, proof) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let chosen = rederive(scenario, survey, &picked, options)?;
     let best_radius = survey.tubes.iter().map(|t| t.radius).fold(0.0, f64::max);
     let rejected = survey
         .rejected
@@ -101,12 +100,32 @@ pub fn finalize(
         rejected,
     };
     let chosen: Vec<&Tubed> = chosen.iter().collect();
-    Ok(build(
-        scenario,
-        &chosen,
-        selection.proof,
-        tally,
-        options,
-        started,
-    ))
+    Ok(build(scenario, &chosen, proof, tally, options, started))
+}
+
+/// Chooses the trajectories of the cover and proves it: the greedy cover of a 2-D Init by the
+/// ellipses, or the slab-by-slab cover of an Init over a heading (DESIGN.md §2.2), whose
+/// tubes must all carry their heading data. Returns candidate indices in pick order.
+pub(crate) fn choose(
+    scenario: &Scenario,
+    heading: Option<&HeadingInit>,
+    ellipses: &[Ellipse],
+    tubes: &[Option<HeadingTube>],
+    options: &CertifyOptions,
+) -> Result<(Vec<usize>, Cover), CertifyError> {
+    let Some(h) = heading else {
+        let selection = greedy_cover(&domain(scenario)?, ellipses, &options.cover)?;
+        return Ok((selection.chosen, Cover::Plane(selection.proof)));
+    };
+    let tubes: Vec<HeadingTube> = tubes
+        .iter()
+        .map(|t| t.clone())
+        .collect::<Option<_>>()
+        .ok_or_else(|| {
+            CertifyError::OffsetMap(
+                "a surveyed tube lacks the heading data an Init over a heading needs (a partial certificate from before heading Inits? survey it again)".into(),
+            )
+        })?;
+    let (chosen, proof) = heading_cover(h, ellipses, &tubes, &options.cover)?;
+    Ok((chosen, Cover::Heading(proof)))
 }

@@ -26,6 +26,7 @@ use sha2::{Digest, Sha256};
 
 use crate::error::CertifyError;
 use crate::format::{lower_hex, CertSource};
+use crate::heading::{HeadingInit, HeadingTube};
 use crate::split::{Order, Shard};
 use crate::tube::{Certifier, CertifyOptions, Tubed};
 
@@ -43,6 +44,9 @@ pub struct TubeSummary {
     pub radius: f64,
     /// The tube's decay rate `α`.
     pub alpha: f64,
+    /// For an Init over a heading, what its slabs' `ρ` need (DESIGN.md §2.2 "Heading slabs").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading: Option<HeadingTube>,
 }
 
 /// An episode without a tube, with the first reason.
@@ -273,7 +277,7 @@ pub fn survey(
             };
             let r = certifier
                 .tube(&e, source)
-                .map(|t| summarise(&t, fi, position));
+                .map(|t| summarise(&t, certifier.heading.as_ref(), fi, position));
             progress();
             Some(r)
         };
@@ -321,8 +325,9 @@ fn name(file: &Path, options: &CertifyOptions) -> Result<String, CertifyError> {
     }
 }
 
-fn summarise(t: &Tubed, file: usize, position: usize) -> TubeSummary {
+fn summarise(t: &Tubed, heading: Option<&HeadingInit>, file: usize, position: usize) -> TubeSummary {
     TubeSummary {
+        heading: heading.map(|h| HeadingTube::of(t, h)),
         order: Order { file, position },
         source: t.candidate.source.clone(),
         ellipse: t.ellipse.clone(),

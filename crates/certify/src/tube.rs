@@ -13,6 +13,7 @@ use crate::band::{coordinate_gains, Band, Conditioning, TubeBounds};
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
 use crate::sampled::{GridFlows, SampledSpec};
+use crate::heading::HeadingInit;
 use crate::validate::{offset_map, validate, Candidate};
 
 /// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate
@@ -101,6 +102,8 @@ pub struct Certifier<'a> {
     pub options: &'a CertifyOptions,
     /// The flows of the `μ` grid of a sampled certificate (DESIGN.md §4.2), once per scenario.
     pub flows: Option<GridFlows>,
+    /// The heading of an Init over a heading (DESIGN.md §2).
+    pub heading: Option<HeadingInit>,
 }
 
 impl<'a> Certifier<'a> {
@@ -109,6 +112,7 @@ impl<'a> Certifier<'a> {
         let core = LinearCore::for_plant(&scenario.plant);
         let zoh = Zoh::new(&core, scenario.h);
         let pi = offset_map(scenario).map_err(CertifyError::OffsetMap)?;
+        let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
         let flows = match &options.sampled {
             Some(spec) => {
                 crate::sampled::refuse(scenario, spec).map_err(CertifyError::Sampled)?;
@@ -123,6 +127,7 @@ impl<'a> Certifier<'a> {
             pi,
             options,
             flows,
+            heading,
         })
     }
 
@@ -185,6 +190,7 @@ impl<'a> Certifier<'a> {
         // checker requires `S ⪯ m ⪯ (1 + 1e-9) S`, `S = ΠᵀPΠ / r_0²`): the f64 quotient is
         // within a few ulps of `S`, so a relative 1e-12 more is on the safe side.
         let m = pi.transpose() * &tube.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
+        // (An Init over a heading: the XY ellipse at the trajectory's own heading.)
         let ellipse = Ellipse {
             center: [cand.d[0], cand.d[1]],
             m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],

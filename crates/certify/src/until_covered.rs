@@ -75,11 +75,13 @@ pub fn until_covered(
         out,
         mut replace,
     } = new;
+    // The suggestion is a 2-D one (DESIGN.md §2.2): an Init over a heading is refused.
+    crate::tube::domain(scenario)?;
     // Fail before any planning if `out` may not be written.
     playsafe_output::check_target(out, replace).map_err(RecordError::from)?;
     let mut episodes = Vec::new();
     let mut planned = 0;
-    while !report.proof.complete && planned < budget {
+    while !report.proof.complete() && planned < budget {
         let Some(d) = report.suggestion else { break };
         planned += 1;
         match plan(scenario, &d, &PlanSettings::default()) {

@@ -42,7 +42,18 @@ pub struct Candidate {
 
 /// The map `Π` from Init offsets to linear-core offsets, `e(0) = Π (d − d_i)` (DESIGN.md §2):
 /// derived from the transform and checked to be exactly linear (0/1 for position offsets).
+///
+/// For an Init over a heading (DESIGN.md §2 "Init over a heading") `Π` is the map of the two
+/// position offsets only (`q`'s position columns); the heading enters through `ρ`
+/// ([`crate::heading`]).
 pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
+    if let Some(h) = crate::heading::HeadingInit::of(scenario)? {
+        let n = scenario.transform().core_dim();
+        let [a, b] = h.layout.positions;
+        return Ok(DMatrix::from_fn(n, 2, |i, j| {
+            f64::from(u8::from(i == [a, b][j]))
+        }));
+    }
     let t = scenario.transform();
     let z0 = &scenario.init.extension;
     let c = scenario.init.center();

@@ -168,7 +168,7 @@ fn summary(s: &Scenario, r: &Report) -> String {
         r.offered,
         r.valid,
         r.certificate.trajectories.len(),
-        100.0 * r.proof.covered_fraction,
+        100.0 * r.proof.covered_fraction(),
         fixed(r.best_radius, 4),
         alpha,
         r.seconds
@@ -329,7 +329,7 @@ pub fn print_report(s: &Scenario, r: &Report) {
 
 /// Exit status of a certification run: a reported failure when Init is not fully covered.
 pub fn finish(r: &Report) -> Result<(), Failure> {
-    if r.proof.complete {
+    if r.proof.complete() {
         return Ok(());
     }
     let hint = r
@@ -338,7 +338,7 @@ pub fn finish(r: &Report) -> Result<(), Failure> {
         .unwrap_or_default();
     Err(Failure::Reported(anyhow!(
         "Init is not fully covered: {:.3}% uncovered{hint}",
-        100.0 * (1.0 - r.proof.covered_fraction)
+        100.0 * (1.0 - r.proof.covered_fraction())
     )))
 }
 
@@ -382,7 +382,7 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
             playsafe_check::Verdict::Unreadable(w) => format!("UNREADABLE: {w}"),
         };
         // Fly the certified controller on the nonlinear plant (issue 7).
-        let validation = (bound && report.proof.complete).then(|| {
+        let validation = (bound && report.proof.complete()).then(|| {
             let (_, runs) = crate::validate_cmd::fly(
                 &report.certificate,
                 &s,
@@ -449,10 +449,10 @@ pub fn demo(datasets: &Path, out_dir: &Path, reports: &Path) -> Result<(), Failu
         }
         if !bound {
             incomplete.push(format!("{name} (checker: {shown})"));
-        } else if !report.proof.complete {
+        } else if !report.proof.complete() {
             incomplete.push(format!(
                 "{name} ({:.2}% covered)",
-                100.0 * report.proof.covered_fraction
+                100.0 * report.proof.covered_fraction()
             ));
         }
     }

@@ -73,21 +73,21 @@ pub fn max_disturbance(
         if verbose {
             println!(
                 "  D = {d:<10.5} covered {:>7.3}%  ({} trajectories, best radius {:.4})",
-                100.0 * r.proof.covered_fraction,
+                100.0 * r.proof.covered_fraction(),
                 r.certificate.trajectories.len(),
                 r.best_radius
             );
         }
-        curve.push((d, r.proof.covered_fraction, r.best_radius));
+        curve.push((d, r.proof.covered_fraction(), r.best_radius));
         Ok(r)
     };
     let base = at(0.0, opts)?;
-    if !base.proof.complete {
+    if !base.proof.complete() {
         return Err(Failure::Reported(anyhow!(
             "{}: Init is not fully covered by a sampled-data certificate even with D = 0 \
              ({:.3}% covered)",
             s.name,
-            100.0 * base.proof.covered_fraction
+            100.0 * base.proof.covered_fraction()
         )));
     }
     let (mut lo, mut best) = (0.0, base);
@@ -95,7 +95,7 @@ pub fn max_disturbance(
     // Grow until coverage breaks (at most up to 1e3: beyond, an input bound is meaningless).
     loop {
         let r = at(hi, opts)?;
-        if !r.proof.complete {
+        if !r.proof.complete() {
             break;
         }
         (lo, best) = (hi, r);
@@ -107,7 +107,7 @@ pub fn max_disturbance(
     while hi - lo > MAX_DISTURBANCE_TOLERANCE * lo.max(1e-6) && lo < 1e3 {
         let mid = 0.5 * (lo + hi);
         let r = at(mid, opts)?;
-        if r.proof.complete {
+        if r.proof.complete() {
             (lo, best) = (mid, r);
         } else {
             hi = mid;

@@ -106,8 +106,8 @@ impl Live {
     pub fn coverage(&self) -> CoverageMsg {
         let (fraction, complete, ellipses, next) = match &self.report {
             Some(r) => (
-                r.proof.covered_fraction,
-                r.proof.complete,
+                r.proof.covered_fraction(),
+                r.proof.complete(),
                 r.certificate
                     .trajectories
                     .iter()

@@ -31,7 +31,7 @@ pub mod transform;
 pub mod walk;
 
 pub use geometry::{ConvexPolygon, Point, Region};
-pub use kinds::{CoreLayout, GameCommand, InputRule, PlantKind, StateCheck, ZeroDynamics};
+pub use kinds::{CoreLayout, GameCommand, Heading, InputRule, PlantKind, StateCheck, ZeroDynamics};
 pub use model::{Car, Plant, PlantModel, PointMass, Quadrotor2d, RigidObject};
 pub use scenario::{InitDomain, InitSet, InputBound, Scenario, ScenarioError};
 pub use transform::{CoreTransform, TransformError};

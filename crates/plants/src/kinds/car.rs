@@ -10,7 +10,9 @@
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
-use super::{CoreLayout, GameCommand, InputRule, KindEntry, Params, PlantKind, StateCheck};
+use super::{
+    CoreLayout, GameCommand, Heading, InputRule, KindEntry, Params, PlantKind, StateCheck,
+};
 use crate::model::{Plant, PlantModel};
 use crate::scenario::InputBound;
 use crate::transform::{check_len, empty, CoreTransform, TransformError};
@@ -252,6 +254,15 @@ impl PlantKind for Car {
     }
     fn game_command(&self) -> GameCommand {
         GameCommand::Velocity
+    }
+    /// `q = (X, Y, v cos θ, v sin θ)`: an Init may vary `(X, Y, θ)`.
+    fn heading(&self) -> Option<Heading> {
+        Some(Heading {
+            positions: [0, 1],
+            theta: 2,
+            speed: 3,
+            velocity: [2, 3],
+        })
     }
 }
 

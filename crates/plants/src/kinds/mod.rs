@@ -157,6 +157,26 @@ pub trait PlantKind: Plant + CoreTransform {
     }
     /// What the player's stick commands in the game.
     fn game_command(&self) -> GameCommand;
+    /// Where a start's heading enters the core state, if this kind's Init may vary it
+    /// (DESIGN.md §2 "Init over a heading"): the car's.
+    fn heading(&self) -> Option<Heading> {
+        None
+    }
+}
+
+/// How a heading enters the core state at the start (DESIGN.md §2 "Init over a heading"):
+/// `q[velocity] = x[speed] · (cos x[theta], sin x[theta])`, `q[positions[j]] = x[positions[j]]`.
+/// An Init over a heading varies `(x[positions[0]], x[positions[1]], x[theta])`, in this order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Heading {
+    /// The state coordinates of the two positions (also their `q` indices).
+    pub positions: [usize; 2],
+    /// The state coordinate of the heading `θ`.
+    pub theta: usize,
+    /// The state coordinate of the speed `v` (fixed in Init).
+    pub speed: usize,
+    /// The `q` indices of the start velocity `v (cos θ, sin θ)`.
+    pub velocity: [usize; 2],
 }
 
 /// Reads the parameters of a scenario's `[plant]` table, with the key path (`plant.NAME`) and

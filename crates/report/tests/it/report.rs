@@ -157,16 +157,18 @@ fn quartered(cell: &CertCell) -> Vec<CertCell> {
         0.5 * (cell.lower[1] + cell.upper[1]),
     ];
     let make = |lower: [f64; 2], upper: [f64; 2], verdict: &str| CertCell {
-        lower,
-        upper,
+        lower: lower.to_vec(),
+        upper: upper.to_vec(),
         verdict: verdict.into(),
         trajectory: (verdict == "covered").then_some(0),
+        rho: None,
     };
+    let (lo, hi) = ([cell.lower[0], cell.lower[1]], [cell.upper[0], cell.upper[1]]);
     vec![
-        make(cell.lower, mid, "covered"),
-        make([mid[0], cell.lower[1]], [cell.upper[0], mid[1]], "outside"),
-        make(mid, cell.upper, "unproved"),
-        make([cell.lower[0], mid[1]], [mid[0], cell.upper[1]], "covered"),
+        make(lo, mid, "covered"),
+        make([mid[0], lo[1]], [hi[0], mid[1]], "outside"),
+        make(mid, hi, "unproved"),
+        make([lo[0], mid[1]], [mid[0], hi[1]], "covered"),
     ]
 }
 
