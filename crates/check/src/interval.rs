@@ -248,11 +248,53 @@ pub const MAX_ANGLE: f64 = 4.0;
 /// `|θ| ≤ 4` the remainder is below `4^44/44! ≈ 1e-28`.
 const TERMS: u32 = 22;
 
+/// Enclosures of `sin θ` and `cos θ` over the interval `θ` with `|θ| ≤ 4` (`None` for a
+/// larger, reversed or NaN one). At a point, [`taylor`]. Over a wider interval the Taylor
+/// polynomial evaluated on it would overestimate by about `width³/6` near 0 and be useless
+/// away from 0, so each function is enclosed by its values at the two ends (points) and, where
+/// the interval may hold a critical point of it in `[−4, 4]` — `±π/2` for `sin`, `0` and `±π`
+/// for `cos`, each between an f64 and the next — the value there (`±1`): between critical
+/// points both are monotone, so their range is the hull of those values.
+pub fn sin_cos(th: I) -> Option<(I, I)> {
+    if th.lo.is_nan() || th.hi.is_nan() || !(th.lo <= th.hi) {
+        return None;
+    }
+    if th.lo == th.hi {
+        return taylor(th);
+    }
+    let (sa, ca) = taylor(I::pt(th.lo))?;
+    let (sb, cb) = taylor(I::pt(th.hi))?;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    // Whether θ may hold the critical point in (x, next_up(x)] (or the exact 0).
+    let holds = |x: f64| th.lo <= x.next_up() && x <= th.hi;
+    let hull = |a: I, b: I, max_at: &[f64], min_at: &[f64]| {
+        let hi = if max_at.iter().any(|&x| holds(x)) {
+            1.0
+        } else {
+            a.hi.max(b.hi)
+        };
+        let lo = if min_at.iter().any(|&x| holds(x)) {
+            -1.0
+        } else {
+            a.lo.min(b.lo)
+        };
+        I::new(lo, hi)
+    };
+    let zero = th.lo <= 0.0 && 0.0 <= th.hi;
+    let s = hull(sa, sb, &[FRAC_PI_2], &[-FRAC_PI_2.next_up()]);
+    let mut c = hull(ca, cb, &[], &[PI, -PI.next_up()]);
+    if zero {
+        c.hi = 1.0;
+    }
+    Some((s, c))
+}
+
 /// Enclosures of `sin θ` and `cos θ` over the interval `θ` with `|θ| ≤ 4`: the Taylor
 /// polynomials with `TERMS` terms (summed smallest term first), plus the Lagrange remainder
 /// bound `|θ|^{2n+1}/(2n+1)!` (sin) and `|θ|^{2n}/(2n)!` (cos), `n = TERMS`, intersected
-/// with `[−1, 1]`. `None` for a larger or NaN `|θ|`.
-pub fn sin_cos(th: I) -> Option<(I, I)> {
+/// with `[−1, 1]`. `None` for a larger or NaN `|θ|`. Tight at a point; over an interval see
+/// [`sin_cos`].
+fn taylor(th: I) -> Option<(I, I)> {
     let big = th.lo.abs().max(th.hi.abs());
     if th.lo.is_nan() || th.hi.is_nan() || !(big <= MAX_ANGLE) {
         return None;
@@ -339,6 +381,27 @@ mod tests {
         }
     }
 
+    proptest! {
+        /// Over an interval the enclosures contain the values at its points and are as narrow
+        /// as the functions' ranges there (sampled), up to rounding.
+        #[test]
+        fn interval_sin_cos_are_tight(lo in -4.0..4.0f64, w in prop_oneof![0.0..1e-6f64, 0.0..8.0f64]) {
+            let hi = (lo + w).min(4.0);
+            let (s, c) = sin_cos(I::new(lo, hi)).unwrap();
+            let (mut smin, mut smax, mut cmin, mut cmax) = (2.0f64, -2.0f64, 2.0f64, -2.0f64);
+            for k in 0..=2000 {
+                let t = (lo + (hi - lo) * f64::from(k) / 2000.0).min(hi);
+                prop_assert!(has(s, t.sin()) && has(c, t.cos()), "{}: {:?} {:?}", t, s, c);
+                (smin, smax) = (smin.min(t.sin()), smax.max(t.sin()));
+                (cmin, cmax) = (cmin.min(t.cos()), cmax.max(t.cos()));
+            }
+            // The sampling misses the range by at most (step)²/2 at an interior extremum.
+            let slack = ((hi - lo) / 2000.0).powi(2) + 1e-12;
+            prop_assert!(s.hi - s.lo <= smax - smin + 2.0 * slack, "{:?} vs [{}, {}]", s, smin, smax);
+            prop_assert!(c.hi - c.lo <= cmax - cmin + 2.0 * slack, "{:?} vs [{}, {}]", c, cmin, cmax);
+        }
+    }
+
     #[test]
     fn nan_is_never_dropped() {
         let nan = I::new(f64::NAN, 1.0);
@@ -381,6 +444,30 @@ mod tests {
         for t in [0.5f64, 0.55, 0.6] {
             assert!(has(s, t.sin()) && has(c, t.cos()));
         }
+        // Around the critical points the ±1 are included; a reversed interval is refused.
+        use std::f64::consts::{FRAC_PI_2, PI};
+        for (th, s1, c1) in [
+            (I::new(1.5, 1.6), Some(1.0), None),
+            (I::new(FRAC_PI_2, 2.0), Some(1.0), None),
+            (I::new(1.0, FRAC_PI_2), Some(1.0), None),
+            (I::new(-2.0, -FRAC_PI_2), Some(-1.0), None),
+            (I::new(-0.1, 0.0), None, Some(1.0)),
+            (I::new(3.0, PI), None, Some(-1.0)),
+            (I::new(-4.0, -PI), None, Some(-1.0)),
+            (I::new(-4.0, 4.0), Some(1.0), Some(1.0)),
+        ] {
+            let (s, c) = sin_cos(th).unwrap();
+            if let Some(e) = s1 {
+                assert!(s.lo == e || s.hi == e, "{th:?}: {s:?}");
+            }
+            if let Some(e) = c1 {
+                assert!(c.lo == e || c.hi == e, "{th:?}: {c:?}");
+            }
+        }
+        let (s, c) = sin_cos(I::new(-4.0, 4.0)).unwrap();
+        assert_eq!((s, c), (I::new(-1.0, 1.0), I::new(-1.0, 1.0)));
+        assert!(sin_cos(I::new(0.2, 0.1)).is_none());
+        assert!(sin_cos(I::new(0.0, 4.000001)).is_none());
         assert!(sin_cos(I::pt(4.000001)).is_none());
         assert!(sin_cos(I::pt(100.0)).is_none());
         assert!(sin_cos(I::pt(f64::NAN)).is_none());
