@@ -252,13 +252,18 @@ pub struct Coverage {
     pub cells: Vec<Cell>,
 }
 
-/// One cell.
+/// One cell: a box of `D`, `p` entries per corner (`p` = 2, or 3 for an Init over a heading,
+/// checked before use by `cover::check_dims`).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Cell {
-    pub lower: [f64; 2],
-    pub upper: [f64; 2],
+    pub lower: Vec<f64>,
+    pub upper: Vec<f64>,
     pub verdict: String,
     #[serde(default)]
     pub trajectory: Option<u64>,
+    /// An Init over a heading (DESIGN.md §2): a covered cell's bound on the velocity part of
+    /// its start error, `ρ ≥ ‖(0, w)‖_P` over the cell's heading interval; absent otherwise.
+    #[serde(default)]
+    pub rho: Option<f64>,
 }
