@@ -74,6 +74,7 @@ mod exact;
 mod files;
 mod format;
 mod geometry;
+mod heading;
 mod interval;
 mod lmi;
 mod plant;
@@ -225,11 +226,24 @@ fn check_cert(c: &Cert) -> R<()> {
             init.extension.len()
         ));
     }
+    // An Init over the car's heading (module `heading`): its positions are q[0], q[1].
+    let heading = heading::is_heading(&core, &init.vary);
     let vq = match init.vary[..] {
+        _ if heading => Some((0, 1)),
         [i, j] if i != j => core.vary_index(i).zip(core.vary_index(j)),
         _ => None,
     }
-    .ok_or_else(|| format!("init.vary {:?}: must be {}", init.vary, core.vary_rule))?;
+    .ok_or_else(|| {
+        let only = if init.vary[..] == heading::VARY {
+            " (varying [0, 1, 2] as X, Y and the heading theta is the car's only)"
+        } else {
+            ""
+        };
+        format!(
+            "init.vary {:?}: must be {}{only}",
+            init.vary, core.vary_rule
+        )
+    })?;
     let vq = [vq.0, vq.1];
     if let Some(flat) = &core.flat {
         // The flat map's domain (the quadrotor's u1 > 0, the car's speed band, |θ| ≤ 4),
@@ -238,6 +252,7 @@ fn check_cert(c: &Cert) -> R<()> {
     }
     let bound = plant::bound(&core, &s.input)?;
     match &init.domain {
+        _ if heading => heading::check_domain(&init.domain)?,
         Domain::Box { lower, upper } if lower.len() == 2 && upper.len() == 2 => {}
         Domain::Disk { center, radius } if center.len() == 2 && *radius > 0.0 => {}
         _ => {
@@ -270,7 +285,11 @@ fn check_cert(c: &Cert) -> R<()> {
         })
         .collect();
     results.into_iter().collect::<R<()>>()?;
-    cover::check_coverage(c, &ids, vq)
+    if heading {
+        heading::check_coverage(c, &ids)
+    } else {
+        cover::check_coverage(c, &ids, vq)
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -383,14 +402,31 @@ fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
 /// (`q = x[0..4]`, returns `None`); for a flat plant exactly in the varied positions, and the
 /// enclosure of `ε = q(x0(d_i)) − q*_0` is returned (the quadrotor's `q = Ξ⁻¹(x, z)`, the
 /// car's `q = T(x)`). Since these maps move `q[vq[j]]` with `x[vary[j]]` one to one and no
-/// other coordinate, every covered `d` starts at `e(0) = Π(d − d_i) + ε`.
+/// other coordinate, every covered `d` starts at `e(0) = Π(d − d_i) + ε`. An Init over the
+/// car's heading has `d_i = (X_i, Y_i, θ_i)` and its ellipse, the XY one at `θ_i`, centred on
+/// `(X_i, Y_i)`; its cover bounds `e(0)` itself (module `heading`).
 fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<Vec<I>>> {
     let d = &t.init_offset;
-    if d.len() != 2 || t.ellipse.center != *d {
+    let p = s.init.vary.len();
+    if d.len() != p {
         return Err(format!(
-            "ellipse center {:?} ≠ init_offset {:?}",
-            t.ellipse.center, d
+            "init_offset {d:?} has {} entries: Init varies {p} coordinates",
+            d.len()
         ));
+    }
+    if t.ellipse.center[..] != d[..2] {
+        return Err(if p == 2 {
+            format!(
+                "ellipse center {:?} ≠ init_offset {:?}",
+                t.ellipse.center, d
+            )
+        } else {
+            format!(
+                "ellipse center {:?} ≠ the position {:?} of init_offset {d:?}",
+                t.ellipse.center,
+                &d[..2]
+            )
+        });
     }
     if !in_domain(&s.init.domain, d)? {
         return Err(format!("init_offset {d:?} outside Init's domain"));
@@ -429,13 +465,13 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<
 fn in_domain(dom: &Domain, d: &[f64]) -> R<bool> {
     Ok(match dom {
         Domain::Box { lower, upper } => {
-            if lower.len() != 2 || upper.len() != 2 {
-                return Err("Init domain box must be 2-dimensional".into());
+            if lower.len() != d.len() || upper.len() != d.len() {
+                return Err(format!("Init domain box must be {}-dimensional", d.len()));
             }
-            (0..2).all(|i| lower[i] <= d[i] && d[i] <= upper[i])
+            (0..d.len()).all(|i| lower[i] <= d[i] && d[i] <= upper[i])
         }
         Domain::Disk { center, radius } => {
-            if center.len() != 2 || !(*radius > 0.0) {
+            if center.len() != 2 || d.len() != 2 || !(*radius > 0.0) {
                 return Err("Init domain disk must be 2-dimensional with a positive radius".into());
             }
             let (dx, dy) = (q(d[0]) - q(center[0]), q(d[1]) - q(center[1]));

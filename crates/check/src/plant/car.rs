@@ -30,7 +30,8 @@ pub struct Car {
 }
 
 /// The car's core: `q0' = q2`, `q1' = q3`, `ω_j` entering row `2 + j`, `c = 0`,
-/// `y = (q0, q1)`; only the positions may be varied.
+/// `y = (q0, q1)`; only the positions may be varied, or with them the heading (`init.vary =
+/// [0, 1, 2]`, module `heading`, which needs no `varyable` entry for `θ`).
 pub fn core(p: &Map<String, Value>) -> R<Core> {
     let wheelbase = param(p, "wheelbase")?;
     let speed = p
@@ -57,7 +58,7 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         nx: 4,
         nz: 0,
         varyable: &[(0, 0), (1, 1)],
-        vary_rule: "two distinct plant coordinates among {0, 1} (the positions X, Y)",
+        vary_rule: "two distinct plant coordinates among {0, 1} (the positions X, Y), or [0, 1, 2] (X, Y, theta: an Init over a heading, a 3-dimensional box)",
         flat: Some(Flat::Car(Car { wheelbase, speed })),
     })
 }
