@@ -6,6 +6,7 @@ mod car;
 mod corpus;
 mod extra;
 mod fuzz;
+mod heading;
 mod hostile;
 mod independence;
 mod quadrotor;
