@@ -473,6 +473,52 @@ max = 2
         assert!(embed(&BASE.replace("\"X\", \"Y\"", "\"X\", \"Z\"")).is_err());
     }
 
+    /// A car Init over a heading: `vary` as the state indices `[0, 1, 2]`, the box as it
+    /// stands (3 entries), 0 for the varied coordinates in `base_state` — what the synthesis
+    /// writes.
+    #[test]
+    fn a_car_init_over_a_heading_is_embedded_as_the_synthesis_writes_it() {
+        let car = r#"
+name = "t"
+h = 0.02
+t_max = 10
+[plant]
+kind = "car"
+wheelbase = 0.25
+speed = [0.5, 2.5]
+[init]
+vary = ["X", "Y", "theta"]
+shape = "box"
+lower = [-0.1, -0.2, -0.3]
+upper = [0.1, 0.2, 0.3]
+fixed = { v = 1.5 }
+[goal]
+shape = "disk"
+center = [2.0, 0.0]
+radius = 0.1
+[input]
+kind = "box"
+lower = [-1.5, -0.6]
+upper = [1.5, 0.6]
+"#;
+        let v = embed(car).unwrap();
+        assert_eq!(
+            v["init"],
+            json!({
+                "vary": [0, 1, 2],
+                "domain": {"shape": "box", "lower": [-0.1, -0.2, -0.3], "upper": [0.1, 0.2, 0.3]},
+                "base_state": [0.0, 0.0, 0.0, 1.5],
+                "extension": []
+            })
+        );
+        // A certificate's embedded scenario with that Init compares equal; another range not.
+        let mut cert = v.clone();
+        compare(&cert, &v).unwrap();
+        cert["init"]["domain"]["upper"][2] = json!(0.35);
+        let e = compare(&cert, &v).unwrap_err();
+        assert!(e.starts_with("scenario.init.domain.upper[2]"), "{e}");
+    }
+
     #[test]
     fn half_planes_are_compared_by_containment() {
         let file = with(
