@@ -465,3 +465,49 @@ proptest! {
         prop_assert!(matches!(&v, Verdict::Invalid(e) if e.contains("too small for trajectory 0")), "{:?}", v);
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Random text edits of a heading certificate never panic (and the unedited one is valid).
+    #[test]
+    fn random_edits_of_a_heading_certificate_never_panic(pos in 0usize..1_000_000, len in 0usize..40, junk in "[-0-9eE.,:\\[\\]{}\" a-z]{0,12}") {
+        static TEXT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+        let text = TEXT.get_or_init(|| serde_json::to_string_pretty(&cert()).unwrap());
+        let mut a = (pos % text.len()).min(text.len());
+        while !text.is_char_boundary(a) { a -= 1; }
+        let mut b = (a + len).min(text.len());
+        while !text.is_char_boundary(b) { b -= 1; }
+        let edited = format!("{}{}{}", &text[..a], junk, &text[b..]);
+        let v = check_str(&edited, &CheckOptions::default());
+        if edited == *text {
+            prop_assert!(matches!(v, Verdict::Valid(_)));
+        }
+    }
+
+    /// Random numbers in a cell's corners, its rho, the domain and the offset never panic;
+    /// a valid verdict needs them where the valid certificate has them.
+    #[test]
+    fn random_numbers_in_cells_and_domain_never_panic(
+        cell in 0usize..32,
+        key in 0usize..4,
+        idx in 0usize..4,
+        x in prop_oneof![Just(0.0), Just(-0.0), Just(4.0), Just(1e12), -5.0..5.0f64],
+    ) {
+        let base = cert();
+        let c = with(&base, |c| match key {
+            0 => c["coverage"]["cells"][cell]["lower"][idx.min(2)] = json!(x),
+            1 => c["coverage"]["cells"][cell]["upper"][idx.min(2)] = json!(x),
+            2 => c["coverage"]["cells"][cell]["rho"] = json!(x),
+            _ => {
+                let k = if idx < 3 { "lower" } else { "upper" };
+                c["scenario"]["init"]["domain"][k][idx % 3] = json!(x);
+            }
+        });
+        let v = check(&c);
+        if matches!(v, Verdict::Valid(_)) {
+            // Only a larger rho (still < r0 and fitting the XY cells) or an unchanged value.
+            prop_assert!(key == 2 || c == base, "{:?}", v);
+        }
+    }
+}
