@@ -12,7 +12,8 @@
 //! quadrotor):
 //!
 //! 1. shapes (`q` rows of `N`, `ω` rows of 2, `K` 2×`N`, `P` `N`×`N` exactly symmetric),
-//!    `k_g h ≤ T_max`, the init offset in `D` and the ellipse centred on it;
+//!    `k_g h ≤ T_max`, the init offset in `D` and the ellipse centred on it (on its position,
+//!    for an Init over the car's heading);
 //! 2. the initial state: `q*_0` is the core state of `x0(d_i)`, exactly for the 4-state plants
 //!    (`q = x[0..4]`); for a flat plant exactly in the varied positions, and up to a constant
 //!    `ε` elsewhere, enclosed with intervals (interval `sin`/`cos`): the quadrotor's
@@ -58,6 +59,12 @@
 //!
 //! Then the cover proof: the cells tile the box of `D` and every vertex of a covered cell lies
 //! in `{d : (d − d_i)ᵀ P[v][v] (d − d_i) ≤ r0²}`, `v` the `q` indices of the varied coordinates.
+//! For an Init over the car's heading (`init.vary = [0, 1, 2]`, `d = (X, Y, θ)` in a 3-D box,
+//! module `heading`; the ellipse of 1 and 3 is the XY one at `θ_i`, `v = [0, 1]`) the cells
+//! are `[X, Y, θ]` boxes: their distinct heading intervals tile the heading range, each such
+//! slab's cells tile the XY box of `D`, and each covered cell's stated `0 ≤ ρ < r0` bounds
+//! `‖(0, w)‖_P` at the vertices of the interval box of `w = v (cos θ, sin θ) − q*_0[2..4]` over
+//! its heading interval, its XY vertices lying in the shrunk ellipse of `r0 − ρ`, exactly.
 //!
 //! Around the proof, what it is bound to (DESIGN.md §4.1, module `binding`): first the
 //! embedded scenario against the scenario file it names (module `scenario`, the checker's own
