@@ -66,6 +66,7 @@ fn benches(c: &mut Criterion) {
         "rigid-object-maze",
         "quadrotor-2d",
         "car-sbend",
+        "car-heading",
     ] {
         let s = Scenario::resolve(name, &datasets()).unwrap();
         let files = vec![datasets()

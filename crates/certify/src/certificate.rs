@@ -9,11 +9,11 @@ use playsafe_coverage::{CoverProof, Ellipse, Verdict};
 use playsafe_plants::{InitDomain, Scenario};
 
 use crate::error::CertificateError;
-use crate::heading::HeadingProof;
 use crate::format::{
     CertCell, CertCoverage, CertEllipse, CertInit, CertScenario, CertTrajectory, Certificate,
     Generator, CERT_FORMAT,
 };
+use crate::heading::HeadingProof;
 use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
 
 /// The cover proof of a certification run (DESIGN.md §2.2).

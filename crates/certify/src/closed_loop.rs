@@ -443,7 +443,13 @@ fn initial_states_box(
     let mut out: Vec<(SampleKind, Vec<f64>)> = (0..1usize << p.min(16))
         .map(|bits| {
             let c = (0..p)
-                .map(|i| if bits >> i & 1 == 1 { upper[i] } else { lower[i] })
+                .map(|i| {
+                    if bits >> i & 1 == 1 {
+                        upper[i]
+                    } else {
+                        lower[i]
+                    }
+                })
                 .collect();
             (SampleKind::Corner, c)
         })
@@ -456,7 +462,11 @@ fn initial_states_box(
     for _ in 0..rest / 10 {
         let mut d = uniform(&mut rng);
         let i = rng.gen_range(0..p);
-        d[i] = if rng.gen_bool(0.5) { upper[i] } else { lower[i] };
+        d[i] = if rng.gen_bool(0.5) {
+            upper[i]
+        } else {
+            lower[i]
+        };
         out.push((SampleKind::Boundary, d));
     }
     // The proof's vertices, by how little of the tube's radius they leave.
@@ -474,13 +484,24 @@ fn initial_states_box(
         Some(v.max(0.0).sqrt() / t.r0)
     };
     let mut tight: Vec<(f64, Vec<f64>)> = Vec::new();
-    for c in cert.coverage.cells.iter().filter(|c| c.verdict == "covered") {
+    for c in cert
+        .coverage
+        .cells
+        .iter()
+        .filter(|c| c.verdict == "covered")
+    {
         let (Some(id), true) = (c.trajectory, c.lower.len() == p && c.upper.len() == p) else {
             continue;
         };
         for bits in 0..1usize << p {
             let d: Vec<f64> = (0..p)
-                .map(|i| if bits >> i & 1 == 1 { c.upper[i] } else { c.lower[i] })
+                .map(|i| {
+                    if bits >> i & 1 == 1 {
+                        c.upper[i]
+                    } else {
+                        c.lower[i]
+                    }
+                })
                 .collect();
             if let Some(r) = ratio(&d, id) {
                 tight.push((r, d));

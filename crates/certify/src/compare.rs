@@ -14,8 +14,8 @@ use playsafe_coverage::{prove_cover, Ellipse};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
-use crate::error::CertifyError;
 use crate::certificate::Cover;
+use crate::error::CertifyError;
 use crate::heading::{covered_on_slabs, HeadingInit, HeadingTube};
 use crate::pipeline::choose;
 use crate::survey::survey;

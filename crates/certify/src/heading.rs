@@ -5,6 +5,7 @@
 //! slab is an ordinary 2-D cover of the XY box by the ellipses shrunk to `r_0 − ρ_ij`
 //! (the triangle inequality). The checker verifies every `ρ` and the tiling itself.
 
+use nalgebra::{DMatrix, DVector};
 use playsafe_coverage::{
     greedy_cover, prove_cover, CoverProof, CoverSettings, CoverageError, Domain, Ellipse, Verdict,
 };
@@ -12,7 +13,6 @@ use playsafe_plants::{Heading, InitDomain, Scenario};
 use serde::{Deserialize, Serialize};
 
 use crate::format::CertCell;
-use crate::tube::Tubed;
 
 /// Slabs are halved at most this often: the finest is `2^-7` of the heading range.
 pub const MAX_SLAB_DEPTH: u32 = 7;
@@ -93,13 +93,11 @@ pub struct HeadingTube {
 }
 
 impl HeadingTube {
-    /// The heading data of a tube.
-    pub fn of(t: &Tubed, h: &HeadingInit) -> Self {
+    /// The heading data of a tube with matrix `p`, nominal start `q0` and radius `r0`.
+    pub fn new(p: &DMatrix<f64>, q0: &DVector<f64>, r0: f64, h: &HeadingInit) -> Self {
         let [a, b] = h.layout.velocity;
-        let p = &t.tube.p;
-        let q0 = &t.candidate.nominal.q[0];
         Self {
-            r0: t.r0,
+            r0,
             pvv: [[p[(a, a)], p[(a, b)]], [p[(b, a)], p[(b, b)]]],
             q0v: [q0[a], q0[b]],
         }
@@ -111,10 +109,7 @@ impl HeadingTube {
     pub fn rho(&self, slab: [f64; 2], speed: f64) -> f64 {
         let widen = |(lo, hi): (f64, f64), c: f64| {
             let (lo, hi) = (speed * lo - c, speed * hi - c);
-            (
-                lo - 1e-12 * (1.0 + lo.abs()),
-                hi + 1e-12 * (1.0 + hi.abs()),
-            )
+            (lo - 1e-12 * (1.0 + lo.abs()), hi + 1e-12 * (1.0 + hi.abs()))
         };
         let wc = widen(cos_range(slab), self.q0v[0]);
         let ws = widen(sin_range(slab), self.q0v[1]);
@@ -300,7 +295,10 @@ pub fn heading_cover(
             Slab {
                 theta,
                 proof,
-                rho: chosen.iter().map(|&j| tubes[j].rho(theta, h.speed)).collect(),
+                rho: chosen
+                    .iter()
+                    .map(|&j| tubes[j].rho(theta, h.speed))
+                    .collect(),
             }
         })
         .collect();
@@ -363,7 +361,9 @@ mod tests {
     fn ranges_of_sin_and_cos_hold_every_sample() {
         let mut seed = 7u64;
         let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..2000 {
@@ -373,8 +373,14 @@ mod tests {
             let (sl, sh) = sin_range([a, b]);
             for i in 0..=50 {
                 let t = a + (b - a) * i as f64 / 50.0;
-                assert!(cl - 1e-15 <= t.cos() && t.cos() <= ch + 1e-15, "cos {a} {b} {t}");
-                assert!(sl - 1e-15 <= t.sin() && t.sin() <= sh + 1e-15, "sin {a} {b} {t}");
+                assert!(
+                    cl - 1e-15 <= t.cos() && t.cos() <= ch + 1e-15,
+                    "cos {a} {b} {t}"
+                );
+                assert!(
+                    sl - 1e-15 <= t.sin() && t.sin() <= sh + 1e-15,
+                    "sin {a} {b} {t}"
+                );
             }
         }
         assert_eq!(cos_range([-0.1, 0.1]).1, 1.0);

@@ -88,6 +88,11 @@ mod dag {
             &["tube", "survey", "certificate", "pipeline", "shard"],
         ),
         (
+            "heading",
+            include_str!("heading.rs"),
+            &["tube", "survey", "certificate", "pipeline", "shard"],
+        ),
+        (
             "tube",
             include_str!("tube.rs"),
             &["survey", "certificate", "pipeline", "shard"],

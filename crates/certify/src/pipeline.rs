@@ -45,7 +45,11 @@ pub fn assemble(
     let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
     let tubes: Vec<Option<HeadingTube>> = tubed
         .iter()
-        .map(|t| heading.as_ref().map(|h| HeadingTube::of(t, h)))
+        .map(|t| {
+            heading
+                .as_ref()
+                .map(|h| HeadingTube::new(&t.tube.p, &t.candidate.nominal.q[0], t.r0, h))
+        })
         .collect();
     let (picked, proof) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
     let chosen: Vec<&Tubed> = picked.iter().map(|&i| &tubed[i]).collect();

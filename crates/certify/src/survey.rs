@@ -325,9 +325,14 @@ fn name(file: &Path, options: &CertifyOptions) -> Result<String, CertifyError> {
     }
 }
 
-fn summarise(t: &Tubed, heading: Option<&HeadingInit>, file: usize, position: usize) -> TubeSummary {
+fn summarise(
+    t: &Tubed,
+    heading: Option<&HeadingInit>,
+    file: usize,
+    position: usize,
+) -> TubeSummary {
     TubeSummary {
-        heading: heading.map(|h| HeadingTube::of(t, h)),
+        heading: heading.map(|h| HeadingTube::new(&t.tube.p, &t.candidate.nominal.q[0], t.r0, h)),
         order: Order { file, position },
         source: t.candidate.source.clone(),
         ellipse: t.ellipse.clone(),

@@ -12,8 +12,8 @@ use playsafe_plants::{InitDomain, Scenario};
 use crate::band::{coordinate_gains, Band, Conditioning, TubeBounds};
 use crate::error::CertifyError;
 use crate::format::{CertSampledTube, CertSource};
-use crate::sampled::{GridFlows, SampledSpec};
 use crate::heading::HeadingInit;
+use crate::sampled::{GridFlows, SampledSpec};
 use crate::validate::{offset_map, validate, Candidate};
 
 /// The initial radius written to certificates: the SDP normalises `r_0 = 1`; the certificate

@@ -16,6 +16,7 @@ fn shipped(c: &mut Criterion) {
         "rigid-object-wide",
         "rigid-object-maze",
         "quadrotor-2d",
+        "car-heading",
     ] {
         let path = dir.join(format!("{name}.cert.json"));
         if name == "quadrotor-2d" && !path.exists() {

@@ -103,7 +103,7 @@ fn rigid_object_is_covered_by_a_single_trajectory() {
             .collect::<Vec<_>>(),
         r.seconds
     );
-    assert!(r.proof.complete, "covered {}", r.proof.covered_fraction);
+    assert!(r.proof.complete(), "covered {}", r.proof.covered_fraction());
     assert_eq!(
         r.certificate.trajectories.len(),
         1,
@@ -132,11 +132,11 @@ fn alpha_zero_needs_more_trajectories() {
     eprintln!(
         "rigid-object with α = 0: {} used, covered {:.4}, best radius {:.4}",
         r.certificate.trajectories.len(),
-        r.proof.covered_fraction,
+        r.proof.covered_fraction(),
         r.best_radius
     );
     assert!(r.certificate.trajectories.iter().all(|t| t.alpha == 0.0));
-    assert!(r.certificate.trajectories.len() > 1 || !r.proof.complete);
+    assert!(r.certificate.trajectories.len() > 1 || !r.proof.complete());
     recheck(&s, &r.certificate);
 }
 
@@ -189,7 +189,7 @@ fn invalid_nominals_are_rejected_with_their_first_reason() {
             rej.reason
         );
     }
-    assert!(!r.proof.complete && r.certificate.trajectories.is_empty());
+    assert!(!r.proof.complete() && r.certificate.trajectories.is_empty());
 }
 
 #[test]
@@ -236,7 +236,7 @@ fn the_controller_serves_init_and_keeps_the_plant_safe() {
         [-0.1, 0.1],
         [0.0, 0.0],
     ] {
-        closed_loop(&s, cert, d);
+        closed_loop(&s, cert, &d);
     }
     let outside = s.init.state(&[0.0, 0.0]) + DVector::from_vec(vec![0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert!(Controller::from_certificate(cert, &s, &outside).is_err());
@@ -290,7 +290,7 @@ fn shipped_certificates_recheck_and_their_controllers_work() {
             [hi[0], hi[1]],
             [lo[0], hi[1]],
         ] {
-            closed_loop(&s, &cert, d);
+            closed_loop(&s, &cert, &d);
         }
         n += 1;
     }
@@ -378,25 +378,4 @@ fn a_half_plane_scenario_binds_through_the_synthesis_embedding() {
 
 fn repo_path(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
-}
-
-/// A car Init that varies the heading is refused by name, with what to do: its core state
-/// `(X, Y, v cos θ, v sin θ)` is not linear in the offset (issue 21 item 2 is not built).
-#[test]
-fn a_varied_heading_is_refused_with_the_way_out() {
-    let text = std::fs::read_to_string(repo_path("datasets/car-wide/scenario.toml")).unwrap();
-    let text = text
-        .replace("vary = [\"X\", \"Y\"]", "vary = [\"X\", \"Y\", \"theta\"]")
-        .replace("lower = [-0.6, -0.6]", "lower = [-0.6, -0.6, -0.2]")
-        .replace("upper = [0.6, 0.6]", "upper = [0.6, 0.6, 0.2]")
-        .replace("fixed = { theta = 0.0, v = 1.0 }", "fixed = { v = 1.0 }");
-    let s = Scenario::parse(&text, "car-heading.toml").unwrap();
-    assert_eq!(s.init.dim(), 3);
-    let e = offset_map(&s).unwrap_err();
-    assert!(
-        e.contains("Init varies theta") && e.contains("fix theta in init.fixed"),
-        "{e}"
-    );
-    let e = certify(&s, &[], &CertifyOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("Init varies theta"), "{e}");
 }

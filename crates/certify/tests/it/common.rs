@@ -17,9 +17,9 @@ pub struct ClosedLoop {
 /// stage-exact times, every fine step checked) and panics unless the run is safe, keeps the
 /// input bound and is in Goal at the goal step.
 #[allow(dead_code)]
-pub fn closed_loop(s: &Scenario, cert: &playsafe_certify::Certificate, d: [f64; 2]) -> ClosedLoop {
+pub fn closed_loop(s: &Scenario, cert: &playsafe_certify::Certificate, d: &[f64]) -> ClosedLoop {
     use playsafe_certify::closed_loop::{run, RunOptions};
-    let r = run(cert, s, &d, &RunOptions::default());
+    let r = run(cert, s, d, &RunOptions::default());
     assert!(
         r.violation.is_none(),
         "{}: from {d:?}: {:?}",

@@ -4,6 +4,7 @@
 mod certify;
 mod common;
 mod consistency;
+mod heading;
 mod merge_hostile;
 mod quadrotor;
 mod sampled;

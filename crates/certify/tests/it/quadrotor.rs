@@ -61,7 +61,7 @@ fn the_dynamic_extension_controller_matches_the_flat_prediction() {
     let cert = fresh();
     for t in &cert.trajectories {
         let d = [t.init_offset[0], t.init_offset[1]];
-        let run = closed_loop(&s, &cert, d);
+        let run = closed_loop(&s, &cert, &d);
         eprintln!(
             "trajectory {}: max ‖Ξ⁻¹(x, z) − q̄‖_∞ = {:.3e}, clearance {:.3} m",
             t.id, run.max_core_error, run.clearance
@@ -83,9 +83,9 @@ fn the_controller_serves_all_of_init() {
         let a = std::f64::consts::TAU * j as f64 / 8.0;
         // Just inside the disk of radius 0.3 (rounding of cos/sin must not leave Init).
         let d = [0.2999 * a.cos(), 0.2999 * a.sin()];
-        closed_loop(&s, &cert, d);
+        closed_loop(&s, &cert, &d);
     }
-    closed_loop(&s, &cert, [0.0, 0.0]);
+    closed_loop(&s, &cert, &[0.0, 0.0]);
     // A hover state that is not the scenario's is refused.
     let mut x0 = s.init.state(&[0.0, 0.0]);
     x0[2] += 0.1;

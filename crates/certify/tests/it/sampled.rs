@@ -44,7 +44,7 @@ fn gains(p: &DMatrix<f64>, x: &DMatrix<f64>) -> (f64, f64) {
 fn constants_bound_the_sampled_gains_they_claim() {
     let s = scenario("point-mass");
     let report = certify(&s, &[planner_file("point-mass")], &sampled(0.1)).unwrap();
-    assert!(report.proof.complete, "{:?}", report.rejected);
+    assert!(report.proof.complete(), "{:?}", report.rejected);
     assert!(report.certificate.sampled.is_some());
     let core = LinearCore::for_plant(&s.plant);
     let h = s.h;
@@ -122,7 +122,7 @@ fn a_larger_disturbance_costs_coverage() {
     assert!(small.best_radius > large.best_radius);
     // Far beyond the input bound's reach nothing is certified, with the reason.
     let huge = certify(&s, &files, &sampled(1.5)).unwrap();
-    assert!(!huge.proof.complete && huge.certificate.trajectories.is_empty());
+    assert!(!huge.proof.complete() && huge.certificate.trajectories.is_empty());
     assert!(
         huge.rejected[0].reason.contains("no sampled tube"),
         "{}",
