@@ -48,6 +48,7 @@ fn discover_lists_the_shipped_scenarios() {
     assert_eq!(
         Scenario::discover(&shipped).unwrap(),
         [
+            "car-heading",
             "car-sbend",
             "car-wide",
             "corridors",

@@ -19,6 +19,7 @@ fn all_shipped_scenarios_load() {
     for expected in [
         "car-sbend",
         "car-wide",
+        "car-heading",
         "corridors",
         "point-mass",
         "quadrotor-2d",
@@ -252,6 +253,27 @@ fn the_car_scenarios_are_polygon_worlds() {
         "{}",
         s.clearance(mid)
     );
+}
+
+/// `car-heading` is car-wide's world with an Init over the heading (DESIGN.md §3): `d = (X, Y,
+/// θ)`, and the start velocity turns with `θ`.
+#[test]
+fn car_heading_varies_position_and_heading_in_car_wide_s_world() {
+    let (h, w) = (shipped("car-heading"), shipped("car-wide"));
+    assert_eq!((h.plant.clone(), h.input.clone()), (w.plant.clone(), w.input.clone()));
+    assert_eq!((h.goal.clone(), h.unsafe_sets.clone()), (w.goal, w.unsafe_sets));
+    assert_eq!(h.init.vary, [0, 1, 2]);
+    assert_eq!(
+        h.init.domain,
+        InitDomain::Box {
+            lower: vec![-0.3, -0.3, -0.3],
+            upper: vec![0.3, 0.3, 0.3]
+        }
+    );
+    let x0 = h.init.state(&[0.1, -0.1, 0.3]);
+    let q0 = h.transform().core_state(&x0, &h.init.extension).unwrap();
+    assert_eq!(q0.as_slice(), &[0.1, -0.1, 0.3f64.cos(), 0.3f64.sin()]);
+    assert_eq!(h.plant.seam().heading().map(|l| l.theta), Some(2));
 }
 
 #[test]
