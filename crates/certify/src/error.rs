@@ -39,7 +39,8 @@ pub enum CertifyError {
         /// The number of varied coordinates.
         dim: usize,
     },
-    /// The Init offsets do not map linearly to the linear core (`Π`, DESIGN.md §2).
+    /// The Init offsets do not map linearly to the linear core (`Π`, DESIGN.md §2), an Init
+    /// over a heading breaks its rule, or a command serves 2-D Inits only (the reason).
     #[error("{0}")]
     OffsetMap(String),
     /// The scenario or the options admit no sampled-data certificate (DESIGN.md §4.2).

@@ -76,7 +76,11 @@ pub fn until_covered(
         mut replace,
     } = new;
     // The suggestion is a 2-D one (DESIGN.md §2.2): an Init over a heading is refused.
-    crate::tube::domain(scenario)?;
+    crate::tube::domain(scenario).map_err(|e| {
+        CertifyError::OffsetMap(format!(
+            "--until-covered plans from the coverage suggestion: {e}"
+        ))
+    })?;
     // Fail before any planning if `out` may not be written.
     playsafe_output::check_target(out, replace).map_err(RecordError::from)?;
     let mut episodes = Vec::new();

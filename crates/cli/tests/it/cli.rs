@@ -490,6 +490,7 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         "corridors",
         "car-sbend",
         "car-wide",
+        "car-heading",
     ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[
@@ -868,4 +869,30 @@ fn check_takes_the_data_root_and_the_scenario_folder_apart() {
         ),
         "{out}"
     );
+}
+
+/// An Init over a heading (DESIGN.md §2.2) is certified and checked; the commands that serve
+/// 2-D Inits only refuse it, saying so, before any work.
+#[test]
+fn two_d_only_commands_refuse_a_heading_init_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let cert = dir.path().join("h.cert.json");
+    let o = playsafe(&["play", "--scenario", "car-heading"]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o).1.contains("not playable") && text(&o).1.contains("2-D Inits only"));
+    let o = playsafe(&[
+        "certify",
+        "--scenario",
+        "car-heading",
+        "--until-covered",
+        "--out",
+        cert.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(text(&o)
+        .1
+        .contains("--until-covered plans from the coverage suggestion"));
+    assert!(!cert.exists());
+    let o = playsafe(&["check", "certificates/car-heading.cert.json"]);
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
 }

@@ -28,7 +28,12 @@ fn violations(cert: &Certificate, s: &Scenario, n: usize) -> (usize, Vec<String>
 
 #[test]
 fn shipped_controllers_fly_without_violations() {
-    for name in ["rigid-object", "rigid-object-maze", "quadrotor-2d"] {
+    for name in [
+        "rigid-object",
+        "rigid-object-maze",
+        "quadrotor-2d",
+        "car-heading",
+    ] {
         let (cert, s) = shipped(name);
         let states = initial_states(&cert, &s, 40, 3);
         assert!(states.iter().any(|(k, _)| *k == SampleKind::Corner));
@@ -49,6 +54,17 @@ fn shipped_controllers_fly_without_violations() {
         assert!(0.0 < lo && hi <= s.t_max);
         // The rigid object reports its zero dynamics θ; the quadrotor has none.
         assert_eq!(sum.zero_dynamics.is_some(), name.starts_with("rigid"));
+        if name == "car-heading" {
+            // A 3-D Init: its 8 corners and the proof's tightest vertices.
+            assert_eq!(
+                states
+                    .iter()
+                    .filter(|(k, _)| *k == SampleKind::Corner)
+                    .count(),
+                8
+            );
+            assert!(states.iter().any(|(k, _)| *k == SampleKind::Adversarial));
+        }
     }
 }
 

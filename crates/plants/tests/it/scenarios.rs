@@ -260,8 +260,14 @@ fn the_car_scenarios_are_polygon_worlds() {
 #[test]
 fn car_heading_varies_position_and_heading_in_car_wide_s_world() {
     let (h, w) = (shipped("car-heading"), shipped("car-wide"));
-    assert_eq!((h.plant.clone(), h.input.clone()), (w.plant.clone(), w.input.clone()));
-    assert_eq!((h.goal.clone(), h.unsafe_sets.clone()), (w.goal, w.unsafe_sets));
+    assert_eq!(
+        (h.plant.clone(), h.input.clone()),
+        (w.plant.clone(), w.input.clone())
+    );
+    assert_eq!(
+        (h.goal.clone(), h.unsafe_sets.clone()),
+        (w.goal, w.unsafe_sets)
+    );
     assert_eq!(h.init.vary, [0, 1, 2]);
     assert_eq!(
         h.init.domain,
