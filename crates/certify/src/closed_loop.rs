@@ -315,7 +315,8 @@ pub enum SampleKind {
     /// Evenly spaced on Init's boundary.
     Boundary,
     /// On the boundary of a trajectory's covered ellipse, just inside it (and inside Init):
-    /// the states the certificate barely covers.
+    /// the states the certificate barely covers (over a heading: the proof's cell vertices
+    /// whose start error is nearest their tube's `r_0`).
     Adversarial,
     /// Uniform in Init.
     Uniform,
