@@ -112,6 +112,7 @@ fn every_start_of_the_heading_init_is_inside_its_serving_tube() {
             .collect();
         worst = worst.max(start_ratio(&s, &c, &d));
     }
+    eprintln!("car-heading: the tightest of 3000 starts is at {worst:.4} r_0 of its tube");
     assert!(worst <= 1.0 + 1e-9, "a start at {worst} r_0");
     assert!(worst > 0.5, "the cover is not trivially loose: {worst}");
 }
