@@ -163,7 +163,10 @@ fn quartered(cell: &CertCell) -> Vec<CertCell> {
         trajectory: (verdict == "covered").then_some(0),
         rho: None,
     };
-    let (lo, hi) = ([cell.lower[0], cell.lower[1]], [cell.upper[0], cell.upper[1]]);
+    let (lo, hi) = (
+        [cell.lower[0], cell.lower[1]],
+        [cell.upper[0], cell.upper[1]],
+    );
     vec![
         make(lo, mid, "covered"),
         make([mid[0], lo[1]], [hi[0], mid[1]], "outside"),
