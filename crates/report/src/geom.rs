@@ -185,6 +185,16 @@ impl EllipseShape {
         })
     }
 
+    /// The ellipse with both semi-axes times `f`: `M / f²` (a heading slab's ellipse shrunk
+    /// to `r_0 − ρ` is `f = (r_0 − ρ) / r_0`, DESIGN.md §2 "Init over a heading").
+    pub fn scaled(&self, f: f64) -> Self {
+        Self {
+            minor: self.minor * f,
+            major: self.major * f,
+            ..*self
+        }
+    }
+
     /// `n` points on the boundary.
     pub fn boundary(&self, n: usize) -> Vec<Pt> {
         let (ca, sa) = (self.angle.cos(), self.angle.sin());
@@ -277,9 +287,13 @@ pub struct TrajView {
     pub radii: Vec<f64>,
     /// The step `h`.
     pub h: f64,
-    /// The covered ellipse of Init offsets.
+    /// The covered ellipse of Init offsets (for an Init over a heading, the XY ellipse at the
+    /// trajectory's own heading, `ρ = 0`: DESIGN.md §2 "Init over a heading").
     pub ellipse: Option<EllipseShape>,
-    /// The Init offset the nominal starts from.
+    /// The tube's initial radius `r_0` (a heading slab's ellipse is shrunk to `r_0 − ρ`).
+    pub r0: f64,
+    /// The Init offset the nominal starts from, its first two entries (for an Init over a
+    /// heading `d_i = (X_i, Y_i, θ_i)`: its XY part).
     pub offset: Option<Pt>,
     /// The car's heading `θ_k` along the nominal, the `θ` of `Ξ(q*_k)`, `k = 0..=k_g` (the
     /// direction of travel `atan2(Ẏ, Ẋ)`); empty for the other plants, whose angle (if any)
@@ -358,7 +372,8 @@ fn view_of(t: &CertTrajectory, cy: &nalgebra::DMatrix<f64>, h: f64) -> TrajView 
         radii,
         h,
         ellipse: EllipseShape::of(&t.ellipse),
-        offset: (t.init_offset.len() == 2).then(|| (t.init_offset[0], t.init_offset[1])),
+        r0: t.r0,
+        offset: (t.init_offset.len() >= 2).then(|| (t.init_offset[0], t.init_offset[1])),
         headings: Vec::new(),
     }
 }

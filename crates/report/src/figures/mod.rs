@@ -11,7 +11,7 @@ mod disturbance;
 mod scene;
 
 pub use charts::{coverage_curves, tube_radii};
-pub use coverage::coverage_map;
+pub use coverage::{coverage_map, heading_slabs, undrawn_cells, MAX_PANELS};
 pub use disturbance::disturbance_curve;
 pub use scene::{scene, CAR_EVERY, CAR_MIN_PX};
 
@@ -111,10 +111,26 @@ pub fn chart<'a, DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    let m = crate::geom::MARGIN;
+    chart_in(body, frame, (m, m), crate::geom::X_LABELS)
+}
+
+/// [`chart`] with other outer margins, `(top, left and bottom)`, and another height of the
+/// bottom tick label area: the panels of a small-multiples figure (figure 2 over a heading).
+pub fn chart_in<'a, DB: DrawingBackend>(
+    body: &'a DrawingArea<DB, plotters::coord::Shift>,
+    frame: &Frame<'_>,
+    (top, margin): (u32, u32),
+    x_labels: u32,
+) -> DrawResult<Chart<'a, DB>>
+where
+    DB::ErrorType: 'static,
+{
     let mut chart = ChartBuilder::on(body)
-        .margin(crate::geom::MARGIN)
+        .margin(margin)
+        .margin_top(top)
         .margin_right(frame.margin_right)
-        .x_label_area_size(crate::geom::X_LABELS)
+        .x_label_area_size(x_labels)
         .y_label_area_size(frame.y_labels)
         .build_cartesian_2d(frame.x.clone(), frame.y.clone())?;
     let fx = tick_formatter(frame.x.end - frame.x.start);
@@ -152,6 +168,8 @@ pub enum Mark {
     Dot(RGBColor),
     /// A ring (an unfilled dot).
     Ring(RGBColor),
+    /// No swatch: a note in the legend.
+    Blank,
 }
 
 /// Draws a legend at pixel `(x, y)` of `area` (for legends beside the plot: plotters clamps
@@ -196,6 +214,7 @@ where
             Mark::Ring(c) => area
                 .draw(&Circle::new((x + 9, yc), 5, c.stroke_width(2)))
                 .map_err(err)?,
+            Mark::Blank => {}
         }
         area.draw(&Text::new(s.clone(), (x + 26, yc), label.clone()))
             .map_err(err)?;
