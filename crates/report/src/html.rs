@@ -186,24 +186,55 @@ pub fn caption_scene(s: &Scenario) -> String {
     caption
 }
 
-/// Caption of figure 2.
+/// Caption of figure 2; for an Init over a heading, its slabs and panels (DESIGN.md §2.2
+/// "Heading slabs").
 pub fn caption_coverage(cert: &Certificate) -> String {
-    let count = |v: &str| {
-        cert.coverage
-            .cells
-            .iter()
-            .filter(|c| c.verdict == v)
-            .count()
-    };
+    let cells = &cert.coverage.cells;
+    let count = |v: &str| cells.iter().filter(|c| c.verdict == v).count();
     let (covered, outside) = (count("covered"), count("outside"));
-    let unproved = cert.coverage.cells.len() - covered - outside;
-    format!(
-        "Figure 2. Init coverage in offset coordinates d: the cover proof's {} cells \
-         ({covered} covered, coloured by the serving trajectory; {outside} outside D, grey; \
-         {unproved} unproved, red and hatched), each trajectory's covered ellipse \
-         {{d : (d − c)ᵀ M (d − c) ≤ 1}} (outlined) and its nominal's offset (a dot), and D.",
-        cert.coverage.cells.len()
-    )
+    let unproved = cells.len() - covered - outside;
+    let mut caption = match crate::figures::heading_slabs(cells) {
+        None => format!(
+            "Figure 2. Init coverage in offset coordinates d: the cover proof's {} cells \
+             ({covered} covered, coloured by the serving trajectory; {outside} outside D, grey; \
+             {unproved} unproved, red and hatched), each trajectory's covered ellipse \
+             {{d : (d − c)ᵀ M (d − c) ≤ 1}} (outlined) and its nominal's offset (a dot), and D.",
+            cells.len()
+        ),
+        Some(slabs) => {
+            let n = slabs.len();
+            let shown = if n > crate::figures::MAX_PANELS {
+                format!(
+                    " (the first {} in heading order; {} more are not shown)",
+                    crate::figures::MAX_PANELS,
+                    n - crate::figures::MAX_PANELS
+                )
+            } else {
+                ", in heading order".to_string()
+            };
+            format!(
+                "Figure 2. Init coverage over a heading, d = (X, Y, θ): the cover proof has {n} \
+                 heading {slabs}, intervals of θ tiling its range, and the figure shows one panel \
+                 per slab{shown} (DESIGN.md §2.2 “Heading slabs”). A panel shows D's XY box with \
+                 the slab's cells (of all {} cells: {covered} covered, coloured by the serving \
+                 trajectory; {outside} outside D, grey; {unproved} unproved, red and hatched), \
+                 each serving trajectory's ellipse shrunk by the slab's ρ, \
+                 {{p : (p − c)ᵀ M (p − c) ≤ ((r<sub>0</sub> − ρ)/r<sub>0</sub>)²}} (outlined; \
+                 ρ bounds the start error the slab's headings add, DESIGN.md §2 “Init over a \
+                 heading”), and its nominal's offset (X<sub>i</sub>, Y<sub>i</sub>) (a dot).",
+                cells.len(),
+                slabs = if n == 1 { "slab" } else { "slabs" },
+            )
+        }
+    };
+    match crate::figures::undrawn_cells(cells) {
+        0 => {}
+        1 => caption.push_str(" One malformed cell is not drawn."),
+        k => {
+            let _ = write!(caption, " {k} malformed cells are not drawn.");
+        }
+    }
+    caption
 }
 
 /// Caption of figure 3.
@@ -316,7 +347,19 @@ fn cards(out: &mut String, input: &ReportInput) {
             "incomplete cover"
         },
     );
-    row(out, "cells", &cells.len().to_string());
+    let slabs = crate::figures::heading_slabs(cells).map(|s| s.len());
+    match slabs {
+        None => row(out, "cells", &cells.len().to_string()),
+        Some(n) => row(
+            out,
+            "cells",
+            &format!(
+                "{} in {n} heading {}",
+                cells.len(),
+                if n == 1 { "slab" } else { "slabs" }
+            ),
+        ),
+    }
     let unproved = cells.len() - count("covered") - count("outside");
     row(
         out,
@@ -344,7 +387,15 @@ fn cards(out: &mut String, input: &ReportInput) {
     row(out, "plant", &escape(&plant_text(s)));
     row(out, "step h", &format!("{} s", num(s.h, 4)));
     row(out, "deadline T_max", &format!("{} s", num(s.t_max, 4)));
-    row(out, "Init", &escape(&init_text(s)));
+    let mut init = escape(&init_text(s));
+    if let Some(n) = slabs {
+        let _ = write!(
+            init,
+            " — over a heading: the cover is proved on {n} heading {} (DESIGN.md §2.2)",
+            if n == 1 { "slab" } else { "slabs" }
+        );
+    }
+    row(out, "Init", &init);
     row(out, "Goal", &escape(&region(&s.goal)));
     let unsafe_text = match s.unsafe_sets.len() {
         0 => "none".to_string(),
@@ -424,19 +475,38 @@ fn figures(out: &mut String, figures: &[Figure]) {
     out.push_str("</section>");
 }
 
+/// The trajectory table. For an Init over a heading (or any offset that is not a point of
+/// the plane) it lists every entry of each offset `d_i`, e.g. `(X_i, Y_i, θ_i)`, which
+/// figure 2 can only show in part (DESIGN.md §2 "Init over a heading").
 fn trajectories(out: &mut String, c: &Certificate) {
-    out.push_str(
+    let heading = crate::figures::heading_slabs(&c.coverage.cells).is_some();
+    let offsets = heading || c.trajectories.iter().any(|t| t.init_offset.len() != 2);
+    let _ = write!(
+        out,
         "<section><h2>Trajectories</h2><div class=\"scroll\"><table class=\"grid\"><thead><tr>\
-         <th>id</th><th>source</th><th>file # episode</th><th>α (1/s)</th><th>r₀</th>\
+         <th>id</th><th>source</th><th>file # episode</th>{}<th>α (1/s)</th><th>r₀</th>\
          <th>σ<sub>y</sub></th><th>σ<sub>u</sub></th><th>covered radius</th>\
          <th>goal step</th><th>goal time</th></tr></thead><tbody>",
+        if offsets {
+            "<th>offset d<sub>i</sub></th>"
+        } else {
+            ""
+        },
     );
     for t in &c.trajectories {
         let radius = covered_radius(&t.ellipse).map_or("—".into(), |r| num(r, 4));
+        let offset = if offsets {
+            format!(
+                "<td style=\"white-space:nowrap\">{}</td>",
+                escape(&point(&t.init_offset))
+            )
+        } else {
+            String::new()
+        };
         let _ = write!(
             out,
             "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td>\
-             <td><span class=\"kind\">{}</span> {}</td><td><code>{}</code> # {}</td>\
+             <td><span class=\"kind\">{}</span> {}</td><td><code>{}</code> # {}</td>{offset}\
              <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} s</td></tr>",
             colour_hex(t.id),
             t.id,
@@ -454,12 +524,25 @@ fn trajectories(out: &mut String, c: &Certificate) {
         );
     }
     if c.trajectories.is_empty() {
-        out.push_str("<tr><td colspan=\"10\" class=\"none\">no trajectories</td></tr>");
+        let _ = write!(
+            out,
+            "<tr><td colspan=\"{}\" class=\"none\">no trajectories</td></tr>",
+            if offsets { 11 } else { 10 }
+        );
     }
     out.push_str(
         "</tbody></table></div><p class=\"note\">Covered radius: the smallest semi-axis \
-         1/√λ<sub>max</sub>(M) of the covered ellipse of Init offsets.</p></section>",
+         1/√λ<sub>max</sub>(M) of the covered ellipse of Init offsets.",
     );
+    if heading {
+        out.push_str(
+            " Over a heading, that of the XY ellipse at the trajectory's own heading θ<sub>i</sub> \
+             (ρ = 0); on a heading slab the ellipse is shrunk to r<sub>0</sub> − ρ, its radius times \
+             (r<sub>0</sub> − ρ)/r<sub>0</sub> (DESIGN.md §2 “Init over a heading”). \
+             Offset d<sub>i</sub> = (X<sub>i</sub>, Y<sub>i</sub>, θ<sub>i</sub>).",
+        );
+    }
+    out.push_str("</p></section>");
 }
 
 fn sources(out: &mut String, sources: &[SourceStats]) {
