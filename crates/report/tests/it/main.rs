@@ -5,4 +5,5 @@ mod browser;
 mod car;
 mod common;
 mod disturbance;
+mod heading;
 mod report;
