@@ -1,18 +1,24 @@
 //! The page: header with the checker's badge, summary cards, the inline figures, and the
-//! trajectory, source and validation tables. Every text from the inputs goes through
-//! [`escape`].
+//! trajectory, source and validation tables ([`tables`]), the figures' captions
+//! ([`captions`]). Every text from the inputs goes through [`escape`].
 
 use std::fmt::Write as _;
 
-use playsafe_certify::closed_loop::Summary;
-use playsafe_certify::compare::SourceStats;
-use playsafe_certify::Certificate;
 use playsafe_plants::{InitDomain, InputBound, InputRule, Region, Scenario};
 
-use crate::geom::{colour_hex, covered_radius};
 use crate::{DisturbanceCurve, Figure, ReportInput, DISTURBANCE_FILE, FIGURE_FILES};
 
-const CSS: &str = include_str!("report.css");
+mod captions;
+mod tables;
+
+pub use captions::{
+    caption_coverage, caption_curves, caption_disturbance, caption_radius, caption_scene,
+    input_unit,
+};
+use captions::{disturbance_kind, with_unit};
+use tables::{sources, trajectories, validation};
+
+const CSS: &str = include_str!("../report.css");
 
 /// The style of the section "Sampled-data certificate", added to the page only with it (a page
 /// without the section is as before it existed).
@@ -161,139 +167,6 @@ fn input_text(s: &Scenario) -> String {
 pub fn is_valid(verdict: &str) -> bool {
     let v = verdict.trim();
     v == "valid" || v.starts_with("valid:") || v.starts_with("valid ")
-}
-
-/// Caption of figure 1.
-pub fn caption_scene(s: &Scenario) -> String {
-    let mut caption = "Figure 1. The output plane: Unsafe sets (red), Goal (green), Init's output \
-         image (grey), each certified trajectory's nominal output path C&nbsp;q*<sub>k</sub> (its \
-         start a dot) and its output tube, the union of the disks of radius \
-         r<sub>k</sub>&nbsp;σ<sub>y</sub>, r<sub>k</sub> = r<sub>0</sub>&nbsp;e<sup>−α k h</sup>, \
-         around the nominal outputs (shaded), up to the goal step, whose disk is outlined."
-        .to_string();
-    if let Some(l) = crate::geom::car_wheelbase(s) {
-        let _ = write!(
-            caption,
-            " The car is drawn along each nominal every {} s, from the start: its rear axle on \
-             the path (the output y = (X, Y)), pointed along its heading \
-             θ = atan2(Ẏ*, Ẋ*) of the nominal's Ξ(q*<sub>k</sub>); to scale (wheelbase {} m), \
-             or {} pixels between the axles where that is larger.",
-            num(crate::figures::CAR_EVERY, 3),
-            num(l, 4),
-            crate::figures::CAR_MIN_PX,
-        );
-    }
-    caption
-}
-
-/// Caption of figure 2; for an Init over a heading, its slabs and panels (DESIGN.md §2.2
-/// "Heading slabs").
-pub fn caption_coverage(cert: &Certificate) -> String {
-    let cells = &cert.coverage.cells;
-    let count = |v: &str| cells.iter().filter(|c| c.verdict == v).count();
-    let (covered, outside) = (count("covered"), count("outside"));
-    let unproved = cells.len() - covered - outside;
-    let mut caption = match crate::figures::heading_slabs(cells) {
-        None => format!(
-            "Figure 2. Init coverage in offset coordinates d: the cover proof's {} cells \
-             ({covered} covered, coloured by the serving trajectory; {outside} outside D, grey; \
-             {unproved} unproved, red and hatched), each trajectory's covered ellipse \
-             {{d : (d − c)ᵀ M (d − c) ≤ 1}} (outlined) and its nominal's offset (a dot), and D.",
-            cells.len()
-        ),
-        Some(slabs) => {
-            let n = slabs.len();
-            let shown = if n > crate::figures::MAX_PANELS {
-                format!(
-                    " (the first {} in heading order; {} more are not shown)",
-                    crate::figures::MAX_PANELS,
-                    n - crate::figures::MAX_PANELS
-                )
-            } else {
-                ", in heading order".to_string()
-            };
-            format!(
-                "Figure 2. Init coverage over a heading, d = (X, Y, θ): the cover proof has {n} \
-                 heading {slabs}, intervals of θ tiling its range, and the figure shows one panel \
-                 per slab{shown} (DESIGN.md §2.2 “Heading slabs”). A panel shows D's XY box with \
-                 the slab's cells (of all {} cells: {covered} covered, coloured by the serving \
-                 trajectory; {outside} outside D, grey; {unproved} unproved, red and hatched), \
-                 each serving trajectory's ellipse shrunk by the slab's ρ, \
-                 {{p : (p − c)ᵀ M (p − c) ≤ ((r<sub>0</sub> − ρ)/r<sub>0</sub>)²}} (outlined; \
-                 ρ bounds the start error the slab's headings add, DESIGN.md §2 “Init over a \
-                 heading”), and its nominal's offset (X<sub>i</sub>, Y<sub>i</sub>) (a dot).",
-                cells.len(),
-                slabs = if n == 1 { "slab" } else { "slabs" },
-            )
-        }
-    };
-    match crate::figures::undrawn_cells(cells) {
-        0 => {}
-        1 => caption.push_str(" One malformed cell is not drawn."),
-        k => {
-            let _ = write!(caption, " {k} malformed cells are not drawn.");
-        }
-    }
-    caption
-}
-
-/// Caption of figure 3.
-pub fn caption_radius() -> String {
-    "Figure 3. The output-tube radius r<sub>k</sub>&nbsp;σ<sub>y</sub> against t = k h for each \
-     trajectory, up to its goal step (dot); the dashed line is the Goal disk's radius. The \
-     defect terms of the radius recursion (about 1e−12) are not drawn."
-        .into()
-}
-
-/// Caption of figure 4.
-pub fn caption_curves() -> String {
-    "Figure 4. Coverage curves: the certified covered fraction of Init after the greedy \
-     cover's first 1, 2, … trajectories of each source certified alone."
-        .into()
-}
-
-/// The plant's input unit, the unit of the disturbance bound `D` (DESIGN.md §4.2): newtons on
-/// the rigid object (a force), m/s² on the point mass (an acceleration); empty otherwise.
-pub fn input_unit(s: &Scenario) -> &'static str {
-    match s.plant.plant().kind() {
-        "rigid-object" => "N",
-        "point-mass" => "m/s²",
-        _ => "",
-    }
-}
-
-/// What `D` bounds, in words.
-fn disturbance_kind(s: &Scenario) -> &'static str {
-    match input_unit(s) {
-        "N" => "a force on the body, in N",
-        "m/s²" => "an acceleration, in m/s²",
-        _ => "in the plant's input units",
-    }
-}
-
-/// `d` with the plant's input unit.
-fn with_unit(d: f64, s: &Scenario) -> String {
-    match input_unit(s) {
-        "" => num(d, 4),
-        u => format!("{}&nbsp;{u}", num(d, 4)),
-    }
-}
-
-/// Caption of figure 5.
-pub fn caption_disturbance(s: &Scenario) -> String {
-    let unit = match input_unit(s) {
-        "" => "the plant's input units".to_string(),
-        u => format!("the plant's input units, {u}"),
-    };
-    format!(
-        "Figure 5. The search for the largest disturbance bound D \
-         (<code>playsafe certify --max-disturbance</code>), one point per certification run: \
-         above, the best covered radius √τ&nbsp;r<sub>0</sub>, the radius of the largest disk \
-         of Init offsets one sampled tube covers; below, the certified covered fraction of \
-         Init; against D in {unit}. A filled dot is a run that covers Init fully, a ring one \
-         that does not; the dashed green line is the certified D, the largest D with Init \
-         fully covered."
-    )
 }
 
 fn header(out: &mut String, input: &ReportInput) {
@@ -473,169 +346,6 @@ fn figures(out: &mut String, figures: &[Figure]) {
         );
     }
     out.push_str("</section>");
-}
-
-/// The trajectory table. For an Init over a heading (or any offset that is not a point of
-/// the plane) it lists every entry of each offset `d_i`, e.g. `(X_i, Y_i, θ_i)`, which
-/// figure 2 can only show in part (DESIGN.md §2 "Init over a heading").
-fn trajectories(out: &mut String, c: &Certificate) {
-    let heading = crate::figures::heading_slabs(&c.coverage.cells).is_some();
-    let offsets = heading || c.trajectories.iter().any(|t| t.init_offset.len() != 2);
-    let _ = write!(
-        out,
-        "<section><h2>Trajectories</h2><div class=\"scroll\"><table class=\"grid\"><thead><tr>\
-         <th>id</th><th>source</th><th>file # episode</th>{}<th>α (1/s)</th><th>r₀</th>\
-         <th>σ<sub>y</sub></th><th>σ<sub>u</sub></th><th>covered radius</th>\
-         <th>goal step</th><th>goal time</th></tr></thead><tbody>",
-        if offsets {
-            "<th>offset d<sub>i</sub></th>"
-        } else {
-            ""
-        },
-    );
-    for t in &c.trajectories {
-        let radius = covered_radius(&t.ellipse).map_or("—".into(), |r| num(r, 4));
-        let offset = if offsets {
-            format!(
-                "<td style=\"white-space:nowrap\">{}</td>",
-                escape(&point(&t.init_offset))
-            )
-        } else {
-            String::new()
-        };
-        let _ = write!(
-            out,
-            "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td>\
-             <td><span class=\"kind\">{}</span> {}</td><td><code>{}</code> # {}</td>{offset}\
-             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} s</td></tr>",
-            colour_hex(t.id),
-            t.id,
-            escape(&t.source.kind),
-            escape(&t.source.name),
-            escape(&t.source.file),
-            t.source.episode,
-            num(t.alpha, 4),
-            num(t.r0, 6),
-            num(t.sigma_y, 4),
-            num(t.sigma_u, 4),
-            radius,
-            t.goal_step,
-            num(t.goal_step as f64 * c.scenario.h, 4),
-        );
-    }
-    if c.trajectories.is_empty() {
-        let _ = write!(
-            out,
-            "<tr><td colspan=\"{}\" class=\"none\">no trajectories</td></tr>",
-            if offsets { 11 } else { 10 }
-        );
-    }
-    out.push_str(
-        "</tbody></table></div><p class=\"note\">Covered radius: the smallest semi-axis \
-         1/√λ<sub>max</sub>(M) of the covered ellipse of Init offsets.",
-    );
-    if heading {
-        out.push_str(
-            " Over a heading, that of the XY ellipse at the trajectory's own heading θ<sub>i</sub> \
-             (ρ = 0); on a heading slab the ellipse is shrunk to r<sub>0</sub> − ρ, its radius times \
-             (r<sub>0</sub> − ρ)/r<sub>0</sub> (DESIGN.md §2 “Init over a heading”). \
-             Offset d<sub>i</sub> = (X<sub>i</sub>, Y<sub>i</sub>, θ<sub>i</sub>).",
-        );
-    }
-    out.push_str("</p></section>");
-}
-
-fn sources(out: &mut String, sources: &[SourceStats]) {
-    out.push_str("<section><h2>Sources</h2>");
-    if sources.is_empty() {
-        out.push_str("<p class=\"none\">No source comparison was run.</p></section>");
-        return;
-    }
-    out.push_str(
-        "<div class=\"scroll\"><table class=\"grid\"><thead><tr><th>source</th>\
-         <th>episodes</th><th>empty</th><th>valid</th><th>covered radius: median (min – max)</th>\
-         <th>α median</th><th>trajectories for full cover</th><th>time</th></tr></thead><tbody>",
-    );
-    for (i, s) in sources.iter().enumerate() {
-        let q = |v: &[f64], p: f64| SourceStats::quantile(v, p).map_or("—".into(), |x| num(x, 4));
-        let radius = if s.radii.is_empty() {
-            "—".to_string()
-        } else {
-            format!(
-                "{} ({} – {})",
-                q(&s.radii, 0.5),
-                q(&s.radii, 0.0),
-                q(&s.radii, 1.0)
-            )
-        };
-        let _ = write!(
-            out,
-            "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td><td>{}</td>\
-             <td>{}</td><td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
-            colour_hex(i),
-            escape(&s.label),
-            s.episodes,
-            s.empty,
-            s.valid,
-            num(s.valid_fraction() * 100.0, 3),
-            radius,
-            q(&s.alphas, 0.5),
-            s.needed.map_or("—".into(), |n| n.to_string()),
-            escape(&duration(s.seconds)),
-        );
-    }
-    out.push_str("</tbody></table></div>");
-    if sources.iter().any(|s| s.empty > 0) {
-        out.push_str(
-            "<p class=\"note\">Empty: episodes without a step (a session opened and closed \
-             without playing), skipped: not among the episodes, not in the valid fraction.</p>",
-        );
-    }
-    out.push_str("</section>");
-}
-
-fn validation(out: &mut String, v: Option<&Summary>) {
-    out.push_str("<section><h2>Closed-loop validation</h2>");
-    let Some(v) = v else {
-        out.push_str("<p class=\"none\">No closed-loop validation was run.</p></section>");
-        return;
-    };
-    out.push_str(
-        "<p class=\"note\">The certified controller flown on the nonlinear plant (RK4) from \
-         sampled initial states: corners, boundary, adversarial points on the covered \
-         ellipses, uniform.</p><table class=\"kv wide\">",
-    );
-    row(out, "runs", &v.runs.to_string());
-    row(
-        out,
-        "violations",
-        &format!(
-            "<span class=\"pill {}\">{}</span>",
-            if v.violations > 0 { "bad" } else { "ok" },
-            v.violations
-        ),
-    );
-    row(
-        out,
-        "min clearance to Unsafe",
-        &format!("{} m", num(v.min_clearance, 4)),
-    );
-    row(out, "min input margin", &num(v.min_input_margin, 4));
-    let goal = v.goal_time.map_or("— (no run reached Goal)".into(), |g| {
-        format!(
-            "{} / {} / {} / {} s",
-            num(g[0], 4),
-            num(g[1], 4),
-            num(g[2], 4),
-            num(g[3], 4)
-        )
-    });
-    row(out, "time to Goal: min / median / p90 / max", &goal);
-    let zd = v.zero_dynamics.map_or("— (none)".into(), |(a, b)| {
-        format!("[{}, {}] rad", num(a, 4), num(b, 4))
-    });
-    row(out, "zero-dynamics range", &zd);
-    out.push_str("</table></section>");
 }
 
 /// The section "Sampled-data certificate": the certified `D`, what the certificate covers, and
