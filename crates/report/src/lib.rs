@@ -13,6 +13,9 @@
 //!    each nominal, pointed along the heading `θ` of `Ξ(q*_k)`;
 //! 2. `coverage.svg` — the cover proof (DESIGN.md §2.2) in Init-offset coordinates: cells by
 //!    serving trajectory, outside `D` grey, unproved red and hatched, covered ellipses, `D`;
+//!    for an Init over a heading (DESIGN.md §2 "Init over a heading") one panel per heading
+//!    slab (§2.2 "Heading slabs", at most 16), with each serving trajectory's ellipse shrunk to
+//!    `r_0 − ρ`. Malformed cells are not drawn (the page counts them);
 //! 3. `radius.svg` — `r_k σ_y` against `t = k h` up to each goal step;
 //! 4. `curves.svg` — the sources' coverage curves ([`SourceStats::curve`]); omitted, with a
 //!    note in the page, when there are no sources;

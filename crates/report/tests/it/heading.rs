@@ -117,7 +117,8 @@ fn two_d_reports_have_no_slabs() {
 
 #[test]
 fn more_slabs_than_panels_are_capped() {
-    // The first slab's XY cells over 20 heading intervals of 0.03 rad.
+    // The first slab's XY cells over 19 heading intervals of 0.6/19 rad (titles of four
+    // digits), in the reverse order.
     let mut f = shipped("car-heading");
     let cells = &f.certificate.coverage.cells;
     let first: Vec<CertCell> = cells
@@ -125,9 +126,10 @@ fn more_slabs_than_panels_are_capped() {
         .filter(|c| c.lower[2] == cells[0].lower[2])
         .cloned()
         .collect();
-    f.certificate.coverage.cells = (0..20)
+    let step = 0.6 / 19.0;
+    f.certificate.coverage.cells = (0..19)
         .flat_map(|k| {
-            let (a, b) = (-0.3 + 0.03 * k as f64, -0.3 + 0.03 * (k + 1) as f64);
+            let (a, b) = (-0.3 + step * k as f64, -0.3 + step * (k + 1) as f64);
             first.iter().cloned().map(move |mut c| {
                 (c.lower[2], c.upper[2]) = (a, b);
                 c
@@ -138,10 +140,12 @@ fn more_slabs_than_panels_are_capped() {
     let (html, map) = render("capped", &f);
     let titles = panel_titles(&map);
     assert_eq!(titles.len(), 16, "{titles:?}");
-    assert_eq!(titles[0], "θ ∈ [−0.3, −0.27] rad", "heading order");
-    assert!(map.contains("… 4 more slabs not shown"));
-    assert!(html.contains("the cover proof has 20 heading slabs"));
-    assert!(html.contains("(the first 16 in heading order; 4 more are not shown)"));
+    assert_eq!(titles[0], "θ ∈ [−0.3, −0.2684] rad", "heading order");
+    assert_eq!(titles[15], "θ ∈ [0.1737, 0.2053] rad");
+    assert!(map.contains("… 3 more slabs not shown"));
+    assert!(!map.contains("malformed"), "hidden slabs are not malformed");
+    assert!(html.contains("the cover proof has 19 heading slabs"));
+    assert!(html.contains("(the first 16 in heading order; 3 more are not shown)"));
 }
 
 /// A cell with `lower`, `upper` covered by trajectory 0 with `rho`.
@@ -192,7 +196,7 @@ fn malformed_cells_and_rho_do_not_panic() {
     f.certificate.trajectories[2].r0 = f64::NAN;
     let (html, map) = render("malformed-heading", &f);
     assert_eq!(panel_titles(&map).len(), 4);
-    assert!(map.contains("6 malformed cells not drawn"));
+    assert!(map.contains("6 malformed cells, not drawn"));
     assert!(html.contains("6 malformed cells are not drawn."));
     assert_eq!(ellipse_runs(&map), 0, "no ellipse with a bad ρ");
 
@@ -201,7 +205,7 @@ fn malformed_cells_and_rho_do_not_panic() {
     f.certificate.coverage.cells.extend(bad());
     let (html, map) = render("malformed-2d", &f);
     assert!(panel_titles(&map).is_empty());
-    assert!(map.contains("6 malformed cells not drawn"));
+    assert!(map.contains("6 malformed cells, not drawn"));
     assert!(html.contains("6 malformed cells are not drawn."));
 
     // Only malformed cells, huge numbers, no trajectories.

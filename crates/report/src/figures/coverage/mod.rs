@@ -372,7 +372,7 @@ pub fn coverage_map(
         legend.push((Mark::Dot(NEUTRAL), "nominal's offset dᵢ".into()));
         let undrawn = cells.len() - rects.len();
         if undrawn > 0 {
-            legend.push((Mark::Blank, format!("{undrawn} malformed cells not drawn")));
+            legend.push((Mark::Blank, format!("{undrawn} malformed cells, not drawn")));
         }
         let x = (MARGIN + Y_LABELS) as i32 + pw as i32 + 18;
         side_legend(&body, (x, MARGIN as i32), &legend)?;

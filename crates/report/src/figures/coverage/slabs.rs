@@ -28,7 +28,7 @@ use crate::html::num;
 /// At most this many slabs are drawn, the first ones in heading order.
 pub const MAX_PANELS: usize = 16;
 /// Width of the legend band right of the panels (pixels).
-const LEGEND: u32 = 200;
+const LEGEND: u32 = 230;
 /// Height of a panel's title band (pixels).
 const PANEL_TITLE: u32 = 26;
 /// A panel's bottom tick label area, ticks and axis title (pixels).
@@ -143,6 +143,19 @@ fn panel_title(scenario: &Scenario, (a, b): (f64, f64)) -> String {
     }
 }
 
+/// Where a panel's title starts and its font size (pixels): above the plot in 13 px when it
+/// fits there (by an estimated width of bold sans-serif digits), else from the panel's left
+/// edge, in a smaller size if need be.
+fn title_fit(label: &str, panel_w: u32) -> (u32, f64) {
+    let width = |size: f64| 0.62 * size * label.chars().count() as f64;
+    let at_plot = GAP + PANEL_Y_LABELS;
+    if width(13.0) <= f64::from(panel_w - at_plot) {
+        return (at_plot, 13.0);
+    }
+    let room = f64::from(panel_w - 2 * GAP);
+    (GAP, (13.0 * room / width(13.0)).clamp(9.0, 13.0))
+}
+
 /// Draws figure 2 over a heading: one panel per slab of `slabs` (from [`heading_slabs`] of
 /// the certificate's `total` cells).
 pub(super) fn panels(
@@ -188,7 +201,8 @@ pub(super) fn panels(
     let panel_h = PANEL_TITLE + ph + PANEL_X_LABELS + GAP;
     let px_per_unit = f64::from(pw) / (v.x1 - v.x0);
 
-    let legend = legend(shown, &served, &v, hidden, total - rects.len());
+    let drawn: usize = slabs.iter().map(|s| s.cells.len()).sum();
+    let legend = legend(shown, &served, &v, hidden, total - drawn);
     let legend_h = 22 * legend.len() as u32 + MARGIN;
     let grid = (cols as u32 * panel_w, rows as u32 * panel_h);
     let (w, h) = (
@@ -199,7 +213,16 @@ pub(super) fn panels(
     let name = |i: usize| names.get(i).cloned().unwrap_or(format!("d{i}"));
     let (x_desc, y_desc) = (name(0), name(1));
     let (fx, fy) = (tick_formatter(v.x1 - v.x0), tick_formatter(v.y1 - v.y0));
-    let bold = TextStyle::from((FONT, 13.0 * 1.24).into_font().style(FontStyle::Bold))
+
+    // One place and size for every panel's title: the longest one's.
+    let (title_x, size) = shown
+        .iter()
+        .map(|s| title_fit(&panel_title(scenario, s.theta), panel_w))
+        .fold(
+            (GAP + PANEL_Y_LABELS, 13.0_f64),
+            |(x, size), (x1, size1)| (x.min(x1), size.min(size1)),
+        );
+    let bold = TextStyle::from((FONT, size * 1.24).into_font().style(FontStyle::Bold))
         .color(&INK)
         .pos(Pos::new(HPos::Left, VPos::Center));
 
@@ -234,10 +257,11 @@ pub(super) fn panels(
                 y_desc: &y_desc,
             };
             let mut chart = chart_in(area, &frame, (PANEL_TITLE, GAP), PANEL_X_LABELS)?;
+            let label = panel_title(scenario, slab.theta);
             area.draw_text(
-                &panel_title(scenario, slab.theta),
+                &label,
                 &bold,
-                ((GAP + PANEL_Y_LABELS) as i32, (PANEL_TITLE / 2 + 2) as i32),
+                (title_x as i32, (PANEL_TITLE / 2 + 2) as i32),
             )
             .map_err(|e| e.to_string())?;
             draw_cells(
@@ -313,7 +337,7 @@ fn legend(
         legend.push((Mark::Blank, format!("… {hidden} more slabs not shown")));
     }
     if undrawn > 0 {
-        legend.push((Mark::Blank, format!("{undrawn} malformed cells not drawn")));
+        legend.push((Mark::Blank, format!("{undrawn} malformed cells, not drawn")));
     }
     legend
 }
