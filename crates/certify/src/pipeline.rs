@@ -123,7 +123,7 @@ pub(crate) fn choose(
     };
     let tubes: Vec<HeadingTube> = tubes
         .iter()
-        .map(|t| t.clone())
+        .cloned()
         .collect::<Option<_>>()
         .ok_or_else(|| {
             CertifyError::OffsetMap(
