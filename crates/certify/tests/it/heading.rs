@@ -167,7 +167,7 @@ fn heading_shards_merge_to_the_unsharded_certificate() {
 #[test]
 fn too_few_trajectories_leave_an_honest_partial_heading_cover() {
     let s = scenario("car-heading");
-    let all = playsafe_dataset::read_file(&planner_file("car-heading")).unwrap();
+    let all = playsafe_dataset::read_file(planner_file("car-heading")).unwrap();
     // The three starts at the centre of the XY box: headings −0.3, 0, 0.3.
     let centre: Vec<_> = all
         .episodes

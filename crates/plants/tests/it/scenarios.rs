@@ -260,10 +260,7 @@ fn the_car_scenarios_are_polygon_worlds() {
 #[test]
 fn car_heading_varies_position_and_heading_in_car_wide_s_world() {
     let (h, w) = (shipped("car-heading"), shipped("car-wide"));
-    assert_eq!(
-        (h.plant.clone(), h.input.clone()),
-        (w.plant.clone(), w.input.clone())
-    );
+    assert_eq!((h.plant, h.input.clone()), (w.plant, w.input.clone()));
     assert_eq!(
         (h.goal.clone(), h.unsafe_sets.clone()),
         (w.goal, w.unsafe_sets)
