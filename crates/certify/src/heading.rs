@@ -222,7 +222,8 @@ fn shrunk(e: &Ellipse, r0: f64, rho: f64) -> Ellipse {
 /// Chooses trajectories and proves the cover of a heading Init (DESIGN.md §2.2 "Heading
 /// slabs"): `ellipses[j]` is candidate `j`'s XY ellipse at its own heading, `tubes[j]` its
 /// heading data. A slab is first covered by the trajectories already chosen, else by the
-/// greedy choice over all; an incomplete slab is halved down to [`MAX_SLAB_DEPTH`]. Returns
+/// greedy choice over all; an incomplete slab is halved down to [`MAX_SLAB_DEPTH`]; a
+/// complete cover is then pruned of trajectories it does not need. Returns
 /// the chosen candidates (first use order) and the proof, whose `Covered` indices are
 /// positions in that list.
 pub fn heading_cover(
@@ -278,18 +279,41 @@ pub fn heading_cover(
             }
         }
     }
-    let position = |j: usize| chosen.iter().position(|&c| c == j).unwrap_or(usize::MAX);
-    let width = h.range[1] - h.range[0];
-    let mut covered = 0.0;
-    let mut complete = true;
-    let slabs: Vec<Slab> = slabs
+    let position =
+        |chosen: &[usize], j: usize| chosen.iter().position(|&c| c == j).unwrap_or(usize::MAX);
+    // Proofs by positions in `chosen`.
+    let mut proofs: Vec<([f64; 2], CoverProof)> = slabs
         .into_iter()
         .map(|(theta, mut proof)| {
             for (_, v) in proof.cells.iter_mut() {
                 if let Verdict::Covered(j) = v {
-                    *j = position(*j);
+                    *j = position(&chosen, *j);
                 }
             }
+            (theta, proof)
+        })
+        .collect();
+    // A complete cover is pruned, as in 2-D (§2.2): chosen trajectories, latest first, whose
+    // removal keeps every slab's cover complete are dropped.
+    if proofs.iter().all(|(_, p)| p.complete) {
+        let thetas: Vec<[f64; 2]> = proofs.iter().map(|(t, _)| *t).collect();
+        let mut k = chosen.len();
+        while k > 0 && chosen.len() > 1 {
+            k -= 1;
+            let mut without = chosen.clone();
+            without.remove(k);
+            if let Some(p) = prove_slabs(h, &thetas, ellipses, tubes, &without, settings)? {
+                chosen = without;
+                proofs = thetas.iter().copied().zip(p).collect();
+            }
+        }
+    }
+    let width = h.range[1] - h.range[0];
+    let mut covered = 0.0;
+    let mut complete = true;
+    let slabs: Vec<Slab> = proofs
+        .into_iter()
+        .map(|(theta, proof)| {
             covered += proof.covered_fraction * (theta[1] - theta[0]) / width;
             complete &= proof.complete;
             Slab {
@@ -310,6 +334,38 @@ pub fn heading_cover(
             complete,
         },
     ))
+}
+
+/// The complete cover proofs of the slabs `thetas` by the candidates `set` (their `Covered`
+/// indices positions in `set`), or `None` if one slab's cover is incomplete.
+fn prove_slabs(
+    h: &HeadingInit,
+    thetas: &[[f64; 2]],
+    ellipses: &[Ellipse],
+    tubes: &[HeadingTube],
+    set: &[usize],
+    settings: &CoverSettings,
+) -> Result<Option<Vec<CoverProof>>, CoverageError> {
+    let mut out = Vec::with_capacity(thetas.len());
+    for &theta in thetas {
+        let rho: Vec<f64> = set.iter().map(|&j| tubes[j].rho(theta, h.speed)).collect();
+        let sub: Vec<usize> = (0..set.len())
+            .filter(|&k| rho[k] < RHO_SHARE * tubes[set[k]].r0)
+            .collect();
+        if sub.is_empty() {
+            return Ok(None);
+        }
+        let els: Vec<Ellipse> = sub
+            .iter()
+            .map(|&k| shrunk(&ellipses[set[k]], tubes[set[k]].r0, rho[k]))
+            .collect();
+        let p = prove_cover(&h.xy, &els, settings)?;
+        if !p.complete {
+            return Ok(None);
+        }
+        out.push(relabel(p, &sub));
+    }
+    Ok(Some(out))
 }
 
 /// The covered share of a heading Init by the trajectories `ellipses`/`tubes` on fixed
