@@ -444,6 +444,77 @@ mod tests {
         assert_eq!(cos_range([3.0, 3.3]).0, -1.0);
     }
 
+    fn init() -> HeadingInit {
+        HeadingInit {
+            layout: Heading {
+                positions: [0, 1],
+                theta: 2,
+                speed: 3,
+                velocity: [2, 3],
+            },
+            range: [-0.2, 0.2],
+            speed: 1.0,
+            xy: Domain::Box {
+                lower: [-0.1, -0.1],
+                upper: [0.1, 0.1],
+            },
+        }
+    }
+
+    /// A tube at heading `th` with `P = I` (`r_0 = 1`): its XY ellipse is the unit disk.
+    fn tube(th: f64) -> (Ellipse, HeadingTube) {
+        (
+            Ellipse::disk([0.0, 0.0], 1.0),
+            HeadingTube {
+                r0: 1.0,
+                pvv: [[1.0, 0.0], [0.0, 1.0]],
+                q0v: [th.cos(), th.sin()],
+            },
+        )
+    }
+
+    #[test]
+    fn slabs_are_halved_until_each_is_covered_and_the_cover_is_pruned() {
+        let h = init();
+        // P = I: ρ is the chord |2 sin(Δθ/2)| ≤ Δθ. With r_0 = 1 the XY box's corner at
+        // 0.1414 is inside the shrunk disk while ρ < 0.858: every single tube covers all of
+        // `[−0.2, 0.2]` (Δθ ≤ 0.4), so one slab and one trajectory suffice.
+        let (e, t): (Vec<_>, Vec<_>) = [0.0, 0.1, -0.1].iter().map(|&th| tube(th)).unzip();
+        let (chosen, proof) = heading_cover(&h, &e, &t, &CoverSettings::default()).unwrap();
+        assert!(proof.complete && proof.covered_fraction == 1.0);
+        assert_eq!((chosen.len(), proof.slabs.len()), (1, 1));
+        // A tighter tube (r_0 = 0.3 in P-norm, the same XY disk): each tube covers only
+        // headings near its own, so the range is split and both ends need their own tube.
+        let tight = |th: f64| {
+            let (mut e, mut t) = tube(th);
+            t.r0 = 0.3;
+            e.m = [[1.0 / 0.09, 0.0], [0.0, 1.0 / 0.09]];
+            (e, t)
+        };
+        let (e, t): (Vec<_>, Vec<_>) = [-0.15, 0.0, 0.15].iter().map(|&th| tight(th)).unzip();
+        let (chosen, proof) = heading_cover(&h, &e, &t, &CoverSettings::default()).unwrap();
+        assert!(proof.complete, "{}", proof.covered_fraction);
+        assert!(proof.slabs.len() >= 2 && chosen.len() >= 2, "{chosen:?}");
+        let ends: Vec<[f64; 2]> = proof.slabs.iter().map(|s| s.theta).collect();
+        assert_eq!((ends[0][0], ends[ends.len() - 1][1]), (-0.2, 0.2));
+        assert!(ends.windows(2).all(|w| w[0][1] == w[1][0]));
+        // Every covered cell's ρ is its trajectory's on the slab, below r_0.
+        for cell in proof.cells() {
+            if let (Some(i), Some(rho)) = (cell.trajectory, cell.rho) {
+                assert_eq!(rho, t[chosen[i]].rho([cell.lower[2], cell.upper[2]], 1.0));
+                assert!(rho < 0.3);
+            }
+        }
+        // No tube can cover (ρ ≥ r_0 everywhere): an honest empty cover.
+        let far: Vec<_> = [std::f64::consts::FRAC_PI_2]
+            .iter()
+            .map(|&th| tight(th))
+            .collect();
+        let (e, t): (Vec<_>, Vec<_>) = far.into_iter().unzip();
+        let (chosen, proof) = heading_cover(&h, &e, &t, &CoverSettings::default()).unwrap();
+        assert!(chosen.is_empty() && !proof.complete && proof.covered_fraction == 0.0);
+    }
+
     #[test]
     fn rho_bounds_the_start_velocity_error_and_vanishes_at_the_own_heading() {
         let t = HeadingTube {
