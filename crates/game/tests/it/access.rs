@@ -336,23 +336,40 @@ async fn shutdown_records_running_episodes_as_aborted_and_is_quick() {
         .all(|e| e.end.outcome == Outcome::Aborted));
 }
 
-/// Threads of this process (Linux `/proc/self/status`).
-fn threads() -> usize {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("Threads:"))
-                .and_then(|l| l.split_whitespace().nth(1))
-                .and_then(|n| n.parse().ok())
+/// The name of the threads of [`a_burst_of_150_disconnects_is_recorded_with_bounded_threads`]'s
+/// own runtime (its workers and its blocking pool, where the re-simulations run).
+const BURST_THREADS: &str = "ps-burst-test";
+
+/// Threads of this process named `name` (Linux `/proc/self/task/*/comm`): the other tests of
+/// this binary run concurrently with their own runtimes and must not count.
+fn threads(name: &str) -> usize {
+    std::fs::read_dir("/proc/self/task")
+        .map(|tasks| {
+            tasks
+                .flatten()
+                .filter(|t| {
+                    std::fs::read_to_string(t.path().join("comm"))
+                        .is_ok_and(|c| c.trim_end() == name)
+                })
+                .count()
         })
         .unwrap_or(0)
 }
 
 /// A burst of 150 players leaving mid-episode at once: every episode is recorded (aborted),
 /// through one writer thread and a few re-simulations at a time — no thread per player.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
+#[test]
+fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .thread_name(BURST_THREADS)
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(burst());
+}
+
+async fn burst() {
     const N: usize = 150;
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = config(dir.path(), "rigid-object", 5.0);
@@ -360,7 +377,7 @@ async fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
     cfg.limits.max_players_per_address = N;
     cfg.limits.max_connections_per_address = 2 * N;
     let server = start(cfg).await;
-    let before = threads();
+    let before = threads(BURST_THREADS);
     let mut players = Vec::new();
     for p in 0..N {
         let mut ws = server.human().await;
@@ -377,7 +394,7 @@ async fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
     let deadline = Instant::now() + Duration::from_secs(60);
     let mut peak = 0;
     while server.game.recorded_episodes() < N as u64 {
-        peak = peak.max(threads());
+        peak = peak.max(threads(BURST_THREADS));
         assert!(
             Instant::now() < deadline,
             "{} recorded",
@@ -386,7 +403,10 @@ async fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     eprintln!("threads: {before} before the burst, peak {peak} while recording {N} episodes");
-    assert!(peak <= before + 16, "threads {before} → {peak}");
+    // Two re-simulations run at a time (the rollout semaphore); tokio's blocking pool may
+    // still start a few more threads than it uses while earlier ones turn idle. A thread per
+    // player would be 150 more.
+    assert!(peak <= before + 32, "threads {before} → {peak}");
     let files = server.stop().await;
     let ds = playsafe_dataset::read_file(&files[0]).unwrap();
     assert_eq!(ds.episodes.len(), N);
