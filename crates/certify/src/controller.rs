@@ -6,7 +6,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use playsafe_flat::{LinearCore, Zoh};
-use playsafe_plants::Scenario;
+use playsafe_plants::{CoreTransform, Scenario, TransformError};
 
 use crate::format::{CertTrajectory, Certificate};
 
@@ -72,6 +72,38 @@ pub fn ellipse_value(t: &CertTrajectory, d: &[f64]) -> f64 {
     (0..v.len())
         .map(|i| (0..v.len()).map(|j| v[i] * e.m[i][j] * v[j]).sum::<f64>())
         .sum()
+}
+
+/// The core input of the sampled-data law at sample `k` (DESIGN.md §4.2):
+/// `ω_k = ω*_k + K (q̂ − q*_k)`, relative to the **recorded sample** `q*_k` (not to a
+/// continuous nominal), from the measured core state `q̂`.
+pub fn sampled_core_input(
+    q_star: &DVector<f64>,
+    omega_star: &DVector<f64>,
+    gain: &DMatrix<f64>,
+    q_hat: &DVector<f64>,
+) -> DVector<f64> {
+    omega_star + gain * (q_hat - q_star)
+}
+
+/// The plant input the sampled-data controller computes at a sample and holds on
+/// `[t_k, t_{k+1})` (DESIGN.md §4.2), from the measured plant state `x̂` of a static
+/// transform: `q̂ = T(x̂)`, `ω_k` of [`sampled_core_input`], and `u_k` by
+/// `CoreTransform::plant_input` at `x̂` (`u = ω` for the point mass, `F = R(θ̂) ω` for the
+/// rigid object). Returns `(ω_k, u_k)`. The one definition used by the sampled loop
+/// ([`crate::sampled_loop`]) and by the exported controller's tests of equality.
+pub fn sampled_input(
+    transform: &dyn CoreTransform,
+    q_star: &DVector<f64>,
+    omega_star: &DVector<f64>,
+    gain: &DMatrix<f64>,
+    x_hat: &DVector<f64>,
+) -> Result<(DVector<f64>, DVector<f64>), TransformError> {
+    let z = DVector::zeros(0);
+    let q_hat = transform.core_state(x_hat, &z)?;
+    let omega = sampled_core_input(q_star, omega_star, gain, &q_hat);
+    let (u, _) = transform.plant_input(x_hat, &z, &omega)?;
+    Ok((omega, u))
 }
 
 /// The trajectory serving Init offset `d`: for a 2-D Init the first whose stated ellipse

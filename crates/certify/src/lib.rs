@@ -65,7 +65,9 @@ mod tube;
 pub mod until_covered;
 pub mod validate;
 
-pub use certificate::{cert_scenario, read_certificate, write_certificate, Cover, Report};
+pub use certificate::{
+    cert_scenario, read_certificate, write_certificate, Cover, Report, MAX_CERTIFICATE_BYTES,
+};
 pub use controller::{Controller, ControllerError};
 pub use error::{CertificateError, CertifyError, PartialError};
 pub use format::{Certificate, CERT_FORMAT};

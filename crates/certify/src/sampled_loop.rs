@@ -59,7 +59,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::closed_loop::{Run, SampleKind, Violation};
-use crate::controller::{Controller, ControllerError};
+use crate::controller::{sampled_core_input, sampled_input, Controller, ControllerError};
 use crate::format::{CertSampled, Certificate};
 
 /// Why a certificate cannot be flown as a sampled loop.
@@ -417,7 +417,7 @@ impl<'a> SampledLoop<'a> {
             };
             out.max_state_error = out.max_state_error.max(noise.norm());
             let q_hat = &q + &noise;
-            let omega = &traj.omega[k] + gain * (&q_hat - &traj.q[k]);
+            let omega = sampled_core_input(&traj.q[k], &traj.omega[k], gain, &q_hat);
             let mut x_hat = x.clone();
             x_hat.rows_mut(0, nq).copy_from(&q_hat);
             if let Some(i) = self.angle {
@@ -429,8 +429,8 @@ impl<'a> SampledLoop<'a> {
                     }
                 };
             }
-            let u = match transform.plant_input(&x_hat, &z, &omega) {
-                Ok((u, _)) => u,
+            let u = match sampled_input(transform, &traj.q[k], &traj.omega[k], gain, &x_hat) {
+                Ok((_, u)) => u,
                 Err(e) => {
                     fail(
                         &mut out,
