@@ -1,0 +1,135 @@
+//! The certified controller as code for the robot (issue 22; DESIGN.md §4.2): a sampled-data
+//! certificate becomes a self-contained C99 library, `playsafe_controller.h` and
+//! `playsafe_controller.c`, that runs exactly the law the certificate covers — at sample
+//! `t_k = k h` the measured state `x̂`, `q̂ = T(x̂)`, `ω_k = ω*_k + K (q̂ − q*_k)` and the plant
+//! input by the plant's transform (`u = ω` for the point mass, `F = R(θ̂) ω` for the rigid
+//! object), held on `[t_k, t_{k+1})` — and selects the serving trajectory by the rule of
+//! [`playsafe_certify::Controller::from_certificate`].
+//!
+//! Only sampled-data certificates are exported: a continuous-time certificate (DESIGN.md §4)
+//! covers a law no computer runs at a finite period. The generated code has no heap, no global
+//! mutable state and uses only `<math.h>` (`sqrt`, `sin`, `cos`, `isfinite`), `<stddef.h>` and
+//! `<stdint.h>`; its tables are `static const` arrays whose numbers are written in Rust's
+//! shortest round-trip form, so a correctly rounding C compiler reads back the certificate's
+//! doubles bit for bit. The same certificate bytes give the same output bytes.
+
+mod c;
+
+use std::path::{Path, PathBuf};
+
+use playsafe_certify::format::sha256_hex;
+use playsafe_certify::sampled_loop::{SampledLoop, SampledLoopError};
+use playsafe_certify::{cert_scenario, Certificate, CERT_FORMAT};
+use playsafe_output::{OutputError, Replace};
+use playsafe_plants::{PlantModel, Scenario};
+
+/// The generated header's file name.
+pub const HEADER_NAME: &str = "playsafe_controller.h";
+/// The generated source's file name.
+pub const SOURCE_NAME: &str = "playsafe_controller.c";
+
+/// Why a certificate cannot be exported.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The certificate is not valid JSON of the certificate format.
+    #[error("not a playsafe certificate: {0}")]
+    Parse(String),
+    /// A continuous-time certificate (no `sampled` object, DESIGN.md §4).
+    #[error("the certificate covers the continuous-time law; no finite-period implementation is certified; certify with --disturbance/--state-error (DESIGN.md §4.2)")]
+    ContinuousTime,
+    /// A plant kind without sampled-data certificates.
+    #[error("the {kind} plant has no sampled-data certificate (DESIGN.md §4.2 covers the point mass and the rigid object, whose plant input is a static map of the core input); nothing to export")]
+    UnsupportedPlant {
+        /// The plant kind.
+        kind: &'static str,
+    },
+    /// Certificate and scenario do not belong together.
+    #[error("the certificate's scenario differs from the scenario `{scenario}` given (edited since certification?)")]
+    WrongScenario {
+        /// The scenario given.
+        scenario: String,
+    },
+    /// The certificate's numbers do not fit what the export needs.
+    #[error("malformed sampled certificate: {0}")]
+    Malformed(String),
+}
+
+/// A generated C library.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CLibrary {
+    /// `playsafe_controller.h`.
+    pub header: String,
+    /// `playsafe_controller.c`.
+    pub source: String,
+    /// Bytes of the `static const` tables: 8 per `double`, 4 per `uint32_t`.
+    pub table_bytes: usize,
+}
+
+/// Parses certificate bytes (the synthesis' certificate types, `playsafe-cert/1`).
+pub fn parse_certificate(bytes: &[u8]) -> Result<Certificate, ExportError> {
+    let cert: Certificate =
+        serde_json::from_slice(bytes).map_err(|e| ExportError::Parse(e.to_string()))?;
+    if cert.format != CERT_FORMAT {
+        return Err(ExportError::Parse(format!(
+            "format `{}`, expected `{CERT_FORMAT}`",
+            cert.format
+        )));
+    }
+    Ok(cert)
+}
+
+/// Generates the C99 library of the sampled-data certificate `cert_bytes` (the file's bytes:
+/// the header records their SHA-256) for its scenario `scenario` (which must still say what the
+/// certificate states, [`cert_scenario`]). Refuses a continuous-time certificate, a plant
+/// other than the point mass and the rigid object, and numbers of the wrong shape.
+pub fn export_c(cert_bytes: &[u8], scenario: &Scenario) -> Result<CLibrary, ExportError> {
+    let cert = parse_certificate(cert_bytes)?;
+    if cert.sampled.is_none() {
+        return Err(ExportError::ContinuousTime);
+    }
+    let kind = match scenario.plant {
+        PlantModel::PointMass(_) => c::Kind::PointMass,
+        PlantModel::RigidObject(_) => c::Kind::RigidObject,
+        ref other => {
+            return Err(ExportError::UnsupportedPlant {
+                kind: other.plant().kind(),
+            })
+        }
+    };
+    if cert_scenario(scenario) != cert.scenario {
+        return Err(ExportError::WrongScenario {
+            scenario: scenario.name.clone(),
+        });
+    }
+    // The sampled loop's own preconditions (period = h, D and E finite, every trajectory with
+    // its sampled constants, shapes): what it flies is what is exported.
+    SampledLoop::new(&cert, scenario, 10).map_err(|e| match e {
+        SampledLoopError::NotSampled => ExportError::ContinuousTime,
+        SampledLoopError::UnsupportedPlant { plant } => {
+            ExportError::UnsupportedPlant { kind: plant }
+        }
+        SampledLoopError::Malformed(m) => ExportError::Malformed(m),
+    })?;
+    c::generate(
+        &cert,
+        scenario,
+        kind,
+        &sha256_hex(cert_bytes),
+        env!("CARGO_PKG_VERSION"),
+    )
+}
+
+/// Writes `lib` into the folder `dir` (created if missing) as [`HEADER_NAME`] and
+/// [`SOURCE_NAME`], each through `playsafe_output` (unique temporary file, fsync, rename;
+/// DESIGN.md §7.1). Returns the paths written.
+pub fn write_c(lib: &CLibrary, dir: &Path, replace: Replace) -> Result<Vec<PathBuf>, OutputError> {
+    let (h, c) = (dir.join(HEADER_NAME), dir.join(SOURCE_NAME));
+    playsafe_output::create_folder_of(&h)?;
+    // Both targets are checked before either is written, so a refused second file does not
+    // leave a new header beside an old source.
+    playsafe_output::check_target(&h, replace)?;
+    playsafe_output::check_target(&c, replace)?;
+    playsafe_output::write_bytes(&h, lib.header.as_bytes(), replace)?;
+    playsafe_output::write_bytes(&c, lib.source.as_bytes(), replace)?;
+    Ok(vec![h, c])
+}

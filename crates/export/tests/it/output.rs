@@ -1,0 +1,102 @@
+//! What the export writes and what it refuses: deterministic bytes, the header's documentation
+//! (SHA-256 of the certificate file, version, loop constants), continuous-time certificates and
+//! plants without sampled certificates refused.
+
+use playsafe_certify::format::sha256_hex;
+use playsafe_export::{export_c, ExportError};
+
+use crate::common::*;
+
+#[test]
+fn the_same_certificate_gives_the_same_bytes_and_a_documented_header() {
+    for path in sampled_certificates() {
+        let (bytes, cert, s) = load(&path);
+        let a = export_c(&bytes, &s).expect("export");
+        let b = export_c(&bytes, &s).expect("export");
+        assert_eq!(a, b, "{}", path.display());
+        let sampled = cert.sampled.as_ref().unwrap();
+        let h = &a.header;
+        for needle in [
+            format!("#define PS_CERT_SHA256 \"{}\"", sha256_hex(&bytes)),
+            format!(
+                "#define PS_PLAYSAFE_VERSION \"{}\"",
+                env!("CARGO_PKG_VERSION")
+            ),
+            format!("#define PS_SCENARIO \"{}\"", s.name),
+            format!("#define PS_PERIOD {:?}", sampled.period),
+            format!("#define PS_DISTURBANCE {:?}", sampled.disturbance),
+            format!("#define PS_STATE_ERROR {:?}", sampled.state_error),
+            format!("#define PS_NTRAJ {}", cert.trajectories.len()),
+            "zero-order".to_string(),
+            "USAGE.".to_string(),
+            "INIT.".to_string(),
+        ] {
+            assert!(
+                h.contains(&needle),
+                "{}: header lacks {needle}",
+                path.display()
+            );
+        }
+        // Only the allowed headers, and nothing mutable at file scope.
+        for text in [&a.header, &a.source] {
+            for line in text.lines().filter(|l| l.starts_with("#include")) {
+                assert!(
+                    [
+                        "#include <stddef.h>",
+                        "#include <stdint.h>",
+                        "#include <math.h>",
+                        "#include \"playsafe_controller.h\""
+                    ]
+                    .contains(&line),
+                    "{line}"
+                );
+            }
+            for line in text.lines().filter(|l| l.starts_with("static ")) {
+                assert!(line.starts_with("static const "), "{line}");
+            }
+            assert!(!text.contains("malloc"));
+        }
+    }
+}
+
+#[test]
+fn continuous_time_certificates_are_refused() {
+    let dir = root().join("certificates");
+    for name in ["point-mass", "rigid-object", "quadrotor-2d", "car-sbend"] {
+        let path = dir.join(format!("{name}.cert.json"));
+        let (bytes, _, s) = load(&path);
+        let e = export_c(&bytes, &s).expect_err("continuous-time certificate exported");
+        assert!(matches!(e, ExportError::ContinuousTime), "{name}: {e}");
+        assert!(e.to_string().contains("--disturbance/--state-error"), "{e}");
+    }
+}
+
+#[test]
+fn other_plants_are_refused_by_kind() {
+    // A quadrotor or car certificate made to look sampled is refused for its plant.
+    let sampled: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(root().join("certificates/point-mass.sampled.cert.json")).unwrap(),
+    )
+    .unwrap();
+    for (name, kind) in [("quadrotor-2d", "quadrotor-2d"), ("car-sbend", "car")] {
+        let path = root().join(format!("certificates/{name}.cert.json"));
+        let (bytes, _, s) = load(&path);
+        let mut json: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+        json["sampled"] = sampled["sampled"].clone();
+        let bytes = serde_json::to_vec(&json).unwrap();
+        match export_c(&bytes, &s) {
+            Err(ExportError::UnsupportedPlant { kind: k }) => assert_eq!(k, kind),
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_certificate_for_another_scenario_is_refused() {
+    let (bytes, _, _) = load(&root().join("certificates/point-mass.sampled.cert.json"));
+    let (_, _, corridors) = load(&root().join("certificates/corridors.sampled.cert.json"));
+    assert!(matches!(
+        export_c(&bytes, &corridors),
+        Err(ExportError::WrongScenario { .. })
+    ));
+}
