@@ -215,14 +215,16 @@ pub(crate) fn generate(
         .map(|&i| format!("x[{i}] ({})", names.get(i).copied().unwrap_or("?")))
         .collect();
     let base: Vec<String> = init.base_state.iter().map(|v| num(*v)).collect();
-    let (plant_doc, input_code) = match kind {
+    let (plant_doc, input_doc, input_code) = match kind {
         Kind::PointMass => (
-            "point mass: x = (px, vx, py, vy), u = omega",
+            "x = (px, vx, py, vy), u = omega",
+            "u = omega",
             "    u[0] = w[0];\n    u[1] = w[1];\n".to_string(),
         ),
         Kind::RigidObject => (
-            "rigid object: x = (px, vx, py, vy, theta, theta'), F = R(theta^) omega with\n \
+            "x = (px, vx, py, vy, theta, theta'), F = R(theta^) omega with\n \
              *   R(theta) = [-sin theta, cos theta; cos theta, sin theta], theta^ = x_measured[4]",
+            "F = R(theta^) omega, theta^ = x_measured[4]",
             "    s = sin(x_measured[4]);\n    c = cos(x_measured[4]);\n    \
              u[0] = -s * w[0] + c * w[1];\n    u[1] = c * w[0] + s * w[1];\n"
                 .to_string(),
@@ -264,7 +266,8 @@ pub(crate) fn generate(
  * in Init, that the nonlinear plant reaches Goal by the goal step k_g, never enters an Unsafe
  * set and keeps the input bound {input_bound}, when it is run as follows:
  *   - period h = {h} s: at each sample t_k = k h, k = 0 .. k_g - 1, the state is measured as
- *     x_measured with a core-state error ||q^ - q||_2 <= E = {e} (q = x[0..3]{angle_e});
+ *     x_measured with an error ||q^ - q||_2 <= E = {e} on the core state q = x[0..3]
+ *     {angle_e};
  *   - the plant input u_k = ps_step(traj, k, x_measured) is applied with a zero-order hold
  *     on [t_k, t_(k+1)) (hold: {hold});
  *   - the plant may feel u_k + delta(t) with ||delta(t)||_2 <= D = {d} (plant-input units);
@@ -274,14 +277,14 @@ pub(crate) fn generate(
  * ps_step refuses k >= k_g (PS_BAD_K); k_g is {kg_min} .. {kg_max} samples here
  * (ps_goal_step).
  *
- * INIT. x0 = base state ({base}) with {vary} varied over {domain_doc}; the other
- * coordinates must equal the base state exactly.
+ * INIT. x0 = base state ({base}) with {vary} varied over
+ * {domain_doc}; the other coordinates must equal the base state exactly.
  *
  * THE LAW. ps_select(x0) picks the serving trajectory: the first of the {ntraj} whose stated
  * ellipse {{d : (d - c)^T M (d - c) <= 1}} contains x0's Init offset d (the rule of
  * playsafe's Controller::from_certificate). ps_step(traj, k, x_measured) computes
  *   q^ = x_measured[0..3],  omega = omega*_k + K (q^ - q*_k)  (relative to the recorded
- *   sample q*_k),  and the plant input from omega ({plant_doc}).
+ *   sample q*_k),  and the plant input {input_doc}.
  *
  * USAGE. At t = 0 measure x0 and call ps_select once; on PS_OK keep `traj` and, at every
  * sample k = 0, 1, ... (every h seconds, from a timer, not a free-running loop), measure the
@@ -356,9 +359,9 @@ size_t ps_goal_step(size_t traj);
         grid = sampled.grid,
         hold = sampled.hold,
         angle_e = if kind == Kind::RigidObject {
-            ", and |theta^ - theta| <= E"
+            "(and |theta^ - theta| <= E on the angle)"
         } else {
-            ""
+            "(the other coordinates are not used)"
         },
         base = base.join(", "),
         vary = vary_names.join(" and "),

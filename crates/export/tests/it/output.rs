@@ -100,3 +100,26 @@ fn a_certificate_for_another_scenario_is_refused() {
         Err(ExportError::WrongScenario { .. })
     ));
 }
+
+#[test]
+fn the_readme_control_loop_compiles_against_the_generated_header() {
+    let readme = std::fs::read_to_string(root().join("README.md")).expect("README.md");
+    let section = readme
+        .split("### Running the controller on your robot")
+        .nth(1)
+        .expect("README section");
+    let example = section
+        .split("```c\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("the C example");
+    let path = root().join("certificates/rigid-object.sampled.cert.json");
+    let (bytes, _, s) = load(&path);
+    let lib = export_c(&bytes, &s).expect("export");
+    let dir = tempfile::tempdir().unwrap();
+    playsafe_export::write_c(&lib, dir.path(), playsafe_output::Replace::Never).unwrap();
+    std::fs::write(dir.path().join("example.c"), example).unwrap();
+    let mut args = CFLAGS.to_vec();
+    args.extend(["-c", "-o", "example.o", "example.c"]);
+    cc(&args, dir.path());
+}
