@@ -7,6 +7,7 @@ mod certify_cmd;
 mod compare_cmd;
 mod dataset_cmd;
 mod display;
+mod export_cmd;
 mod import_cmd;
 mod limits;
 mod plan_cmd;
@@ -114,6 +115,12 @@ enum Command {
     /// like a person (reaction delay, intermittent corrections, noise); the server records
     /// their episodes with source `operator-model`, never `human`.
     Bot(play_cmd::BotArgs),
+    /// Export the controller of a sampled-data certificate (DESIGN.md §4.2) as code for the
+    /// robot: `--lang c` writes a self-contained C99 library (`playsafe_controller.h`,
+    /// `playsafe_controller.c`: the certificate's tables as `const` arrays, `ps_select` and
+    /// `ps_step`, no heap) that computes exactly the certified sampled law. A continuous-time
+    /// certificate is refused. `--lang rust` is not built yet.
+    Export(export_cmd::ExportArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
     /// one table; certificates go to certificates/.
     Demo {
@@ -349,6 +356,7 @@ fn main() -> ExitCode {
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),
         Command::Check(args) => certify_cmd::check(args, &datasets, explicit),
+        Command::Export(args) => export_cmd::run(args, &datasets),
         Command::Demo { out, reports } => certify_cmd::demo(&datasets, &out, &reports),
     };
     match result {
