@@ -8,6 +8,7 @@ mod cli;
 mod common;
 mod compare;
 mod datasets;
+mod export;
 mod game;
 mod hostile_args;
 mod import;
