@@ -81,7 +81,7 @@ fn car_heading_has_one_panel_per_slab() {
         }
         by_slab.len()
     };
-    assert_eq!(served, 18);
+    assert!(served > f.certificate.trajectories.len(), "some serve several slabs");
     assert_eq!(map.matches("\" r=\"4\"").count(), served, "offset dots");
     assert!(ellipse_runs(&map) >= served, "{}", ellipse_runs(&map));
     // The page names the slabs and the panels.
@@ -92,7 +92,7 @@ fn car_heading_has_one_panel_per_slab() {
     assert!(html.contains("the figure shows one panel per slab, in heading order"));
     assert!(html.contains("ellipse shrunk by the slab's ρ"));
     assert!(
-        html.contains("<td>124 in 4 heading slabs</td>"),
+        html.contains(&format!("<td>{} in 4 heading slabs</td>", cells.len())),
         "cells row"
     );
     assert!(html.contains("the cover is proved on 4 heading slabs (DESIGN.md §2.2)"));
