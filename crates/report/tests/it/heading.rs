@@ -81,7 +81,10 @@ fn car_heading_has_one_panel_per_slab() {
         }
         by_slab.len()
     };
-    assert!(served > f.certificate.trajectories.len(), "some serve several slabs");
+    assert!(
+        served > f.certificate.trajectories.len(),
+        "some serve several slabs"
+    );
     assert_eq!(map.matches("\" r=\"4\"").count(), served, "offset dots");
     assert!(ellipse_runs(&map) >= served, "{}", ellipse_runs(&map));
     // The page names the slabs and the panels.
