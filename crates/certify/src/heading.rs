@@ -126,29 +126,20 @@ impl HeadingTube {
 
 /// `[min, max]` of `cos` over `[a, b]` (the ends, and ±1 where a multiple of π lies inside).
 fn cos_range([a, b]: [f64; 2]) -> (f64, f64) {
-    let (ca, cb) = (a.cos(), b.cos());
-    let (mut lo, mut hi) = (ca.min(cb), ca.max(cb));
-    let pi = std::f64::consts::PI;
-    let k0 = (a / pi).ceil() as i64;
-    let k1 = (b / pi).floor() as i64;
-    for k in k0..=k1 {
-        if k.rem_euclid(2) == 0 {
-            hi = 1.0;
-        } else {
-            lo = -1.0;
-        }
-    }
-    (lo, hi)
+    turning_range((a.cos(), b.cos()), [a, b], 0.0)
 }
 
 /// `[min, max]` of `sin` over `[a, b]`: `sin θ = cos(θ − π/2)`.
 fn sin_range([a, b]: [f64; 2]) -> (f64, f64) {
-    let (sa, sb) = (a.sin(), b.sin());
-    let (mut lo, mut hi) = (sa.min(sb), sa.max(sb));
+    turning_range((a.sin(), b.sin()), [a, b], std::f64::consts::FRAC_PI_2)
+}
+
+/// The range over `[a, b]` of `cos(θ − shift)` from its values at the ends: their hull, with
+/// the maximum 1 where `θ − shift` passes an even multiple of π and the minimum −1 at an odd one.
+fn turning_range((fa, fb): (f64, f64), [a, b]: [f64; 2], shift: f64) -> (f64, f64) {
+    let (mut lo, mut hi) = (fa.min(fb), fa.max(fb));
     let pi = std::f64::consts::PI;
-    let k0 = ((a - pi / 2.0) / pi).ceil() as i64;
-    let k1 = ((b - pi / 2.0) / pi).floor() as i64;
-    for k in k0..=k1 {
+    for k in ((a - shift) / pi).ceil() as i64..=((b - shift) / pi).floor() as i64 {
         if k.rem_euclid(2) == 0 {
             hi = 1.0;
         } else {
