@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use playsafe_certify::MAX_CERTIFICATE_BYTES;
-use playsafe_export::{export_c, parse_certificate, write_c};
+use playsafe_export::{export_c, export_rust, parse_certificate, write_c, write_rust};
 use playsafe_output::Replace;
 use playsafe_plants::Scenario;
 
@@ -16,7 +16,7 @@ use crate::Failure;
 pub enum Lang {
     /// A C99 library: `playsafe_controller.h`, `playsafe_controller.c`.
     C,
-    /// A `no_std` Rust crate (not built yet).
+    /// A `no_std` Rust crate (no alloc): `Cargo.toml`, `src/lib.rs`, `src/tables.rs`.
     Rust,
 }
 
@@ -39,21 +39,26 @@ pub struct ExportArgs {
 
 /// Runs `playsafe export`.
 pub fn run(args: ExportArgs, datasets: &Path) -> Result<(), Failure> {
-    if args.lang == Lang::Rust {
-        return Err(Failure::Input(anyhow!(
-            "--lang rust: the no_std Rust export is not built yet; use --lang c"
-        )));
-    }
     let path = &args.cert;
     let bytes = playsafe_output::read_capped(path, MAX_CERTIFICATE_BYTES, "a certificate")
         .map_err(|e| Failure::Input(anyhow!("{}: {e}", path.display())))?;
     let cert = parse_certificate(&bytes)
         .map_err(|e| Failure::Input(anyhow!("{}: {e}", path.display())))?;
     let s = Scenario::resolve(&cert.scenario.name, datasets)?;
-    let lib =
-        export_c(&bytes, &s).map_err(|e| Failure::Input(anyhow!("{}: {e}", path.display())))?;
-    let written = write_c(&lib, &args.out, Replace::when(args.force))
-        .map_err(|e| Failure::Input(e.into()))?;
+    let at = |e: playsafe_export::ExportError| Failure::Input(anyhow!("{}: {e}", path.display()));
+    let replace = Replace::when(args.force);
+    let (written, table_bytes) = match args.lang {
+        Lang::C => {
+            let lib = export_c(&bytes, &s).map_err(at)?;
+            let w = write_c(&lib, &args.out, replace).map_err(|e| Failure::Input(e.into()))?;
+            (w, lib.table_bytes)
+        }
+        Lang::Rust => {
+            let krate = export_rust(&bytes, &s).map_err(at)?;
+            let w = write_rust(&krate, &args.out, replace).map_err(|e| Failure::Input(e.into()))?;
+            (w, krate.table_bytes)
+        }
+    };
     for p in &written {
         println!("wrote {}", p.display());
     }
@@ -61,7 +66,7 @@ pub fn run(args: ExportArgs, datasets: &Path) -> Result<(), Failure> {
         "the controller of {} ({} trajectories, {} bytes of tables), certificate SHA-256 {}",
         s.name,
         cert.trajectories.len(),
-        lib.table_bytes,
+        table_bytes,
         playsafe_certify::format::sha256_hex(&bytes)
     );
     Ok(())

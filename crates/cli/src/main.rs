@@ -119,7 +119,8 @@ enum Command {
     /// robot: `--lang c` writes a self-contained C99 library (`playsafe_controller.h`,
     /// `playsafe_controller.c`: the certificate's tables as `const` arrays, `ps_select` and
     /// `ps_step`, no heap) that computes exactly the certified sampled law. A continuous-time
-    /// certificate is refused. `--lang rust` is not built yet.
+    /// certificate is refused. `--lang rust` writes a `no_std` crate (no alloc, no unsafe) with
+    /// the same tables and law: `Cargo.toml`, `src/lib.rs`, `src/tables.rs`.
     Export(export_cmd::ExportArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
     /// one table; certificates go to certificates/.

@@ -9,212 +9,56 @@
 
 use std::fmt::Write;
 
-use playsafe_certify::Certificate;
-use playsafe_plants::{InitDomain, Scenario};
-
-use crate::{CLibrary, ExportError, HEADER_NAME};
-
-/// The plant kinds with sampled-data certificates, each with its `CoreTransform::plant_input`
-/// written in C (`crates/plants/src/kinds/*.rs`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub(crate) enum Kind {
-    /// `u = ω` (`point_mass.rs`).
-    PointMass,
-    /// `F = R(θ̂) ω`, `R(θ) = [−sin θ, cos θ; cos θ, sin θ]`, `θ = x[4]` (`rigid_object.rs`,
-    /// `model.rs::thrust_map`).
-    RigidObject,
-}
-
-/// A double as a C literal that reads back to the same bits: Rust's shortest round-trip form
-/// (always with a `.` or an exponent, so it is a `double` constant).
-fn num(v: f64) -> String {
-    format!("{v:?}")
-}
-
-fn finite(what: &str, vs: &[f64]) -> Result<(), ExportError> {
-    match vs.iter().find(|v| !v.is_finite()) {
-        Some(v) => Err(ExportError::Malformed(format!("{what} holds {v}"))),
-        None => Ok(()),
-    }
-}
-
-fn u32_of(what: &str, v: usize) -> Result<u32, ExportError> {
-    u32::try_from(v).map_err(|_| ExportError::Malformed(format!("{what} = {v} exceeds 2^32 − 1")))
-}
-
-/// `values` in nested braces of `shape` (`[2, 4]`: `{ { a, b, c, d }, { e, f, g, h } }`).
-fn nest(values: &[f64], shape: &[usize]) -> String {
-    match shape {
-        [] | [_] => {
-            let v: Vec<String> = values.iter().map(|v| num(*v)).collect();
-            format!("{{ {} }}", v.join(", "))
-        }
-        [_, rest @ ..] => {
-            let inner: usize = rest.iter().product();
-            let v: Vec<String> = values.chunks(inner.max(1)).map(|c| nest(c, rest)).collect();
-            format!("{{ {} }}", v.join(", "))
-        }
-    }
-}
-
-/// Rows of an array of element shape `shape`, one element a line, each with a comment.
-fn rows(out: &mut String, values: &[f64], shape: &[usize], comment: impl Fn(usize) -> String) {
-    let per: usize = shape.iter().product();
-    for (i, chunk) in values.chunks(per.max(1)).enumerate() {
-        let _ = writeln!(out, "    {}, {}", nest(chunk, shape), comment(i));
-    }
-}
+use crate::tables::{num, row_label, rows, Domain, Kind, Tables, C_BRACES};
+use crate::{CLibrary, HEADER_NAME};
 
 fn ints(values: &[u32]) -> String {
     let v: Vec<String> = values.iter().map(|v| format!("{v}u")).collect();
     v.join(", ")
 }
 
-/// The library of `cert` (already checked by the sampled loop's preconditions) for
-/// `scenario`.
-pub(crate) fn generate(
-    cert: &Certificate,
-    scenario: &Scenario,
-    kind: Kind,
-    sha256: &str,
-    version: &str,
-) -> Result<CLibrary, ExportError> {
-    let sampled = cert.sampled.as_ref().ok_or(ExportError::ContinuousTime)?;
-    let init = &scenario.init;
-    let nx = init.base_state.len();
-    let (nq, nu) = (4usize, 2usize);
-    let expect_nx = match kind {
-        Kind::PointMass => 4,
-        Kind::RigidObject => 6,
+/// The C99 library of the tables `t`.
+pub(crate) fn generate(t: &Tables) -> CLibrary {
+    let a = &t.about;
+    let (nx, nq, nu, ntraj) = (t.nx, t.nq, t.nu, t.ntraj);
+    let (q, omega, gain, center, m) = (&t.q, &t.omega, &t.gain, &t.center, &t.m);
+    let (q_start, omega_start) = (&t.q_start, &t.omega_start);
+    let (kind, doubles, uints, table_bytes) = (t.kind, t.doubles, t.uints, t.bytes());
+    let (domain_tables, domain_check) = match &t.domain {
+        Domain::Box { lower, upper } => (
+            format!(
+                "static const double ps_init_lower[PS_NVARY] = {{ {}, {} }};\n\
+                 static const double ps_init_upper[PS_NVARY] = {{ {}, {} }};\n",
+                num(lower[0]),
+                num(lower[1]),
+                num(upper[0]),
+                num(upper[1])
+            ),
+            "    for (j = 0; j < PS_NVARY; ++j) {\n\
+             \x20       if (!(ps_init_lower[j] <= d[j] && d[j] <= ps_init_upper[j])) {\n\
+             \x20           return PS_NOT_IN_INIT;\n\
+             \x20       }\n\
+             \x20   }\n",
+        ),
+        Domain::Disk { center, radius } => (
+            format!(
+                "static const double ps_init_center[PS_NVARY] = {{ {}, {} }};\n\
+                 static const double ps_init_radius = {};\n",
+                num(center[0]),
+                num(center[1]),
+                num(*radius)
+            ),
+            "    {\n\
+             \x20       double s = 0.0;\n\
+             \x20       for (j = 0; j < PS_NVARY; ++j) {\n\
+             \x20           s += (d[j] - ps_init_center[j]) * (d[j] - ps_init_center[j]);\n\
+             \x20       }\n\
+             \x20       if (!(sqrt(s) <= ps_init_radius)) {\n\
+             \x20           return PS_NOT_IN_INIT;\n\
+             \x20       }\n\
+             \x20   }\n",
+        ),
     };
-    if nx != expect_nx {
-        return Err(ExportError::Malformed(format!(
-            "the plant state has {nx} coordinates, expected {expect_nx}"
-        )));
-    }
-    if init.dim() != 2 {
-        return Err(ExportError::Malformed(format!(
-            "Init varies {} coordinates; the export serves a 2-D Init by its ellipses",
-            init.dim()
-        )));
-    }
-    if cert.trajectories.is_empty() {
-        return Err(ExportError::Malformed("no trajectory".into()));
-    }
-    let ntraj = cert.trajectories.len();
-    // Tables.
-    let (mut q, mut omega, mut gain, mut center, mut m) = (vec![], vec![], vec![], vec![], vec![]);
-    let (mut q_start, mut omega_start, mut goal) = (vec![], vec![], vec![]);
-    for (i, t) in cert.trajectories.iter().enumerate() {
-        let kg = t.goal_step;
-        if kg == 0 || kg > t.omega.len() || t.q.len() < kg + 1 {
-            return Err(ExportError::Malformed(format!(
-                "trajectory {i}: goal step {kg} with {} samples",
-                t.q.len()
-            )));
-        }
-        let bad = |what: &str| ExportError::Malformed(format!("trajectory {i}: {what}"));
-        if t.q[..=kg].iter().any(|r| r.len() != nq) || t.omega[..kg].iter().any(|r| r.len() != nu) {
-            return Err(bad("nominal samples of the wrong size"));
-        }
-        if t.k.len() != nu || t.k.iter().any(|r| r.len() != nq) {
-            return Err(bad("K must be 2 × 4"));
-        }
-        let e = &t.ellipse;
-        if e.center.len() != 2 || e.m.len() != 2 || e.m.iter().any(|r| r.len() != 2) {
-            return Err(bad("the ellipse must be 2-D"));
-        }
-        q_start.push(u32_of("q* rows", q.len() / nq)?);
-        omega_start.push(u32_of("ω* rows", omega.len() / nu)?);
-        goal.push(u32_of("k_g", kg)?);
-        q.extend(t.q[..=kg].iter().flatten());
-        omega.extend(t.omega[..kg].iter().flatten());
-        gain.extend(t.k.iter().flatten());
-        center.extend(&e.center);
-        m.extend(e.m.iter().flatten());
-    }
-    finite("q*", &q)?;
-    finite("ω*", &omega)?;
-    finite("K", &gain)?;
-    finite("an ellipse centre", &center)?;
-    finite("an ellipse matrix", &m)?;
-    finite("Init's base state", init.base_state.as_slice())?;
-    let fixed: Vec<u32> = (0..nx)
-        .filter(|i| !init.vary.contains(i))
-        .map(|i| i as u32)
-        .collect();
-    let vary: Vec<u32> = init.vary.iter().map(|&i| i as u32).collect();
-    let (domain_tables, domain_doubles, domain_check, domain_doc) = match &init.domain {
-        InitDomain::Box { lower, upper } => {
-            finite("Init's box", lower)?;
-            finite("Init's box", upper)?;
-            (
-                format!(
-                    "static const double ps_init_lower[PS_NVARY] = {{ {}, {} }};\n\
-                     static const double ps_init_upper[PS_NVARY] = {{ {}, {} }};\n",
-                    num(lower[0]),
-                    num(lower[1]),
-                    num(upper[0]),
-                    num(upper[1])
-                ),
-                4,
-                "    for (j = 0; j < PS_NVARY; ++j) {\n\
-                 \x20       if (!(ps_init_lower[j] <= d[j] && d[j] <= ps_init_upper[j])) {\n\
-                 \x20           return PS_NOT_IN_INIT;\n\
-                 \x20       }\n\
-                 \x20   }\n"
-                    .to_string(),
-                format!(
-                    "the box [{}, {}] x [{}, {}]",
-                    num(lower[0]),
-                    num(upper[0]),
-                    num(lower[1]),
-                    num(upper[1])
-                ),
-            )
-        }
-        InitDomain::Disk { center, radius } => {
-            finite("Init's disk", center)?;
-            finite("Init's disk", &[*radius])?;
-            (
-                format!(
-                    "static const double ps_init_center[PS_NVARY] = {{ {}, {} }};\n\
-                     static const double ps_init_radius = {};\n",
-                    num(center[0]),
-                    num(center[1]),
-                    num(*radius)
-                ),
-                3,
-                "    {\n\
-                 \x20       double s = 0.0;\n\
-                 \x20       for (j = 0; j < PS_NVARY; ++j) {\n\
-                 \x20           s += (d[j] - ps_init_center[j]) * (d[j] - ps_init_center[j]);\n\
-                 \x20       }\n\
-                 \x20       if (!(sqrt(s) <= ps_init_radius)) {\n\
-                 \x20           return PS_NOT_IN_INIT;\n\
-                 \x20       }\n\
-                 \x20   }\n"
-                    .to_string(),
-                format!(
-                    "the disk of centre ({}, {}) and radius {}",
-                    num(center[0]),
-                    num(center[1]),
-                    num(*radius)
-                ),
-            )
-        }
-    };
-    let doubles = q.len() + omega.len() + gain.len() + center.len() + m.len() + nx + domain_doubles;
-    let uints = q_start.len() + omega_start.len() + goal.len() + vary.len() + fixed.len();
-    let table_bytes = 8 * doubles + 4 * uints;
-
-    let names = scenario.plant.plant().state_names();
-    let vary_names: Vec<String> = init
-        .vary
-        .iter()
-        .map(|&i| format!("x[{i}] ({})", names.get(i).copied().unwrap_or("?")))
-        .collect();
-    let base: Vec<String> = init.base_state.iter().map(|v| num(*v)).collect();
     let (plant_doc, input_doc, input_code) = match kind {
         Kind::PointMass => (
             "x = (px, vx, py, vy), u = omega",
@@ -230,28 +74,6 @@ pub(crate) fn generate(
                 .to_string(),
         ),
     };
-    let plant_kind = scenario.plant.plant().kind();
-    let input_bound = match &scenario.input {
-        playsafe_plants::InputBound::Norm { max } => format!("||u||_2 <= {}", num(*max)),
-        playsafe_plants::InputBound::Box { lower, upper } => format!(
-            "componentwise {:?} <= u <= {:?}",
-            lower.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-            upper.iter().map(|v| num(*v)).collect::<Vec<_>>()
-        ),
-    };
-    let kg_min = cert
-        .trajectories
-        .iter()
-        .map(|t| t.goal_step)
-        .min()
-        .unwrap_or(0);
-    let kg_max = cert
-        .trajectories
-        .iter()
-        .map(|t| t.goal_step)
-        .max()
-        .unwrap_or(0);
-
     // The header.
     let mut h = String::new();
     let _ = write!(
@@ -352,19 +174,26 @@ size_t ps_goal_step(size_t traj);
 
 #endif /* PLAYSAFE_CONTROLLER_H */
 "#,
-        name = scenario.name,
-        h = num(sampled.period),
-        e = num(sampled.state_error),
-        d = num(sampled.disturbance),
-        grid = sampled.grid,
-        hold = sampled.hold,
+        name = a.scenario,
+        version = a.version,
+        sha256 = a.sha256,
+        plant_kind = a.plant,
+        input_bound = a.input_bound,
+        kg_min = a.goal_steps.0,
+        kg_max = a.goal_steps.1,
+        domain_doc = a.domain,
+        h = a.period,
+        e = a.state_error,
+        d = a.disturbance,
+        grid = a.grid,
+        hold = a.hold,
         angle_e = if kind == Kind::RigidObject {
             "(and |theta^ - theta| <= E on the angle)"
         } else {
             "(the other coordinates are not used)"
         },
-        base = base.join(", "),
-        vary = vary_names.join(" and "),
+        base = a.base.join(", "),
+        vary = a.vary_names.join(" and "),
     );
 
     // The source.
@@ -377,7 +206,9 @@ size_t ps_goal_step(size_t traj);
          * Tables: {table_bytes} bytes ({doubles} doubles, {uints} uint32_t). */\n\
          #include \"{HEADER_NAME}\"\n\n#include <math.h>\n#include <stdint.h>\n\n\
          #define PS_NQ {nq}\n\n",
-        name = scenario.name,
+        name = a.scenario,
+        version = a.version,
+        sha256 = a.sha256,
     );
     let _ = writeln!(
         s,
@@ -386,18 +217,18 @@ size_t ps_goal_step(size_t traj);
     let _ = writeln!(
         s,
         "static const double ps_base_state[PS_NX] = {{ {} }};",
-        base.join(", ")
+        a.base.join(", ")
     );
     let _ = writeln!(
         s,
         "static const uint32_t ps_vary[PS_NVARY] = {{ {} }};",
-        ints(&vary)
+        ints(&t.vary)
     );
     let _ = writeln!(
         s,
         "#define PS_NFIXED {}\nstatic const uint32_t ps_fixed[PS_NFIXED] = {{ {} }};",
-        fixed.len(),
-        ints(&fixed)
+        t.fixed.len(),
+        ints(&t.fixed)
     );
     s.push_str(&domain_tables);
     let _ = writeln!(
@@ -407,26 +238,26 @@ size_t ps_goal_step(size_t traj);
     let _ = writeln!(
         s,
         "static const uint32_t ps_goal_steps[PS_NTRAJ] = {{ {} }};",
-        ints(&goal)
+        ints(&t.goal)
     );
     let _ = writeln!(
         s,
         "static const uint32_t ps_q_start[PS_NTRAJ] = {{ {} }};",
-        ints(&q_start)
+        ints(q_start)
     );
     let _ = writeln!(
         s,
         "static const uint32_t ps_omega_start[PS_NTRAJ] = {{ {} }};",
-        ints(&omega_start)
+        ints(omega_start)
     );
     s.push_str("static const double ps_gain[PS_NTRAJ][PS_NU][PS_NQ] = {\n");
-    rows(&mut s, &gain, &[nu, nq], |i| {
+    rows(&mut s, gain, &[nu, nq], C_BRACES, |i| {
         format!("/* K of trajectory {i} */")
     });
     s.push_str("};\nstatic const double ps_ellipse_center[PS_NTRAJ][PS_NVARY] = {\n");
-    rows(&mut s, &center, &[2], |i| format!("/* {i} */"));
+    rows(&mut s, center, &[2], C_BRACES, |i| format!("/* {i} */"));
     s.push_str("};\nstatic const double ps_ellipse_m[PS_NTRAJ][PS_NVARY][PS_NVARY] = {\n");
-    rows(&mut s, &m, &[2, 2], |i| format!("/* {i} */"));
+    rows(&mut s, m, &[2, 2], C_BRACES, |i| format!("/* {i} */"));
     let _ = writeln!(
         s,
         "}};\n\n/* q*_0 .. q*_(k_g) of every trajectory, one sample a row ({} rows). */\n\
@@ -434,14 +265,7 @@ size_t ps_goal_step(size_t traj);
         q.len() / nq,
         q.len() / nq
     );
-    let q_row = |i: usize| -> String {
-        let t = q_start
-            .iter()
-            .rposition(|&st| st as usize <= i)
-            .unwrap_or(0);
-        format!("/* {t}:{} */", i - q_start[t] as usize)
-    };
-    rows(&mut s, &q, &[nq], q_row);
+    rows(&mut s, q, &[nq], C_BRACES, |i| format!("/* {} */", row_label(q_start, i)));
     let _ = writeln!(
         s,
         "}};\n\n/* omega*_0 .. omega*_(k_g - 1) of every trajectory ({} rows). */\n\
@@ -449,14 +273,9 @@ size_t ps_goal_step(size_t traj);
         omega.len() / nu,
         omega.len() / nu
     );
-    let w_row = |i: usize| -> String {
-        let t = omega_start
-            .iter()
-            .rposition(|&st| st as usize <= i)
-            .unwrap_or(0);
-        format!("/* {t}:{} */", i - omega_start[t] as usize)
-    };
-    rows(&mut s, &omega, &[nu], w_row);
+    rows(&mut s, omega, &[nu], C_BRACES, |i| {
+        format!("/* {} */", row_label(omega_start, i))
+    });
     s.push_str("};\n\n");
     let _ = write!(
         s,
@@ -555,9 +374,9 @@ int ps_step(size_t traj, size_t k, const double x_measured[PS_NX], double u_out[
             ""
         },
     );
-    Ok(CLibrary {
+    CLibrary {
         header: h,
         source: s,
         table_bytes,
-    })
+    }
 }

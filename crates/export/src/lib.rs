@@ -14,6 +14,10 @@
 //! doubles bit for bit. The same certificate bytes give the same output bytes.
 
 mod c;
+mod rust;
+mod tables;
+
+pub use rust::PACKAGE as RUST_PACKAGE;
 
 use std::path::{Path, PathBuf};
 
@@ -65,6 +69,30 @@ pub struct CLibrary {
     pub table_bytes: usize,
 }
 
+/// A generated `no_std` Rust crate (package [`RUST_PACKAGE`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RustCrate {
+    /// `Cargo.toml`.
+    pub cargo_toml: String,
+    /// `src/lib.rs`: the documentation of the certified loop, the API and the law.
+    pub lib_rs: String,
+    /// `src/tables.rs`: the certificate's tables as `static` arrays.
+    pub tables_rs: String,
+    /// Bytes of the tables: 8 per `f64`, 4 per `u32`.
+    pub table_bytes: usize,
+}
+
+impl RustCrate {
+    /// The crate's files, as (path relative to the crate's folder, contents).
+    pub fn files(&self) -> [(&'static str, &str); 3] {
+        [
+            ("Cargo.toml", &self.cargo_toml),
+            ("src/lib.rs", &self.lib_rs),
+            ("src/tables.rs", &self.tables_rs),
+        ]
+    }
+}
+
 /// Parses certificate bytes (the synthesis' certificate types, `playsafe-cert/1`).
 pub fn parse_certificate(bytes: &[u8]) -> Result<Certificate, ExportError> {
     let cert: Certificate =
@@ -78,18 +106,18 @@ pub fn parse_certificate(bytes: &[u8]) -> Result<Certificate, ExportError> {
     Ok(cert)
 }
 
-/// Generates the C99 library of the sampled-data certificate `cert_bytes` (the file's bytes:
-/// the header records their SHA-256) for its scenario `scenario` (which must still say what the
-/// certificate states, [`cert_scenario`]). Refuses a continuous-time certificate, a plant
-/// other than the point mass and the rigid object, and numbers of the wrong shape.
-pub fn export_c(cert_bytes: &[u8], scenario: &Scenario) -> Result<CLibrary, ExportError> {
+/// The tables of the sampled-data certificate `cert_bytes` for its scenario `scenario` (which
+/// must still say what the certificate states, [`cert_scenario`]): refuses a continuous-time
+/// certificate, a plant other than the point mass and the rigid object, and numbers of the
+/// wrong shape.
+fn prepare(cert_bytes: &[u8], scenario: &Scenario) -> Result<tables::Tables, ExportError> {
     let cert = parse_certificate(cert_bytes)?;
     if cert.sampled.is_none() {
         return Err(ExportError::ContinuousTime);
     }
     let kind = match scenario.plant {
-        PlantModel::PointMass(_) => c::Kind::PointMass,
-        PlantModel::RigidObject(_) => c::Kind::RigidObject,
+        PlantModel::PointMass(_) => tables::Kind::PointMass,
+        PlantModel::RigidObject(_) => tables::Kind::RigidObject,
         ref other => {
             return Err(ExportError::UnsupportedPlant {
                 kind: other.plant().kind(),
@@ -110,7 +138,7 @@ pub fn export_c(cert_bytes: &[u8], scenario: &Scenario) -> Result<CLibrary, Expo
         }
         SampledLoopError::Malformed(m) => ExportError::Malformed(m),
     })?;
-    c::generate(
+    tables::tables(
         &cert,
         scenario,
         kind,
@@ -119,17 +147,57 @@ pub fn export_c(cert_bytes: &[u8], scenario: &Scenario) -> Result<CLibrary, Expo
     )
 }
 
+/// Generates the C99 library of the sampled-data certificate `cert_bytes` (the file's bytes:
+/// the header records their SHA-256) for its scenario `scenario`; refuses what [`export_rust`]
+/// refuses.
+pub fn export_c(cert_bytes: &[u8], scenario: &Scenario) -> Result<CLibrary, ExportError> {
+    Ok(c::generate(&prepare(cert_bytes, scenario)?))
+}
+
+/// Generates the `no_std` Rust crate of the sampled-data certificate `cert_bytes` for its
+/// scenario `scenario`: the same tables and law as [`export_c`]'s library. Refuses a
+/// continuous-time certificate, a plant other than the point mass and the rigid object, a
+/// scenario that differs from the certificate's, and numbers of the wrong shape.
+pub fn export_rust(cert_bytes: &[u8], scenario: &Scenario) -> Result<RustCrate, ExportError> {
+    Ok(rust::generate(&prepare(cert_bytes, scenario)?))
+}
+
+/// Writes `files` (relative path, contents) into `dir`, each through `playsafe_output`
+/// (unique temporary file, fsync, rename; DESIGN.md §7.1). Every target is checked before any
+/// is written, so a refused file does not leave new files beside old ones.
+fn write_files(
+    dir: &Path,
+    files: &[(&str, &str)],
+    replace: Replace,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let paths: Vec<PathBuf> = files.iter().map(|(rel, _)| dir.join(rel)).collect();
+    for p in &paths {
+        playsafe_output::create_folder_of(p)?;
+        playsafe_output::check_target(p, replace)?;
+    }
+    for (p, (_, contents)) in paths.iter().zip(files) {
+        playsafe_output::write_bytes(p, contents.as_bytes(), replace)?;
+    }
+    Ok(paths)
+}
+
+/// Writes `krate` into the folder `dir` (created if missing): `Cargo.toml`, `src/lib.rs`,
+/// `src/tables.rs`, each through `playsafe_output`. Returns the paths written.
+pub fn write_rust(
+    krate: &RustCrate,
+    dir: &Path,
+    replace: Replace,
+) -> Result<Vec<PathBuf>, OutputError> {
+    write_files(dir, &krate.files(), replace)
+}
+
 /// Writes `lib` into the folder `dir` (created if missing) as [`HEADER_NAME`] and
 /// [`SOURCE_NAME`], each through `playsafe_output` (unique temporary file, fsync, rename;
 /// DESIGN.md §7.1). Returns the paths written.
 pub fn write_c(lib: &CLibrary, dir: &Path, replace: Replace) -> Result<Vec<PathBuf>, OutputError> {
-    let (h, c) = (dir.join(HEADER_NAME), dir.join(SOURCE_NAME));
-    playsafe_output::create_folder_of(&h)?;
-    // Both targets are checked before either is written, so a refused second file does not
-    // leave a new header beside an old source.
-    playsafe_output::check_target(&h, replace)?;
-    playsafe_output::check_target(&c, replace)?;
-    playsafe_output::write_bytes(&h, lib.header.as_bytes(), replace)?;
-    playsafe_output::write_bytes(&c, lib.source.as_bytes(), replace)?;
-    Ok(vec![h, c])
+    write_files(
+        dir,
+        &[(HEADER_NAME, &lib.header), (SOURCE_NAME, &lib.source)],
+        replace,
+    )
 }

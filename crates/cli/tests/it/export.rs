@@ -1,4 +1,5 @@
-//! `playsafe export` end to end (issue 22): the C library written, the refusals with exit 2.
+//! `playsafe export` end to end (issue 22): the C library and the Rust crate written, the
+//! refusals with exit 2.
 
 use crate::common::{playsafe, repo};
 
@@ -31,7 +32,29 @@ fn export_writes_the_c_library_and_refuses_what_it_cannot_export() {
         std::fs::read_to_string(out.join("playsafe_controller.c")).unwrap(),
         c
     );
-    // A continuous-time certificate, --lang rust, a missing file: exit 2 with the reason.
+    // The Rust crate: its three files, and the same refusal of existing files.
+    let krate = tmp.path().join("crate");
+    let krate_s = krate.to_str().unwrap();
+    let rust = ["export", "--cert", sampled, "--lang", "rust", "--out", krate_s];
+    let o = playsafe(&rust);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let lib = std::fs::read_to_string(krate.join("src/lib.rs")).unwrap();
+    assert!(lib.contains("#![no_std]") && lib.contains("pub fn step("));
+    assert!(std::fs::read_to_string(krate.join("Cargo.toml"))
+        .unwrap()
+        .contains("name = \"playsafe-controller\""));
+    assert!(krate.join("src/tables.rs").exists());
+    let o = playsafe(&rust);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("Cargo.toml"));
+    assert_eq!(std::fs::read_to_string(krate.join("src/lib.rs")).unwrap(), lib);
+    // A continuous-time certificate (in either language), a missing file: exit 2 with the
+    // reason.
     let other = tmp.path().join("other");
     let other = other.to_str().unwrap();
     let continuous = repo().join("certificates/point-mass.cert.json");
@@ -50,9 +73,15 @@ fn export_writes_the_c_library_and_refuses_what_it_cannot_export() {
         ),
         (
             vec![
-                "export", "--cert", sampled, "--lang", "rust", "--out", other,
+                "export",
+                "--cert",
+                continuous.to_str().unwrap(),
+                "--lang",
+                "rust",
+                "--out",
+                other,
             ],
-            "not built yet",
+            "continuous-time law",
         ),
         (
             vec![

@@ -1,5 +1,5 @@
 //! The nonlinear plant (RK4 in Rust, as the sampled loop integrates it, no disturbance) flown
-//! under the compiled C controller — `ps_select` once, `ps_step` at every sample, the input
+//! under the compiled controller (C, and the Rust crate) — `ps_select` once, `ps_step` at every sample, the input
 //! held — from Init's corners: never in Unsafe, in Goal at the goal step, the input bound kept;
 //! and the same samples as the Rust sampled loop (`SampledLoop::run_traced` at `D = E = 0`).
 
@@ -36,7 +36,7 @@ struct Flight {
     min_input_margin: f64,
 }
 
-/// Flies `x0` under the C controller with `sub` RK4 sub-steps per period.
+/// Flies `x0` under the compiled controller with `sub` RK4 sub-steps per period.
 fn fly(lib: &Lib, s: &Scenario, x0: &DVector<f64>, sub: usize) -> Flight {
     let plant = s.plant.plant();
     let oc = plant.output_coords();
@@ -93,12 +93,15 @@ fn fly(lib: &Lib, s: &Scenario, x0: &DVector<f64>, sub: usize) -> Flight {
 }
 
 #[test]
-fn the_c_controller_flies_init_corners_without_violation() {
-    for path in sampled_certificates() {
-        let (lib, cert, s) = Lib::of(&path);
+fn the_generated_controllers_fly_init_corners_without_violation() {
+    for (path, lang) in cases() {
+        let (lib, cert, s) = Lib::of(&path, lang);
         let lp = SampledLoop::new(&cert, &s, 20).expect("sampled loop");
         let sub = lp.substeps();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let name = format!(
+            "{} ({lang:?})",
+            path.file_name().unwrap().to_string_lossy()
+        );
         for d in corners(&s) {
             let x0 = s.init.state(&d);
             let f = fly(&lib, &s, &x0, sub);

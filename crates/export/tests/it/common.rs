@@ -1,12 +1,13 @@
-//! Shared by the export tests: the shipped sampled certificates, and the generated C compiled
-//! with `cc` into a shared library loaded through `dlopen`.
+//! Shared by the export tests: the shipped sampled certificates, and the generated controller
+//! built into a shared library loaded through `dlopen`: the C compiled with `cc`, the Rust
+//! crate behind a C-ABI shim (`rust_build.rs`). Every test of the C API runs on both.
 
 use std::ffi::{c_int, CString};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use playsafe_certify::Certificate;
-use playsafe_export::{export_c, parse_certificate, write_c, CLibrary};
+use playsafe_export::{export_c, export_rust, parse_certificate, write_c, CLibrary, RustCrate};
 use playsafe_output::Replace;
 use playsafe_plants::Scenario;
 
@@ -56,6 +57,26 @@ pub fn sampled_certificates() -> Vec<PathBuf> {
     v
 }
 
+/// The language of a generated controller.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lang {
+    /// `export_c`, compiled with `cc` and [`CFLAGS`].
+    C,
+    /// `export_rust`, the `no_std` crate, built by cargo behind the test shim.
+    Rust,
+}
+
+/// Both languages, in the order the tests run them.
+pub const LANGS: [Lang; 2] = [Lang::C, Lang::Rust];
+
+/// Every shipped sampled certificate in every language.
+pub fn cases() -> Vec<(PathBuf, Lang)> {
+    sampled_certificates()
+        .into_iter()
+        .flat_map(|p| LANGS.map(|l| (p.clone(), l)))
+        .collect()
+}
+
 /// A certificate's bytes, the certificate and its scenario.
 pub fn load(path: &Path) -> (Vec<u8>, Certificate, Scenario) {
     let bytes = std::fs::read(path).expect("certificate");
@@ -74,7 +95,7 @@ pub struct Lib {
     select: Select,
     step: Step,
     goal: Goal,
-    /// The folder holding the sources and the library (removed on drop).
+    /// The folder holding the library (and the C sources; removed on drop).
     pub dir: tempfile::TempDir,
     /// The number of trajectories, the state and input dimensions.
     pub nx: usize,
@@ -111,7 +132,29 @@ impl Lib {
         let mut args = CFLAGS.to_vec();
         args.extend(["-shared", "-o", "libps.so", "playsafe_controller.c", "-lm"]);
         cc(&args, dir.path());
-        let so = CString::new(dir.path().join("libps.so").to_str().unwrap()).unwrap();
+        let so = dir.path().join("libps.so");
+        Lib::load(dir, &so, nx, nu)
+    }
+
+    /// Builds `krate` behind the test shim and loads it.
+    pub fn build_rust(krate: &RustCrate, nx: usize, nu: usize) -> Lib {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let so = crate::rust_build::build_host(krate, dir.path());
+        Lib::load(dir, &so, nx, nu)
+    }
+
+    /// Builds the controller of certificate bytes `bytes` for `s` in `lang` and loads it.
+    pub fn export(bytes: &[u8], s: &Scenario, lang: Lang) -> Lib {
+        let plant = s.plant.plant();
+        let (nx, nu) = (plant.state_dim(), plant.input_dim());
+        match lang {
+            Lang::C => Lib::build(&export_c(bytes, s).expect("export"), nx, nu),
+            Lang::Rust => Lib::build_rust(&export_rust(bytes, s).expect("export"), nx, nu),
+        }
+    }
+
+    fn load(dir: tempfile::TempDir, so: &Path, nx: usize, nu: usize) -> Lib {
+        let so = CString::new(so.to_str().unwrap()).unwrap();
         // SAFETY: dlopen/dlsym on a library we just built; the symbols' types are those the
         // generated header declares.
         unsafe {
@@ -135,16 +178,10 @@ impl Lib {
         }
     }
 
-    /// Generates and builds the library of the certificate at `path`.
-    pub fn of(path: &Path) -> (Lib, Certificate, Scenario) {
+    /// Generates and builds the controller of the certificate at `path` in `lang`.
+    pub fn of(path: &Path, lang: Lang) -> (Lib, Certificate, Scenario) {
         let (bytes, cert, s) = load(path);
-        let lib = export_c(&bytes, &s).expect("export");
-        let plant = s.plant.plant();
-        (
-            Lib::build(&lib, plant.state_dim(), plant.input_dim()),
-            cert,
-            s,
-        )
+        (Lib::export(&bytes, &s, lang), cert, s)
     }
 
     /// `ps_select(x0)`: the return code and the trajectory.

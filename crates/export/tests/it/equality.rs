@@ -5,7 +5,6 @@
 use nalgebra::{DMatrix, DVector};
 use playsafe_certify::controller::sampled_input;
 use playsafe_certify::{Certificate, Controller, ControllerError};
-use playsafe_export::export_c;
 use playsafe_plants::{InitDomain, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -69,8 +68,8 @@ fn near(
 #[test]
 fn ps_step_equals_the_sampled_law_on_every_shipped_certificate() {
     let mut report = Vec::new();
-    for path in sampled_certificates() {
-        let (lib, cert, s) = Lib::of(&path);
+    for (path, lang) in cases() {
+        let (lib, cert, s) = Lib::of(&path, lang);
         let mut rng = ChaCha8Rng::seed_from_u64(22);
         let (mut worst, mut exact, n) = (0.0f64, 0usize, 10_000usize);
         for i in 0..n {
@@ -83,18 +82,23 @@ fn ps_step_equals_the_sampled_law_on_every_shipped_certificate() {
             let x = near(&mut rng, &cert, lib.nx, traj, k, scale);
             let r = reference(&s, &cert, traj, k, &x).expect("reference");
             let (rc, u) = lib.step(traj, k, &x);
-            assert_eq!(rc, PS_OK, "{}: traj {traj} k {k} x {x:?}", path.display());
+            assert_eq!(
+                rc,
+                PS_OK,
+                "{} ({lang:?}): traj {traj} k {k} x {x:?}",
+                path.display()
+            );
             let rel = relative(&u, &r);
             assert!(
                 rel <= 1e-12,
-                "{}: traj {traj} k {k} x {x:?}: C {u:?} vs Rust {r:?} (relative {rel:e})",
+                "{} ({lang:?}): traj {traj} k {k} x {x:?}: generated {u:?} vs reference {r:?} (relative {rel:e})",
                 path.display()
             );
             worst = worst.max(rel);
             exact += usize::from(u.iter().zip(&r).all(|(a, b)| a.to_bits() == b.to_bits()));
         }
         report.push(format!(
-            "{}: {n} samples, worst relative difference {worst:e}, {exact} bit-identical",
+            "{} ({lang:?}): {n} samples, worst relative difference {worst:e}, {exact} bit-identical",
             path.file_name().unwrap().to_string_lossy()
         ));
     }
@@ -105,8 +109,8 @@ fn ps_step_equals_the_sampled_law_on_every_shipped_certificate() {
 
 #[test]
 fn ps_step_refuses_bad_inputs_with_the_documented_codes() {
-    for path in sampled_certificates() {
-        let (lib, cert, s) = Lib::of(&path);
+    for (path, lang) in cases() {
+        let (lib, cert, s) = Lib::of(&path, lang);
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let n = cert.trajectories.len();
         let kg = cert.trajectories[0].goal_step;
@@ -146,8 +150,12 @@ fn ps_step_refuses_bad_inputs_with_the_documented_codes() {
                 assert_eq!((rc, u), (PS_NAN, untouched.clone()));
             }
         }
-        assert_eq!(lib.step_null(), (PS_NULL, PS_NULL));
-        assert_eq!(lib.select_null(), PS_NULL);
+        // NULL pointers exist only in C (the Rust API takes references; its test shim
+        // checks them, which says nothing about the crate).
+        if lang == Lang::C {
+            assert_eq!(lib.step_null(), (PS_NULL, PS_NULL));
+            assert_eq!(lib.select_null(), PS_NULL);
+        }
     }
 }
 
@@ -240,11 +248,11 @@ fn select_cases(lib: &Lib, cert: &Certificate, s: &Scenario, seed: u64) -> [usiz
 
 #[test]
 fn ps_select_agrees_with_the_rust_controller() {
-    for path in sampled_certificates() {
-        let (lib, cert, s) = Lib::of(&path);
+    for (path, lang) in cases() {
+        let (lib, cert, s) = Lib::of(&path, lang);
         let counts = select_cases(&lib, &cert, &s, 99);
         println!(
-            "{}: ps_select OK {}, NOT_SERVED {}, NAN {}, NOT_IN_INIT {}",
+            "{} ({lang:?}): ps_select OK {}, NOT_SERVED {}, NAN {}, NOT_IN_INIT {}",
             path.file_name().unwrap().to_string_lossy(),
             counts[0],
             counts[1],
@@ -272,17 +280,14 @@ fn ps_select_agrees_where_the_cover_has_holes() {
         trajs.truncate(2);
         let bytes = serde_json::to_vec(&json).unwrap();
         let cert = playsafe_export::parse_certificate(&bytes).unwrap();
-        let plant = s.plant.plant();
-        let lib = Lib::build(
-            &export_c(&bytes, &s).expect("export"),
-            plant.state_dim(),
-            plant.input_dim(),
-        );
-        let counts = select_cases(&lib, &cert, &s, 5);
-        assert!(
-            counts[1] > 100 && counts[0] > 100,
-            "{}: {counts:?}",
-            path.display()
-        );
+        for lang in LANGS {
+            let lib = Lib::export(&bytes, &s, lang);
+            let counts = select_cases(&lib, &cert, &s, 5);
+            assert!(
+                counts[1] > 100 && counts[0] > 100,
+                "{} ({lang:?}): {counts:?}",
+                path.display()
+            );
+        }
     }
 }
