@@ -22,6 +22,11 @@ pub const THUMB: &str = "thumbv7em-none-eabihf";
 /// One nested cargo build at a time (the tests of this binary run in parallel threads).
 static BUILD: Mutex<()> = Mutex::new(());
 
+/// Holds the one-build-at-a-time lock while the guard lives.
+pub fn build_lock() -> std::sync::MutexGuard<'static, ()> {
+    BUILD.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 const SHIM: &str = r#"//! A C-ABI shim over the generated crate, for the tests only.
 #![allow(clippy::missing_safety_doc)]
 use core::ffi::c_int;
@@ -125,7 +130,7 @@ pub fn cargo(dir: &Path, args: &[&str], target_dir: &Path) -> String {
 /// Builds `krate` behind the C-ABI shim (release profile) and copies the shared library into
 /// `dest`; returns its path.
 pub fn build_host(krate: &RustCrate, dest: &Path) -> PathBuf {
-    let _one = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = build_lock();
     let (base, name) = lay_out(krate);
     let target = base.parent().unwrap().join("target");
     cargo(&base.join("shim"), &["build", "--release", "--quiet"], &target);
@@ -161,7 +166,7 @@ fn has_core(dir: &Path) -> bool {
 /// Builds `krate` alone for [`THUMB`] (release) and copies its `.rlib` into `dest`; returns
 /// the copy's path.
 pub fn build_thumb(krate: &RustCrate, dest: &Path) -> PathBuf {
-    let _one = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = build_lock();
     let (base, _) = lay_out(krate);
     let target = base.parent().unwrap().join("target");
     cargo(
