@@ -265,7 +265,9 @@ size_t ps_goal_step(size_t traj);
         q.len() / nq,
         q.len() / nq
     );
-    rows(&mut s, q, &[nq], C_BRACES, |i| format!("/* {} */", row_label(q_start, i)));
+    rows(&mut s, q, &[nq], C_BRACES, |i| {
+        format!("/* {} */", row_label(q_start, i))
+    });
     let _ = writeln!(
         s,
         "}};\n\n/* omega*_0 .. omega*_(k_g - 1) of every trajectory ({} rows). */\n\

@@ -423,15 +423,23 @@ fn tables_rs(t: &Tables) -> String {
         "/// The row of [`OMEGA`] where each trajectory's `ω*_0` is.\npub static OMEGA_START: [u32; NTRAJ] = [{}];",
         ints(&t.omega_start)
     );
-    s.push_str("/// The gain `K` of each trajectory.\npub static GAIN: [[[f64; NQ]; NU]; NTRAJ] = [\n");
+    s.push_str(
+        "/// The gain `K` of each trajectory.\npub static GAIN: [[[f64; NQ]; NU]; NTRAJ] = [\n",
+    );
     rows(&mut s, &t.gain, &[t.nu, t.nq], RUST_BRACKETS, |i| {
         format!("// K of trajectory {i}")
     });
-    s.push_str("];\n/// The centre `c` of each trajectory's stated ellipse of Init offsets.\n\
-                pub static ELLIPSE_CENTER: [[f64; NVARY]; NTRAJ] = [\n");
-    rows(&mut s, &t.center, &[2], RUST_BRACKETS, |i| format!("// {i}"));
-    s.push_str("];\n/// The matrix `M` of each trajectory's stated ellipse `(d − c)ᵀ M (d − c) ≤ 1`.\n\
-                pub static ELLIPSE_M: [[[f64; NVARY]; NVARY]; NTRAJ] = [\n");
+    s.push_str(
+        "];\n/// The centre `c` of each trajectory's stated ellipse of Init offsets.\n\
+                pub static ELLIPSE_CENTER: [[f64; NVARY]; NTRAJ] = [\n",
+    );
+    rows(&mut s, &t.center, &[2], RUST_BRACKETS, |i| {
+        format!("// {i}")
+    });
+    s.push_str(
+        "];\n/// The matrix `M` of each trajectory's stated ellipse `(d − c)ᵀ M (d − c) ≤ 1`.\n\
+                pub static ELLIPSE_M: [[[f64; NVARY]; NVARY]; NTRAJ] = [\n",
+    );
     rows(&mut s, &t.m, &[2, 2], RUST_BRACKETS, |i| format!("// {i}"));
     let nq_rows = t.q.len() / t.nq;
     let _ = writeln!(

@@ -278,10 +278,7 @@ pub(crate) fn tables(
         grid: sampled.grid,
         hold: sampled.hold.to_string(),
         input_bound,
-        goal_steps: (
-            steps.clone().min().unwrap_or(0),
-            steps.max().unwrap_or(0),
-        ),
+        goal_steps: (steps.clone().min().unwrap_or(0), steps.max().unwrap_or(0)),
         vary_names: init
             .vary
             .iter()

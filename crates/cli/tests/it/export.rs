@@ -35,7 +35,9 @@ fn export_writes_the_c_library_and_refuses_what_it_cannot_export() {
     // The Rust crate: its three files, and the same refusal of existing files.
     let krate = tmp.path().join("crate");
     let krate_s = krate.to_str().unwrap();
-    let rust = ["export", "--cert", sampled, "--lang", "rust", "--out", krate_s];
+    let rust = [
+        "export", "--cert", sampled, "--lang", "rust", "--out", krate_s,
+    ];
     let o = playsafe(&rust);
     assert_eq!(
         o.status.code(),
@@ -52,7 +54,10 @@ fn export_writes_the_c_library_and_refuses_what_it_cannot_export() {
     let o = playsafe(&rust);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("Cargo.toml"));
-    assert_eq!(std::fs::read_to_string(krate.join("src/lib.rs")).unwrap(), lib);
+    assert_eq!(
+        std::fs::read_to_string(krate.join("src/lib.rs")).unwrap(),
+        lib
+    );
     // A continuous-time certificate (in either language), a missing file: exit 2 with the
     // reason.
     let other = tmp.path().join("other");

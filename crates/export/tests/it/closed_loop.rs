@@ -98,10 +98,7 @@ fn the_generated_controllers_fly_init_corners_without_violation() {
         let (lib, cert, s) = Lib::of(&path, lang);
         let lp = SampledLoop::new(&cert, &s, 20).expect("sampled loop");
         let sub = lp.substeps();
-        let name = format!(
-            "{} ({lang:?})",
-            path.file_name().unwrap().to_string_lossy()
-        );
+        let name = format!("{} ({lang:?})", path.file_name().unwrap().to_string_lossy());
         for d in corners(&s) {
             let x0 = s.init.state(&d);
             let f = fly(&lib, &s, &x0, sub);

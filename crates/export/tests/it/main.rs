@@ -8,3 +8,4 @@ mod equality;
 mod measure;
 mod output;
 mod rust_build;
+mod rust_crate;

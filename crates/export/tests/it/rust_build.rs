@@ -133,7 +133,11 @@ pub fn build_host(krate: &RustCrate, dest: &Path) -> PathBuf {
     let _one = build_lock();
     let (base, name) = lay_out(krate);
     let target = base.parent().unwrap().join("target");
-    cargo(&base.join("shim"), &["build", "--release", "--quiet"], &target);
+    cargo(
+        &base.join("shim"),
+        &["build", "--release", "--quiet"],
+        &target,
+    );
     let built = target
         .join("release")
         .join(format!("lib{name}.{}", std::env::consts::DLL_EXTENSION));
@@ -157,9 +161,7 @@ pub fn thumb_installed() -> bool {
 
 fn has_core(dir: &Path) -> bool {
     std::fs::read_dir(dir).is_ok_and(|mut it| {
-        it.any(|e| {
-            e.is_ok_and(|e| e.file_name().to_string_lossy().starts_with("libcore-"))
-        })
+        it.any(|e| e.is_ok_and(|e| e.file_name().to_string_lossy().starts_with("libcore-")))
     })
 }
 
@@ -176,7 +178,9 @@ pub fn build_thumb(krate: &RustCrate, dest: &Path) -> PathBuf {
     );
     let rlib = dest.join("libplaysafe_controller.rlib");
     std::fs::copy(
-        target.join(THUMB).join("release/libplaysafe_controller.rlib"),
+        target
+            .join(THUMB)
+            .join("release/libplaysafe_controller.rlib"),
         &rlib,
     )
     .expect("copy the rlib");
