@@ -1,9 +1,9 @@
 //! What the export writes and what it refuses: deterministic bytes, the header's documentation
 //! (SHA-256 of the certificate file, version, loop constants), continuous-time certificates and
-//! plants without sampled certificates refused.
+//! plants without sampled certificates refused (in both languages), the README's loops built.
 
 use playsafe_certify::format::sha256_hex;
-use playsafe_export::{export_c, ExportError};
+use playsafe_export::{export_c, export_rust, ExportError};
 
 use crate::common::*;
 
@@ -68,6 +68,10 @@ fn continuous_time_certificates_are_refused() {
         let e = export_c(&bytes, &s).expect_err("continuous-time certificate exported");
         assert!(matches!(e, ExportError::ContinuousTime), "{name}: {e}");
         assert!(e.to_string().contains("--disturbance/--state-error"), "{e}");
+        assert!(matches!(
+            export_rust(&bytes, &s),
+            Err(ExportError::ContinuousTime)
+        ));
     }
 }
 
@@ -88,6 +92,10 @@ fn other_plants_are_refused_by_kind() {
             Err(ExportError::UnsupportedPlant { kind: k }) => assert_eq!(k, kind),
             other => panic!("{name}: {other:?}"),
         }
+        match export_rust(&bytes, &s) {
+            Err(ExportError::UnsupportedPlant { kind: k }) => assert_eq!(k, kind),
+            other => panic!("{name}: {other:?}"),
+        }
     }
 }
 
@@ -97,6 +105,10 @@ fn a_certificate_for_another_scenario_is_refused() {
     let (_, _, corridors) = load(&root().join("certificates/corridors.sampled.cert.json"));
     assert!(matches!(
         export_c(&bytes, &corridors),
+        Err(ExportError::WrongScenario { .. })
+    ));
+    assert!(matches!(
+        export_rust(&bytes, &corridors),
         Err(ExportError::WrongScenario { .. })
     ));
 }
@@ -122,4 +134,27 @@ fn the_readme_control_loop_compiles_against_the_generated_header() {
     let mut args = CFLAGS.to_vec();
     args.extend(["-c", "-o", "example.o", "example.c"]);
     cc(&args, dir.path());
+}
+
+#[test]
+fn the_readme_rust_loop_builds_against_the_generated_crate() {
+    let readme = std::fs::read_to_string(root().join("README.md")).expect("README.md");
+    let section = readme
+        .split("### Running the controller on your robot")
+        .nth(1)
+        .expect("README section");
+    let example = section
+        .split("```rust\n")
+        .nth(1)
+        .and_then(|rest| rest.split("```").next())
+        .expect("the Rust example");
+    let path = root().join("certificates/rigid-object.sampled.cert.json");
+    let (bytes, _, s) = load(&path);
+    let krate = playsafe_export::export_rust(&bytes, &s).expect("export");
+    // As a no_std library, for the host and (when installed) for the bare-metal target.
+    let lib = format!("#![no_std]\n#![deny(warnings)]\n{example}");
+    crate::rust_build::build_dependent(&krate, &lib, None);
+    if crate::rust_build::thumb_installed() {
+        crate::rust_build::build_dependent(&krate, &lib, Some(crate::rust_build::THUMB));
+    }
 }

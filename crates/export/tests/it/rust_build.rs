@@ -146,6 +146,28 @@ pub fn build_host(krate: &RustCrate, dest: &Path) -> PathBuf {
     so
 }
 
+/// Builds a library crate with `lib_rs` as its `src/lib.rs` that depends on `krate` (as
+/// `playsafe-controller`, by path), for the host and, with `target`, for that target;
+/// fails the test on an error or a warning.
+pub fn build_dependent(krate: &RustCrate, lib_rs: &str, target: Option<&str>) {
+    let _one = build_lock();
+    let (base, _) = lay_out(krate);
+    let dependent = base.join("dependent");
+    put(
+        &dependent.join("Cargo.toml"),
+        "[package]\nname = \"ps-dependent\"\nversion = \"0.0.0\"\nedition = \"2021\"\n\
+         publish = false\n\n[dependencies]\nplaysafe-controller = { path = \"../controller\" }\n\n\
+         [workspace]\n",
+    );
+    put(&dependent.join("src/lib.rs"), lib_rs);
+    let target_dir = base.parent().unwrap().join("target");
+    let mut args = vec!["build", "--quiet"];
+    if let Some(t) = target {
+        args.extend(["--target", t]);
+    }
+    cargo(&dependent, &args, &target_dir);
+}
+
 /// Whether the standard library of [`THUMB`] is installed for the toolchain in use.
 pub fn thumb_installed() -> bool {
     let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
