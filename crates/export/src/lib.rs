@@ -1,17 +1,19 @@
 //! The certified controller as code for the robot (issue 22; DESIGN.md §4.2): a sampled-data
-//! certificate becomes a self-contained C99 library, `playsafe_controller.h` and
-//! `playsafe_controller.c`, that runs exactly the law the certificate covers — at sample
-//! `t_k = k h` the measured state `x̂`, `q̂ = T(x̂)`, `ω_k = ω*_k + K (q̂ − q*_k)` and the plant
-//! input by the plant's transform (`u = ω` for the point mass, `F = R(θ̂) ω` for the rigid
-//! object), held on `[t_k, t_{k+1})` — and selects the serving trajectory by the rule of
+//! certificate becomes a self-contained C99 library (`playsafe_controller.h`,
+//! `playsafe_controller.c`, [`export_c`]) or a `no_std` Rust crate (`playsafe-controller`,
+//! [`export_rust`]) that runs exactly the law the certificate covers — at sample `t_k = k h`
+//! the measured state `x̂`, `q̂ = T(x̂)`, `ω_k = ω*_k + K (q̂ − q*_k)` and the plant input by the
+//! plant's transform (`u = ω` for the point mass, `F = R(θ̂) ω` for the rigid object), held on
+//! `[t_k, t_{k+1})` — and selects the serving trajectory by the rule of
 //! [`playsafe_certify::Controller::from_certificate`].
 //!
 //! Only sampled-data certificates are exported: a continuous-time certificate (DESIGN.md §4)
-//! covers a law no computer runs at a finite period. The generated code has no heap, no global
-//! mutable state and uses only `<math.h>` (`sqrt`, `sin`, `cos`, `isfinite`), `<stddef.h>` and
-//! `<stdint.h>`; its tables are `static const` arrays whose numbers are written in Rust's
-//! shortest round-trip form, so a correctly rounding C compiler reads back the certificate's
-//! doubles bit for bit. The same certificate bytes give the same output bytes.
+//! covers a law no computer runs at a finite period. The generated code has no heap and no
+//! global mutable state. The C uses only `<math.h>` (`sqrt`, `sin`, `cos`, `isfinite`),
+//! `<stddef.h>` and `<stdint.h>`; the Rust crate only `core` and `libm`, without `unsafe`.
+//! Both hold the same tables (`tables.rs`), whose numbers are written in Rust's shortest
+//! round-trip form, so a correctly rounding compiler reads back the certificate's doubles bit
+//! for bit. The same certificate bytes give the same output bytes.
 
 mod c;
 mod rust;
