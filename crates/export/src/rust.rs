@@ -64,8 +64,8 @@ fn lib_rs(t: &Tables) -> String {
         Kind::RigidObject => (
             "`x = (px, vx, py, vy, θ, θ')`, `F = R(θ̂) ω` with `R(θ) = [−sin θ, cos θ; cos θ, sin θ]`, `θ̂ = x_measured[4]`",
             "`F = R(θ̂) ω`, `θ̂ = x_measured[4]`",
-            "    let (s, c) = (libm::sin(x_measured[4]), libm::cos(x_measured[4]));\n    \
-             let u = [-s * w[0] + c * w[1], c * w[0] + s * w[1]];\n",
+            "    let (sin, cos) = (libm::sin(x_measured[4]), libm::cos(x_measured[4]));\n    \
+             let u = [-sin * w[0] + cos * w[1], cos * w[0] + sin * w[1]];\n",
         ),
     };
     let angle_e = if t.kind == Kind::RigidObject {
@@ -168,6 +168,8 @@ fn lib_rs(t: &Tables) -> String {
 #![no_std]
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
+// The numbers are the certificate's doubles in shortest round-trip form.
+#![allow(clippy::unreadable_literal)]
 
 pub mod tables;
 
@@ -224,6 +226,7 @@ pub enum Error {{
 impl Error {{
     /// The C library's return code (`PS_NOT_SERVED` = 1, `PS_NAN` = 2, `PS_NOT_IN_INIT` = 3,
     /// `PS_BAD_TRAJ` = 4, `PS_BAD_K` = 5).
+    #[must_use]
     pub const fn code(self) -> i32 {{
         match self {{
             Error::NotServed => 1,
@@ -251,17 +254,21 @@ impl core::error::Error for Error {{}}
 
 /// The goal step `k_g` of trajectory `traj`: the number of samples [`step`] serves; `None` if
 /// `traj ≥ NTRAJ`.
+#[must_use]
 pub fn goal_step(traj: usize) -> Option<usize> {{
     GOAL_STEPS.get(traj).map(|&k| k as usize)
 }}
 
-/// Selects the trajectory serving the initial state `x0`: [`Error::NaN`] (checked first),
-/// [`Error::NotInInit`], or [`Error::NotServed`] otherwise.
+/// Selects the trajectory serving the initial state `x0`.
+///
+/// # Errors
+///
+/// [`Error::NaN`] (checked first), [`Error::NotInInit`], or [`Error::NotServed`].
 pub fn select(x0: &[f64; NX]) -> Result<usize, Error> {{
     if x0.iter().any(|v| !v.is_finite()) {{
         return Err(Error::NaN);
     }}
-    for &i in FIXED.iter() {{
+    for &i in &FIXED {{
         let i = i as usize;
         if x0.get(i) != BASE_STATE.get(i) {{
             return Err(Error::NotInInit);
@@ -292,8 +299,12 @@ pub fn select(x0: &[f64; NX]) -> Result<usize, Error> {{
 }}
 
 /// The plant input of sample `k` of trajectory `traj` from the measured state `x_measured`,
-/// to be held for one period: [`Error::BadTraj`], [`Error::BadK`], [`Error::NaN`] (any
-/// non-finite entry of `x_measured`, or a non-finite result), checked in that order.
+/// to be held for one period.
+///
+/// # Errors
+///
+/// [`Error::BadTraj`], [`Error::BadK`], [`Error::NaN`] (any non-finite entry of
+/// `x_measured`, or a non-finite result), checked in that order.
 pub fn step(traj: usize, k: usize, x_measured: &[f64; NX]) -> Result<[f64; NU], Error> {{
     let kg = goal_step(traj).ok_or(Error::BadTraj)?;
     if k >= kg {{
@@ -335,7 +346,11 @@ pub fn step(traj: usize, k: usize, x_measured: &[f64; NX]) -> Result<[f64; NU], 
         version = a.version,
         sha256 = a.sha256,
         plant = a.plant,
-        input_bound = a.input_bound.replace("||u||_2 <=", "`‖u‖₂ ≤`"),
+        input_bound = a
+            .input_bound
+            .replace("||u||_2 <=", "`‖u‖₂ ≤`")
+            .replace('[', "\\[")
+            .replace(']', "\\]"),
         period = a.period,
         e = a.state_error,
         d = a.disturbance,
@@ -344,8 +359,12 @@ pub fn step(traj: usize, k: usize, x_measured: &[f64; NX]) -> Result<[f64; NU], 
         kg_min = a.goal_steps.0,
         kg_max = a.goal_steps.1,
         base = a.base.join(", "),
-        vary = a.vary_names.join(" and "),
-        domain = a.domain,
+        vary = a
+            .vary_names
+            .join(" and ")
+            .replace('[', "\\[")
+            .replace(']', "\\]"),
+        domain = a.domain.replace('[', "\\[").replace(']', "\\]"),
         nx = t.nx,
         nu = t.nu,
         nq = t.nq,

@@ -291,3 +291,48 @@ fn ps_select_agrees_where_the_cover_has_holes() {
         }
     }
 }
+
+#[test]
+fn a_disk_init_is_tested_by_the_same_rule_in_both_languages() {
+    // No shipped sampled certificate has a disk Init: the point-mass certificate with its Init
+    // box replaced by the inscribed disk (certificate and scenario alike; the export does not
+    // re-prove the cover) exercises the generated disk test against `InitDomain::contains`.
+    let path = root().join("certificates/point-mass.sampled.cert.json");
+    let (bytes, _, mut s) = load(&path);
+    let (center, radius) = match &s.init.domain {
+        InitDomain::Box { lower, upper } => (
+            vec![0.5 * (lower[0] + upper[0]), 0.5 * (lower[1] + upper[1])],
+            0.5 * (upper[0] - lower[0]).min(upper[1] - lower[1]),
+        ),
+        InitDomain::Disk { .. } => panic!("point-mass has a box Init"),
+    };
+    s.init.domain = InitDomain::Disk {
+        center: center.clone(),
+        radius,
+    };
+    let mut json: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+    json["scenario"] = serde_json::to_value(playsafe_certify::cert_scenario(&s)).unwrap();
+    let bytes = serde_json::to_vec(&json).unwrap();
+    let cert = playsafe_export::parse_certificate(&bytes).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for lang in LANGS {
+        let lib = Lib::export(&bytes, &s, lang);
+        let counts = select_cases(&lib, &cert, &s, 11);
+        assert!(counts[0] > 1000 && counts[3] > 1000, "{lang:?}: {counts:?}");
+        // On the disk's boundary, within a few ulps either way.
+        let (mut inside, mut outside) = (0, 0);
+        for _ in 0..2000 {
+            let a: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+            let r = radius * (1.0 + rng.gen_range(-4e-16..=4e-16));
+            let d = [center[0] + r * a.cos(), center[1] + r * a.sin()];
+            match agree(&lib, &cert, &s, s.init.state(&d).as_slice()) {
+                PS_OK | PS_NOT_SERVED => inside += 1,
+                _ => outside += 1,
+            }
+        }
+        assert!(
+            inside > 100 && outside > 100,
+            "{lang:?}: {inside} in, {outside} out"
+        );
+    }
+}

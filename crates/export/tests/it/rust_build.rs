@@ -110,6 +110,7 @@ pub fn cargo(dir: &Path, args: &[&str], target_dir: &Path) -> String {
         .current_dir(dir)
         .env("CARGO_TARGET_DIR", target_dir)
         .env("RUSTFLAGS", "-D warnings")
+        .env("RUSTDOCFLAGS", "-D warnings")
         .env_remove("CARGO_BUILD_TARGET")
         .output()
         .expect("run cargo");
@@ -166,6 +167,17 @@ pub fn build_dependent(krate: &RustCrate, lib_rs: &str, target: Option<&str>) {
         args.extend(["--target", t]);
     }
     cargo(&dependent, &args, &target_dir);
+}
+
+/// Documents `krate` (broken intra-doc links are errors) and compiles its documentation's
+/// example (`cargo test --doc`).
+pub fn check_docs(krate: &RustCrate) {
+    let _one = build_lock();
+    let (base, _) = lay_out(krate);
+    let target_dir = base.parent().unwrap().join("target");
+    let dir = base.join("controller");
+    cargo(&dir, &["doc", "--no-deps", "--quiet"], &target_dir);
+    cargo(&dir, &["test", "--doc", "--quiet"], &target_dir);
 }
 
 /// Whether the standard library of [`THUMB`] is installed for the toolchain in use.

@@ -8,7 +8,7 @@ use playsafe_certify::format::sha256_hex;
 use playsafe_export::{export_c, export_rust};
 
 use crate::common::*;
-use crate::rust_build::{build_thumb, thumb_installed, THUMB};
+use crate::rust_build::{build_thumb, check_docs, thumb_installed, THUMB};
 
 #[test]
 fn the_rust_crate_is_deterministic_documented_and_holds_the_c_tables() {
@@ -86,6 +86,16 @@ fn the_rust_crate_is_deterministic_documented_and_holds_the_c_tables() {
             "{}",
             path.display()
         );
+    }
+}
+
+#[test]
+fn the_rust_crates_documentation_builds_and_its_example_compiles() {
+    // One certificate of each plant kind (point mass: a disk Init; rigid object: a box).
+    for name in ["corridors", "rigid-object"] {
+        let path = root().join(format!("certificates/{name}.sampled.cert.json"));
+        let (bytes, _, s) = load(&path);
+        check_docs(&export_rust(&bytes, &s).expect("export"));
     }
 }
 
