@@ -1,6 +1,7 @@
 //! Cover proofs of `Init` by the tubes' ellipses (DESIGN.md §2 "Covered initial states", §2.2).
 //!
-//! Initial states are parametrised by offsets `d ∈ D ⊂ R²`, `D` a box or a disk ([`Domain`]).
+//! Initial states are parametrised by offsets `d ∈ D ⊂ R²`, `D` a box or a disk ([`Domain`]);
+//! a box in `p ≥ 3` dimensions is covered by ellipsoids in [`boxes`].
 //! Each certified trajectory `i` covers the ellipse
 //! `E_i = {d : (d − c_i)ᵀ M_i (d − c_i) ≤ 1}` ([`Ellipse`]; in playsafe `M_i = ΠᵀPΠ / r_0²`).
 //! [`prove_cover`] proves `D ⊆ ∪ E_i` by adaptive subdivision of `D`'s bounding box: a cell is
@@ -47,12 +48,14 @@
 //!   is rounded outwards so that it contains the exact disk.
 #![warn(missing_docs)]
 
+pub mod boxes;
 mod greedy;
 mod prove;
 mod suggest;
 
 use serde::{Deserialize, Serialize};
 
+pub use boxes::{greedy_boxes, prove_boxes, BoxCell, BoxDomain, BoxProof, BoxSelection, Ellipsoid};
 pub use greedy::{greedy_cover, Selection};
 pub use prove::prove_cover;
 pub use suggest::suggest_next;
