@@ -2,6 +2,7 @@
 //! reference, the closed loop under the compiled controller, the bare-metal build, what the
 //! export writes and refuses, and the measured sizes and times.
 
+mod bare_metal;
 mod closed_loop;
 mod common;
 mod equality;

@@ -1,0 +1,665 @@
+//! The generated `no_std` crate on an emulated Cortex-M4F (QEMU's `mps2-an386` board): a tiny
+//! firmware written here (vector table, reset handler enabling the FPU, ARM semihosting, all
+//! by hand: no cortex-m crates) draws deterministic pseudo-random cases, calls `step` and
+//! `select` on the target, and prints each case's inputs and outputs as hex bit patterns; the
+//! host recomputes every case with the Rust reference and asserts what `equality.rs` asserts
+//! of the host builds. Skipped, loudly, where the target's standard library or
+//! `qemu-system-arm` is missing (`scripts/install-embedded-test.sh` installs both).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use nalgebra::{DMatrix, DVector};
+use playsafe_certify::controller::sampled_input;
+use playsafe_certify::format::sha256_hex;
+use playsafe_certify::{Certificate, Controller, ControllerError};
+use playsafe_export::{export_rust, RustCrate};
+use playsafe_plants::{InitDomain, Scenario};
+
+use crate::common::*;
+use crate::rust_build::{build_lock, thumb_installed, THUMB};
+
+/// `step` cases drawn near the nominal per certificate.
+const N_STEP: usize = 10_000;
+/// `select` cases drawn in and around Init per certificate.
+const N_SELECT: usize = 500;
+/// QEMU is killed after this long.
+const QEMU_TIMEOUT: Duration = Duration::from_secs(60);
+
+const QEMU: &str = "qemu-system-arm";
+
+/// The firmware's linker script: QEMU's `mps2-an386` has 4 MiB of SSRAM for code at
+/// `0x0000_0000` and 4 MiB at `0x2000_0000` for data (the stack grows down from its top).
+const LINK_X: &str = r#"MEMORY
+{
+  CODE (rx) : ORIGIN = 0x00000000, LENGTH = 4M
+  RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
+}
+ENTRY(__reset)
+__stack_top = ORIGIN(RAM) + LENGTH(RAM);
+SECTIONS
+{
+  .vector_table ORIGIN(CODE) : { KEEP(*(.vector_table)) } > CODE
+  .text : { *(.text .text.*) } > CODE
+  .rodata : ALIGN(4) { *(.rodata .rodata.*) . = ALIGN(4); } > CODE
+  .ARM.exidx : { *(.ARM.exidx .ARM.exidx.*) } > CODE
+  .data : ALIGN(4) { __sdata = .; *(.data .data.*) . = ALIGN(4); __edata = .; } > RAM AT > CODE
+  __sidata = LOADADDR(.data);
+  .bss (NOLOAD) : ALIGN(4) { __sbss = .; *(.bss .bss.*) *(COMMON) . = ALIGN(4); __ebss = .; } > RAM
+}
+"#;
+
+/// The firmware; `@LO@`, `@HI@`, `@NSTEP@` and `@NSELECT@` are filled in per certificate.
+const FIRMWARE: &str = r#"//! Test firmware for QEMU mps2-an386 (Cortex-M4F): runs the generated controller on
+//! pseudo-random cases and prints them over ARM semihosting.
+#![no_std]
+#![no_main]
+
+use core::arch::{asm, global_asm};
+use playsafe_controller::{self as ps, tables};
+
+// The vector table (initial stack pointer, reset, 14 exception handlers) and the reset
+// handler: enable CP10/CP11 (the FPU) before any Rust code runs, copy .data, zero .bss.
+global_asm!(
+    ".section .vector_table, \"a\", %progbits",
+    ".global __vectors",
+    "__vectors:",
+    ".word __stack_top",
+    ".word __reset",
+    ".rept 14",
+    ".word __fault",
+    ".endr",
+    ".section .text.__reset, \"ax\", %progbits",
+    ".global __reset",
+    ".type __reset, %function",
+    ".thumb_func",
+    "__reset:",
+    "ldr r0, =0xE000ED88",
+    "ldr r1, [r0]",
+    "orr r1, r1, #0xF00000",
+    "str r1, [r0]",
+    "dsb",
+    "isb",
+    "ldr r0, =__sdata",
+    "ldr r1, =__edata",
+    "ldr r2, =__sidata",
+    "1:",
+    "cmp r0, r1",
+    "bhs 2f",
+    "ldr r3, [r2], #4",
+    "str r3, [r0], #4",
+    "b 1b",
+    "2:",
+    "ldr r0, =__sbss",
+    "ldr r1, =__ebss",
+    "movs r2, #0",
+    "3:",
+    "cmp r0, r1",
+    "bhs 4f",
+    "str r2, [r0], #4",
+    "b 3b",
+    "4:",
+    "bl firmware_main",
+    "b __fault",
+    ".ltorg",
+    ".global __fault",
+    ".type __fault, %function",
+    ".thumb_func",
+    "__fault:",
+    "bl firmware_fault",
+);
+
+const SYS_WRITE0: usize = 0x04;
+const SYS_EXIT: usize = 0x18;
+const ADP_STOPPED_APPLICATION_EXIT: usize = 0x20026;
+const ADP_STOPPED_RUNTIME_ERROR_UNKNOWN: usize = 0x20023;
+
+fn semihost(op: usize, arg: usize) -> usize {
+    let r: usize;
+    // SAFETY: the semihosting call reads at most the NUL-terminated buffer `arg` points to.
+    unsafe {
+        asm!("bkpt 0xAB", inout("r0") op => r, in("r1") arg, options(nostack));
+    }
+    r
+}
+
+fn exit(reason: usize) -> ! {
+    loop {
+        semihost(SYS_EXIT, reason);
+    }
+}
+
+struct Line {
+    buf: [u8; 1024],
+    len: usize,
+}
+
+impl Line {
+    fn new() -> Line {
+        Line { buf: [0; 1024], len: 0 }
+    }
+    fn str(&mut self, s: &str) -> &mut Line {
+        for &b in s.as_bytes() {
+            if self.len < self.buf.len() - 2 {
+                self.buf[self.len] = b;
+                self.len += 1;
+            }
+        }
+        self
+    }
+    fn hex(&mut self, v: u64) -> &mut Line {
+        let mut d = [0u8; 17];
+        d[0] = b' ';
+        for i in 0..16 {
+            d[16 - i] = b"0123456789abcdef"[((v >> (4 * i)) & 0xF) as usize];
+        }
+        self.str(core::str::from_utf8(&d).unwrap_or(" ?"))
+    }
+    fn f(&mut self, v: f64) -> &mut Line {
+        self.hex(v.to_bits())
+    }
+    /// Prints the line (with a newline) and empties it.
+    fn put(&mut self) {
+        self.buf[self.len] = b'\n';
+        self.buf[self.len + 1] = 0;
+        semihost(SYS_WRITE0, self.buf.as_ptr() as usize);
+        self.len = 0;
+    }
+}
+
+/// xorshift64*.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 * (1.0 / 9_007_199_254_740_992.0)
+    }
+    /// Uniform in [-1, 1).
+    fn sym(&mut self) -> f64 {
+        2.0 * self.unit() - 1.0
+    }
+}
+
+const N_STEP: usize = @NSTEP@;
+const N_SELECT: usize = @NSELECT@;
+/// Init's bounding box of offsets (from the scenario, on the host).
+const LO: [f64; 2] = @LO@;
+const HI: [f64; 2] = @HI@;
+
+fn print_step(line: &mut Line, traj: usize, k: usize, x: &[f64; ps::NX]) {
+    line.str("S").hex(traj as u64).hex(k as u64);
+    for v in x {
+        line.f(*v);
+    }
+    match ps::step(traj, k, x) {
+        Ok(u) => {
+            line.hex(0);
+            for v in u {
+                line.f(v);
+            }
+        }
+        Err(e) => {
+            line.hex(e.code() as u64);
+        }
+    }
+    line.put();
+}
+
+fn print_select(line: &mut Line, x: &[f64; ps::NX]) {
+    line.str("I");
+    for v in x {
+        line.f(*v);
+    }
+    match ps::select(x) {
+        Ok(t) => line.hex(0).hex(t as u64),
+        Err(e) => line.hex(e.code() as u64),
+    };
+    line.put();
+}
+
+#[no_mangle]
+pub extern "C" fn firmware_main() -> ! {
+    let mut line = Line::new();
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    line.str("BEGIN").hex(ps::NX as u64).hex(ps::NU as u64).hex(ps::NTRAJ as u64);
+    line.put();
+    for t in 0..ps::NTRAJ {
+        line.str("G").hex(t as u64).hex(ps::goal_step(t).map_or(u64::MAX, |k| k as u64));
+        line.put();
+    }
+    let mut x = [0.0; ps::NX];
+    for i in 0..N_STEP {
+        let traj = rng.below(ps::NTRAJ);
+        let kg = match ps::goal_step(traj) {
+            Some(kg) if kg > 0 => kg,
+            _ => exit(ADP_STOPPED_RUNTIME_ERROR_UNKNOWN),
+        };
+        let k = rng.below(kg);
+        // Mostly near the nominal; every tenth state far from it.
+        let scale = if i % 10 == 9 { 10.0 } else { 0.05 };
+        let q = tables::Q[tables::Q_START[traj] as usize + k];
+        for (j, xj) in x.iter_mut().enumerate() {
+            *xj = if j < ps::NQ { q[j] + scale * rng.sym() } else { rng.sym() };
+        }
+        print_step(&mut line, traj, k, &x);
+    }
+    // The refusals: past the goal step, no such trajectory, non-finite entries.
+    for t in 0..ps::NTRAJ {
+        let kg = ps::goal_step(t).unwrap_or(0);
+        print_step(&mut line, t, kg, &x);
+        print_step(&mut line, t, kg.wrapping_sub(1), &x);
+    }
+    print_step(&mut line, ps::NTRAJ, 0, &x);
+    print_step(&mut line, usize::MAX, 0, &x);
+    for i in 0..30 {
+        let mut y = x;
+        y[rng.below(ps::NX)] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][i % 3];
+        print_step(&mut line, 0, 0, &y);
+    }
+    // select: in and around Init, a fixed coordinate moved, non-finite entries, the ellipses'
+    // centres.
+    for i in 0..N_SELECT {
+        let mut x = tables::BASE_STATE;
+        for j in 0..2 {
+            let w = HI[j] - LO[j];
+            x[tables::VARY[j] as usize] = LO[j] - 0.25 * w + 1.5 * w * rng.unit();
+        }
+        if i % 50 == 0 && tables::NFIXED > 0 {
+            x[tables::FIXED[rng.below(tables::NFIXED)] as usize] += if i % 100 == 0 { 1e-300 } else { 0.5 };
+        }
+        if i % 97 == 0 {
+            x[rng.below(ps::NX)] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][i % 3];
+        }
+        print_select(&mut line, &x);
+    }
+    for c in tables::ELLIPSE_CENTER.iter() {
+        let mut x = tables::BASE_STATE;
+        for j in 0..2 {
+            x[tables::VARY[j] as usize] = c[j];
+        }
+        print_select(&mut line, &x);
+    }
+    line.str("END");
+    line.put();
+    exit(ADP_STOPPED_APPLICATION_EXIT)
+}
+
+#[no_mangle]
+pub extern "C" fn firmware_fault() -> ! {
+    let mut line = Line::new();
+    line.str("FAULT");
+    line.put();
+    exit(ADP_STOPPED_RUNTIME_ERROR_UNKNOWN)
+}
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    let mut line = Line::new();
+    line.str("PANIC");
+    line.put();
+    exit(ADP_STOPPED_RUNTIME_ERROR_UNKNOWN)
+}
+"#;
+
+/// Writes `contents` to `path` unless it already holds exactly that (keeps cargo incremental).
+fn put(path: &Path, contents: &str) {
+    if std::fs::read_to_string(path).is_ok_and(|old| old == contents) {
+        return;
+    }
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, contents).unwrap();
+}
+
+fn f64_array(v: &[f64]) -> String {
+    let items: Vec<String> = v
+        .iter()
+        .map(|x| format!("f64::from_bits(0x{:016x})", x.to_bits()))
+        .collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// Init's bounding box of offsets.
+fn init_box(s: &Scenario) -> (Vec<f64>, Vec<f64>) {
+    match &s.init.domain {
+        InitDomain::Box { lower, upper } => (lower.clone(), upper.clone()),
+        InitDomain::Disk { center, radius } => (
+            center.iter().map(|c| c - radius).collect(),
+            center.iter().map(|c| c + radius).collect(),
+        ),
+    }
+}
+
+/// Lays out the generated crate and the firmware beside it, builds the firmware (release)
+/// and returns the ELF's path.
+fn build_firmware(krate: &RustCrate, s: &Scenario) -> PathBuf {
+    let (lo, hi) = init_box(s);
+    let main_rs = FIRMWARE
+        .replace("@NSTEP@", &N_STEP.to_string())
+        .replace("@NSELECT@", &N_SELECT.to_string())
+        .replace("@LO@", &f64_array(&lo))
+        .replace("@HI@", &f64_array(&hi));
+    let mut all: String = krate.files().iter().map(|(_, c)| *c).collect();
+    all.push_str(&main_rs);
+    all.push_str(LINK_X);
+    let id = sha256_hex(all.as_bytes())[..16].to_string();
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("export-bare");
+    let base = root.join(&id);
+    for (rel, contents) in krate.files() {
+        put(&base.join("controller").join(rel), contents);
+    }
+    let fw = base.join("firmware");
+    put(
+        &fw.join("Cargo.toml"),
+        "[package]\nname = \"ps-firmware\"\nversion = \"0.0.0\"\nedition = \"2021\"\npublish = false\n\n\
+         [[bin]]\nname = \"ps-firmware\"\npath = \"main.rs\"\ntest = false\nbench = false\n\n\
+         [dependencies]\nplaysafe-controller = { path = \"../controller\" }\n\n\
+         [profile.release]\npanic = \"abort\"\ndebug = false\n\n[workspace]\n",
+    );
+    put(&fw.join("main.rs"), &main_rs);
+    put(&fw.join("link.x"), LINK_X);
+    let target = root.join("target");
+    let _one = build_lock();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args([
+            "build",
+            "--release",
+            "--quiet",
+            "--offline",
+            "--target",
+            THUMB,
+        ])
+        .current_dir(&fw)
+        .env("CARGO_TARGET_DIR", &target)
+        .env(
+            "RUSTFLAGS",
+            format!("-D warnings -C link-arg=-T{}", fw.join("link.x").display()),
+        )
+        .env_remove("CARGO_BUILD_TARGET")
+        .output()
+        .expect("run cargo");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !stderr.contains("warning"),
+        "building the firmware in {} failed or warned:\n{stderr}",
+        fw.display()
+    );
+    let elf = target.join(THUMB).join("release/ps-firmware");
+    let copy = base.join("ps-firmware.elf");
+    std::fs::copy(&elf, &copy).expect("copy the firmware");
+    copy
+}
+
+/// The sizes of `.text` and `.rodata` of `elf` (`size -A`), if `size` runs.
+fn sizes(elf: &Path) -> Option<(u64, u64)> {
+    let out = Command::new("size").arg("-A").arg(elf).output().ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let of = |name: &str| {
+        text.lines().find_map(|l| {
+            let mut w = l.split_whitespace();
+            (w.next() == Some(name)).then(|| w.next()?.parse().ok())?
+        })
+    };
+    Some((of(".text")?, of(".rodata")?))
+}
+
+/// Runs `elf` in QEMU (killed after [`QEMU_TIMEOUT`]); returns what it printed and the wall
+/// time.
+fn run_qemu(elf: &Path) -> (String, Duration) {
+    let dir = elf.parent().unwrap();
+    let (out_path, err_path) = (dir.join("qemu.stdout"), dir.join("qemu.stderr"));
+    let start = Instant::now();
+    let mut child = Command::new(QEMU)
+        .args(["-M", "mps2-an386", "-nographic", "-monitor", "none"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(elf)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(&out_path).unwrap())
+        .stderr(std::fs::File::create(&err_path).unwrap())
+        .spawn()
+        .expect("run qemu-system-arm");
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for qemu") {
+            break status;
+        }
+        if start.elapsed() > QEMU_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!(
+                "QEMU ran {} for more than {QEMU_TIMEOUT:?}: killed",
+                elf.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let wall = start.elapsed();
+    let out = std::fs::read_to_string(&out_path).unwrap();
+    let err = std::fs::read_to_string(&err_path).unwrap();
+    assert!(
+        status.success(),
+        "QEMU exited with {status} (firmware {}):\nstdout tail: {}\nstderr: {err}",
+        elf.display(),
+        &out[out.len().saturating_sub(2000)..]
+    );
+    (out + &err, wall)
+}
+
+/// `‖c − r‖∞ / ‖r‖∞` (0 when both are equal, including both zero), as in `equality.rs`.
+fn relative(c: &[f64], r: &[f64]) -> f64 {
+    let diff = c
+        .iter()
+        .zip(r)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    if diff == 0.0 {
+        return 0.0;
+    }
+    diff / r
+        .iter()
+        .map(|v| v.abs())
+        .fold(0.0, f64::max)
+        .max(f64::MIN_POSITIVE)
+}
+
+/// The Rust reference of `step`: `sampled_input`, the function the sampled loop flies.
+fn reference(s: &Scenario, cert: &Certificate, traj: usize, k: usize, x: &[f64]) -> Vec<f64> {
+    let t = &cert.trajectories[traj];
+    let gain = DMatrix::from_fn(t.k.len(), t.k[0].len(), |i, j| t.k[i][j]);
+    let q = DVector::from_vec(t.q[k].clone());
+    let w = DVector::from_vec(t.omega[k].clone());
+    sampled_input(s.transform(), &q, &w, &gain, &DVector::from_vec(x.to_vec()))
+        .map(|(_, u)| u.as_slice().to_vec())
+        .unwrap_or_else(|e| panic!("reference at traj {traj} k {k} x {x:?}: {e}"))
+}
+
+fn hex(w: &str) -> u64 {
+    u64::from_str_radix(w, 16).unwrap_or_else(|e| panic!("bad hex {w:?}: {e}"))
+}
+
+/// What one certificate's firmware printed, checked.
+struct Checked {
+    steps: usize,
+    step_ok: usize,
+    worst: f64,
+    exact: usize,
+    select: [usize; 6],
+}
+
+fn check(out: &str, cert: &Certificate, s: &Scenario, name: &str) -> Checked {
+    let plant = s.plant.plant();
+    let (nx, nu, ntraj) = (
+        plant.state_dim(),
+        plant.input_dim(),
+        cert.trajectories.len(),
+    );
+    let begin = out
+        .lines()
+        .position(|l| l.starts_with("BEGIN"))
+        .unwrap_or_else(|| panic!("{name}: no BEGIN in the firmware's output:\n{out}"));
+    let lines: Vec<&str> = out.lines().skip(begin).collect();
+    let head: Vec<u64> = lines[0].split_whitespace().skip(1).map(hex).collect();
+    assert_eq!(head, [nx as u64, nu as u64, ntraj as u64], "{name}: BEGIN");
+    assert_eq!(
+        lines.iter().filter(|l| l.trim() == "END").count(),
+        1,
+        "{name}: the firmware's output has no END (it stopped early)"
+    );
+    let mut c = Checked {
+        steps: 0,
+        step_ok: 0,
+        worst: 0.0,
+        exact: 0,
+        select: [0; 6],
+    };
+    let mut goals = 0;
+    for line in &lines[1..] {
+        let mut w = line.split_whitespace();
+        let tag = w.next();
+        let v: Vec<u64> = w.map(hex).collect();
+        match tag {
+            Some("G") => {
+                let (t, kg) = (v[0] as usize, v[1] as usize);
+                assert_eq!(kg, cert.trajectories[t].goal_step, "{name}: goal_step({t})");
+                goals += 1;
+            }
+            Some("S") => {
+                let (traj, k) = (v[0] as usize, v[1] as usize);
+                let x: Vec<f64> = v[2..2 + nx].iter().map(|b| f64::from_bits(*b)).collect();
+                let rc = v[2 + nx] as i32;
+                let u: Vec<f64> = v[3 + nx..].iter().map(|b| f64::from_bits(*b)).collect();
+                let at = format!("{name}: step({traj}, {k}, {x:?})");
+                c.steps += 1;
+                let want = if traj >= ntraj {
+                    PS_BAD_TRAJ
+                } else if k >= cert.trajectories[traj].goal_step {
+                    PS_BAD_K
+                } else if x.iter().any(|v| !v.is_finite()) {
+                    PS_NAN
+                } else {
+                    let r = reference(s, cert, traj, k, &x);
+                    if r.iter().all(|v| v.is_finite()) {
+                        assert_eq!((rc, u.len()), (PS_OK, nu), "{at}: reference {r:?}");
+                        let rel = relative(&u, &r);
+                        assert!(
+                            rel <= 1e-12,
+                            "{at}: Cortex-M4F {u:?} vs reference {r:?} (relative {rel:e})"
+                        );
+                        c.worst = c.worst.max(rel);
+                        c.exact +=
+                            usize::from(u.iter().zip(&r).all(|(a, b)| a.to_bits() == b.to_bits()));
+                        c.step_ok += 1;
+                        continue;
+                    }
+                    PS_NAN
+                };
+                assert_eq!((rc, u.len()), (want, 0), "{at}");
+            }
+            Some("I") => {
+                let x: Vec<f64> = v[..nx].iter().map(|b| f64::from_bits(*b)).collect();
+                let rc = v[nx] as i32;
+                let t = v.get(nx + 1).map(|t| *t as usize);
+                let at = format!("{name}: select({x:?})");
+                match Controller::from_certificate(cert, s, &DVector::from_vec(x.clone())) {
+                    Ok(ctl) => assert_eq!((rc, t), (PS_OK, Some(ctl.trajectory())), "{at}"),
+                    Err(ControllerError::Uncovered(_)) => {
+                        assert_eq!((rc, t), (PS_NOT_SERVED, None), "{at}")
+                    }
+                    Err(ControllerError::NotInInit(_)) => {
+                        let code = if x.iter().all(|v| v.is_finite()) {
+                            PS_NOT_IN_INIT
+                        } else {
+                            PS_NAN
+                        };
+                        assert_eq!((rc, t), (code, None), "{at}");
+                    }
+                    Err(e) => panic!("{at}: unexpected {e}"),
+                }
+                c.select[rc as usize] += 1;
+            }
+            Some("END") => break,
+            _ => panic!("{name}: unexpected firmware output line {line:?}"),
+        }
+    }
+    assert_eq!(goals, ntraj, "{name}: goal_step lines");
+    c
+}
+
+fn qemu_installed() -> bool {
+    Command::new(QEMU)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+#[test]
+fn bare_metal_step_and_select_on_a_cortex_m4f_equal_the_reference() {
+    let mut missing = Vec::new();
+    if !thumb_installed() {
+        missing.push(format!("the {THUMB} target (rustup target add {THUMB})"));
+    }
+    if !qemu_installed() {
+        missing.push(format!(
+            "{QEMU} (apt-get install --no-install-recommends qemu-system-arm)"
+        ));
+    }
+    if !missing.is_empty() {
+        println!(
+            "SKIPPED: the bare-metal Cortex-M4F test needs {}; scripts/install-embedded-test.sh installs both",
+            missing.join(" and ")
+        );
+        eprintln!(
+            "SKIPPED: the bare-metal Cortex-M4F test needs {}",
+            missing.join(" and ")
+        );
+        return;
+    }
+    let mut report = Vec::new();
+    for path in sampled_certificates() {
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let (bytes, cert, s) = load(&path);
+        let krate = export_rust(&bytes, &s).expect("export");
+        let elf = build_firmware(&krate, &s);
+        let (out, wall) = run_qemu(&elf);
+        let c = check(&out, &cert, &s, &name);
+        assert!(c.step_ok >= N_STEP, "{name}: {} step cases OK", c.step_ok);
+        assert!(
+            c.select[PS_OK as usize] > 0
+                && c.select[PS_NOT_IN_INIT as usize] > 0
+                && c.select[PS_NAN as usize] > 0,
+            "{name}: select codes {:?}",
+            c.select
+        );
+        let size = sizes(&elf).map_or("size unavailable".into(), |(t, r)| {
+            format!(".text {t} B, .rodata {r} B")
+        });
+        report.push(format!(
+            "{name} (Cortex-M4F, QEMU mps2-an386): {} step cases ({} in range), worst relative \
+             difference {:e}, {} of {} bit-identical; select OK {}, NOT_SERVED {}, NAN {}, \
+             NOT_IN_INIT {}; firmware {size}; QEMU wall time {:.2} s",
+            c.steps,
+            c.step_ok,
+            c.worst,
+            c.exact,
+            c.step_ok,
+            c.select[0],
+            c.select[1],
+            c.select[2],
+            c.select[3],
+            wall.as_secs_f64()
+        ));
+    }
+    for line in &report {
+        println!("{line}");
+    }
+}
