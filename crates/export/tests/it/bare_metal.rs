@@ -18,7 +18,7 @@ use playsafe_export::{export_rust, RustCrate};
 use playsafe_plants::{InitDomain, Scenario};
 
 use crate::common::*;
-use crate::rust_build::{build_lock, thumb_installed, THUMB};
+use crate::rust_build::{build_lock, build_thumb, thumb_installed, THUMB};
 
 /// `step` cases drawn near the nominal per certificate.
 const N_STEP: usize = 10_000;
@@ -444,15 +444,16 @@ fn run_qemu(elf: &Path) -> (String, Duration) {
         std::thread::sleep(Duration::from_millis(20));
     };
     let wall = start.elapsed();
-    let out = std::fs::read_to_string(&out_path).unwrap();
-    let err = std::fs::read_to_string(&err_path).unwrap();
+    // QEMU writes the semihosting console to stderr, its own messages too.
+    let out =
+        std::fs::read_to_string(&out_path).unwrap() + &std::fs::read_to_string(&err_path).unwrap();
     assert!(
         status.success(),
-        "QEMU exited with {status} (firmware {}):\nstdout tail: {}\nstderr: {err}",
+        "QEMU exited with {status} (firmware {}); the end of its output:\n{}",
         elf.display(),
         &out[out.len().saturating_sub(2000)..]
     );
-    (out + &err, wall)
+    (out, wall)
 }
 
 /// `‖c − r‖∞ / ‖r‖∞` (0 when both are equal, including both zero), as in `equality.rs`.
@@ -630,6 +631,9 @@ fn bare_metal_step_and_select_on_a_cortex_m4f_equal_the_reference() {
         let (bytes, cert, s) = load(&path);
         let krate = export_rust(&bytes, &s).expect("export");
         let elf = build_firmware(&krate, &s);
+        // The crate alone, as a user's firmware would get it (the shared helper: `-D warnings`).
+        let rlib = build_thumb(&krate, elf.parent().unwrap());
+        let rlib = std::fs::metadata(&rlib).expect("the rlib").len();
         let (out, wall) = run_qemu(&elf);
         let c = check(&out, &cert, &s, &name);
         assert!(c.step_ok >= N_STEP, "{name}: {} step cases OK", c.step_ok);
@@ -646,7 +650,7 @@ fn bare_metal_step_and_select_on_a_cortex_m4f_equal_the_reference() {
         report.push(format!(
             "{name} (Cortex-M4F, QEMU mps2-an386): {} step cases ({} in range), worst relative \
              difference {:e}, {} of {} bit-identical; select OK {}, NOT_SERVED {}, NAN {}, \
-             NOT_IN_INIT {}; firmware {size}; QEMU wall time {:.2} s",
+             NOT_IN_INIT {}; firmware {size} (crate rlib {rlib} B); QEMU wall time {:.2} s",
             c.steps,
             c.step_ok,
             c.worst,
