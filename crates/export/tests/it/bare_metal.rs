@@ -495,9 +495,11 @@ struct Checked {
     worst: f64,
     exact: usize,
     select: [usize; 6],
+    /// In-range `step` cases whose output is bit-identical to the x86-64 build of the crate.
+    same_as_host: usize,
 }
 
-fn check(out: &str, cert: &Certificate, s: &Scenario, name: &str) -> Checked {
+fn check(out: &str, cert: &Certificate, s: &Scenario, host: &Lib, name: &str) -> Checked {
     let plant = s.plant.plant();
     let (nx, nu, ntraj) = (
         plant.state_dim(),
@@ -522,6 +524,7 @@ fn check(out: &str, cert: &Certificate, s: &Scenario, name: &str) -> Checked {
         worst: 0.0,
         exact: 0,
         select: [0; 6],
+        same_as_host: 0,
     };
     let mut goals = 0;
     for line in &lines[1..] {
@@ -560,6 +563,10 @@ fn check(out: &str, cert: &Certificate, s: &Scenario, name: &str) -> Checked {
                         c.exact +=
                             usize::from(u.iter().zip(&r).all(|(a, b)| a.to_bits() == b.to_bits()));
                         c.step_ok += 1;
+                        let (hrc, hu) = host.step(traj, k, &x);
+                        assert_eq!(hrc, PS_OK, "{at}: the host build");
+                        c.same_as_host +=
+                            usize::from(u.iter().zip(&hu).all(|(a, b)| a.to_bits() == b.to_bits()));
                         continue;
                     }
                     PS_NAN
@@ -596,6 +603,61 @@ fn check(out: &str, cert: &Certificate, s: &Scenario, name: &str) -> Checked {
     c
 }
 
+/// Builds and runs the firmware of the certificate `bytes`, checks its output and returns the
+/// report line; `holes`: the certificate leaves part of Init unserved.
+fn on_the_target(
+    name: &str,
+    bytes: &[u8],
+    cert: &Certificate,
+    s: &Scenario,
+    holes: bool,
+) -> String {
+    let krate = export_rust(bytes, s).expect("export");
+    let elf = build_firmware(&krate, s);
+    // The crate alone, as a user's firmware would get it (the shared helper: `-D warnings`).
+    let rlib = build_thumb(&krate, elf.parent().unwrap());
+    let rlib = std::fs::metadata(&rlib).expect("the rlib").len();
+    let (out, wall) = run_qemu(&elf);
+    let host = Lib::export(bytes, s, Lang::Rust);
+    let c = check(&out, cert, s, &host, name);
+    assert!(c.step_ok >= N_STEP, "{name}: {} step cases OK", c.step_ok);
+    // The target computes the very doubles of the x86-64 build of the same crate (the
+    // soft-float f64 of compiler-builtins and libm's pure-Rust sin/cos/sqrt are exact
+    // functions of their inputs); any difference from the reference is libm's, not the MCU's.
+    assert_eq!(
+        c.same_as_host, c.step_ok,
+        "{name}: the Cortex-M4F and the x86-64 build of the crate differ"
+    );
+    assert!(
+        c.select[PS_OK as usize] > 0
+            && c.select[PS_NOT_IN_INIT as usize] > 0
+            && c.select[PS_NAN as usize] > 0
+            && (!holes || c.select[PS_NOT_SERVED as usize] > 0),
+        "{name}: select codes {:?}",
+        c.select
+    );
+    let size = sizes(&elf).map_or("size unavailable".into(), |(t, r)| {
+        format!(".text {t} B, .rodata {r} B")
+    });
+    format!(
+        "{name} (Cortex-M4F, QEMU mps2-an386): {} step cases ({} in range), worst relative \
+         difference {:e}, {} of {} bit-identical to the reference ({} to the x86-64 build of the \
+         crate); select OK {}, NOT_SERVED {}, NAN {}, NOT_IN_INIT {}; firmware {size} (crate \
+         rlib {rlib} B); QEMU wall time {:.2} s",
+        c.steps,
+        c.step_ok,
+        c.worst,
+        c.exact,
+        c.step_ok,
+        c.same_as_host,
+        c.select[0],
+        c.select[1],
+        c.select[2],
+        c.select[3],
+        wall.as_secs_f64()
+    )
+}
+
 fn qemu_installed() -> bool {
     Command::new(QEMU)
         .arg("--version")
@@ -629,39 +691,18 @@ fn bare_metal_step_and_select_on_a_cortex_m4f_equal_the_reference() {
     for path in sampled_certificates() {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let (bytes, cert, s) = load(&path);
-        let krate = export_rust(&bytes, &s).expect("export");
-        let elf = build_firmware(&krate, &s);
-        // The crate alone, as a user's firmware would get it (the shared helper: `-D warnings`).
-        let rlib = build_thumb(&krate, elf.parent().unwrap());
-        let rlib = std::fs::metadata(&rlib).expect("the rlib").len();
-        let (out, wall) = run_qemu(&elf);
-        let c = check(&out, &cert, &s, &name);
-        assert!(c.step_ok >= N_STEP, "{name}: {} step cases OK", c.step_ok);
-        assert!(
-            c.select[PS_OK as usize] > 0
-                && c.select[PS_NOT_IN_INIT as usize] > 0
-                && c.select[PS_NAN as usize] > 0,
-            "{name}: select codes {:?}",
-            c.select
-        );
-        let size = sizes(&elf).map_or("size unavailable".into(), |(t, r)| {
-            format!(".text {t} B, .rodata {r} B")
-        });
-        report.push(format!(
-            "{name} (Cortex-M4F, QEMU mps2-an386): {} step cases ({} in range), worst relative \
-             difference {:e}, {} of {} bit-identical; select OK {}, NOT_SERVED {}, NAN {}, \
-             NOT_IN_INIT {}; firmware {size} (crate rlib {rlib} B); QEMU wall time {:.2} s",
-            c.steps,
-            c.step_ok,
-            c.worst,
-            c.exact,
-            c.step_ok,
-            c.select[0],
-            c.select[1],
-            c.select[2],
-            c.select[3],
-            wall.as_secs_f64()
-        ));
+        report.push(on_the_target(&name, &bytes, &cert, &s, false));
+        // Cut to its first two trajectories the certificate covers Init only in part, so the
+        // target's `select` must say NOT_SERVED exactly where the Rust controller does.
+        let mut json: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+        let trajs = json["trajectories"].as_array_mut().unwrap();
+        if trajs.len() >= 3 {
+            trajs.truncate(2);
+            let bytes = serde_json::to_vec(&json).unwrap();
+            let cert = playsafe_export::parse_certificate(&bytes).unwrap();
+            let name = format!("{name} cut to 2 trajectories");
+            report.push(on_the_target(&name, &bytes, &cert, &s, true));
+        }
     }
     for line in &report {
         println!("{line}");
