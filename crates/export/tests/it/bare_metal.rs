@@ -681,7 +681,10 @@ fn bare_metal_step_and_select_on_a_cortex_m4f_equal_the_reference() {
             "SKIPPED: the bare-metal Cortex-M4F test needs {}; scripts/install-embedded-test.sh installs both",
             missing.join(" and ")
         );
-        eprintln!(
+        // Past libtest's capture (it takes only `print!`/`eprint!`), so a skip shows in CI.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED: the bare-metal Cortex-M4F test needs {}",
             missing.join(" and ")
         );
