@@ -274,7 +274,9 @@ impl BoxDomain {
         for k in 0..p {
             let (l, u) = (self.lower[k], self.upper[k]);
             if !l.is_finite() || !u.is_finite() || !(l < u) || !(u - l).is_finite() {
-                return bad(format!("box has no finite width in coordinate {k}: [{l}, {u}]"));
+                return bad(format!(
+                    "box has no finite width in coordinate {k}: [{l}, {u}]"
+                ));
             }
         }
         Ok(())
@@ -463,14 +465,15 @@ pub fn greedy_boxes(
                         .sum()
                 })
                 .collect();
-            let best = gains
-                .iter()
-                .enumerate()
-                .fold(None::<(usize, f64)>, |acc, (j, &g)| match acc {
-                    Some((_, bg)) if bg >= g => acc,
-                    _ if g > 0.0 => Some((j, g)),
-                    _ => acc,
-                });
+            let best =
+                gains
+                    .iter()
+                    .enumerate()
+                    .fold(None::<(usize, f64)>, |acc, (j, &g)| match acc {
+                        Some((_, bg)) if bg >= g => acc,
+                        _ if g > 0.0 => Some((j, g)),
+                        _ => acc,
+                    });
             let Some((j, _)) = best else { break };
             chosen.push(j);
             added = true;
@@ -585,7 +588,11 @@ mod tests {
         for (cell, v) in &proof.cells {
             let Verdict::Covered(j) = v else { panic!() };
             for x in cell.vertices() {
-                let r2: f64 = x.iter().zip(&es[*j].center).map(|(a, b)| (a - b).powi(2)).sum();
+                let r2: f64 = x
+                    .iter()
+                    .zip(&es[*j].center)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
                 assert!(r2 < 0.81);
             }
         }
@@ -616,7 +623,11 @@ mod tests {
         // Without it, the corners are needed.
         let sel = greedy_boxes(&d, &cands[..8], &CoverSettings::default()).unwrap();
         assert!(sel.proof.complete);
-        assert!(sel.chosen.len() >= 2 && sel.chosen.len() <= 8, "{:?}", sel.chosen);
+        assert!(
+            sel.chosen.len() >= 2 && sel.chosen.len() <= 8,
+            "{:?}",
+            sel.chosen
+        );
         // Nothing reaches: incomplete, nothing chosen.
         let far = [ball(&[5.0; 3], 0.5)];
         let sel = greedy_boxes(&d, &far, &CoverSettings::default()).unwrap();

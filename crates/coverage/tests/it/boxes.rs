@@ -59,8 +59,7 @@ fn rebuilds(domain: &BoxDomain, proof: &BoxProof) -> bool {
             .map(|v| v.to_bits())
             .collect()
     };
-    let mut left: HashMap<Vec<u64>, usize> =
-        proof.cells.iter().map(|(c, _)| (key(c), 0)).collect();
+    let mut left: HashMap<Vec<u64>, usize> = proof.cells.iter().map(|(c, _)| (key(c), 0)).collect();
     if left.len() != proof.cells.len() {
         return false;
     }
@@ -93,12 +92,18 @@ fn check(domain: &BoxDomain, es: &[Ellipsoid], proof: &BoxProof) {
         vol += cell.volume();
         if let Verdict::Covered(j) = v {
             for x in cell.vertices() {
-                assert!(exact_value(&es[*j], &x) < one, "vertex {x:?} outside ellipsoid {j}");
+                assert!(
+                    exact_value(&es[*j], &x) < one,
+                    "vertex {x:?} outside ellipsoid {j}"
+                );
             }
         }
     }
     assert!((vol - domain.volume()).abs() <= 1e-9 * domain.volume());
-    assert!(rebuilds(domain, proof), "the cells are not the leaves of the halving tree");
+    assert!(
+        rebuilds(domain, proof),
+        "the cells are not the leaves of the halving tree"
+    );
     assert_eq!(
         proof.complete,
         proof.cells.iter().all(|(_, v)| *v != Verdict::Unproved)

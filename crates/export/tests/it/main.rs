@@ -6,6 +6,7 @@ mod bare_metal;
 mod closed_loop;
 mod common;
 mod equality;
+mod firmware;
 mod measure;
 mod output;
 mod rust_build;
