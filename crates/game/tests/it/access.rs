@@ -372,7 +372,10 @@ fn a_burst_of_150_disconnects_is_recorded_with_bounded_threads() {
 async fn burst() {
     const N: usize = 150;
     let dir = tempfile::tempdir().unwrap();
-    let mut cfg = config(dir.path(), "rigid-object", 5.0);
+    // At real time (speed 1): a rigid-object episode lasts up to 15 s, so connecting all 150
+    // players on a loaded machine cannot outlast the first ones' episodes (at 5× it did, in
+    // CI: those ended by time-out, not by the disconnect).
+    let mut cfg = config(dir.path(), "rigid-object", 1.0);
     cfg.cert_out = None;
     cfg.limits.max_players_per_address = N;
     cfg.limits.max_connections_per_address = 2 * N;
@@ -410,8 +413,9 @@ async fn burst() {
     let files = server.stop().await;
     let ds = playsafe_dataset::read_file(&files[0]).unwrap();
     assert_eq!(ds.episodes.len(), N);
-    assert!(ds
-        .episodes
-        .iter()
-        .all(|e| e.end.outcome == Outcome::Aborted));
+    let outcomes: Vec<Outcome> = ds.episodes.iter().map(|e| e.end.outcome).collect();
+    assert!(
+        outcomes.iter().all(|o| *o == Outcome::Aborted),
+        "{outcomes:?}"
+    );
 }
