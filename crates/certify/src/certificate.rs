@@ -5,7 +5,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::DMatrix;
-use playsafe_coverage::{CoverProof, Ellipse, Verdict};
+use playsafe_coverage::{BoxProof, CoverProof, Ellipse, Verdict};
 use playsafe_plants::{InitDomain, Scenario};
 
 use crate::error::CertificateError;
@@ -23,6 +23,9 @@ pub enum Cover {
     Plane(CoverProof),
     /// The cover of an Init over a heading, slab by slab (§2.2 "Heading slabs").
     Heading(HeadingProof),
+    /// The cover of a box Init in `p ≥ 3` dimensions by ellipsoids (§2.2 "Covers in p
+    /// dimensions").
+    Boxes(BoxProof),
 }
 
 impl Cover {
@@ -31,6 +34,7 @@ impl Cover {
         match self {
             Cover::Plane(p) => p.complete,
             Cover::Heading(p) => p.complete,
+            Cover::Boxes(p) => p.complete,
         }
     }
 
@@ -39,6 +43,7 @@ impl Cover {
         match self {
             Cover::Plane(p) => p.covered_fraction,
             Cover::Heading(p) => p.covered_fraction,
+            Cover::Boxes(p) => p.covered_fraction,
         }
     }
 
@@ -46,7 +51,7 @@ impl Cover {
     pub fn plane(&self) -> Option<&CoverProof> {
         match self {
             Cover::Plane(p) => Some(p),
-            Cover::Heading(_) => None,
+            Cover::Heading(_) | Cover::Boxes(_) => None,
         }
     }
 }
@@ -207,9 +212,15 @@ fn cert_trajectory(id: usize, t: &Tubed) -> CertTrajectory {
         sigma_y: t.tube.sigma_y,
         sigma_u: t.tube.sigma_u,
         sigma_q: t.sigma_q.clone(),
-        ellipse: CertEllipse {
-            center: t.ellipse.center.to_vec(),
-            m: t.ellipse.m.iter().map(|r| r.to_vec()).collect(),
+        ellipse: match &t.ellipsoid {
+            Some(e) => CertEllipse {
+                center: e.center.clone(),
+                m: e.m.clone(),
+            },
+            None => CertEllipse {
+                center: t.ellipse.center.to_vec(),
+                m: t.ellipse.m.iter().map(|r| r.to_vec()).collect(),
+            },
         },
         sampled: t.sampled.clone(),
     }
@@ -225,6 +236,13 @@ fn cert_coverage(cover: &Cover) -> CertCoverage {
                 cells: h.cells(),
             }
         }
+        Cover::Boxes(b) => {
+            return CertCoverage {
+                covered_fraction: b.covered_fraction,
+                complete: b.complete,
+                cells: b.cells.iter().map(|(cell, v)| cert_cell(&cell.lower, &cell.upper, v)).collect(),
+            }
+        }
     };
     CertCoverage {
         covered_fraction: proof.covered_fraction,
@@ -232,21 +250,24 @@ fn cert_coverage(cover: &Cover) -> CertCoverage {
         cells: proof
             .cells
             .iter()
-            .map(|(cell, verdict)| {
-                let (v, trajectory) = match verdict {
-                    Verdict::Covered(i) => ("covered", Some(*i)),
-                    Verdict::Outside => ("outside", None),
-                    Verdict::Unproved => ("unproved", None),
-                };
-                CertCell {
-                    lower: cell.lower.to_vec(),
-                    upper: cell.upper.to_vec(),
-                    verdict: v.into(),
-                    trajectory,
-                    rho: None,
-                }
-            })
+            .map(|(cell, verdict)| cert_cell(&cell.lower, &cell.upper, verdict))
             .collect(),
+    }
+}
+
+/// A certificate cell of a 2-D or `p`-D proof (trajectory ids are positions in pick order).
+fn cert_cell(lower: &[f64], upper: &[f64], verdict: &Verdict) -> CertCell {
+    let (v, trajectory) = match verdict {
+        Verdict::Covered(i) => ("covered", Some(*i)),
+        Verdict::Outside => ("outside", None),
+        Verdict::Unproved => ("unproved", None),
+    };
+    CertCell {
+        lower: lower.to_vec(),
+        upper: upper.to_vec(),
+        verdict: v.into(),
+        trajectory,
+        rho: None,
     }
 }
 

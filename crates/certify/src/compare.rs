@@ -10,16 +10,16 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use playsafe_coverage::{prove_cover, Ellipse};
+use playsafe_coverage::{prove_boxes, prove_cover, Ellipse, Ellipsoid};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
 use crate::certificate::Cover;
 use crate::error::CertifyError;
 use crate::heading::{covered_on_slabs, HeadingInit, HeadingTube};
-use crate::pipeline::choose;
+use crate::pipeline::{choose, Sets};
 use crate::survey::survey;
-use crate::tube::{domain, CertifyOptions};
+use crate::tube::{box_domain, domain, CertifyOptions};
 
 /// The comparison numbers of one source.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -92,21 +92,39 @@ pub fn compare_source(
 ) -> Result<SourceStats, CertifyError> {
     let started = Instant::now();
     let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
-    if heading.is_none() {
+    let boxes = box_domain(scenario)?;
+    if heading.is_none() && boxes.is_none() {
         domain(scenario)?;
     }
     let surveyed = survey(scenario, files, options, None, &|| {})?;
     let ellipses: Vec<Ellipse> = surveyed.tubes.iter().map(|t| t.ellipse.clone()).collect();
     let tubes: Vec<Option<HeadingTube>> =
         surveyed.tubes.iter().map(|t| t.heading.clone()).collect();
-    let (chosen, cover) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let ellipsoids: Vec<Option<Ellipsoid>> =
+        surveyed.tubes.iter().map(|t| t.ellipsoid.clone()).collect();
+    let sets = Sets {
+        ellipses: &ellipses,
+        ellipsoids: &ellipsoids,
+        tubes: &tubes,
+    };
+    let (chosen, cover) = choose(scenario, heading.as_ref(), &sets, options)?;
     let mut curve = Vec::with_capacity(chosen.len());
     for n in 1..=chosen.len() {
         let first: Vec<Ellipse> = chosen[..n].iter().map(|&i| ellipses[i].clone()).collect();
-        curve.push(match &heading {
-            None => prove_cover(&domain(scenario)?, &first, &options.cover)?.covered_fraction,
+        curve.push(match (&heading, &boxes) {
+            // In p ≥ 3 dimensions: the first n ellipsoids' proof.
+            (_, Some(b)) => {
+                let first: Vec<Ellipsoid> = chosen[..n]
+                    .iter()
+                    .filter_map(|&i| ellipsoids[i].clone())
+                    .collect();
+                prove_boxes(b, &first, &options.cover)?.covered_fraction
+            }
+            (None, None) => {
+                prove_cover(&domain(scenario)?, &first, &options.cover)?.covered_fraction
+            }
             // Over a heading: the first n trajectories on the whole cover's slabs.
-            Some(h) => {
+            (Some(h), None) => {
                 let Cover::Heading(proof) = &cover else {
                     unreachable!("a heading Init has a heading cover")
                 };

@@ -106,11 +106,16 @@ pub fn sampled_input(
     Ok((omega, u))
 }
 
-/// The trajectory serving Init offset `d`: for a 2-D Init the first whose stated ellipse
-/// contains `d`; for an Init over a heading (no ellipse in `D`, DESIGN.md §2) the trajectory of
-/// the first covered cell of the proof that contains `d`.
+/// The trajectory serving Init offset `d`: the first whose stated ellipse (an ellipsoid in
+/// `p ≥ 3` dimensions) contains `d`; for an Init over a heading (no ellipse in `D`, DESIGN.md
+/// §2: the stated ellipses are 2-D) the trajectory of the first covered cell of the proof that
+/// contains `d`.
 pub fn serving<'c>(cert: &'c Certificate, d: &[f64]) -> Option<(usize, &'c CertTrajectory)> {
-    if d.len() == 2 {
+    let ellipses_in_d = cert
+        .trajectories
+        .iter()
+        .all(|t| t.ellipse.center.len() == d.len());
+    if d.len() == 2 || ellipses_in_d {
         return cert
             .trajectories
             .iter()

@@ -6,14 +6,14 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use playsafe_coverage::{greedy_cover, Ellipse};
+use playsafe_coverage::{greedy_boxes, greedy_cover, Ellipse, Ellipsoid};
 use playsafe_plants::Scenario;
 
 use crate::certificate::{build, Cover, Report, Tally};
 use crate::error::CertifyError;
 use crate::heading::{heading_cover, HeadingInit, HeadingTube};
 use crate::survey::{rederive, survey, Survey};
-use crate::tube::{domain, CertifyOptions, Rejected, Tubed};
+use crate::tube::{box_domain, domain, CertifyOptions, Rejected, Tubed};
 
 /// Certifies `scenario` from the dataset `files`: the streamed first pass
 /// ([`crate::survey::survey`]) over all episodes, then the cover and the certificate
@@ -51,7 +51,13 @@ pub fn assemble(
                 .map(|h| HeadingTube::new(&t.tube.p, &t.candidate.nominal.q[0], t.r0, h))
         })
         .collect();
-    let (picked, proof) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let ellipsoids: Vec<Option<Ellipsoid>> = tubed.iter().map(|t| t.ellipsoid.clone()).collect();
+    let sets = Sets {
+        ellipses: &ellipses,
+        ellipsoids: &ellipsoids,
+        tubes: &tubes,
+    };
+    let (picked, proof) = choose(scenario, heading.as_ref(), &sets, options)?;
     let chosen: Vec<&Tubed> = picked.iter().map(|&i| &tubed[i]).collect();
     let best_radius = tubed
         .iter()
@@ -85,7 +91,14 @@ pub fn finalize(
     let ellipses: Vec<Ellipse> = survey.tubes.iter().map(|t| t.ellipse.clone()).collect();
     let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
     let tubes: Vec<Option<HeadingTube>> = survey.tubes.iter().map(|t| t.heading.clone()).collect();
-    let (picked, proof) = choose(scenario, heading.as_ref(), &ellipses, &tubes, options)?;
+    let ellipsoids: Vec<Option<Ellipsoid>> =
+        survey.tubes.iter().map(|t| t.ellipsoid.clone()).collect();
+    let sets = Sets {
+        ellipses: &ellipses,
+        ellipsoids: &ellipsoids,
+        tubes: &tubes,
+    };
+    let (picked, proof) = choose(scenario, heading.as_ref(), &sets, options)?;
     let chosen = rederive(scenario, survey, &picked, options)?;
     let best_radius = survey.tubes.iter().map(|t| t.radius).fold(0.0, f64::max);
     let rejected = survey
@@ -107,21 +120,49 @@ pub fn finalize(
     Ok(build(scenario, &chosen, proof, tally, options, started))
 }
 
+/// What each candidate covers: its 2-D ellipse, its ellipsoid (an Init in `p ≥ 3`
+/// dimensions), its heading data (an Init over a heading).
+pub(crate) struct Sets<'a> {
+    /// The covered ellipses (2-D; the first two coordinates' block in `p ≥ 3` dimensions).
+    pub ellipses: &'a [Ellipse],
+    /// The covered ellipsoids of an Init in `p ≥ 3` dimensions.
+    pub ellipsoids: &'a [Option<Ellipsoid>],
+    /// The heading data of an Init over a heading.
+    pub tubes: &'a [Option<HeadingTube>],
+}
+
 /// Chooses the trajectories of the cover and proves it: the greedy cover of a 2-D Init by the
-/// ellipses, or the slab-by-slab cover of an Init over a heading (DESIGN.md §2.2), whose
-/// tubes must all carry their heading data. Returns candidate indices in pick order.
+/// ellipses, of a box Init in `p ≥ 3` dimensions by the ellipsoids, or the slab-by-slab cover
+/// of an Init over a heading (DESIGN.md §2.2), whose tubes must all carry their heading data.
+/// Returns candidate indices in pick order.
 pub(crate) fn choose(
     scenario: &Scenario,
     heading: Option<&HeadingInit>,
-    ellipses: &[Ellipse],
-    tubes: &[Option<HeadingTube>],
+    sets: &Sets<'_>,
     options: &CertifyOptions,
 ) -> Result<(Vec<usize>, Cover), CertifyError> {
+    if let Some(domain) = box_domain(scenario)? {
+        let ellipsoids: Vec<Ellipsoid> = sets
+            .ellipsoids
+            .iter()
+            .cloned()
+            .collect::<Option<_>>()
+            .ok_or_else(|| {
+                CertifyError::OffsetMap(format!(
+                    "a surveyed tube lacks the {}-D ellipsoid an Init in {} dimensions needs (a partial certificate from before such Inits? survey it again)",
+                    domain.dim(),
+                    domain.dim()
+                ))
+            })?;
+        let selection = greedy_boxes(&domain, &ellipsoids, &options.cover)?;
+        return Ok((selection.chosen, Cover::Boxes(selection.proof)));
+    }
     let Some(h) = heading else {
-        let selection = greedy_cover(&domain(scenario)?, ellipses, &options.cover)?;
+        let selection = greedy_cover(&domain(scenario)?, sets.ellipses, &options.cover)?;
         return Ok((selection.chosen, Cover::Plane(selection.proof)));
     };
-    let tubes: Vec<HeadingTube> = tubes
+    let tubes: Vec<HeadingTube> = sets
+        .tubes
         .iter()
         .cloned()
         .collect::<Option<_>>()
@@ -130,6 +171,6 @@ pub(crate) fn choose(
                 "a surveyed tube lacks the heading data an Init over a heading needs (a partial certificate from before heading Inits? survey it again)".into(),
             )
         })?;
-    let (chosen, proof) = heading_cover(h, ellipses, &tubes, &options.cover)?;
+    let (chosen, proof) = heading_cover(h, sets.ellipses, &tubes, &options.cover)?;
     Ok((chosen, Cover::Heading(proof)))
 }

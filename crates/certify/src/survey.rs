@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering as AtomicOrdering};
 use std::sync::{Arc, Mutex};
 
-use playsafe_coverage::Ellipse;
+use playsafe_coverage::{Ellipse, Ellipsoid};
 use playsafe_dataset::{Episode, EpisodeStream, ReadOptions};
 use playsafe_plants::Scenario;
 use rayon::iter::{ParallelBridge, ParallelIterator};
@@ -47,6 +47,9 @@ pub struct TubeSummary {
     /// For an Init over a heading, what its slabs' `ρ` need (DESIGN.md §2.2 "Heading slabs").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub heading: Option<HeadingTube>,
+    /// For an Init in `p ≥ 3` dimensions, the whole covered ellipsoid (DESIGN.md §2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ellipsoid: Option<Ellipsoid>,
 }
 
 /// An episode without a tube, with the first reason.
@@ -336,6 +339,7 @@ fn summarise(
         order: Order { file, position },
         source: t.candidate.source.clone(),
         ellipse: t.ellipse.clone(),
+        ellipsoid: t.ellipsoid.clone(),
         radius: t.tube.tau.sqrt() * t.r0,
         alpha: t.tube.alpha,
     }
@@ -393,7 +397,7 @@ pub(crate) fn rederive(
                 episode: r.episode,
                 reason: r.reason,
             })?;
-            if t.ellipse != s.ellipse {
+            if t.ellipse != s.ellipse || t.ellipsoid != s.ellipsoid {
                 return Err(CertifyError::TubeDiffers {
                     file: s.source.file.clone(),
                     episode: s.source.episode,

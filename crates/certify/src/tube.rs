@@ -4,7 +4,7 @@
 //! in-memory cover of the game and the pipeline are built on [`Certifier`].
 
 use nalgebra::DMatrix;
-use playsafe_coverage::{CoverSettings, Domain, Ellipse};
+use playsafe_coverage::{BoxDomain, CoverSettings, Domain, Ellipse, Ellipsoid};
 use playsafe_flat::{LinearCore, Zoh};
 use playsafe_lmi::{best_tube, AlphaSearch, Tube};
 use playsafe_plants::{InitDomain, Scenario};
@@ -67,6 +67,29 @@ pub fn domain(scenario: &Scenario) -> Result<Domain, CertifyError> {
     })
 }
 
+/// The certification domain of an Init in `p ≥ 3` dimensions (DESIGN.md §2 "Init in p
+/// dimensions"): its box; `None` for a 2-D Init or an Init over a heading (their own covers),
+/// an error for a disk in `p ≥ 3` dimensions.
+pub fn box_domain(scenario: &Scenario) -> Result<Option<BoxDomain>, CertifyError> {
+    let init = &scenario.init;
+    if init.dim() < 3 || crate::heading::HeadingInit::of(scenario)
+        .map_err(CertifyError::OffsetMap)?
+        .is_some()
+    {
+        return Ok(None);
+    }
+    match &init.domain {
+        InitDomain::Box { lower, upper } => Ok(Some(BoxDomain {
+            lower: lower.clone(),
+            upper: upper.clone(),
+        })),
+        InitDomain::Disk { .. } => Err(CertifyError::OffsetMap(format!(
+            "Init varies {} coordinates over a disk; a disk Init is 2-D only: state a box (DESIGN.md §2 \"Init in p dimensions\")",
+            init.dim()
+        ))),
+    }
+}
+
 /// One validated nominal with its tube.
 #[derive(Clone, Debug)]
 pub struct Tubed {
@@ -81,8 +104,12 @@ pub struct Tubed {
     pub r0: f64,
     /// Per-coordinate gains `σ_q` (flat plants with an input band only, else empty).
     pub sigma_q: Vec<f64>,
-    /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}`.
+    /// The covered ellipse of Init offsets, `{d : ‖Π (d − d_i)‖_P ≤ r_0}` (for an Init in
+    /// `p ≥ 3` dimensions, its block in the first two varied coordinates).
     pub ellipse: Ellipse,
+    /// For an Init in `p ≥ 3` dimensions (DESIGN.md §2 "Init in p dimensions"), the whole
+    /// covered ellipsoid (`m = ΠᵀPΠ / r_0²`, `p × p`); `None` otherwise.
+    pub ellipsoid: Option<Ellipsoid>,
     /// The sampled tube's constants (DESIGN.md §4.2) when certifying a sampled loop.
     pub sampled: Option<CertSampledTube>,
 }
@@ -191,10 +218,7 @@ impl<'a> Certifier<'a> {
         // within a few ulps of `S`, so a relative 1e-12 more is on the safe side.
         let m = pi.transpose() * &tube.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
         // (An Init over a heading: the XY ellipse at the trajectory's own heading.)
-        let ellipse = Ellipse {
-            center: [cand.d[0], cand.d[1]],
-            m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
-        };
+        let (ellipse, ellipsoid) = covered_sets(&cand.d, &m);
         Ok(Tubed {
             candidate: cand,
             tube,
@@ -202,9 +226,24 @@ impl<'a> Certifier<'a> {
             r0,
             sigma_q,
             ellipse,
+            ellipsoid,
             sampled: None,
         })
     }
+}
+
+/// The covered ellipse (the block of the first two varied coordinates) and, when `m` is
+/// `p × p` with `p ≥ 3`, the whole ellipsoid, both centred on the trajectory's offset `d`.
+fn covered_sets(d: &[f64], m: &DMatrix<f64>) -> (Ellipse, Option<Ellipsoid>) {
+    let ellipse = Ellipse {
+        center: [d[0], d[1]],
+        m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
+    };
+    let ellipsoid = (m.nrows() >= 3).then(|| Ellipsoid {
+        center: d.to_vec(),
+        m: m.row_iter().map(|r| r.iter().copied().collect()).collect(),
+    });
+    (ellipse, ellipsoid)
 }
 
 /// Relative inflation of the stated ellipse matrix `m` over the f64 `ΠᵀPΠ / r_0²`, so that the
@@ -224,10 +263,7 @@ fn sampled_tube(
     let fit = crate::sampled::search(scenario, core, zoh, pi, flows, &cand, spec)?;
     let r0 = fit.r0;
     let m = pi.transpose() * &fit.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
-    let ellipse = Ellipse {
-        center: [cand.d[0], cand.d[1]],
-        m: [[m[(0, 0)], m[(0, 1)]], [m[(1, 0)], m[(1, 1)]]],
-    };
+    let (ellipse, ellipsoid) = covered_sets(&cand.d, &m);
     let tube = Tube {
         alpha: 0.0,
         k: fit.k,
@@ -254,6 +290,7 @@ fn sampled_tube(
         r0,
         sigma_q: Vec::new(),
         ellipse,
+        ellipsoid,
         sampled: Some(fit.constants),
     })
 }
