@@ -33,8 +33,8 @@ pub enum CertifyError {
         expected: String,
     },
     /// Init varies other than two coordinates where a 2-D Init is needed (DESIGN.md §2.2: the
-    /// game, `compare`, `--until-covered` and the coverage suggestion).
-    #[error("Init varies {dim} coordinates; this serves 2-D Inits only (certify and check take an Init over a car's heading, DESIGN.md §2.2)")]
+    /// game, `--until-covered` and the coverage suggestion).
+    #[error("Init varies {dim} coordinates; this serves 2-D Inits only (certify, check, compare, validate and the report also take a box Init in 3 or more dimensions and an Init over a car's heading, DESIGN.md §2.2)")]
     InitDimension {
         /// The number of varied coordinates.
         dim: usize,

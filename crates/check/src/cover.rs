@@ -126,9 +126,9 @@ pub fn check_header(c: &Cert) -> R<()> {
 /// `rho` only in an Init over a heading (`heading`), checked before any cell is used.
 pub fn check_dims(cells: &[Cell], p: usize, heading: bool) -> R<()> {
     let what = if heading {
-        "[X, Y, theta] boxes: Init varies the car's heading"
+        "[X, Y, theta] boxes: Init varies the car's heading".to_string()
     } else {
-        "2-dimensional boxes: Init varies 2 coordinates"
+        format!("{p}-dimensional boxes: Init varies {p} coordinates")
     };
     for (n, cell) in cells.iter().enumerate() {
         if cell.lower.len() != p || cell.upper.len() != p {

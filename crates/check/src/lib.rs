@@ -75,6 +75,7 @@
 #![warn(missing_docs)]
 
 mod binding;
+mod boxes;
 mod cover;
 mod dual;
 mod exact;
@@ -233,14 +234,18 @@ fn check_cert(c: &Cert) -> R<()> {
             init.extension.len()
         ));
     }
-    // An Init over the car's heading (module `heading`): its positions are q[0], q[1].
+    // An Init over the car's heading (module `heading`): its positions are q[0], q[1]. An
+    // Init in p ≥ 3 dimensions (module `boxes`) maps each varied coordinate to its own q one.
     let heading = heading::is_heading(&core, &init.vary);
-    let vq = match init.vary[..] {
-        _ if heading => Some((0, 1)),
-        [i, j] if i != j => core.vary_index(i).zip(core.vary_index(j)),
+    let distinct = |v: &[usize]| v.iter().enumerate().all(|(k, i)| !v[..k].contains(i));
+    let vq: Option<Vec<usize>> = match init.vary[..] {
+        _ if heading => Some(vec![0, 1]),
+        ref v if (2..=boxes::MAX_DIM).contains(&v.len()) && distinct(v) => {
+            v.iter().map(|&i| core.vary_index(i)).collect()
+        }
         _ => None,
-    }
-    .ok_or_else(|| {
+    };
+    let vq = vq.ok_or_else(|| {
         let only = if init.vary[..] == heading::VARY {
             " (varying [0, 1, 2] as X, Y and the heading theta is the car's only)"
         } else {
@@ -251,7 +256,7 @@ fn check_cert(c: &Cert) -> R<()> {
             init.vary, core.vary_rule
         )
     })?;
-    let vq = [vq.0, vq.1];
+    let p = vq.len();
     if let Some(flat) = &core.flat {
         // The flat map's domain (the quadrotor's u1 > 0, the car's speed band, |θ| ≤ 4),
         // reported once for the scenario.
@@ -260,12 +265,13 @@ fn check_cert(c: &Cert) -> R<()> {
     let bound = plant::bound(&core, &s.input)?;
     match &init.domain {
         _ if heading => heading::check_domain(&init.domain)?,
-        Domain::Box { lower, upper } if lower.len() == 2 && upper.len() == 2 => {}
-        Domain::Disk { center, radius } if center.len() == 2 && *radius > 0.0 => {}
+        Domain::Box { lower, upper } if lower.len() == p && upper.len() == p => {}
+        Domain::Disk { center, radius } if p == 2 && center.len() == 2 && *radius > 0.0 => {}
         _ => {
-            return Err(
-                "Init domain must be a 2-dimensional box or a disk with a positive radius".into(),
-            )
+            return Err(format!(
+                "Init domain must be a {p}-dimensional box{}",
+                if p == 2 { " or a disk with a positive radius" } else { " (a disk is 2-D only)" }
+            ))
         }
     }
     check_sets(s)?;
@@ -287,15 +293,17 @@ fn check_cert(c: &Cert) -> R<()> {
         .trajectories
         .par_iter()
         .map(|t| {
-            check_traj(s, &core, &flow, t, &bound, vq, lp.as_ref(), &budget)
+            check_traj(s, &core, &flow, t, &bound, &vq, lp.as_ref(), &budget)
                 .map_err(|e| format!("trajectory {}: {e}", t.id))
         })
         .collect();
     results.into_iter().collect::<R<()>>()?;
     if heading {
         heading::check_coverage(c, &ids)
+    } else if p >= 3 {
+        boxes::check_coverage(c, &ids, &vq)
     } else {
-        cover::check_coverage(c, &ids, vq)
+        cover::check_coverage(c, &ids, [vq[0], vq[1]])
     }
 }
 
@@ -306,7 +314,7 @@ fn check_traj(
     flow: &Flow,
     t: &Traj,
     bound: &Bound,
-    vq: [usize; 2],
+    vq: &[usize],
     lp: Option<&sampled::Loop>,
     budget: &Budget,
 ) -> R<()> {
@@ -412,7 +420,7 @@ fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
 /// other coordinate, every covered `d` starts at `e(0) = Π(d − d_i) + ε`. An Init over the
 /// car's heading has `d_i = (X_i, Y_i, θ_i)` and its ellipse, the XY one at `θ_i`, centred on
 /// `(X_i, Y_i)`; its cover bounds `e(0)` itself (module `heading`).
-fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<Vec<I>>> {
+fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: &[usize]) -> R<Option<Vec<I>>> {
     let d = &t.init_offset;
     let p = s.init.vary.len();
     if d.len() != p {
@@ -421,8 +429,11 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: [usize; 2]) -> R<Option<
             d.len()
         ));
     }
-    if t.ellipse.center[..] != d[..2] {
-        return Err(if p == 2 {
+    // The stated ellipse lives in D (in p ≥ 3 dimensions an ellipsoid), except over a heading
+    // (the XY ellipse at the trajectory's own heading).
+    let centred_on = if vq.len() == p { &d[..] } else { &d[..2] };
+    if t.ellipse.center[..] != centred_on[..] {
+        return Err(if vq.len() == p {
             format!(
                 "ellipse center {:?} ≠ init_offset {:?}",
                 t.ellipse.center, d

@@ -74,28 +74,31 @@ pub const ELLIPSE_WIDTH: f64 = 1e-9;
 /// `P` and `r_0` as `S = ΠᵀPΠ / r_0²` (`Π` selects the varied coordinates `vq` of `q`), so
 /// exactly `S ⪯ m ⪯ (1 + ELLIPSE_WIDTH) S` — the stated set lies inside the proved one and is
 /// the same up to rounding. (The centre is checked against `init_offset` with the start.)
-pub fn check_ellipse(t: &Traj, vq: [usize; 2]) -> R<()> {
+pub fn check_ellipse(t: &Traj, vq: &[usize]) -> R<()> {
     let m = &t.ellipse.m;
-    if m.len() != 2 || m.iter().any(|r| r.len() != 2) {
-        return Err("ellipse.m must be 2×2".into());
+    let p = vq.len();
+    if m.len() != p || m.iter().any(|r| r.len() != p) {
+        return Err(format!("ellipse.m must be {p}×{p}"));
     }
     let r2 = q(t.r0) * q(t.r0);
     let s = |i: usize, j: usize| q(t.p[vq[i]][vq[j]]) / &r2;
     let wide = qi(1) + Q::new(1.into(), 1_000_000_000.into());
-    let below: Vec<Vec<Q>> = (0..2)
-        .map(|i| (0..2).map(|j| q(m[i][j]) - s(i, j)).collect())
+    let below: Vec<Vec<Q>> = (0..p)
+        .map(|i| (0..p).map(|j| q(m[i][j]) - s(i, j)).collect())
         .collect();
-    let above: Vec<Vec<Q>> = (0..2)
-        .map(|i| (0..2).map(|j| &wide * s(i, j) - q(m[i][j])).collect())
+    let above: Vec<Vec<Q>> = (0..p)
+        .map(|i| (0..p).map(|j| &wide * s(i, j) - q(m[i][j])).collect())
         .collect();
-    let shown = format!(
-        "ellipse.m = {m:?}, but ΠᵀPΠ / r0² = [[{:e}, {:e}], [{:e}, {:e}]]",
-        t.p[vq[0]][vq[0]] / (t.r0 * t.r0),
-        t.p[vq[0]][vq[1]] / (t.r0 * t.r0),
-        t.p[vq[1]][vq[0]] / (t.r0 * t.r0),
-        t.p[vq[1]][vq[1]] / (t.r0 * t.r0)
-    );
-    if m[0][1] != m[1][0] || ldl(below, false).is_err() {
+    let derived: Vec<Vec<String>> = (0..p)
+        .map(|i| {
+            (0..p)
+                .map(|j| format!("{:e}", t.p[vq[i]][vq[j]] / (t.r0 * t.r0)))
+                .collect()
+        })
+        .collect();
+    let shown = format!("ellipse.m = {m:?}, but ΠᵀPΠ / r0² = {derived:?}");
+    let symmetric = (0..p).all(|i| (0..i).all(|j| m[i][j] == m[j][i]));
+    if !symmetric || ldl(below, false).is_err() {
         return Err(format!(
             "{shown}: the stated covered ellipse is not inside the proved one (need m ⪰ ΠᵀPΠ / r0², exactly)"
         ));

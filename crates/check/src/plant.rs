@@ -293,7 +293,7 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         nx,
         nz: 0,
         varyable: &[(0, 0), (1, 1), (2, 2), (3, 3)],
-        vary_rule: "two distinct q coordinates (0..3)",
+        vary_rule: "two distinct q coordinates (0..3), or three or four over a box",
         flat: None,
     })
 }

@@ -15,6 +15,11 @@ use crate::{CoverSettings, CoverageError, Verdict, ROUNDING_SLACK, VERTEX_MARGIN
 /// The most dimensions a box Init may have (`2^p` vertices per cell).
 pub const MAX_DIM: usize = 6;
 
+/// The finest cells halve every axis at most this many times (and at most
+/// [`CoverSettings::max_depth`] times): `2^-6` of the box's side, so that a proof in 4
+/// dimensions stays within a few hundred thousand cells.
+pub const MAX_AXIS_DEPTH: u32 = 6;
+
 /// A box `[lower, upper] ⊂ R^p` of Init offsets.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoxDomain {
@@ -239,6 +244,11 @@ impl Prepared {
         sum + ROUNDING_SLACK * abs + 2.0 * asym <= 1.0 - VERTEX_MARGIN
     }
 
+    /// [`Prepared::contains`] after the cheap test against the filter box.
+    fn holds(&self, d: &[f64]) -> bool {
+        (0..self.c.len()).all(|i| self.lo[i] <= d[i] && d[i] <= self.hi[i]) && self.contains(d)
+    }
+
     /// Whether the cell lies in the filter box (necessary for being covered).
     fn may_cover(&self, cell: &BoxCell) -> bool {
         (0..self.c.len()).all(|i| self.lo[i] <= cell.lower[i] && cell.upper[i] <= self.hi[i])
@@ -250,7 +260,21 @@ impl Prepared {
     }
 
     fn covers(&self, cell: &BoxCell) -> bool {
-        self.may_cover(cell) && cell.vertices().all(|v| self.contains(&v))
+        if !self.may_cover(cell) {
+            return false;
+        }
+        let p = cell.lower.len();
+        let mut v = [0.0f64; MAX_DIM];
+        (0..1usize << p).all(|bits| {
+            for (i, vi) in v.iter_mut().enumerate().take(p) {
+                *vi = if bits >> i & 1 == 1 {
+                    cell.upper[i]
+                } else {
+                    cell.lower[i]
+                };
+            }
+            self.contains(&v[..p])
+        })
     }
 }
 
@@ -305,17 +329,33 @@ fn prepare_all(domain: &BoxDomain, es: &[Ellipsoid]) -> Result<Vec<Prepared>, Co
         .collect()
 }
 
-/// Whether `cell` is at the finest resolution of `settings` (every axis halved `max_depth`
-/// times).
+/// Whether `cell` is at the finest resolution of `settings` (every axis halved
+/// `min(max_depth, MAX_AXIS_DEPTH)` times).
 fn finest(cell: &BoxCell, settings: &CoverSettings) -> bool {
-    cell.depth as usize >= settings.max_depth as usize * cell.lower.len()
+    let per_axis = settings.max_depth.min(MAX_AXIS_DEPTH) as usize;
+    cell.depth as usize >= per_axis * cell.lower.len()
 }
 
-fn prove_prepared(domain: &BoxDomain, es: &[Prepared], settings: &CoverSettings) -> BoxProof {
+/// The proof by `es`; with `quit_early`, it stops at the first unproved cell (then only
+/// `complete = false` is meaningful: pruning asks no more).
+fn prove_prepared(
+    domain: &BoxDomain,
+    es: &[Prepared],
+    settings: &CoverSettings,
+    quit_early: bool,
+) -> BoxProof {
     let mut cells = Vec::new();
     let mut stack = vec![domain.root()];
     let mut truncated = false;
     while let Some(cell) = stack.pop() {
+        if quit_early && cells.last().is_some_and(|(_, v)| *v == Verdict::Unproved) {
+            return BoxProof {
+                cells,
+                covered_fraction: 0.0,
+                complete: false,
+                truncated,
+            };
+        }
         if let Some(j) = es.iter().position(|e| e.covers(&cell)) {
             cells.push((cell, Verdict::Covered(j)));
             continue;
@@ -360,7 +400,7 @@ pub fn prove_boxes(
     settings: &CoverSettings,
 ) -> Result<BoxProof, CoverageError> {
     let es = prepare_all(domain, ellipsoids)?;
-    Ok(prove_prepared(domain, &es, settings))
+    Ok(prove_prepared(domain, &es, settings, false))
 }
 
 /// The result of [`greedy_boxes`].
@@ -381,10 +421,14 @@ enum Elem {
     Cell(BoxCell),
 }
 
-/// Sample points of `cell`: its centre and a grid of `3^p` interior points.
+/// Sample points of `cell`: its centre, and for a coarse cell (some axis halved fewer than
+/// twice) a grid of `3^p` interior points.
 fn samples(cell: &BoxCell) -> Vec<Vec<f64>> {
     let p = cell.lower.len();
     let mut out = vec![cell.center()];
+    if cell.depth as usize >= 2 * p {
+        return out;
+    }
     let n = 3usize.pow(p as u32);
     for k in 0..n {
         let mut idx = k;
@@ -437,7 +481,7 @@ pub fn greedy_boxes(
     let subset = |chosen: &[usize]| -> Vec<Prepared> {
         chosen.iter().map(|&j| prepared[j].clone()).collect()
     };
-    let mut proof = prove_prepared(domain, &[], settings);
+    let mut proof = prove_prepared(domain, &[], settings, false);
     for _ in 0..MAX_ROUNDS {
         if proof.complete {
             break;
@@ -458,7 +502,7 @@ pub fn greedy_boxes(
                         .zip(&covered)
                         .filter(|(_, c)| !**c)
                         .filter(|((el, _), _)| match el {
-                            Elem::Point(p) => e.contains(p),
+                            Elem::Point(p) => e.holds(p),
                             Elem::Cell(c) => e.covers(c),
                         })
                         .map(|((_, w), _)| *w)
@@ -480,7 +524,7 @@ pub fn greedy_boxes(
             for (k, (el, _)) in elems.iter().enumerate() {
                 if !covered[k] {
                     covered[k] = match el {
-                        Elem::Point(p) => prepared[j].contains(p),
+                        Elem::Point(p) => prepared[j].holds(p),
                         Elem::Cell(c) => prepared[j].covers(c),
                     };
                 }
@@ -489,7 +533,7 @@ pub fn greedy_boxes(
                 break;
             }
         }
-        proof = prove_prepared(domain, &subset(&chosen), settings);
+        proof = prove_prepared(domain, &subset(&chosen), settings, false);
         if !added {
             break;
         }
@@ -503,7 +547,8 @@ pub fn greedy_boxes(
             tried += 1;
             let mut fewer = chosen.clone();
             fewer.remove(k);
-            let p = prove_prepared(domain, &subset(&fewer), settings);
+            // Stopped at the first unproved cell, or complete (then the whole proof).
+            let p = prove_prepared(domain, &subset(&fewer), settings, true);
             if p.complete {
                 chosen = fewer;
                 proof = p;

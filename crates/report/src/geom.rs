@@ -315,10 +315,16 @@ pub fn trajectory_views(cert: &Certificate, scenario: &Scenario) -> Vec<TrajView
     let cy = LinearCore::for_plant(&scenario.plant).cy;
     let h = cert.scenario.h;
     let car = car_wheelbase(scenario).is_some();
+    let slice = crate::figures::coverage::slice::slice_point(scenario);
     cert.trajectories
         .iter()
         .map(|t| {
             let mut view = view_of(t, &cy, h);
+            if let Some(z) = &slice {
+                // Figure 2 of a p ≥ 3 Init draws the ellipsoid's cut by its plane.
+                view.ellipse = crate::figures::coverage::slice::slice_ellipse(&t.ellipse, z)
+                    .and_then(|e| EllipseShape::of(&e));
+            }
             if car && !view.outputs.is_empty() {
                 view.headings = headings(scenario, &t.q[..view.outputs.len()]);
             }

@@ -9,3 +9,4 @@ mod merge_hostile;
 mod quadrotor;
 mod sampled;
 mod seam;
+mod velocity;

@@ -2,6 +2,7 @@
 //! one link step per crate instead of one per file).
 
 mod binding;
+mod boxes;
 mod car;
 mod corpus;
 mod extra;

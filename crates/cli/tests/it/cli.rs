@@ -491,6 +491,7 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         "car-sbend",
         "car-wide",
         "car-heading",
+        "point-mass-velocity",
     ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[
@@ -894,5 +895,13 @@ fn two_d_only_commands_refuse_a_heading_init_with_the_reason() {
         .contains("--until-covered plans from the coverage suggestion"));
     assert!(!cert.exists());
     let o = playsafe(&["check", "certificates/car-heading.cert.json"]);
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
+    // So does an Init in 4 dimensions (DESIGN.md §2 "Init in p dimensions").
+    let o = playsafe(&["play", "--scenario", "point-mass-velocity"]);
+    assert_eq!(code(&o), 2);
+    assert!(
+        text(&o).1.contains("Init varies 4 coordinates") && text(&o).1.contains("2-D Inits only")
+    );
+    let o = playsafe(&["check", "certificates/point-mass-velocity.cert.json"]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);
 }

@@ -33,6 +33,7 @@ fn shipped_controllers_fly_without_violations() {
         "rigid-object-maze",
         "quadrotor-2d",
         "car-heading",
+        "point-mass-velocity",
     ] {
         let (cert, s) = shipped(name);
         let states = initial_states(&cert, &s, 40, 3);
@@ -54,14 +55,14 @@ fn shipped_controllers_fly_without_violations() {
         assert!(0.0 < lo && hi <= s.t_max);
         // The rigid object reports its zero dynamics θ; the quadrotor has none.
         assert_eq!(sum.zero_dynamics.is_some(), name.starts_with("rigid"));
-        if name == "car-heading" {
-            // A 3-D Init: its 8 corners and the proof's tightest vertices.
+        if name == "car-heading" || name == "point-mass-velocity" {
+            // A 3-D (4-D) Init: its 8 (16) corners and the proof's tightest vertices.
             assert_eq!(
                 states
                     .iter()
                     .filter(|(k, _)| *k == SampleKind::Corner)
                     .count(),
-                8
+                1 << s.init.dim()
             );
             assert!(states.iter().any(|(k, _)| *k == SampleKind::Adversarial));
         }

@@ -22,6 +22,7 @@ fn all_shipped_scenarios_load() {
         "car-heading",
         "corridors",
         "point-mass",
+        "point-mass-velocity",
         "quadrotor-2d",
         "rigid-object",
         "rigid-object-maze",

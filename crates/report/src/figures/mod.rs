@@ -6,7 +6,7 @@
 //! `</g>`: the union is shaded once.
 
 mod charts;
-mod coverage;
+pub(crate) mod coverage;
 mod disturbance;
 mod scene;
 

@@ -38,7 +38,19 @@ pub fn caption_coverage(cert: &Certificate) -> String {
     let count = |v: &str| cells.iter().filter(|c| c.verdict == v).count();
     let (covered, outside) = (count("covered"), count("outside"));
     let unproved = cells.len() - covered - outside;
+    let p = cert.scenario.init.vary.len();
     let mut caption = match crate::figures::heading_slabs(cells) {
+        None if p >= 3 => format!(
+            "Figure 2. Init coverage of a {p}-D Init (DESIGN.md §2 “Init in p dimensions”): the \
+             cover proof has {} {p}-D cells ({covered} covered, {unproved} unproved), made by \
+             halving one axis at a time; the figure cuts them by the plane of the first two \
+             offset coordinates through the centre of Init's box in the others (the cells the \
+             plane meets, coloured by the serving trajectory, unproved ones red and hatched), \
+             and each trajectory's ellipsoid {{d : (d − c)ᵀ M (d − c) ≤ 1}} by the same plane (an \
+             ellipse, outlined, where the plane meets it). A trajectory whose ellipsoid the \
+             plane misses serves other parts of Init.",
+            cells.len()
+        ),
         None => format!(
             "Figure 2. Init coverage in offset coordinates d: the cover proof's {} cells \
              ({covered} covered, coloured by the serving trajectory; {outside} outside D, grey; \

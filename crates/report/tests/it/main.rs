@@ -7,3 +7,4 @@ mod common;
 mod disturbance;
 mod heading;
 mod report;
+mod velocity;

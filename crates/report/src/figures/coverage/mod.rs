@@ -9,6 +9,7 @@
 //! gives it; it never panics on them).
 
 mod slabs;
+pub mod slice;
 
 pub use slabs::{heading_slabs, MAX_PANELS};
 
@@ -295,6 +296,29 @@ pub fn coverage_map(
     if let Some(slabs) = heading_slabs(cells) {
         return slabs::panels(scenario, &slabs, cells.len(), trajs);
     }
+    // In p ≥ 3 dimensions: the plane of the first two coordinates through the box's centre.
+    let names = &scenario.init.vary_names;
+    let slice_at = slice::slice_point(scenario);
+    let sliced: Vec<CertCell>;
+    let (cells, heading) = match (&slice_at, &scenario.init.domain) {
+        (Some(z), InitDomain::Box { upper, .. }) => {
+            sliced = slice::slice_cells(cells, z, &upper[2..]);
+            let at: Vec<String> = z
+                .iter()
+                .enumerate()
+                .map(|(k, v)| format!("{} = {v}", names.get(k + 2).map_or("?", String::as_str)))
+                .collect();
+            (
+                &sliced[..],
+                format!(
+                    "Init coverage: the cells the plane {} cuts ({}-D Init)",
+                    at.join(", "),
+                    z.len() + 2
+                ),
+            )
+        }
+        _ => (cells, "Init coverage: the cover proof's cells".to_string()),
+    };
     let outline = domain_outline(&scenario.init.domain);
     let drawn: Vec<(&CertCell, Rect)> = cells
         .iter()
@@ -308,7 +332,6 @@ pub fn coverage_map(
     let v = layout.view;
     let pw = f64::from(layout.size.0 - 2 * MARGIN - Y_LABELS);
     let px_per_unit = pw / (v.x1 - v.x0);
-    let names = &scenario.init.vary_names;
     let axis = |i: usize| {
         let n = names.get(i).map(String::as_str).unwrap_or("?");
         format!("offset d{} = {n}", ["₀", "₁"][i])
@@ -319,7 +342,7 @@ pub fn coverage_map(
         let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
         let (top, body) = root.split_vertically(TITLE);
-        title(&top, "Init coverage: the cover proof's cells")?;
+        title(&top, &heading)?;
         let (x_desc, y_desc) = (axis(0), axis(1));
         let mut chart = chart(
             &body,

@@ -81,6 +81,10 @@ impl Slab<'_> {
 /// (see [`super::undrawn_cells`]) has a heading interval, its third entries (an Init over a
 /// heading, DESIGN.md §2.2 "Heading slabs"); then the cells without one are left out.
 pub fn heading_slabs(cells: &[CertCell]) -> Option<Vec<Slab<'_>>> {
+    // Only a heading cover states ρ (an Init in p ≥ 3 dimensions has cells without it).
+    if !cells.iter().any(|c| c.rho.is_some()) {
+        return None;
+    }
     let mut drawn: Vec<(&CertCell, Rect)> = cells
         .iter()
         .filter(|c| c.lower.len() >= 3)
