@@ -240,7 +240,11 @@ fn cert_coverage(cover: &Cover) -> CertCoverage {
             return CertCoverage {
                 covered_fraction: b.covered_fraction,
                 complete: b.complete,
-                cells: b.cells.iter().map(|(cell, v)| cert_cell(&cell.lower, &cell.upper, v)).collect(),
+                cells: b
+                    .cells
+                    .iter()
+                    .map(|(cell, v)| cert_cell(&cell.lower, &cell.upper, v))
+                    .collect(),
             }
         }
     };

@@ -72,9 +72,10 @@ pub fn domain(scenario: &Scenario) -> Result<Domain, CertifyError> {
 /// an error for a disk in `p ≥ 3` dimensions.
 pub fn box_domain(scenario: &Scenario) -> Result<Option<BoxDomain>, CertifyError> {
     let init = &scenario.init;
-    if init.dim() < 3 || crate::heading::HeadingInit::of(scenario)
-        .map_err(CertifyError::OffsetMap)?
-        .is_some()
+    if init.dim() < 3
+        || crate::heading::HeadingInit::of(scenario)
+            .map_err(CertifyError::OffsetMap)?
+            .is_some()
     {
         return Ok(None);
     }

@@ -91,7 +91,11 @@ pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: &[usize]) -> R<()
                 for v in 0..1usize << p {
                     let e: Vec<D> = (0..p)
                         .map(|i| {
-                            let x = if v >> i & 1 == 1 { cell.upper[i] } else { cell.lower[i] };
+                            let x = if v >> i & 1 == 1 {
+                                cell.upper[i]
+                            } else {
+                                cell.lower[i]
+                            };
                             D::of(x).sub(&D::of(t.init_offset[i]))
                         })
                         .collect();
@@ -103,7 +107,13 @@ pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: &[usize]) -> R<()
                     }
                     if !val.le(&r2) {
                         let x: Vec<f64> = (0..p)
-                            .map(|i| if v >> i & 1 == 1 { cell.upper[i] } else { cell.lower[i] })
+                            .map(|i| {
+                                if v >> i & 1 == 1 {
+                                    cell.upper[i]
+                                } else {
+                                    cell.lower[i]
+                                }
+                            })
                             .collect();
                         return Err(format!(
                             "coverage: vertex {x:?} of cell {n} outside the ellipsoid of trajectory {id}: (v−c)ᵀ ΠᵀPΠ (v−c) = {} > r0² = {}",

@@ -270,7 +270,11 @@ fn check_cert(c: &Cert) -> R<()> {
         _ => {
             return Err(format!(
                 "Init domain must be a {p}-dimensional box{}",
-                if p == 2 { " or a disk with a positive radius" } else { " (a disk is 2-D only)" }
+                if p == 2 {
+                    " or a disk with a positive radius"
+                } else {
+                    " (a disk is 2-D only)"
+                }
             ))
         }
     }

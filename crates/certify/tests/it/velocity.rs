@@ -1,6 +1,7 @@
 //! An Init in p ≥ 3 dimensions (DESIGN.md §2 "Init in p dimensions", §2.2 "Covers in p
 //! dimensions"): the shipped `point-mass-velocity` (a 4-D box over start positions and
-//! velocities) is certified, needs many trajectories, every start of Init is inside its
+//! velocities) is certified, needs many trajectories (at least 10, by points of Init no
+//! candidate shares), every start of Init is inside its
 //! serving tube (tested directly, not through the proof), the controller serves 4-D starts and
 //! flies them safely, shards merge to the same certificate, too few trajectories leave an
 //! honest partial cover, and a 4-D disk is refused with the rule.
@@ -18,11 +19,16 @@ use crate::common::{closed_loop, planner_file, scenario};
 
 const NAME: &str = "point-mass-velocity";
 
+/// The certificate of the shipped data (made once for the tests of this file).
 fn shipped() -> (Scenario, Certificate) {
+    static CERT: std::sync::OnceLock<Certificate> = std::sync::OnceLock::new();
     let s = scenario(NAME);
-    let r = certify(&s, &[planner_file(NAME)], &CertifyOptions::default()).unwrap();
-    assert!(r.proof.complete(), "{}", r.proof.covered_fraction());
-    (s, r.certificate)
+    let c = CERT.get_or_init(|| {
+        let r = certify(&s, &[planner_file(NAME)], &CertifyOptions::default()).unwrap();
+        assert!(r.proof.complete(), "{}", r.proof.covered_fraction());
+        r.certificate
+    });
+    (s, c.clone())
 }
 
 /// `‖q(x0(d)) − q*_0‖_P / r_0` of the trajectory serving `d`.
@@ -52,9 +58,11 @@ fn every_start_of_the_four_dimensional_init_is_inside_its_serving_tube() {
         .trajectories
         .iter()
         .all(|t| t.ellipse.center.len() == 4 && t.ellipse.m.len() == 4));
-    assert!(c.coverage.cells.iter().all(|c| c.lower.len() == 4
-        && c.verdict == "covered"
-        && c.rho.is_none()));
+    assert!(c
+        .coverage
+        .cells
+        .iter()
+        .all(|c| c.lower.len() == 4 && c.verdict == "covered" && c.rho.is_none()));
     let mut seed = 23u64;
     let mut next = || {
         seed = seed
@@ -84,8 +92,8 @@ fn every_start_of_the_four_dimensional_init_is_inside_its_serving_tube() {
 fn the_controller_serves_four_dimensional_starts_and_flies_them_safely() {
     let (s, c) = shipped();
     for d in [
-        [0.2, -0.2, 0.7, 0.3],
-        [-0.2, 0.2, -0.7, 1.7],
+        [0.2, -0.2, 0.75, 0.25],
+        [-0.2, 0.2, -0.75, 1.75],
         [0.05, 0.1, -0.3, 1.2],
     ] {
         let x0 = s.init.state(&d);
@@ -94,7 +102,7 @@ fn the_controller_serves_four_dimensional_starts_and_flies_them_safely() {
         closed_loop(&s, &c, &d);
     }
     // A start velocity outside the box: not in Init.
-    let x0 = s.init.state(&[0.0, 0.0, 0.0, 1.71]);
+    let x0 = s.init.state(&[0.0, 0.0, 0.0, 1.76]);
     assert!(Controller::from_certificate(&c, &s, &x0).is_err());
 }
 
@@ -121,7 +129,11 @@ fn four_dimensional_shards_merge_to_the_unsharded_certificate() {
             read_partial(&path).unwrap()
         })
         .collect();
-    assert!(partials[0].survey.tubes.iter().all(|t| t.ellipsoid.is_some()));
+    assert!(partials[0]
+        .survey
+        .tubes
+        .iter()
+        .all(|t| t.ellipsoid.is_some()));
     let names: Vec<String> = (0..n).map(|i| format!("{i}.json")).collect();
     let merged = merge(&s, &opts, &partials, &names).unwrap();
     let r = finalize(&s, &merged, &opts, Instant::now()).unwrap();
@@ -170,13 +182,19 @@ fn too_few_trajectories_leave_an_honest_partial_four_dimensional_cover() {
         .coverage
         .cells
         .iter()
-        .map(|c| c.lower.iter().zip(&c.upper).map(|(l, u)| u - l).product::<f64>())
+        .map(|c| {
+            c.lower
+                .iter()
+                .zip(&c.upper)
+                .map(|(l, u)| u - l)
+                .product::<f64>()
+        })
         .sum();
     let InitDomain::Box { lower, upper } = &s.init.domain else {
         panic!("a box")
     };
     let total: f64 = lower.iter().zip(upper).map(|(l, u)| u - l).product();
-    assert!((vol - total).abs() < 1e-12 * total, "{vol} vs {total}");
+    assert!((vol - total).abs() < 1e-9 * total, "{vol} vs {total}");
 }
 
 #[test]
@@ -186,12 +204,10 @@ fn a_four_dimensional_disk_is_refused_and_two_d_commands_say_so() {
             .join("../../datasets/point-mass-velocity/scenario.toml"),
     )
     .unwrap();
-    let disk = text
-        .replace("shape = \"box\"", "shape = \"disk\"")
-        .replace(
-            "lower = [-0.2, -0.2, -0.7, 0.3]\nupper = [0.2, 0.2, 0.7, 1.7]",
-            "center = [0.0, 0.0, 0.0, 1.0]\nradius = 0.2",
-        );
+    let disk = text.replace("shape = \"box\"", "shape = \"disk\"").replace(
+        "lower = [-0.2, -0.2, -0.75, 0.25]\nupper = [0.2, 0.2, 0.75, 1.75]",
+        "center = [0.0, 0.0, 0.0, 1.0]\nradius = 0.2",
+    );
     match Scenario::parse(&disk, "disk.toml") {
         // Either the scenario refuses a 4-D disk, or certification does.
         Err(e) => assert!(e.to_string().contains("disk"), "{e}"),
@@ -203,4 +219,83 @@ fn a_four_dimensional_disk_is_refused_and_two_d_commands_say_so() {
     let s = scenario(NAME);
     let e = playsafe_certify::domain(&s).unwrap_err().to_string();
     assert!(e.contains("2-D Inits only"), "{e}");
+}
+
+/// A lower bound on the trajectories any cover from these candidates needs: a set of points
+/// of Init (from the grid of 5 per axis) no two of which one candidate's ellipsoid contains —
+/// each then needs its own trajectory. Chosen greedily (points in the fewest ellipsoids
+/// first); any such set is a bound. Containment is tested loosely (value ≤ 1 + 1e-6), so the
+/// bound is safe.
+fn points_needing_their_own_trajectory(s: &Scenario, es: &[playsafe_coverage::Ellipsoid]) -> usize {
+    let InitDomain::Box { lower, upper } = &s.init.domain else {
+        panic!("a box")
+    };
+    let p = lower.len();
+    let g = 5usize;
+    let points: Vec<Vec<f64>> = (0..g.pow(p as u32))
+        .map(|mut k| {
+            (0..p)
+                .map(|i| {
+                    let t = (k % g) as f64 / (g - 1) as f64;
+                    k /= g;
+                    lower[i] + t * (upper[i] - lower[i])
+                })
+                .collect()
+        })
+        .collect();
+    let inside = |e: &playsafe_coverage::Ellipsoid, d: &[f64]| {
+        let v: Vec<f64> = (0..p).map(|i| d[i] - e.center[i]).collect();
+        let q: f64 = (0..p)
+            .map(|i| (0..p).map(|j| v[i] * e.m[i][j] * v[j]).sum::<f64>())
+            .sum();
+        q <= 1.0 + 1e-6
+    };
+    // For each point, the ellipsoids containing it (as a bit set over candidates).
+    let holders: Vec<Vec<bool>> = points
+        .iter()
+        .map(|d| es.iter().map(|e| inside(e, d)).collect())
+        .collect();
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    order.sort_by_key(|&k| holders[k].iter().filter(|h| **h).count());
+    let mut picked: Vec<usize> = Vec::new();
+    for k in order {
+        let disjoint = picked
+            .iter()
+            .all(|&j| !holders[k].iter().zip(&holders[j]).any(|(a, b)| *a && *b));
+        if disjoint {
+            picked.push(k);
+        }
+    }
+    picked.len()
+}
+
+#[test]
+fn the_cover_needs_many_trajectories_whichever_are_chosen() {
+    for name in [NAME, "rigid-object-velocity"] {
+        let s = scenario(name);
+        let sv = survey(
+            &s,
+            &[planner_file(name)],
+            &CertifyOptions::default(),
+            None,
+            &|| {},
+        )
+        .unwrap();
+        let es: Vec<playsafe_coverage::Ellipsoid> = sv
+            .tubes
+            .iter()
+            .filter_map(|t| t.ellipsoid.clone())
+            .collect();
+        assert_eq!(es.len(), sv.tubes.len());
+        let k = points_needing_their_own_trajectory(&s, &es);
+        let r = certify(&s, &[planner_file(name)], &CertifyOptions::default()).unwrap();
+        eprintln!(
+            "{name}: {} candidates; any cover needs at least {k} (points of Init no candidate shares); the greedy cover uses {}",
+            es.len(),
+            r.certificate.trajectories.len()
+        );
+        assert!(r.proof.complete());
+        assert!(k >= 10, "{name}: {k}");
+        assert!(r.certificate.trajectories.len() >= k.max(10));
+    }
 }

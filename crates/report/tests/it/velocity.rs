@@ -28,5 +28,8 @@ fn a_four_dimensional_init_is_drawn_as_the_plane_through_its_centre() {
         .iter()
         .map(|c| (c.upper[0] - c.lower[0]) * (c.upper[1] - c.lower[1]))
         .sum();
-    assert!((area - 0.16).abs() < 1e-12, "the plane's cells tile the XY box: {area}");
+    assert!(
+        (area - 0.16).abs() < 1e-12,
+        "the plane's cells tile the XY box: {area}"
+    );
 }

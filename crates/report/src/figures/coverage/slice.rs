@@ -72,14 +72,22 @@ pub fn slice_ellipse(e: &CertEllipse, z: &[f64]) -> Option<CertEllipse> {
         inv[1][0] * bb[0] + inv[1][1] * bb[1],
     ];
     let cbb: f64 = (0..b.len())
-        .map(|k| (0..b.len()).map(|l| b[k] * m[k + 2][l + 2] * b[l]).sum::<f64>())
+        .map(|k| {
+            (0..b.len())
+                .map(|l| b[k] * m[k + 2][l + 2] * b[l])
+                .sum::<f64>()
+        })
         .sum();
     let s = 1.0 - (cbb - (bb[0] * shift[0] + bb[1] * shift[1]));
     let out = CertEllipse {
         center: vec![c[0] - shift[0], c[1] - shift[1]],
         m: vec![vec![a00 / s, a01 / s], vec![a01 / s, a11 / s]],
     };
-    let finite = out.center.iter().chain(out.m.iter().flatten()).all(|v| v.is_finite());
+    let finite = out
+        .center
+        .iter()
+        .chain(out.m.iter().flatten())
+        .all(|v| v.is_finite());
     (s > 0.0 && finite).then_some(out)
 }
 
