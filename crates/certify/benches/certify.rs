@@ -67,6 +67,7 @@ fn benches(c: &mut Criterion) {
         "quadrotor-2d",
         "car-sbend",
         "car-heading",
+        "point-mass-velocity",
     ] {
         let s = Scenario::resolve(name, &datasets()).unwrap();
         let files = vec![datasets()

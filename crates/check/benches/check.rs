@@ -17,6 +17,7 @@ fn shipped(c: &mut Criterion) {
         "rigid-object-maze",
         "quadrotor-2d",
         "car-heading",
+        "point-mass-velocity",
     ] {
         let path = dir.join(format!("{name}.cert.json"));
         if name == "quadrotor-2d" && !path.exists() {

@@ -4,7 +4,10 @@
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use playsafe_coverage::{greedy_cover, prove_cover, CoverSettings, Domain, Ellipse};
+use playsafe_coverage::{
+    greedy_boxes, greedy_cover, prove_boxes, prove_cover, BoxDomain, CoverSettings, Domain,
+    Ellipse, Ellipsoid,
+};
 
 /// A deterministic pseudo-random number in [0, 1) (no RNG dependency for a benchmark).
 fn unit(i: u64) -> f64 {
@@ -55,6 +58,67 @@ fn benches(c: &mut Criterion) {
         let cands = ellipses(n, a);
         group.bench_function(format!("{n} candidates, semi-axis {a}"), |b| {
             b.iter(|| greedy_cover(&domain, &cands, &settings).unwrap())
+        });
+    }
+    group.finish();
+    boxes(c, &settings);
+}
+
+/// Covers in p dimensions (DESIGN.md §2.2 "Covers in p dimensions"): the unit box `[0, 1]^p`
+/// by balls of radius 0.45 at the `3^p` points of the grid {1/6, 1/2, 5/6}^p, proved, and
+/// chosen greedily from those balls and as many decoys: cells and time against `p`.
+fn boxes(c: &mut Criterion, settings: &CoverSettings) {
+    let mut group = c.benchmark_group("boxes");
+    group.sample_size(10);
+    for p in 2..=4usize {
+        let domain = BoxDomain {
+            lower: vec![0.0; p],
+            upper: vec![1.0; p],
+        };
+        let ball = |center: Vec<f64>, r: f64| Ellipsoid {
+            m: (0..p)
+                .map(|i| {
+                    (0..p)
+                        .map(|j| if i == j { 1.0 / (r * r) } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
+            center,
+        };
+        let grid: Vec<Ellipsoid> = (0..3usize.pow(p as u32))
+            .map(|mut k| {
+                let c = (0..p)
+                    .map(|_| {
+                        let t = [1.0 / 6.0, 0.5, 5.0 / 6.0][k % 3];
+                        k /= 3;
+                        t
+                    })
+                    .collect();
+                ball(c, 0.45)
+            })
+            .collect();
+        let proof = prove_boxes(&domain, &grid, settings).unwrap();
+        assert!(proof.complete);
+        let mut cands = grid.clone();
+        for i in 0..grid.len() as u64 {
+            let c = (0..p as u64).map(|j| unit(7 * i + j)).collect();
+            cands.push(ball(c, 0.2));
+        }
+        let sel = greedy_boxes(&domain, &cands, settings).unwrap();
+        assert!(sel.proof.complete);
+        eprintln!(
+            "p = {p}: {} balls, proof of {} cells; greedy over {} candidates chooses {}, {} cells",
+            grid.len(),
+            proof.cells.len(),
+            cands.len(),
+            sel.chosen.len(),
+            sel.proof.cells.len()
+        );
+        group.bench_function(format!("proof p = {p}"), |b| {
+            b.iter(|| prove_boxes(&domain, &grid, settings).unwrap())
+        });
+        group.bench_function(format!("greedy p = {p}"), |b| {
+            b.iter(|| greedy_boxes(&domain, &cands, settings).unwrap())
         });
     }
     group.finish();

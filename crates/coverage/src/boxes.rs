@@ -481,7 +481,16 @@ pub fn greedy_boxes(
     let subset = |chosen: &[usize]| -> Vec<Prepared> {
         chosen.iter().map(|&j| prepared[j].clone()).collect()
     };
-    let mut proof = prove_prepared(domain, &[], settings, false);
+    // Rounds prove at a growing depth (2, 3, … halvings per axis, up to the settings'): a
+    // coarse proof says where to look at a fraction of the cost, and a complete coarse proof
+    // is a complete proof (its covered cells are proved whatever the depth).
+    let full = settings.max_depth.min(MAX_AXIS_DEPTH);
+    let at = |depth: u32| CoverSettings {
+        max_depth: depth,
+        ..*settings
+    };
+    let mut depth = full.min(2);
+    let mut proof = prove_prepared(domain, &[], &at(depth), false);
     for _ in 0..MAX_ROUNDS {
         if proof.complete {
             break;
@@ -533,10 +542,11 @@ pub fn greedy_boxes(
                 break;
             }
         }
-        proof = prove_prepared(domain, &subset(&chosen), settings, false);
-        if !added {
+        if !added && depth >= full {
             break;
         }
+        depth = (depth + 1).min(full);
+        proof = prove_prepared(domain, &subset(&chosen), &at(depth), false);
     }
     if proof.complete {
         // Prune: drop chosen ellipsoids, latest first, whose removal keeps the proof complete.
