@@ -492,6 +492,7 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         "car-wide",
         "car-heading",
         "point-mass-velocity",
+        "rigid-object-velocity",
     ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[

@@ -26,6 +26,7 @@ fn all_shipped_scenarios_load() {
         "quadrotor-2d",
         "rigid-object",
         "rigid-object-maze",
+        "rigid-object-velocity",
         "rigid-object-wide",
     ] {
         assert!(names.contains(&expected.to_string()), "{names:?}");
