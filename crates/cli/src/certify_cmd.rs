@@ -163,7 +163,7 @@ fn summary(s: &Scenario, r: &Report) -> String {
         format!("{}–{}", fixed(lo, 3), fixed(hi, 3))
     };
     format!(
-        "{:<18} {:>7} {:>6} {:>5} {:>9.2}% {:>11} {:>11} {:>8.2}",
+        "{:<21} {:>7} {:>6} {:>5} {:>9.2}% {:>11} {:>11} {:>8.2}",
         s.name,
         r.offered,
         r.valid,
@@ -188,9 +188,9 @@ pub fn empty_note(offered: usize, empty: usize) -> Option<String> {
 }
 
 const HEADER: &str =
-    "scenario           offered  valid  used   covered  best radius     α used  time (s)";
+    "scenario              offered  valid  used   covered  best radius     α used  time (s)";
 const DEMO_HEADER: &str =
-    "scenario           offered  valid  used   covered  best radius     α used  time (s)  checker   (s)   viol. min clear min input  D certified";
+    "scenario              offered  valid  used   covered  best radius     α used  time (s)  checker   (s)   viol. min clear min input  D certified";
 
 /// Closed-loop runs per scenario in `playsafe demo` (`playsafe validate` defaults to 10,000).
 pub const DEMO_VALIDATION_SAMPLES: usize = 2_000;
