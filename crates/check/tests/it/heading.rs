@@ -405,11 +405,15 @@ fn the_start_and_the_domain_of_a_heading_init_are_checked() {
             ],
         );
     }
+    // For the point mass [0, 1, 2] is an Init over X, Xdot, Y (DESIGN.md §2 "Init in p
+    // dimensions"), which needs a 3-D box; a coordinate outside q is refused by the rule.
     let mut pm = load("point-mass");
     pm["scenario"]["init"]["vary"] = json!([0, 1, 2]);
+    expect_invalid(&pm, &["Init domain must be a 3-dimensional box"]);
+    pm["scenario"]["init"]["vary"] = json!([0, 1, 5]);
     expect_invalid(
         &pm,
-        &["init.vary [0, 1, 2]: must be two distinct q coordinates (0..3) (varying [0, 1, 2] as X, Y and the heading theta is the car's only)"],
+        &["init.vary [0, 1, 5]: must be two distinct q coordinates (0..3), or three or four over a box"],
     );
 }
 
