@@ -53,9 +53,11 @@ fn discover_lists_the_shipped_scenarios() {
             "car-wide",
             "corridors",
             "point-mass",
+            "point-mass-velocity",
             "quadrotor-2d",
             "rigid-object",
             "rigid-object-maze",
+            "rigid-object-velocity",
             "rigid-object-wide"
         ]
     );
