@@ -92,8 +92,8 @@ fn every_start_of_the_four_dimensional_init_is_inside_its_serving_tube() {
 fn the_controller_serves_four_dimensional_starts_and_flies_them_safely() {
     let (s, c) = shipped();
     for d in [
-        [0.2, -0.2, 0.75, 0.25],
-        [-0.2, 0.2, -0.75, 1.75],
+        [0.2, -0.2, 0.75, 0.0],
+        [-0.2, 0.2, -0.75, 1.5],
         [0.05, 0.1, -0.3, 1.2],
     ] {
         let x0 = s.init.state(&d);
@@ -102,7 +102,7 @@ fn the_controller_serves_four_dimensional_starts_and_flies_them_safely() {
         closed_loop(&s, &c, &d);
     }
     // A start velocity outside the box: not in Init.
-    let x0 = s.init.state(&[0.0, 0.0, 0.0, 1.76]);
+    let x0 = s.init.state(&[0.0, 0.0, 0.0, 1.51]);
     assert!(Controller::from_certificate(&c, &s, &x0).is_err());
 }
 
@@ -205,7 +205,7 @@ fn a_four_dimensional_disk_is_refused_and_two_d_commands_say_so() {
     )
     .unwrap();
     let disk = text.replace("shape = \"box\"", "shape = \"disk\"").replace(
-        "lower = [-0.2, -0.2, -0.75, 0.25]\nupper = [0.2, 0.2, 0.75, 1.75]",
+        "lower = [-0.2, -0.2, -0.75, 0.0]\nupper = [0.2, 0.2, 0.75, 1.5]",
         "center = [0.0, 0.0, 0.0, 1.0]\nradius = 0.2",
     );
     match Scenario::parse(&disk, "disk.toml") {

@@ -80,7 +80,7 @@ fn damaged_tilings_are_rejected() {
     // Two sibling leaves merged into their parent: a stray cell beside its children's slot.
     expect_invalid(
         &with(&c, |c| {
-            let extra = json!({"lower": [-0.2, -0.2, -0.75, 0.25], "upper": [0.0, 0.2, 0.75, 1.75],
+            let extra = json!({"lower": [-0.2, -0.2, -0.75, 0.0], "upper": [0.0, 0.2, 0.75, 1.5],
                                "verdict": "covered", "trajectory": 0});
             c["coverage"]["cells"].as_array_mut().unwrap().push(extra);
         }),

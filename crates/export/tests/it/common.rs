@@ -27,7 +27,8 @@ pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Every shipped sampled-data certificate (`certificates/*.sampled.cert.json`), sorted.
+/// Every shipped sampled-data certificate of a 2-D Init (`certificates/*.sampled.cert.json`;
+/// the export serves 2-D Inits, and refuses the others: `output.rs`), sorted.
 pub fn sampled_certificates() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("certificates"))
         .expect("certificates/")
@@ -36,6 +37,11 @@ pub fn sampled_certificates() -> Vec<PathBuf> {
             p.file_name()
                 .and_then(|n| n.to_str())
                 .is_some_and(|n| n.ends_with(".sampled.cert.json"))
+        })
+        .filter(|p| {
+            let json: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(p).expect("certificate")).expect("json");
+            json["scenario"]["init"]["vary"].as_array().map(Vec::len) == Some(2)
         })
         .collect();
     v.sort();

@@ -158,3 +158,15 @@ fn the_readme_rust_loop_builds_against_the_generated_crate() {
         crate::rust_build::build_dependent(&krate, &lib, Some(crate::rust_build::THUMB));
     }
 }
+
+#[test]
+fn a_sampled_certificate_of_a_four_dimensional_init_is_refused_with_the_reason() {
+    let path = root().join("certificates/point-mass-velocity.sampled.cert.json");
+    let (bytes, _, s) = load(&path);
+    for e in [
+        export_c(&bytes, &s).unwrap_err(),
+        export_rust(&bytes, &s).unwrap_err(),
+    ] {
+        assert!(e.to_string().contains("Init varies 4 coordinates"), "{e}");
+    }
+}

@@ -12,7 +12,7 @@ fn a_four_dimensional_init_is_drawn_as_the_plane_through_its_centre() {
     let html = std::fs::read_to_string(write_report(&f.input(), dir.path()).unwrap()).unwrap();
     let map = std::fs::read_to_string(dir.path().join("coverage.svg")).unwrap();
     assert!(
-        map.contains("Init coverage: the cells the plane Xdot = 0, Ydot = 1 cuts (4-D Init)"),
+        map.contains("Init coverage: the cells the plane Xdot = 0, Ydot = 0.75 cuts (4-D Init)"),
         "figure 2's title"
     );
     assert!(!map.contains("θ ∈ ["), "no heading panels");
@@ -21,7 +21,9 @@ fn a_four_dimensional_init_is_drawn_as_the_plane_through_its_centre() {
     let cells = &f.certificate.coverage.cells;
     let met: Vec<_> = cells
         .iter()
-        .filter(|c| c.lower[2] <= 0.0 && 0.0 < c.upper[2] && c.lower[3] <= 1.0 && 1.0 < c.upper[3])
+        .filter(|c| {
+            c.lower[2] <= 0.0 && 0.0 < c.upper[2] && c.lower[3] <= 0.75 && 0.75 < c.upper[3]
+        })
         .collect();
     assert!(!met.is_empty() && met.len() < cells.len(), "{}", met.len());
     let area: f64 = met
