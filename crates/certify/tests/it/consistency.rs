@@ -288,7 +288,7 @@ fn quadrotor_records_are_checked_through_the_flat_maps() {
 
 /// What FORMAT.md §6 tells a replaying tool: holding `ω_k` and driving the rigid object through
 /// `F = R(θ(t)) ω_k` reproduces the recorded states of every shipped rigid-object episode;
-/// holding the recorded `u_k` drifts by centimetres.
+/// holding the recorded `u_k` drifts, by centimetres for most episodes.
 #[test]
 fn replaying_held_omega_reproduces_the_record_held_u_does_not() {
     let mut drifts: Vec<(f64, f64)> = Vec::new();
@@ -351,7 +351,10 @@ fn replaying_held_omega_reproduces_the_record_held_u_does_not() {
         ehi * 100.0
     );
     assert!(worst_omega < 1e-9, "{worst_omega:e}");
-    assert!(lo > 1e-3, "{drifts:?}");
+    // Every episode drifts under held u: centimetres for most, at least 0.3 mm for all (the
+    // least in rigid-object-velocity, which starts at θ = 0 with the thrust nearly aligned).
+    assert!(lo > 3e-4, "{drifts:?}");
+    assert!(mid > 5e-3, "{drifts:?}");
 }
 
 /// A fresh temporary folder (the crate has no `tempfile` dependency).
