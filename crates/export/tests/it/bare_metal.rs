@@ -10,14 +10,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use nalgebra::{DMatrix, DVector};
-use playsafe_certify::controller::sampled_input;
+use nalgebra::DVector;
 use playsafe_certify::format::sha256_hex;
 use playsafe_certify::{Certificate, Controller, ControllerError};
 use playsafe_export::{export_rust, RustCrate};
 use playsafe_plants::{InitDomain, Scenario};
 
 use crate::common::*;
+use crate::equality::relative;
 use crate::firmware::{FIRMWARE, LINK_X};
 use crate::rust_build::{build_lock, build_thumb, thumb_installed, THUMB};
 
@@ -174,32 +174,10 @@ fn run_qemu(elf: &Path) -> (String, Duration) {
     (out, wall)
 }
 
-/// `‖c − r‖∞ / ‖r‖∞` (0 when both are equal, including both zero), as in `equality.rs`.
-fn relative(c: &[f64], r: &[f64]) -> f64 {
-    let diff = c
-        .iter()
-        .zip(r)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    if diff == 0.0 {
-        return 0.0;
-    }
-    diff / r
-        .iter()
-        .map(|v| v.abs())
-        .fold(0.0, f64::max)
-        .max(f64::MIN_POSITIVE)
-}
-
-/// The Rust reference of `step`: `sampled_input`, the function the sampled loop flies.
+/// The Rust reference of `step` (`equality.rs`: `sampled_input`, the function the sampled
+/// loop flies).
 fn reference(s: &Scenario, cert: &Certificate, traj: usize, k: usize, x: &[f64]) -> Vec<f64> {
-    let t = &cert.trajectories[traj];
-    let gain = DMatrix::from_fn(t.k.len(), t.k[0].len(), |i, j| t.k[i][j]);
-    let q = DVector::from_vec(t.q[k].clone());
-    let w = DVector::from_vec(t.omega[k].clone());
-    sampled_input(s.transform(), &q, &w, &gain, &DVector::from_vec(x.to_vec()))
-        .map(|(_, u)| u.as_slice().to_vec())
-        .unwrap_or_else(|e| panic!("reference at traj {traj} k {k} x {x:?}: {e}"))
+    crate::equality::reference(s, cert, traj, k, x).expect("reference")
 }
 
 fn hex(w: &str) -> u64 {

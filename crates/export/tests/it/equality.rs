@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::common::*;
 
 /// `‖c − r‖∞ / ‖r‖∞` (0 when both are equal, including both zero).
-fn relative(c: &[f64], r: &[f64]) -> f64 {
+pub fn relative(c: &[f64], r: &[f64]) -> f64 {
     let diff = c
         .iter()
         .zip(r)
@@ -28,7 +28,7 @@ fn relative(c: &[f64], r: &[f64]) -> f64 {
         .max(f64::MIN_POSITIVE)
 }
 
-fn reference(
+pub fn reference(
     s: &Scenario,
     cert: &Certificate,
     traj: usize,
