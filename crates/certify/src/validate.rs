@@ -229,6 +229,7 @@ pub fn validate(
     }
     check_episode(scenario, core, episode, &Tolerances::CERTIFY)?;
     let half = Zoh::new(core, scenario.h / 2.0);
+    let boxes = CheckerBoxes::new(core, scenario.h);
     let y = |q: &DVector<f64>| {
         let v = &core.cy * q;
         [v[0], v[1]]
@@ -264,7 +265,7 @@ pub fn validate(
         let (c1, i1) = nearest_unsafe(scenario, y(qa), y(&qm));
         let (c2, i2) = nearest_unsafe(scenario, y(&qm), y(qb));
         let (c, set) = if c1 <= c2 { (c1, i1) } else { (c2, i2) };
-        let c = c - dev;
+        let c = c - dev - boxes.diagonal(core, qa, w);
         if k < first_goal && !(c > 0.0) {
             return Err(format!(
                 "enters unsafe[{set}] during step {k} (t = {:.2} s)",
@@ -294,6 +295,57 @@ pub fn validate(
         first_goal,
         max_defect,
     })
+}
+
+/// How much wider than the swept output the checker's enclosures of it are (DESIGN.md §4.1):
+/// the checker boxes `q̄_k(s) = Φ(s) q*_k + Γ(s) v`, `v = B ω*_k + c`, over each of the
+/// [`CHECKER_SUBSTEPS`] sub-intervals `[s_j, s_{j+1}]` of a step in interval arithmetic, and such
+/// a box, which contains the sub-arc, is up to its diagonal closer to Unsafe than the arc. Its
+/// width vector is at most `|Φ(s_{j+1}) − Φ(s_j)| |q*_k| + |Γ(s_{j+1}) − Γ(s_j)| |v|`
+/// (entrywise), so the clearance of a step is lowered by the output part of
+/// `D_Φ |q*_k| + D_Γ |v|`, `D` the entrywise largest of these differences over `j`.
+struct CheckerBoxes {
+    d_phi: DMatrix<f64>,
+    d_gamma: DMatrix<f64>,
+}
+
+/// The sub-intervals per step of the checker's swept enclosures (`crates/check`, `tube.rs`).
+pub const CHECKER_SUBSTEPS: usize = 64;
+
+impl CheckerBoxes {
+    fn new(core: &LinearCore, h: f64) -> Self {
+        let n = core.state_dim();
+        // Γ itself: the ZOH of the core with B = I and c = 0.
+        let unit = LinearCore {
+            a: core.a.clone(),
+            b: DMatrix::identity(n, n),
+            c: DVector::zeros(n),
+            cy: core.cy.clone(),
+        };
+        let small = Zoh::new(&unit, h / CHECKER_SUBSTEPS as f64);
+        let (mut phi, mut gamma) = (DMatrix::identity(n, n), DMatrix::zeros(n, n));
+        let (mut d_phi, mut d_gamma) = (DMatrix::zeros(n, n), DMatrix::zeros(n, n));
+        for _ in 0..CHECKER_SUBSTEPS {
+            let next_phi = &small.phi * &phi;
+            let next_gamma = &gamma + &phi * &small.gamma_b;
+            d_phi = d_phi.zip_map(&(&next_phi - &phi), |a: f64, b: f64| a.max(b.abs()));
+            d_gamma = d_gamma.zip_map(&(&next_gamma - &gamma), |a: f64, b: f64| a.max(b.abs()));
+            (phi, gamma) = (next_phi, next_gamma);
+        }
+        // Room for rounding and the enclosures' Taylor remainders.
+        Self {
+            d_phi: d_phi * (1.0 + 1e-6),
+            d_gamma: d_gamma * (1.0 + 1e-6),
+        }
+    }
+
+    /// An upper bound of the diagonal of the checker's output box over any sub-interval of a
+    /// step from `q` under `w`.
+    fn diagonal(&self, core: &LinearCore, q: &DVector<f64>, w: &DVector<f64>) -> f64 {
+        let v = (&core.b * w + &core.c).abs();
+        let width = &self.d_phi * q.abs() + &self.d_gamma * v;
+        (core.cy.abs() * width).norm()
+    }
 }
 
 /// Safety factor on the clearance budgets, leaving room for the checker's rigorous (and
