@@ -14,11 +14,12 @@ use playsafe_coverage::{prove_boxes, prove_cover, Ellipse, Ellipsoid};
 use playsafe_plants::Scenario;
 use serde::Serialize;
 
+use crate::blend::{fill, BlendOptions, Parent, MAX_PARENTS};
 use crate::certificate::Cover;
 use crate::error::CertifyError;
 use crate::heading::{covered_on_slabs, HeadingInit, HeadingTube};
 use crate::pipeline::{choose, Sets};
-use crate::survey::survey;
+use crate::survey::{candidates, survey};
 use crate::tube::{box_domain, domain, CertifyOptions};
 
 /// The comparison numbers of one source.
@@ -45,6 +46,10 @@ pub struct SourceStats {
     pub curve: Vec<f64>,
     /// Trajectories the greedy cover needs for full coverage, if it gets there.
     pub needed: Option<usize>,
+    /// The coverage curve with blending (DESIGN.md §2.3), when asked for and the Init allows
+    /// it ([`compare_source_with`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub blended: Option<BlendedCurve>,
     /// Wall time of the certification, seconds.
     pub seconds: f64,
 }
@@ -84,11 +89,48 @@ fn label_of(kinds: &[(String, String)]) -> String {
     }
 }
 
-/// Certifies one source's `files` alone and measures it.
+/// The coverage curve of one source with blending (DESIGN.md §2.3): the source's valid plays
+/// in the order of its greedy cover (then the rest in dataset order), and for a prefix of
+/// `plays` of them the certified covered fraction of Init by those plays and the valid blends
+/// formed from them alone ([`crate::blend::fill`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BlendedCurve {
+    /// The prefixes evaluated, by number of plays: 1, 2, 3, 4, 6, 8, 12, 16, … up to the first
+    /// that is fully covered, then a bisection below it.
+    pub points: Vec<BlendedPoint>,
+    /// The fewest plays evaluated whose blends complete the cover, if any.
+    pub needed: Option<usize>,
+}
+
+/// One prefix of [`BlendedCurve`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BlendedPoint {
+    /// Plays (the source's valid trajectories) in the prefix.
+    pub plays: usize,
+    /// The certified covered fraction of Init by them and their valid blends.
+    pub covered: f64,
+    /// Valid blends formed.
+    pub blends: usize,
+    /// Blends tried (valid or not).
+    pub tried: usize,
+}
+
+/// Certifies one source's `files` alone and measures it (no blending).
 pub fn compare_source(
     scenario: &Scenario,
     files: &[PathBuf],
     options: &CertifyOptions,
+) -> Result<SourceStats, CertifyError> {
+    compare_source_with(scenario, files, options, None)
+}
+
+/// [`compare_source`], and with `blend` the coverage curve with blending
+/// ([`SourceStats::blended`]; not for an Init over a heading, nor when one play covers Init).
+pub fn compare_source_with(
+    scenario: &Scenario,
+    files: &[PathBuf],
+    options: &CertifyOptions,
+    blend: Option<&BlendOptions>,
 ) -> Result<SourceStats, CertifyError> {
     let started = Instant::now();
     let heading = HeadingInit::of(scenario).map_err(CertifyError::OffsetMap)?;
@@ -169,6 +211,23 @@ pub fn compare_source(
         }
         kinds = if full.is_empty() { empty } else { full };
     }
+    let blended = match blend {
+        Some(_) if heading.is_none() && cover.complete() && chosen.len() == 1 => {
+            Some(BlendedCurve {
+                points: vec![BlendedPoint {
+                    plays: 1,
+                    covered: 1.0,
+                    blends: 0,
+                    tried: 0,
+                }],
+                needed: Some(1),
+            })
+        }
+        Some(b) if heading.is_none() && !surveyed.tubes.is_empty() => {
+            Some(blended_curve(scenario, &surveyed, &chosen, options, b)?)
+        }
+        _ => None,
+    };
     let (rejected, offered) = (&surveyed.rejected, surveyed.offered);
     Ok(SourceStats {
         label: label_of(&kinds),
@@ -185,8 +244,87 @@ pub fn compare_source(
         alphas,
         needed: cover.complete().then_some(chosen.len()),
         curve,
+        blended,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The prefixes of [`BlendedCurve`]: 1, 2, 3, 4, 6, 8, 12, … (and `n`), up to the first whose
+/// blends complete the cover, then a bisection between it and the prefix before.
+fn blended_curve(
+    scenario: &Scenario,
+    surveyed: &crate::survey::Survey,
+    chosen: &[usize],
+    options: &CertifyOptions,
+    blend: &BlendOptions,
+) -> Result<BlendedCurve, CertifyError> {
+    let mut order: Vec<usize> = chosen.to_vec();
+    order.extend((0..surveyed.tubes.len()).filter(|i| !chosen.contains(i)));
+    order.truncate(MAX_PARENTS);
+    let pool: Vec<Parent> = candidates(scenario, surveyed, &order, options)?
+        .into_iter()
+        .zip(&order)
+        .map(|(candidate, &i)| Parent {
+            candidate,
+            ellipse: surveyed.tubes[i].ellipse.clone(),
+            ellipsoid: surveyed.tubes[i].ellipsoid.clone(),
+        })
+        .collect();
+    let n = pool.len();
+    let mut points: Vec<BlendedPoint> = Vec::new();
+    let mut eval = |plays: usize| -> Result<bool, CertifyError> {
+        let filled = fill(
+            scenario,
+            &pool[..plays],
+            options,
+            blend,
+            "(blends in memory)",
+            &mut |_| {},
+        )?;
+        let complete = filled.cover.complete();
+        points.push(BlendedPoint {
+            plays,
+            covered: filled.cover.covered_fraction(),
+            blends: filled.valid().count(),
+            tried: filled.blends.len(),
+        });
+        Ok(complete)
+    };
+    let mut prefixes: Vec<usize> = Vec::new();
+    let mut k = 1;
+    while k < n {
+        prefixes.push(k);
+        k = if k < 4 {
+            k + 1
+        } else if k.is_power_of_two() {
+            k + k / 2
+        } else {
+            k / 3 * 4
+        };
+    }
+    prefixes.push(n);
+    let (mut below, mut needed) = (0, None);
+    for &plays in &prefixes {
+        if eval(plays)? {
+            needed = Some(plays);
+            break;
+        }
+        below = plays;
+    }
+    if let Some(mut hi) = needed {
+        let mut lo = below;
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if eval(mid)? {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        needed = Some(hi);
+    }
+    points.sort_by_key(|p| p.plays);
+    Ok(BlendedCurve { points, needed })
 }
 
 #[cfg(test)]

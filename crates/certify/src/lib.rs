@@ -37,6 +37,8 @@
 //!   written from them;
 //! * [`import`]: sampled flat outputs of an external source → spline fit → exact ZOH nominal →
 //!   the nonlinear run → an `external` episode (`playsafe import`);
+//! * [`blend`]: while Init is not covered, blends of neighbouring valid nominals, validated
+//!   like any episode (`playsafe certify --blend`, DESIGN.md §2.3);
 //! * [`until_covered`]: while Init is not covered, plan from the suggested offset, record and
 //!   certify again (`playsafe certify --until-covered`; on `playsafe-planner`).
 //!
@@ -44,6 +46,7 @@
 //! no edge back (a test reads the `use crate::` lines), and nothing here prints.
 
 pub mod band;
+pub mod blend;
 mod certificate;
 pub mod closed_loop;
 pub mod compare;
@@ -110,6 +113,14 @@ mod dag {
             &["survey", "pipeline", "shard"],
         ),
         ("pipeline", include_str!("pipeline.rs"), &["shard"]),
+        ("blend", include_str!("blend/mod.rs"), &["shard"]),
+        (
+            "blend/targets",
+            include_str!("blend/targets.rs"),
+            &["shard"],
+        ),
+        ("blend/form", include_str!("blend/form.rs"), &["shard"]),
+        ("blend/run", include_str!("blend/run.rs"), &["shard"]),
     ];
 
     #[test]

@@ -28,7 +28,8 @@ use crate::error::CertifyError;
 use crate::format::{lower_hex, CertSource};
 use crate::heading::{HeadingInit, HeadingTube};
 use crate::split::{Order, Shard};
-use crate::tube::{Certifier, CertifyOptions, Tubed};
+use crate::tube::{Certifier, CertifyOptions, Rejected, Tubed};
+use crate::validate::Candidate;
 
 /// What certification keeps of one valid episode: its covered ellipse of Init offsets
 /// `{d : ‖Π (d − d_i)‖_P ≤ r_0}` (DESIGN.md §2.2) and enough to find it again.
@@ -355,12 +356,73 @@ pub(crate) fn rederive(
     options: &CertifyOptions,
 ) -> Result<Vec<Tubed>, CertifyError> {
     let certifier = Certifier::new(scenario, options)?;
+    let tube = |s: &TubeSummary, e: Episode| {
+        let t = certifier.tube(&e, s.source.clone())?;
+        if t.ellipse != s.ellipse || t.ellipsoid != s.ellipsoid {
+            return Err(Refetched::Differs);
+        }
+        Ok(t)
+    };
+    refetch(scenario, survey, chosen, options, &tube)
+}
+
+/// The validated nominals of `which` (indices into `survey.tubes`), read again from their
+/// files (no tube is synthesised): the parents a blend is formed from (DESIGN.md §2.3).
+pub(crate) fn candidates(
+    scenario: &Scenario,
+    survey: &Survey,
+    which: &[usize],
+    options: &CertifyOptions,
+) -> Result<Vec<Candidate>, CertifyError> {
+    let certifier = Certifier::new(scenario, options)?;
+    let nominal = |s: &TubeSummary, e: Episode| {
+        crate::validate::validate(
+            scenario,
+            &certifier.core,
+            &certifier.zoh,
+            &e,
+            s.source.clone(),
+        )
+        .map_err(|reason| {
+            Refetched::Lost(Rejected {
+                episode: format!("{}#{}", s.source.file, s.source.episode),
+                reason,
+            })
+        })
+    };
+    refetch(scenario, survey, which, options, &nominal)
+}
+
+/// Why an episode read again does not give what the survey found.
+enum Refetched {
+    /// It is no longer valid.
+    Lost(Rejected),
+    /// Its ellipse differs from the surveyed one.
+    Differs,
+}
+
+impl From<Rejected> for Refetched {
+    fn from(r: Rejected) -> Self {
+        Refetched::Lost(r)
+    }
+}
+
+/// Streams the files of `chosen` (indices into `survey.tubes`) again and maps each chosen
+/// episode through `each`, in the order of `chosen`; the files must still have their
+/// surveyed SHA-256.
+fn refetch<T: Send>(
+    scenario: &Scenario,
+    survey: &Survey,
+    chosen: &[usize],
+    options: &CertifyOptions,
+    each: &(dyn Fn(&TubeSummary, Episode) -> Result<T, Refetched> + Sync),
+) -> Result<Vec<T>, CertifyError> {
     let mut by_file: HashMap<usize, HashMap<usize, usize>> = HashMap::new();
     for &c in chosen {
         let o = survey.tubes[c].order;
         by_file.entry(o.file).or_default().insert(o.position, c);
     }
-    let mut found: HashMap<usize, Tubed> = HashMap::new();
+    let mut found: HashMap<usize, T> = HashMap::new();
     let mut file_indices: Vec<usize> = by_file.keys().copied().collect();
     file_indices.sort_unstable();
     for fi in file_indices {
@@ -371,17 +433,14 @@ pub(crate) fn rederive(
             None => PathBuf::from(&meta.path),
         };
         let keep = |position: usize| wanted.contains_key(&position);
-        let each = |position: usize, e: Episode| {
-            let s = &survey.tubes[wanted[&position]];
-            certifier.tube(&e, s.source.clone())
-        };
+        let one = |position: usize, e: Episode| each(&survey.tubes[wanted[&position]], e);
         let (results, _, sha256) = stream_file(
             &path,
             options.read_limits,
             scenario,
             &keep,
             Some(wanted.len()),
-            &each,
+            &one,
         )?;
         if sha256 != meta.sha256 {
             return Err(CertifyError::FileChanged {
@@ -393,16 +452,16 @@ pub(crate) fn rederive(
         for (position, r) in results {
             let c = wanted[&position];
             let s = &survey.tubes[c];
-            let t = r.map_err(|r| CertifyError::TubeLost {
-                episode: r.episode,
-                reason: r.reason,
-            })?;
-            if t.ellipse != s.ellipse || t.ellipsoid != s.ellipsoid {
-                return Err(CertifyError::TubeDiffers {
+            let t = r.map_err(|r| match r {
+                Refetched::Lost(r) => CertifyError::TubeLost {
+                    episode: r.episode,
+                    reason: r.reason,
+                },
+                Refetched::Differs => CertifyError::TubeDiffers {
                     file: s.source.file.clone(),
                     episode: s.source.episode,
-                });
-            }
+                },
+            })?;
             found.insert(c, t);
         }
     }

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use nalgebra::DVector;
+use playsafe_certify::blend::{certify_blended, BlendData, BlendEvent, BlendOptions};
 use playsafe_certify::closed_loop::{summarize, RunOptions};
 use playsafe_certify::{
     certify, until_covered, write_certificate, CertifyOptions, Controller, ControllerError,
@@ -36,16 +37,28 @@ pub struct CertifyArgs {
     /// and add it, up to --budget new trajectories.
     #[arg(long)]
     until_covered: bool,
-    /// Most new trajectories --until-covered may plan (at most 1,000).
-    #[arg(long, default_value_t = 20, allow_negative_numbers = true)]
-    budget: usize,
+    /// Most new trajectories --until-covered may plan (default 20), or blends --blend may
+    /// form, the invalid ones included (default 100); at most 1,000.
+    #[arg(long, allow_negative_numbers = true)]
+    budget: Option<usize>,
+    /// While Init is not covered, fill the gaps with blends (convex combinations) of
+    /// neighbouring valid trajectories, each validated like any episode on the nonlinear
+    /// plant (DESIGN.md §2.3); the valid ones are written to --blend-out and certified with
+    /// the data.
+    #[arg(long, conflicts_with_all = ["until_covered", "shard", "max_disturbance"])]
+    blend: bool,
+    /// Dataset the blends of --blend are written to (default
+    /// datasets/<scenario>/external/blends.mcap).
+    #[arg(long, requires = "blend")]
+    blend_out: Option<PathBuf>,
     /// Dataset the new trajectories of --until-covered are written to
     /// (default datasets/<scenario>/planner/suggested.mcap).
     #[arg(long)]
     suggested_out: Option<PathBuf>,
-    /// Let --until-covered replace an existing --suggested-out dataset (it is rewritten with
-    /// only this run's new trajectories; without --force an existing one is refused).
-    #[arg(long, requires = "until_covered")]
+    /// Let --until-covered replace an existing --suggested-out dataset, or --blend an
+    /// existing --blend-out (it is rewritten with only this run's new trajectories; without
+    /// --force an existing one is refused).
+    #[arg(long)]
     force: bool,
     /// Certify only shard I of N: the episodes whose index over all files (in order) is
     /// I mod N, written as a partial certificate to --out (default
@@ -201,15 +214,21 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     let state_error = args.state_error;
     let disturbance = args.disturbance.or((args.max_disturbance).then_some(0.0));
     let mut opts = crate::sampled_cmd::sampled_options(args.alpha, disturbance, state_error)?;
-    if args.budget > crate::limits::MAX_BUDGET {
+    if args.force && !(args.until_covered || args.blend) {
+        return Err(Failure::Input(anyhow!(
+            "--force replaces the dataset of --until-covered or --blend; give one of them"
+        )));
+    }
+    let budget = args.budget.unwrap_or(if args.blend { 100 } else { 20 });
+    if budget > crate::limits::MAX_BUDGET {
         return Err(crate::limits::over(
             "--budget",
-            args.budget,
+            budget,
             &format!(
-                "more than the limit of {} new trajectories of one --until-covered",
+                "more than the limit of {} new trajectories of one --until-covered or --blend",
                 crate::limits::MAX_BUDGET
             ),
-            "run --until-covered again (with another --suggested-out) for more",
+            "run it again (with another --suggested-out or --blend-out) for more",
         ));
     }
     // The certificate names its datasets relative to the dataset root (DESIGN.md §4.1).
@@ -222,6 +241,14 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     })?;
     if let Some(extra) = &args.suggested_out {
         files.retain(|f| f != extra);
+    }
+    let blends = args
+        .blend_out
+        .clone()
+        .unwrap_or_else(|| datasets.join(&s.name).join("external").join("blends.mcap"));
+    if args.blend {
+        // This run's blends replace the file's: its old blends are not data for new ones.
+        files.retain(|f| f != &blends);
     }
     embedded_scenarios(&s, &files, args.strict)?;
     if let Some(shard) = args.shard {
@@ -245,16 +272,30 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
             .join("suggested.mcap")
     });
     let suggested_replace = Replace::when(args.force);
-    if args.until_covered {
-        check_target(&suggested, suggested_replace)?;
+    for (on, flag, path) in [
+        (args.until_covered, "--suggested-out", &suggested),
+        (args.blend, "--blend-out", &blends),
+    ] {
+        if !on {
+            continue;
+        }
+        playsafe_output::create_folder_of(path).map_err(|e| Failure::Input(e.into()))?;
+        check_target(path, suggested_replace)?;
         // The new trajectories are certified too, so the certificate must name their file.
-        if !crate::inside(&suggested, &root) {
+        if !crate::inside(path, &root) {
             return Err(Failure::Input(anyhow!(
-                "--suggested-out {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
-                crate::display::path(&suggested),
+                "{flag} {}: outside the dataset root {}, so the certificate could not name it (DESIGN.md §4.1); write it inside the root",
+                crate::display::path(path),
                 crate::display::path(&root)
             )));
         }
+    }
+    if args.blend {
+        let report = blend_run(&s, &mut files, &opts, budget, &blends, suggested_replace)?;
+        write_certificate(&report.certificate, &out).map_err(|e| Failure::Input(e.into()))?;
+        print_report(&s, &report);
+        println!("wrote {}", out.display());
+        return finish(&report);
     }
     let started = std::time::Instant::now();
     let mut report = if args.max_disturbance {
@@ -277,7 +318,7 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
             &mut files,
             &opts,
             NewData {
-                budget: args.budget,
+                budget,
                 out: &suggested,
                 replace: suggested_replace,
             },
@@ -306,6 +347,99 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
     }
     println!("wrote {}", out.display());
     finish(&report)
+}
+
+/// `playsafe certify --blend`: certification, blends while the cover is incomplete (with
+/// progress), the valid blends written to `out`, certification again.
+fn blend_run(
+    s: &Scenario,
+    files: &mut Vec<PathBuf>,
+    opts: &CertifyOptions,
+    budget: usize,
+    out: &Path,
+    replace: Replace,
+) -> Result<Report, Failure> {
+    let options = BlendOptions {
+        budget,
+        ..BlendOptions::default()
+    };
+    let bar = indicatif::ProgressBar::new_spinner().with_style(
+        indicatif::ProgressStyle::with_template("{spinner} blending: {msg}, {elapsed} elapsed")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let (mut valid, mut formed) = (0usize, 0usize);
+    let blended = certify_blended(
+        s,
+        files,
+        opts,
+        &options,
+        BlendData { out, replace },
+        &mut |event| match event {
+            BlendEvent::Round {
+                round,
+                covered,
+                formed,
+            } => bar.suspend(|| {
+                println!(
+                    "  round {round}: {:.3}% of Init covered, {formed} blend(s) formed",
+                    100.0 * covered
+                )
+            }),
+            BlendEvent::Formed(b) => {
+                formed += 1;
+                valid += usize::from(b.tube.is_ok());
+                bar.set_message(format!("{valid} valid of {formed} blends"));
+            }
+        },
+    )
+    .map_err(|e| Failure::Input(e.into()))?;
+    bar.finish_and_clear();
+    match &blended.filled {
+        None => println!("--blend: Init is covered by the data; no blend formed"),
+        Some(f) => {
+            let tried = f.blends.len();
+            println!(
+                "--blend: {} valid of {tried} blend(s) in {} round(s); wrote {} to {}",
+                blended.written,
+                f.rounds,
+                blended.written,
+                out.display()
+            );
+            let mut reasons: Vec<(String, usize)> = Vec::new();
+            for b in f.blends.iter().filter_map(|b| b.tube.as_ref().err()) {
+                let r = reason_kind(b);
+                match reasons.iter_mut().find(|(k, _)| *k == r) {
+                    Some(x) => x.1 += 1,
+                    None => reasons.push((r, 1)),
+                }
+            }
+            for (r, n) in reasons {
+                println!("  {n} blend(s) not valid: {}", safe(&r));
+            }
+        }
+    }
+    Ok(blended.report)
+}
+
+/// A rejection reason without its numbers (`enters unsafe[0] at t = 1.2 s` → `enters
+/// unsafe[0] at t = … s`), to count blends by why they failed.
+fn reason_kind(reason: &str) -> String {
+    let mut out = String::new();
+    let mut in_number = false;
+    for c in reason.chars() {
+        let numeric = c.is_ascii_digit() || (in_number && (c == '.' || c == 'e' || c == '-'));
+        if numeric {
+            if !in_number {
+                out.push('…');
+            }
+            in_number = true;
+        } else {
+            in_number = false;
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// Prints the summary table row and the first rejections of a certification run.

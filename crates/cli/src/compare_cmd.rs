@@ -3,7 +3,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
-use playsafe_certify::compare::{compare_source, SourceStats};
+use playsafe_certify::blend::BlendOptions;
+use playsafe_certify::compare::{compare_source_with, SourceStats};
 use playsafe_certify::CertifyOptions;
 use playsafe_plants::Scenario;
 
@@ -23,6 +24,10 @@ pub struct CompareArgs {
     /// Print JSON instead of the table.
     #[arg(long)]
     json: bool,
+    /// Also measure the plays each source needs with blending (DESIGN.md §2.3): for prefixes
+    /// of its plays in greedy order, the cover by them and the valid blends formed from them.
+    #[arg(long)]
+    blend: bool,
 }
 
 /// Compares each source of `paths` on `scenario`.
@@ -30,6 +35,7 @@ pub fn stats(
     s: &Scenario,
     paths: &[PathBuf],
     options: &CertifyOptions,
+    blend: Option<&BlendOptions>,
 ) -> Result<Vec<SourceStats>, Failure> {
     paths
         .iter()
@@ -41,7 +47,7 @@ pub fn stats(
                     p.display()
                 )));
             }
-            compare_source(s, &files, options).map_err(|e| Failure::Input(e.into()))
+            compare_source_with(s, &files, options, blend).map_err(|e| Failure::Input(e.into()))
         })
         .collect()
 }
@@ -60,12 +66,23 @@ fn curve_text(curve: &[f64]) -> String {
     }
 }
 
+/// Plays needed with blending: `-` when not measured, `> N` when even all `N` plays fall short.
+fn blended_text(st: &SourceStats) -> String {
+    match &st.blended {
+        None => "-".into(),
+        Some(b) => match b.needed {
+            Some(n) => n.to_string(),
+            None => format!("> {}", b.points.last().map_or(0, |p| p.plays)),
+        },
+    }
+}
+
 /// The comparison as a plain-text table. *episodes* are the episodes offered, *empty* the
 /// empty episodes (no step) skipped, not among them; *valid* is the valid fraction of the
 /// episodes offered.
 pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
     let mut out = format!(
-        "{}: {} source(s)\n{:<44} {:>8} {:>6} {:>6} {:>24} {:>8} {:>7}  {:<28} {:>7}\n",
+        "{}: {} source(s)\n{:<44} {:>8} {:>6} {:>6} {:>24} {:>8} {:>7} {:>9}  {:<28} {:>7}\n",
         s.name,
         stats.len(),
         "source",
@@ -75,6 +92,7 @@ pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
         "radius median [min–max]",
         "α med.",
         "needed",
+        "w/ blends",
         "coverage after 1, 2, … tubes",
         "time"
     );
@@ -89,7 +107,7 @@ pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
         let alpha = q(&st.alphas, 0.5).map_or("-".into(), |a| fixed(a, 3));
         let label: String = crate::display::safe(&st.label).chars().take(44).collect();
         out += &format!(
-            "{:<44} {:>8} {:>6} {:>5.0}% {:>24} {:>8} {:>7}  {:<28} {:>6.1}s\n",
+            "{:<44} {:>8} {:>6} {:>5.0}% {:>24} {:>8} {:>7} {:>9}  {:<28} {:>6.1}s\n",
             label,
             st.episodes,
             st.empty,
@@ -97,6 +115,7 @@ pub fn table(s: &Scenario, stats: &[SourceStats]) -> String {
             radius,
             alpha,
             st.needed.map_or("-".into(), |n| n.to_string()),
+            blended_text(st),
             curve_text(&st.curve),
             st.seconds
         );
@@ -115,7 +134,13 @@ pub fn run(args: CompareArgs, datasets: &Path) -> Result<(), Failure> {
     let s = Scenario::resolve(&args.scenario, datasets)?;
     // A source recorded with another scenario is compared on the scenario file, and said so.
     crate::certify_cmd::embedded_scenarios(&s, &expand(&args.sources)?, false)?;
-    let stats = stats(&s, &args.sources, &crate::certify_cmd::base_options()?)?;
+    let blend = args.blend.then(BlendOptions::default);
+    let stats = stats(
+        &s,
+        &args.sources,
+        &crate::certify_cmd::base_options()?,
+        blend.as_ref(),
+    )?;
     if args.json {
         let v = serde_json::json!({"scenario": s.name, "sources": stats});
         println!(

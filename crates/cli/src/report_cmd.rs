@@ -59,8 +59,12 @@ pub fn build(
     (verdict, check_seconds): (&playsafe_check::Verdict, f64),
 ) -> Result<PathBuf, Failure> {
     let verdict = verdict.to_string();
-    let stats: Vec<SourceStats> =
-        crate::compare_cmd::stats(s, sources, &crate::certify_cmd::base_options()?)?;
+    let stats: Vec<SourceStats> = crate::compare_cmd::stats(
+        s,
+        sources,
+        &crate::certify_cmd::base_options()?,
+        Some(&playsafe_certify::blend::BlendOptions::default()),
+    )?;
     let input = ReportInput {
         certificate: cert,
         cert_path,

@@ -111,11 +111,18 @@ pub fn tube_radii(trajs: &[TrajView], goal: &Region) -> DrawResult<String> {
 }
 
 /// Draws figure 4: the covered fraction after the greedy cover's first 1, 2, … trajectories,
-/// one line per source.
+/// one line per source; dashed, in the same colour, the covered fraction by the first plays
+/// in that order and the valid blends formed from them (DESIGN.md §2.3), where measured.
 pub fn coverage_curves(sources: &[SourceStats]) -> DrawResult<String> {
+    let blended_max = |s: &SourceStats| {
+        s.blended
+            .as_ref()
+            .and_then(|b| b.points.iter().map(|p| p.plays).max())
+            .unwrap_or(0)
+    };
     let n_max = sources
         .iter()
-        .map(|s| s.curve.len())
+        .map(|s| s.curve.len().max(blended_max(s)))
         .max()
         .unwrap_or(1)
         .max(1);
@@ -152,7 +159,8 @@ pub fn coverage_curves(sources: &[SourceStats]) -> DrawResult<String> {
                     count: 7,
                     format: &percent,
                 },
-                x_desc: "trajectories used (greedy order, best first)",
+                x_desc:
+                    "trajectories used (greedy order, best first); dashed: plays, with their blends",
                 y_desc: "covered fraction of Init",
             },
         )?;
@@ -184,6 +192,26 @@ pub fn coverage_curves(sources: &[SourceStats]) -> DrawResult<String> {
                 });
             }
             chart.draw_series(points.iter().map(|&p| Circle::new(p, 4, c.filled())))?;
+            if let Some(b) = &s.blended {
+                let pts: Vec<(f64, f64)> = b
+                    .points
+                    .iter()
+                    .map(|p| (p.plays as f64, p.covered))
+                    .filter(|p| p.1.is_finite())
+                    .collect();
+                chart.draw_series(DashedLineSeries::new(
+                    pts.iter().copied(),
+                    7,
+                    4,
+                    c.stroke_width(2),
+                ))?;
+                chart.draw_series(pts.iter().map(|&p| {
+                    Rectangle::new(
+                        [(p.0 - 0.12, p.1 - 0.012), (p.0 + 0.12, p.1 + 0.012)],
+                        c.filled(),
+                    )
+                }))?;
+            }
         }
         chart
             .configure_series_labels()

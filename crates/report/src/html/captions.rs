@@ -105,7 +105,10 @@ pub fn caption_radius() -> String {
 /// Caption of figure 4.
 pub fn caption_curves() -> String {
     "Figure 4. Coverage curves: the certified covered fraction of Init after the greedy \
-     cover's first 1, 2, … trajectories of each source certified alone."
+     cover's first 1, 2, … trajectories of each source certified alone. Dashed, with squares: \
+     the covered fraction by the first 1, 2, 3, 4, 6, 8, … plays in that order together with \
+     the valid blends (convex combinations of neighbouring plays, each validated and tubed \
+     like any episode, DESIGN.md §2.3) formed from those plays alone."
         .into()
 }
 

@@ -80,6 +80,29 @@ pub(super) fn trajectories(out: &mut String, c: &Certificate) {
     out.push_str("</p></section>");
 }
 
+/// Plays needed with blending (DESIGN.md §2.3), with the blends they took.
+fn blended(s: &SourceStats) -> String {
+    let Some(b) = &s.blended else {
+        return "— (not measured: an Init over a heading, or no valid play)".into();
+    };
+    match b
+        .needed
+        .and_then(|n| b.points.iter().find(|p| p.plays == n))
+    {
+        Some(p) => format!(
+            "{} (+ {} blend{})",
+            p.plays,
+            p.blends,
+            if p.blends == 1 { "" } else { "s" }
+        ),
+        None => format!(
+            "more than {} ({}&nbsp;% with all)",
+            b.points.last().map_or(0, |p| p.plays),
+            num(100.0 * b.points.last().map_or(0.0, |p| p.covered), 4)
+        ),
+    }
+}
+
 pub(super) fn sources(out: &mut String, sources: &[SourceStats]) {
     out.push_str("<section><h2>Sources</h2>");
     if sources.is_empty() {
@@ -89,7 +112,8 @@ pub(super) fn sources(out: &mut String, sources: &[SourceStats]) {
     out.push_str(
         "<div class=\"scroll\"><table class=\"grid\"><thead><tr><th>source</th>\
          <th>episodes</th><th>empty</th><th>valid</th><th>covered radius: median (min – max)</th>\
-         <th>α median</th><th>trajectories for full cover</th><th>time</th></tr></thead><tbody>",
+         <th>α median</th><th>trajectories for full cover</th>\
+         <th>plays for full cover with blending</th><th>time</th></tr></thead><tbody>",
     );
     for (i, s) in sources.iter().enumerate() {
         let q = |v: &[f64], p: f64| SourceStats::quantile(v, p).map_or("—".into(), |x| num(x, 4));
@@ -106,7 +130,7 @@ pub(super) fn sources(out: &mut String, sources: &[SourceStats]) {
         let _ = write!(
             out,
             "<tr><td><span class=\"sw\" style=\"background:{}\"></span>{}</td><td>{}</td>\
-             <td>{}</td><td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+             <td>{}</td><td>{} ({}&nbsp;%)</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             colour_hex(i),
             escape(&s.label),
             s.episodes,
@@ -116,6 +140,7 @@ pub(super) fn sources(out: &mut String, sources: &[SourceStats]) {
             radius,
             q(&s.alphas, 0.5),
             s.needed.map_or("—".into(), |n| n.to_string()),
+            blended(s),
             escape(&duration(s.seconds)),
         );
     }
