@@ -279,7 +279,6 @@ pub fn run(args: CertifyArgs, datasets: &Path) -> Result<(), Failure> {
         if !on {
             continue;
         }
-        playsafe_output::create_folder_of(path).map_err(|e| Failure::Input(e.into()))?;
         check_target(path, suggested_replace)?;
         // The new trajectories are certified too, so the certificate must name their file.
         if !crate::inside(path, &root) {

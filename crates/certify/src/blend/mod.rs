@@ -133,9 +133,11 @@ pub struct Blend {
 pub struct Filled {
     /// Every blend formed, valid or not, in the order formed.
     pub blends: Vec<Blend>,
-    /// The cover of Init by the pool and the valid blends (`chosen` indices: the pool's
-    /// first, then the valid blends' in order).
+    /// The cover of Init by the pool and the valid blends.
     pub cover: Cover,
+    /// The trajectories that cover chose, in pick order: indices into the pool, then (from
+    /// `pool.len()` on) into the valid blends in the order formed.
+    pub chosen: Vec<usize>,
     /// The rounds run.
     pub rounds: usize,
 }
@@ -212,7 +214,7 @@ pub fn blend_one(
 }
 
 /// The certifier of a blending run; an Init over a heading is refused.
-fn blending_certifier<'a>(
+pub(super) fn blending_certifier<'a>(
     scenario: &'a Scenario,
     options: &'a CertifyOptions,
 ) -> Result<Certifier<'a>, CertifyError> {
@@ -244,7 +246,7 @@ pub fn fill(
     let mut rounds = 0;
     let (mut covered, mut stale) = (f64::NEG_INFINITY, 0);
     loop {
-        let cover = cover_of(scenario, pool, &blends, options)?;
+        let (chosen, cover) = cover_of(scenario, pool, &blends, options)?;
         if cover.covered_fraction() > covered {
             (covered, stale) = (cover.covered_fraction(), 0);
         } else {
@@ -255,6 +257,7 @@ pub fn fill(
             return Ok(Filled {
                 blends,
                 cover,
+                chosen,
                 rounds,
             });
         }
@@ -270,6 +273,7 @@ pub fn fill(
             return Ok(Filled {
                 blends,
                 cover,
+                chosen,
                 rounds,
             });
         }
@@ -291,10 +295,11 @@ pub fn fill(
         }
         if blends.len() == before {
             // Every parent set of every target was tried before.
-            let cover = cover_of(scenario, pool, &blends, options)?;
+            let (chosen, cover) = cover_of(scenario, pool, &blends, options)?;
             return Ok(Filled {
                 blends,
                 cover,
+                chosen,
                 rounds,
             });
         }
@@ -307,7 +312,7 @@ fn cover_of(
     pool: &[Parent],
     blends: &[Blend],
     options: &CertifyOptions,
-) -> Result<Cover, CertifyError> {
+) -> Result<(Vec<usize>, Cover), CertifyError> {
     let valid: Vec<&Tubed> = blends.iter().filter_map(|b| b.tube.as_ref().ok()).collect();
     let ellipses: Vec<Ellipse> = pool
         .iter()
@@ -325,5 +330,5 @@ fn cover_of(
         ellipsoids: &ellipsoids,
         tubes: &tubes,
     };
-    Ok(choose(scenario, None, &sets, options)?.1)
+    choose(scenario, None, &sets, options)
 }

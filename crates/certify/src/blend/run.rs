@@ -52,13 +52,14 @@ pub struct Blended {
     pub report: Report,
     /// The blending, unless the data covered Init already.
     pub filled: Option<Filled>,
-    /// Blends written to the dataset (the valid ones).
+    /// Blends written to the dataset: the valid ones the cover uses.
     pub written: usize,
 }
 
 /// `playsafe certify --blend`: certifies `files`; while the cover is incomplete, fills it
 /// with blends ([`fill`], every valid nominal of the files a possible parent), writes the
-/// valid blends (episodes `0, 1, …`) to `data.out` through the safe output path, adds it to
+/// valid blends its cover uses (episodes `0, 1, …`, in the order formed) to `data.out`
+/// through the safe output path, adds it to
 /// `files` and certifies again: the certificate's blends are ordinary episodes of a dataset
 /// the checker re-reads.
 pub fn certify_blended(
@@ -69,6 +70,8 @@ pub fn certify_blended(
     data: BlendData,
     progress: &mut dyn FnMut(BlendEvent),
 ) -> Result<Blended, BlendRunError> {
+    // Refused before any work: an Init over a heading, an `out` that may not be written.
+    super::blending_certifier(scenario, options)?;
     playsafe_output::check_target(data.out, data.replace).map_err(record::RecordError::from)?;
     let started = Instant::now();
     let surveyed = survey(scenario, files, options, None, &|| {})?;
@@ -98,16 +101,22 @@ pub fn certify_blended(
     // (Named as given: the file does not exist yet; the final certification names it.)
     let name = data.out.display().to_string();
     let filled = fill(scenario, &pool, options, opts, &name, progress)?;
-    let episodes: Vec<Episode> = filled
-        .valid()
-        .filter_map(|b| b.episode.clone())
-        .enumerate()
-        .map(|(i, mut e)| {
-            e.start.episode = i as u64;
-            e.end.episode = i as u64;
-            e
-        })
+    // Only the blends the cover uses are written: the others are not data anyone needs.
+    let used: Vec<usize> = filled
+        .chosen
+        .iter()
+        .filter_map(|&i| i.checked_sub(pool.len()))
         .collect();
+    let mut episodes: Vec<Episode> = filled
+        .valid()
+        .enumerate()
+        .filter(|(i, _)| used.contains(i))
+        .filter_map(|(_, b)| b.episode.clone())
+        .collect();
+    for (i, e) in episodes.iter_mut().enumerate() {
+        e.start.episode = i as u64;
+        e.end.episode = i as u64;
+    }
     if episodes.is_empty() {
         return Ok(Blended {
             report,

@@ -209,7 +209,8 @@ fn expects(pool: &[Parent], d: &[f64], parents: &[(usize, f64)], g: &[f64], leve
 /// The parent sets for the target `g` (`u` normalised), best first: convex weights over its
 /// nearest valid starts and over the nearest `p + 1` ([`weights`]), then every pair of near
 /// starts by how close their segment passes to `g`. A set whose blend is not expected to
-/// cover `g` is left out.
+/// cover `g` is left out, unless no set is: then those expected to come within twice their
+/// covered radius of it are kept.
 fn parent_sets(
     scenario: &Scenario,
     pool: &[Parent],
@@ -269,19 +270,26 @@ fn parent_sets(
     }
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
     sets.extend(pairs.into_iter().map(|x| x.1));
-    let mut out: Vec<Vec<(usize, f64)>> = Vec::new();
-    for set in sets {
-        if set.len() < 2 || out.contains(&set) {
-            continue;
+    // Sets expected to cover `g`; failing any, those expected to come within twice their
+    // radius of it (a gap beyond the plays' hull is then narrowed from its side).
+    for level in [1.0, 4.0] {
+        let mut out: Vec<Vec<(usize, f64)>> = Vec::new();
+        for set in &sets {
+            if set.len() < 2 || out.contains(set) {
+                continue;
+            }
+            if expects(pool, &start_of(pool, set), set, g, level) {
+                out.push(set.clone());
+            }
+            if out.len() >= opts.tries.max(1) {
+                break;
+            }
         }
-        if expects(pool, &start_of(pool, &set), &set, g, 1.0) {
-            out.push(set);
-        }
-        if out.len() >= opts.tries.max(1) {
-            break;
+        if !out.is_empty() {
+            return out;
         }
     }
-    out
+    Vec::new()
 }
 
 /// `Σ λ_i d_i`.

@@ -283,3 +283,63 @@ fn blending_needs_fewer_plays_than_the_greedy_cover() {
         assert!(p.covered < 1.0);
     }
 }
+
+/// The greedy cover's first two plays of the shipped planner data and the blends formed from
+/// them alone cover Init (what `compare --blend` measures), and the certificate of the two
+/// plays and their blends passes the independent checker and flies safely from every corner.
+#[test]
+fn two_plays_and_their_blends_cover_the_four_dimensional_init() {
+    let s = scenario(NAME);
+    let all = read_file(planner_file(NAME)).unwrap().episodes;
+    let shipped =
+        playsafe_certify::certify(&s, &[planner_file(NAME)], &CertifyOptions::default()).unwrap();
+    let first: Vec<Episode> = shipped.certificate.trajectories[..2]
+        .iter()
+        .map(|t| {
+            all.iter()
+                .find(|e| e.id() == t.source.episode)
+                .unwrap()
+                .clone()
+        })
+        .collect();
+    let (dir, s, data) = root_with(&first);
+    let opts = options(dir.path());
+    let out = dir
+        .path()
+        .join("datasets")
+        .join(NAME)
+        .join("external/blends.mcap");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    let blended = certify_blended(
+        &s,
+        &mut vec![data],
+        &opts,
+        &BlendOptions::default(),
+        BlendData {
+            out: &out,
+            replace: Replace::Never,
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    let r = &blended.report;
+    assert!(r.proof.complete(), "{}", r.proof.covered_fraction());
+    let v = check(dir.path(), &s, r);
+    assert!(
+        matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete()),
+        "{v:?}"
+    );
+    let lower = [-0.2, -0.2, -0.75, 0.0];
+    let upper = [0.2, 0.2, 0.75, 1.5];
+    for c in 0..16 {
+        let d: Vec<f64> = (0..4)
+            .map(|i| if c >> i & 1 == 1 { upper[i] } else { lower[i] })
+            .collect();
+        closed_loop(&s, &r.certificate, &d);
+    }
+    eprintln!(
+        "2 plays + {} blends: {} trajectories cover Init",
+        blended.written,
+        r.certificate.trajectories.len()
+    );
+}
