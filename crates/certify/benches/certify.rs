@@ -1,5 +1,5 @@
-//! Benchmarks of the certification pipeline: one tube SDP, the α search for one nominal, and
-//! a full scenario certification from the shipped datasets.
+//! Benchmarks of the certification pipeline: one tube SDP, the α search for one nominal, a
+//! full scenario certification from the shipped datasets, and blending.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 use std::path::{Path, PathBuf};
@@ -78,6 +78,76 @@ fn benches(c: &mut Criterion) {
             b.iter(|| certify(&s, &files, &CertifyOptions::default()).unwrap())
         });
     }
+    group.finish();
+    blending(c);
+}
+
+/// Blending (DESIGN.md §2.3) on `point-mass-velocity`: one blend of two planned parents
+/// (retime, convex combination, the nonlinear run, validation and the α search), and the
+/// whole `fill` from the two plays the greedy cover picks first.
+fn blending(c: &mut Criterion) {
+    use playsafe_certify::blend::{blend_one, fill, BlendOptions, Parent};
+    let name = "point-mass-velocity";
+    let s = Scenario::resolve(name, &datasets()).unwrap();
+    let file = datasets()
+        .join(name)
+        .join("planner")
+        .join(format!("{name}.mcap"));
+    let opts = CertifyOptions::default();
+    let cert = certify(&s, std::slice::from_ref(&file), &opts)
+        .unwrap()
+        .certificate;
+    let episodes = read_file(&file).unwrap().episodes;
+    let certifier = playsafe_certify::Certifier::new(&s, &opts).unwrap();
+    let pool: Vec<Parent> = cert.trajectories[..2]
+        .iter()
+        .map(|t| {
+            let e = episodes
+                .iter()
+                .find(|e| e.id() == t.source.episode)
+                .unwrap();
+            let source = playsafe_certify::format::CertSource {
+                file: file.display().to_string(),
+                sha256: String::new(),
+                episode: e.id(),
+                kind: "planner".into(),
+                name: String::new(),
+            };
+            Parent::of(&certifier.tube(e, source).unwrap())
+        })
+        .collect();
+    let blend = BlendOptions::default();
+    let core = LinearCore::for_plant(&s.plant);
+    let (short, long) = if pool[0].candidate.nominal.steps() < pool[1].candidate.nominal.steps() {
+        (&pool[0], &pool[1])
+    } else {
+        (&pool[1], &pool[0])
+    };
+    let mut group = c.benchmark_group("blend");
+    group.sample_size(10);
+    group.bench_function("retime (4.6 s to 12 s)", |b| {
+        b.iter(|| {
+            playsafe_flat::blend::retime(
+                &core,
+                &short.candidate.nominal,
+                long.candidate.nominal.steps(),
+                &blend.retime,
+            )
+            .unwrap()
+        })
+    });
+    let mid: Vec<f64> = (0..4)
+        .map(|i| 0.5 * (pool[0].candidate.d[i] + pool[1].candidate.d[i]))
+        .collect();
+    group.bench_function("blend_one (two parents, run and tube)", |b| {
+        b.iter(|| blend_one(&s, &pool, &[(0, 0.5), (1, 0.5)], &mid, &opts, &blend).unwrap())
+    });
+    group.bench_function("fill (2 plays to a complete cover)", |b| {
+        b.iter(|| {
+            let f = fill(&s, &pool, &opts, &blend, "bench", &mut |_| {}).unwrap();
+            assert!(f.cover.complete());
+        })
+    });
     group.finish();
 }
 

@@ -303,3 +303,49 @@ pub(super) fn start_of(pool: &[Parent], parents: &[(usize, f64)]) -> Vec<f64> {
     }
     d
 }
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    proptest! {
+        /// For a target inside the points' hull the weights are on the simplex and bring the
+        /// combination to the target (up to the small preference for near points).
+        #[test]
+        fn weights_are_convex_and_reach_a_target_in_the_hull(
+            points in prop::collection::vec(prop::collection::vec(-1.0..1.0f64, 4), 3..9),
+            raw in prop::collection::vec(0.0..1.0f64, 9),
+        ) {
+            let n = points.len();
+            let total: f64 = raw[..n].iter().sum::<f64>() + 1e-9;
+            let target: Vec<f64> = (0..4)
+                .map(|j| (0..n).map(|i| raw[i] / total * points[i][j]).sum())
+                .collect();
+            let w = weights(&points, &target);
+            prop_assert_eq!(w.len(), n);
+            prop_assert!(w.iter().all(|&x| x >= 0.0));
+            prop_assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            let reached: Vec<f64> = (0..4)
+                .map(|j| (0..n).map(|i| w[i] * points[i][j]).sum())
+                .collect();
+            let miss = reached.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+            prop_assert!(miss < 0.03, "missed by {miss}");
+        }
+    }
+
+    #[test]
+    fn a_target_outside_the_hull_gets_its_nearest_hull_point() {
+        // Two points on the x axis; the target above their midpoint: the midpoint.
+        let w = weights(&[vec![-1.0, 0.0], vec![1.0, 0.0]], &[0.0, 1.0]);
+        assert!(
+            (w[0] - 0.5).abs() < 1e-6 && (w[1] - 0.5).abs() < 1e-6,
+            "{w:?}"
+        );
+        // Beyond one end: all weight on it.
+        let w = weights(&[vec![-1.0, 0.0], vec![1.0, 0.0]], &[3.0, 0.0]);
+        assert!(w[1] > 0.999, "{w:?}");
+        assert!(weights(&[], &[0.0]).is_empty());
+    }
+}
