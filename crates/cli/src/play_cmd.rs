@@ -48,6 +48,11 @@ pub struct PlayArgs {
     /// Players from one IP address at once, in [1, --max-players].
     #[arg(long, default_value_t = ServerLimits::default().max_players_per_address)]
     max_players_per_address: usize,
+    /// Blend live (DESIGN.md §2.3): while the plays leave Init uncovered, blends of them
+    /// fill the gaps in the live cover; they are written to
+    /// `<dataset>/external/live-blends-<unix ms>-<pid>.mcap`, which the live certificate cites.
+    #[arg(long)]
+    blend: bool,
 }
 
 fn config(
@@ -104,6 +109,7 @@ fn config(
         countdown,
         allow_origins: Vec::new(),
         limits: ServerLimits::default(),
+        blend: false,
     })
 }
 
@@ -150,6 +156,7 @@ pub fn run(args: PlayArgs, datasets: &Path) -> Result<(), Failure> {
         args.countdown,
     )?;
     let mut cfg = cfg;
+    cfg.blend = args.blend;
     let limits = ServerLimits::default();
     limits::count(
         "--max-players",

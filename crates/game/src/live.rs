@@ -6,7 +6,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use playsafe_certify::blend::{fill, BlendOptions, Parent, BLEND_NAME};
 use playsafe_certify::format::CertSource;
+use playsafe_certify::record;
 use playsafe_certify::{assemble, domain, Certifier, Rejected, Report, Tubed};
 use playsafe_certify::{write_certificate, CertifyOptions};
 use playsafe_dataset::Episode;
@@ -26,6 +28,22 @@ pub struct Live {
     episodes: usize,
     report: Option<Report>,
     cert_out: Option<PathBuf>,
+    blending: Option<LiveBlending>,
+    /// The blends of the current cover (their sources cite the blends' dataset).
+    blends: Vec<Tubed>,
+}
+
+/// Live blending (DESIGN.md §2.3, `playsafe play --blend`): while the plays leave Init
+/// uncovered, blends of them fill the gaps. After each certified play the blends are formed
+/// afresh from all plays so far ([`playsafe_certify::blend::fill`]); the valid ones the cover
+/// uses are written, whole and atomically, to `out`, which the live certificate cites.
+pub struct LiveBlending {
+    /// The blends' dataset (inside the dataset root when a live certificate is written).
+    pub out: PathBuf,
+    /// Its name in the certificate (relative to the dataset root).
+    pub cited: String,
+    /// How blends are formed (its budget: per certified play).
+    pub options: BlendOptions,
 }
 
 fn ellipse_msg(e: &playsafe_coverage::Ellipse) -> EllipseMsg {
@@ -46,7 +64,87 @@ impl Live {
             episodes: 0,
             report: None,
             cert_out,
+            blending: None,
+            blends: Vec::new(),
         }
+    }
+
+    /// Blends live ([`LiveBlending`]).
+    pub fn with_blending(mut self, blending: LiveBlending) -> Self {
+        self.blending = Some(blending);
+        self
+    }
+
+    /// The blends of the current cover, formed afresh from all plays (see [`LiveBlending`]);
+    /// none when blending is off, the plays cover Init, or nothing valid helps. A failure to
+    /// write the blends' dataset keeps the previous blends.
+    fn refill(&mut self) {
+        let Some(b) = &self.blending else { return };
+        let pool: Vec<Parent> = self.tubed.iter().map(Parent::of).collect();
+        let filled = match fill(
+            &self.scenario,
+            &pool,
+            &self.options,
+            &b.options,
+            &b.cited,
+            &mut |_| {},
+        ) {
+            Ok(f) => f,
+            Err(e) => {
+                eprintln!("live blending failed: {e}");
+                return;
+            }
+        };
+        let valid: Vec<&playsafe_certify::blend::Blend> = filled.valid().collect();
+        let used: Vec<&playsafe_certify::blend::Blend> = filled
+            .chosen
+            .iter()
+            .filter_map(|&i| i.checked_sub(pool.len()))
+            .map(|i| valid[i])
+            .collect();
+        if used.is_empty() {
+            self.blends.clear();
+            return;
+        }
+        let mut episodes: Vec<Episode> = used.iter().filter_map(|b| b.episode.clone()).collect();
+        for (i, e) in episodes.iter_mut().enumerate() {
+            e.start.episode = i as u64;
+            e.end.episode = i as u64;
+        }
+        if let Err(e) = record::write_dataset(
+            &b.out,
+            &self.scenario,
+            &episodes,
+            playsafe_dataset::Replace::Regular,
+        ) {
+            eprintln!("{}: could not write the live blends: {e}", b.out.display());
+            return;
+        }
+        let sha256 = match std::fs::read(&b.out) {
+            Ok(bytes) => playsafe_certify::format::sha256_hex(&bytes),
+            Err(e) => {
+                eprintln!(
+                    "{}: could not read the live blends back: {e}",
+                    b.out.display()
+                );
+                return;
+            }
+        };
+        self.blends = used
+            .iter()
+            .enumerate()
+            .filter_map(|(i, blend)| {
+                let mut t = blend.tube.as_ref().ok()?.clone();
+                t.candidate.source = CertSource {
+                    file: b.cited.clone(),
+                    sha256: sha256.clone(),
+                    episode: i as u64,
+                    kind: playsafe_dataset::SourceKind::External.to_string(),
+                    name: BLEND_NAME.to_string(),
+                };
+                Some(t)
+            })
+            .collect();
     }
 
     /// The scenario.
@@ -73,9 +171,14 @@ impl Live {
                 let msg = certified(id, player, &t, self.scenario.h);
                 self.tubed.push(t);
                 let started = Instant::now();
+                let covered = self.report.as_ref().is_some_and(|r| r.proof.complete());
+                if !covered {
+                    self.refill();
+                }
+                let all: Vec<Tubed> = self.tubed.iter().chain(&self.blends).cloned().collect();
                 match assemble(
                     &self.scenario,
-                    &self.tubed,
+                    &all,
                     &self.rejected,
                     self.episodes,
                     &self.options,
@@ -127,6 +230,7 @@ impl Live {
             fraction,
             complete,
             valid_episodes: self.tubed.len(),
+            blends: self.blends.len(),
             episodes: self.episodes,
             largest_radius: self
                 .tubed

@@ -90,6 +90,9 @@ pub struct CoverageMsg {
     pub complete: bool,
     /// Certified episodes so far.
     pub valid_episodes: usize,
+    /// Blends of the plays in the cover (`playsafe play --blend`, DESIGN.md §2.3).
+    #[serde(default)]
+    pub blends: usize,
     /// Episodes played so far (all players).
     pub episodes: usize,
     /// Largest covered-disk radius of one tube.

@@ -116,6 +116,11 @@ pub struct GameConfig {
     pub allow_origins: Vec<String>,
     /// The server's bounds.
     pub limits: ServerLimits,
+    /// Blend live (`playsafe play --blend`, DESIGN.md §2.3): while the plays leave Init
+    /// uncovered, blends of them fill the gaps; they are written to
+    /// `<dataset_dir>/external/live-blends-<unix ms>-<pid>.mcap`, which the live certificate
+    /// cites.
+    pub blend: bool,
 }
 
 impl GameConfig {
@@ -132,6 +137,7 @@ impl GameConfig {
             countdown: 3.0,
             allow_origins: Vec::new(),
             limits: ServerLimits::default(),
+            blend: false,
         }
     }
 }
@@ -232,6 +238,29 @@ pub struct Game {
     pub(crate) rollouts: tokio::sync::Semaphore,
 }
 
+/// Where and how [`GameConfig::blend`] blends.
+fn live_blending(config: &GameConfig) -> crate::live::LiveBlending {
+    let ms = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis());
+    let name = format!("live-blends-{ms}-{}.mcap", std::process::id());
+    let out = config.dataset_dir.join("external").join(&name);
+    // Named as the recordings are: relative to the dataset root (the file does not exist yet).
+    let cited = playsafe_certify::format::source_file(&config.dataset_dir, &config.data_root)
+        .map(|p| p.join("external").join(&name))
+        .unwrap_or_else(|_| out.clone())
+        .display()
+        .to_string();
+    crate::live::LiveBlending {
+        out,
+        cited,
+        options: playsafe_certify::blend::BlendOptions {
+            budget: 24,
+            ..Default::default()
+        },
+    }
+}
+
 impl Game {
     /// A game served on `listen` (the listener's bound address: the `Host` and `Origin`
     /// names allowed derive from it, [`Access::new`]); nothing is written until the first
@@ -245,7 +274,10 @@ impl Game {
         };
         let access = Access::new(listen, &interfaces, &names, &config.allow_origins)?;
         let (events, _) = broadcast::channel(256);
-        let live = Live::new(config.scenario.clone(), config.cert_out.clone());
+        let mut live = Live::new(config.scenario.clone(), config.cert_out.clone());
+        if config.blend {
+            live = live.with_blending(live_blending(&config));
+        }
         let coverage = Arc::new(Mutex::new(live.coverage()));
         let (snapshot, publish_events) = (coverage.clone(), events.clone());
         let live = LiveQueue::start(live, config.limits.live_queue, move |certified, cov| {

@@ -4,5 +4,6 @@
 mod access;
 mod bot;
 mod common;
+mod live_blend;
 mod load;
 mod protocol;
