@@ -39,6 +39,7 @@
 //!   the nonlinear run → an `external` episode (`playsafe import`);
 //! * [`blend`]: while Init is not covered, blends of neighbouring valid nominals, validated
 //!   like any episode (`playsafe certify --blend`, DESIGN.md §2.3);
+//! * [`shares`]: each source's (each player's) share of a certificate's cover;
 //! * [`until_covered`]: while Init is not covered, plan from the suggested offset, record and
 //!   certify again (`playsafe certify --until-covered`; on `playsafe-planner`).
 //!
@@ -62,6 +63,7 @@ pub mod record;
 pub mod sampled;
 pub mod sampled_loop;
 mod shard;
+pub mod shares;
 mod split;
 mod survey;
 mod tube;

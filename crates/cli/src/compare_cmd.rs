@@ -152,3 +152,68 @@ pub fn run(args: CompareArgs, datasets: &Path) -> Result<(), Failure> {
     }
     Ok(())
 }
+
+/// Arguments of `playsafe shares`.
+#[derive(clap::Args)]
+pub struct SharesArgs {
+    /// The certificate.
+    #[arg(long)]
+    cert: PathBuf,
+    /// Print JSON instead of the table.
+    #[arg(long, conflicts_with = "csv")]
+    json: bool,
+    /// Print CSV instead of the table.
+    #[arg(long)]
+    csv: bool,
+}
+
+/// Runs `playsafe shares`: who covered Init, per source and per player.
+pub fn shares(args: SharesArgs) -> Result<(), Failure> {
+    let cert =
+        playsafe_certify::read_certificate(&args.cert).map_err(|e| Failure::Input(e.into()))?;
+    let shares = playsafe_certify::shares::shares(&cert);
+    if args.json {
+        let v = serde_json::json!({
+            "certificate": args.cert.display().to_string(),
+            "scenario": cert.scenario.name,
+            "complete": cert.coverage.complete,
+            "covered_fraction": cert.coverage.covered_fraction,
+            "sources": shares,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| anyhow!("{e}"))?
+        );
+    } else if args.csv {
+        print!("{}", playsafe_certify::shares::csv(&shares));
+    } else {
+        println!(
+            "{}: {} trajectories, {:.2}% of Init covered{}",
+            crate::display::path(&args.cert),
+            cert.trajectories.len(),
+            100.0 * cert.coverage.covered_fraction,
+            if cert.coverage.complete {
+                ""
+            } else {
+                " (incomplete)"
+            }
+        );
+        println!(
+            "{:<16} {:<32} {:>12} {:>7} {:>8} {:>9}",
+            "kind", "name", "trajectories", "cells", "share", "of Init"
+        );
+        for s in &shares {
+            let name: String = crate::display::safe(&s.name).chars().take(32).collect();
+            println!(
+                "{:<16} {:<32} {:>12} {:>7} {:>7.2}% {:>8.2}%",
+                s.kind,
+                name,
+                s.trajectories,
+                s.cells,
+                100.0 * s.share,
+                100.0 * s.of_init
+            );
+        }
+    }
+    Ok(())
+}

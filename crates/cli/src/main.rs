@@ -102,6 +102,10 @@ enum Command {
     /// per source the valid fraction, covered radii, α, the coverage curve and the number of
     /// trajectories needed for full coverage.
     Compare(compare_cmd::CompareArgs),
+    /// Who covered Init: each source's — each player's, for the game's recordings — share of
+    /// a certificate's cover proof (the volume of the covered cells assigned to its
+    /// trajectories), as a table, `--json` or `--csv`.
+    Shares(compare_cmd::SharesArgs),
     /// Write a static HTML report of a certificate (no server needed to open it): the
     /// scenario with the nominals and their output tubes, the Init cover map, tube radii over
     /// time, the coverage curves of the given datasets, closed-loop validation and the
@@ -353,6 +357,7 @@ fn main() -> ExitCode {
         Command::Controller(args) => certify_cmd::controller(args, &datasets),
         Command::Validate(args) => validate_cmd::run(args, &datasets),
         Command::Compare(args) => compare_cmd::run(args, &datasets),
+        Command::Shares(args) => compare_cmd::shares(args),
         Command::Report(args) => report_cmd::run(args, &datasets),
         Command::Play(args) => play_cmd::run(args, &datasets),
         Command::Bot(args) => play_cmd::bot(args, &datasets),

@@ -14,7 +14,7 @@ use playsafe_certify::{write_certificate, CertifyOptions};
 use playsafe_dataset::Episode;
 use playsafe_plants::Scenario;
 
-use crate::protocol::{CoverageMsg, EllipseMsg, ServerMsg};
+use crate::protocol::{CoverageMsg, EllipseMsg, ServerMsg, ShareMsg};
 
 /// Output-tube samples sent to the page: one every this many steps.
 const TUBE_STRIDE: usize = 5;
@@ -230,7 +230,29 @@ impl Live {
             fraction,
             complete,
             valid_episodes: self.tubed.len(),
-            blends: self.blends.len(),
+            // The blends the cover uses (the greedy cover may leave some of them out).
+            blends: self.report.as_ref().map_or(0, |r| {
+                r.certificate
+                    .trajectories
+                    .iter()
+                    .filter(|t| t.source.name == BLEND_NAME)
+                    .count()
+            }),
+            shares: self
+                .report
+                .as_ref()
+                .map(|r| {
+                    playsafe_certify::shares::shares(&r.certificate)
+                        .into_iter()
+                        .map(|s| ShareMsg {
+                            kind: s.kind,
+                            name: s.name,
+                            trajectories: s.trajectories,
+                            share: s.share,
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
             episodes: self.episodes,
             largest_radius: self
                 .tubed

@@ -93,6 +93,10 @@ pub struct CoverageMsg {
     /// Blends of the plays in the cover (`playsafe play --blend`, DESIGN.md §2.3).
     #[serde(default)]
     pub blends: usize,
+    /// Each source's — each player's — share of the cover, largest first
+    /// (`playsafe_certify::shares`).
+    #[serde(default)]
+    pub shares: Vec<ShareMsg>,
     /// Episodes played so far (all players).
     pub episodes: usize,
     /// Largest covered-disk radius of one tube.
@@ -102,6 +106,19 @@ pub struct CoverageMsg {
     /// The next suggested Init offset (absent when complete).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub next: Option<[f64; 2]>,
+}
+
+/// One player's (one source's) share of the live cover.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShareMsg {
+    /// Source kind (`human`, `operator-model`, `external` for blends).
+    pub kind: String,
+    /// The player's (the source's) name.
+    pub name: String,
+    /// Its trajectories in the cover.
+    pub trajectories: usize,
+    /// Its share of the covered volume (the shares sum to 1).
+    pub share: f64,
 }
 
 /// A message from the server.

@@ -196,3 +196,32 @@ fn compare_blend_shows_the_plays_needed_with_blending() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["sources"][0].get("blended").is_none());
 }
+
+#[test]
+fn shares_say_who_covered_init_as_table_json_and_csv() {
+    let cert = "certificates/rigid-object-wide.cert.json";
+    let o = playsafe(&["shares", "--cert", cert]);
+    let (out, err) = text(&o);
+    assert!(o.status.success(), "{out}{err}");
+    assert!(out.contains("planner") && out.contains("share"), "{out}");
+    let o = playsafe(&["shares", "--cert", cert, "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let total: f64 = v["sources"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["share"].as_f64().unwrap())
+        .sum();
+    assert!((total - 1.0).abs() < 1e-12, "{v}");
+    let o = playsafe(&["shares", "--cert", cert, "--csv"]);
+    let csv = text(&o).0;
+    assert!(
+        csv.starts_with("kind,name,trajectories,cells,share,of_init\n"),
+        "{csv}"
+    );
+    assert_eq!(csv.lines().count(), 3, "{csv}"); // the planner and the operator model
+                                                 // A missing certificate: exit 2, named.
+    let o = playsafe(&["shares", "--cert", "no/such.cert.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o).1.contains("no/such.cert.json"), "{}", text(&o).1);
+}

@@ -70,7 +70,12 @@ fn live_blends_fill_what_the_plays_leave_and_the_certificate_checks() {
     assert!(blended.blends >= 1);
     assert!(plain.fraction < blended.fraction);
     let recorded = read_file(&blends).unwrap().episodes;
-    assert_eq!(recorded.len(), blended.blends);
+    assert!(recorded.len() >= blended.blends);
+    // The scoreboard: the shares of the cover sum to 1, the blends' among them.
+    let total: f64 = blended.shares.iter().map(|s| s.share).sum();
+    assert!((total - 1.0).abs() < 1e-12, "{:?}", blended.shares);
+    assert!(blended.shares.iter().any(|s| s.name == BLEND_NAME));
+    assert!(plain.shares.iter().all(|s| s.name != BLEND_NAME));
     assert!(recorded.iter().all(|e| e.start.source_name == BLEND_NAME));
     // The live certificate cites the plays and the blends; the checker binds both.
     let text = std::fs::read_to_string(&cert).unwrap();
