@@ -122,7 +122,8 @@ pub struct Blend {
     pub d: Vec<f64>,
     /// Its parents: indices into [`fill`]'s `pool`, and weights (positive, summing to 1).
     pub parents: Vec<(usize, f64)>,
-    /// The recorded episode (the nonlinear run), unless the run could not be made.
+    /// The recorded episode (the nonlinear run), when that run was valid (reached Goal by
+    /// `T_max`, never Unsafe, within the input bound).
     pub episode: Option<Episode>,
     /// Its tube, or why it has none (the nonlinear run's or the certifier's first reason).
     pub tube: Result<Tubed, String>,
