@@ -75,16 +75,7 @@ fn boxes(c: &mut Criterion, settings: &CoverSettings) {
             lower: vec![0.0; p],
             upper: vec![1.0; p],
         };
-        let ball = |center: Vec<f64>, r: f64| Ellipsoid {
-            m: (0..p)
-                .map(|i| {
-                    (0..p)
-                        .map(|j| if i == j { 1.0 / (r * r) } else { 0.0 })
-                        .collect()
-                })
-                .collect(),
-            center,
-        };
+        let ball = |center: Vec<f64>, r: f64| Ellipsoid::ball(&center, r);
         let grid: Vec<Ellipsoid> = (0..3usize.pow(p as u32))
             .map(|mut k| {
                 let c = (0..p)

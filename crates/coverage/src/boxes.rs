@@ -39,6 +39,23 @@ pub struct Ellipsoid {
     pub m: Vec<Vec<f64>>,
 }
 
+impl Ellipsoid {
+    /// The ball of radius `radius` around `center` (`m = I / radius²`).
+    pub fn ball(center: &[f64], radius: f64) -> Self {
+        let p = center.len();
+        Self {
+            center: center.to_vec(),
+            m: (0..p)
+                .map(|i| {
+                    (0..p)
+                        .map(|j| if i == j { 1.0 / (radius * radius) } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
+        }
+    }
+}
+
 /// A cell of the subdivision of a [`BoxDomain`]: the closed box `[lower, upper]`, `depth`
 /// halvings below the root.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -577,17 +594,7 @@ mod tests {
     use super::*;
 
     fn ball(c: &[f64], r: f64) -> Ellipsoid {
-        let p = c.len();
-        Ellipsoid {
-            center: c.to_vec(),
-            m: (0..p)
-                .map(|i| {
-                    (0..p)
-                        .map(|j| if i == j { 1.0 / (r * r) } else { 0.0 })
-                        .collect()
-                })
-                .collect(),
-        }
+        Ellipsoid::ball(c, r)
     }
 
     fn unit(p: usize) -> BoxDomain {

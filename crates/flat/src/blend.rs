@@ -219,27 +219,19 @@ fn gamma_p(n: usize, y: f64) -> f64 {
 mod tests {
     use proptest::prelude::*;
 
-    use nalgebra::DMatrix;
-
     use crate::zoh::Zoh;
 
     use super::*;
 
-    /// The rigid object's core: per axis `p'' = 1 − p + 0.1 p' + w` (DESIGN.md §2, eq. (17)),
-    /// with a drift `c`, so that the weights' sum matters.
+    /// The shipped rigid object's core: per axis `p'' = 1 − p + 0.1 p' + w` (DESIGN.md §2,
+    /// eq. (17)), with a drift `c`, so that the weights' sum matters.
     fn rigid_core() -> LinearCore {
-        let mut a = DMatrix::zeros(4, 4);
-        let mut b = DMatrix::zeros(4, 2);
-        let mut c = DVector::zeros(4);
-        let mut cy = DMatrix::zeros(2, 4);
-        for axis in 0..2 {
-            let (p, v) = (2 * axis, 2 * axis + 1);
-            (a[(p, v)], a[(v, p)], a[(v, v)]) = (1.0, -1.0, 0.1);
-            b[(v, axis)] = 1.0;
-            c[v] = 1.0;
-            cy[(axis, p)] = 1.0;
-        }
-        LinearCore { a, b, c, cy }
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../datasets/rigid-object/scenario.toml");
+        let s = playsafe_plants::Scenario::load(&file).unwrap();
+        let core = LinearCore::for_plant(&s.plant);
+        assert!(core.c.iter().any(|&c| c != 0.0));
+        core
     }
 
     fn nominal(core: &LinearCore, h: f64, q0: [f64; 4], phase: f64, k: usize) -> Nominal {

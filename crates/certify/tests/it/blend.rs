@@ -7,12 +7,13 @@
 use std::path::{Path, PathBuf};
 
 use playsafe_certify::blend::{
-    blend_one, certify_blended, BlendData, BlendEvent, BlendOptions, Parent, BLEND_NAME,
+    blend_one, certify_blended, BlendData, BlendEvent, BlendOptions, BlendRunError, Blended,
+    Parent, BLEND_NAME,
 };
 use playsafe_certify::{Certifier, CertifyOptions, Report};
 use playsafe_dataset::{read_file, Episode, Replace, SourceKind};
 use playsafe_flat::Zoh;
-use playsafe_plants::Scenario;
+use playsafe_plants::{InitDomain, Scenario};
 
 use crate::common::{closed_loop, datasets, planner_file, scenario};
 
@@ -61,6 +62,54 @@ fn check(root: &Path, s: &Scenario, report: &Report) -> playsafe_check::Verdict 
     playsafe_check::check_str(&text, &opts)
 }
 
+/// The blends' dataset of the root `root` (its folder made).
+fn blends_path(root: &Path) -> PathBuf {
+    let out = root
+        .join("datasets")
+        .join(NAME)
+        .join("external/blends.mcap");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    out
+}
+
+/// `certify --blend` of `files` with the default blending, into a new `out`.
+fn blend_into(
+    s: &Scenario,
+    files: &mut Vec<PathBuf>,
+    opts: &CertifyOptions,
+    out: &Path,
+    progress: &mut dyn FnMut(BlendEvent),
+) -> Result<Blended, BlendRunError> {
+    let data = BlendData {
+        out,
+        replace: Replace::Never,
+    };
+    certify_blended(s, files, opts, &BlendOptions::default(), data, progress)
+}
+
+fn assert_valid_and_bound(root: &Path, s: &Scenario, report: &Report) {
+    let v = check(root, s, report);
+    assert!(
+        matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete()),
+        "{v:?}"
+    );
+}
+
+/// The certified controller, flown from every corner of Init's box, stays safe and reaches
+/// Goal ([`closed_loop`]).
+fn fly_from_corners(s: &Scenario, cert: &playsafe_certify::Certificate) {
+    let InitDomain::Box { lower, upper } = &s.init.domain else {
+        panic!("a box Init")
+    };
+    let p = lower.len();
+    for c in 0..1usize << p {
+        let d: Vec<f64> = (0..p)
+            .map(|i| if c >> i & 1 == 1 { upper[i] } else { lower[i] })
+            .collect();
+        closed_loop(s, cert, &d);
+    }
+}
+
 #[test]
 fn blends_fill_the_gaps_of_a_few_plays_and_the_checker_accepts_them() {
     let plays = few();
@@ -72,28 +121,13 @@ fn blends_fill_the_gaps_of_a_few_plays_and_the_checker_accepts_them() {
         "{}",
         plain.proof.covered_fraction()
     );
-    let out = dir
-        .path()
-        .join("datasets")
-        .join(NAME)
-        .join("external/blends.mcap");
-    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    let out = blends_path(dir.path());
     let mut files = vec![data];
     let (mut rounds, mut formed) = (0, 0);
-    let blended = certify_blended(
-        &s,
-        &mut files,
-        &opts,
-        &BlendOptions::default(),
-        BlendData {
-            out: &out,
-            replace: Replace::Never,
-        },
-        &mut |e| match e {
-            BlendEvent::Round { .. } => rounds += 1,
-            BlendEvent::Formed(_) => formed += 1,
-        },
-    )
+    let blended = blend_into(&s, &mut files, &opts, &out, &mut |e| match e {
+        BlendEvent::Round { .. } => rounds += 1,
+        BlendEvent::Formed(_) => formed += 1,
+    })
     .unwrap();
     let r = &blended.report;
     assert!(r.proof.complete(), "{}", r.proof.covered_fraction());
@@ -113,11 +147,7 @@ fn blends_fill_the_gaps_of_a_few_plays_and_the_checker_accepts_them() {
         .filter(|t| t.source.name == BLEND_NAME)
         .count();
     assert!(used >= 1, "the cover uses no blend");
-    let v = check(dir.path(), &s, r);
-    assert!(
-        matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete()),
-        "{v:?}"
-    );
+    assert_valid_and_bound(dir.path(), &s, r);
     // Each blend is an external episode naming its parents: their weights sum to 1, their
     // offsets blend to its start, and its recorded nominal is an exact one of the core.
     let parents_by_id: std::collections::HashMap<u64, &Episode> =
@@ -158,27 +188,9 @@ fn blends_fill_the_gaps_of_a_few_plays_and_the_checker_accepts_them() {
             assert!((zoh.apply(&q, &w) - next).amax() < 1e-9, "step {k}");
         }
     }
-    // The certified controller, flown from Init's corners, stays safe and reaches Goal.
-    let lower = [-0.2, -0.2, -0.75, 0.0];
-    let upper = [0.2, 0.2, 0.75, 1.5];
-    for c in 0..16 {
-        let d: Vec<f64> = (0..4)
-            .map(|i| if c >> i & 1 == 1 { upper[i] } else { lower[i] })
-            .collect();
-        closed_loop(&s, &r.certificate, &d);
-    }
+    fly_from_corners(&s, &r.certificate);
     // Run again: the blends' dataset exists; without replacing it is refused before any work.
-    let again = certify_blended(
-        &s,
-        &mut vec![files[0].clone()],
-        &opts,
-        &BlendOptions::default(),
-        BlendData {
-            out: &out,
-            replace: Replace::Never,
-        },
-        &mut |_| {},
-    );
+    let again = blend_into(&s, &mut vec![files[0].clone()], &opts, &out, &mut |_| {});
     assert!(again.unwrap_err().to_string().contains("exists"));
 }
 
@@ -304,39 +316,12 @@ fn two_plays_and_their_blends_cover_the_four_dimensional_init() {
         .collect();
     let (dir, s, data) = root_with(&first);
     let opts = options(dir.path());
-    let out = dir
-        .path()
-        .join("datasets")
-        .join(NAME)
-        .join("external/blends.mcap");
-    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
-    let blended = certify_blended(
-        &s,
-        &mut vec![data],
-        &opts,
-        &BlendOptions::default(),
-        BlendData {
-            out: &out,
-            replace: Replace::Never,
-        },
-        &mut |_| {},
-    )
-    .unwrap();
+    let out = blends_path(dir.path());
+    let blended = blend_into(&s, &mut vec![data], &opts, &out, &mut |_| {}).unwrap();
     let r = &blended.report;
     assert!(r.proof.complete(), "{}", r.proof.covered_fraction());
-    let v = check(dir.path(), &s, r);
-    assert!(
-        matches!(&v, playsafe_check::Verdict::Valid(b) if b.complete()),
-        "{v:?}"
-    );
-    let lower = [-0.2, -0.2, -0.75, 0.0];
-    let upper = [0.2, 0.2, 0.75, 1.5];
-    for c in 0..16 {
-        let d: Vec<f64> = (0..4)
-            .map(|i| if c >> i & 1 == 1 { upper[i] } else { lower[i] })
-            .collect();
-        closed_loop(&s, &r.certificate, &d);
-    }
+    assert_valid_and_bound(dir.path(), &s, r);
+    fly_from_corners(&s, &r.certificate);
     eprintln!(
         "2 plays + {} blends: {} trajectories cover Init",
         blended.written,

@@ -41,7 +41,7 @@ fn certify_blend_writes_its_blends_inside_the_root_and_the_checker_binds_them() 
         Replace::Never,
     )
     .unwrap();
-    let certify = |extra: &[&str]| {
+    let blend_into = |blends: &str, cert: &str, extra: &[&str]| {
         let mut args = vec![
             "certify",
             "--scenario",
@@ -49,13 +49,14 @@ fn certify_blend_writes_its_blends_inside_the_root_and_the_checker_binds_them() 
             "planner",
             "--blend",
             "--blend-out",
-            "external/blends.mcap",
+            blends,
             "--out",
-            "c.json",
+            cert,
         ];
         args.extend_from_slice(extra);
         playsafe_in(dir.path(), &args)
     };
+    let certify = |extra: &[&str]| blend_into("external/blends.mcap", "c.json", extra);
     let o = certify(&[]);
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}{err}");
@@ -95,20 +96,7 @@ fn certify_blend_writes_its_blends_inside_the_root_and_the_checker_binds_them() 
     // Outside the dataset root: refused, the certificate could not name it.
     let elsewhere = tempfile::tempdir().unwrap();
     let outside = elsewhere.path().join("b.mcap");
-    let o = playsafe_in(
-        dir.path(),
-        &[
-            "certify",
-            "--scenario",
-            name,
-            "planner",
-            "--blend",
-            "--blend-out",
-            outside.to_str().unwrap(),
-            "--out",
-            "c2.json",
-        ],
-    );
+    let o = blend_into(outside.to_str().unwrap(), "c2.json", &[]);
     assert_eq!(o.status.code(), Some(2));
     assert!(
         text(&o).1.contains("outside the dataset root"),
