@@ -15,6 +15,9 @@
 //  4. with --kill-check: prints the line PLAYSAFE-KILL-SERVER-NOW, the caller then kills the
 //     server (SIGKILL), and the page must say the connection was lost and offer Reconnect
 //     (OUT-lost.png).
+//  5. with --map-check (a scenario whose Init is a box in p ≥ 3 dimensions): the episode
+//     started at a p-D offset, the coverage message carries the map of the cover (dim, map)
+//     and the coverage canvas draws it (OUT-map.png).
 // Also: the canvas drew more than 10 frames and is not blank, a `state` message arrived, no
 // console error. Prints one JSON summary line. Exit 0 on success, 1 with a message on failure.
 // Uses Debian's chromium (PLAYSAFE_CHROMIUM or /usr/bin/chromium); playwright-core downloads no
@@ -23,9 +26,10 @@ import { chromium } from 'playwright-core';
 
 const args = process.argv.slice(2);
 const killCheck = args.includes('--kill-check');
+const mapCheck = args.includes('--map-check');
 const [url, out] = args.filter(a => !a.startsWith('--'));
 if (!url || !out) {
-  console.error('usage: node play.mjs URL OUT.png [--kill-check]');
+  console.error('usage: node play.mjs URL OUT.png [--kill-check] [--map-check]');
   process.exit(2);
 }
 const shot = tag => out.replace(/(\.png)?$/, `-${tag}.png`);
@@ -135,6 +139,28 @@ try {
   });
   check(summary.colours > 3, `the canvas looks blank (${summary.colours} distinct colours)`);
   await snap('');
+
+  // 5. A p-D Init: the start is p-D, and the coverage map is sent and drawn.
+  if (mapCheck) {
+    const h5 = await hookOf(page), C = h5.coverage || {};
+    summary.map = { dim: C.dim, offset: h5.offset, pixels: C.map && C.map.covered.length, next: C.next };
+    check(C.dim >= 3 && Array.isArray(h5.offset) && h5.offset.length === C.dim, `the start is not ${C.dim}-D: ${JSON.stringify(h5.offset)}`);
+    check(C.map && C.map.covered.length === C.map.n[0] * C.map.n[1] && C.map.axes.length === 2, `no coverage map: ${JSON.stringify(C.map)}`);
+    check(Array.isArray(C.next) && C.next.length === C.dim, `the suggestion is not ${C.dim}-D: ${JSON.stringify(C.next)}`);
+    const drawn = await page.evaluate(() => {
+      // Map pixels: from pale red (uncovered) to green (covered), i.e. r ≥ g or g ≫ r.
+      const cv = document.getElementById('cov'), d = cv.getContext('2d').getImageData(0, 0, cv.width, cv.height).data;
+      let map = 0;
+      for (let i = 0; i < d.length; i += 4) {
+        const r = d[i], g = d[i + 1], b = d[i + 2];
+        if (d[i + 3] > 200 && ((r > 200 && g < 235 && g > 120 && b < 235 && r - b > 15) || (g - r > 40 && g - b > 40))) map++;
+      }
+      return map;
+    });
+    summary.map.drawn = drawn;
+    check(drawn > 2000, `the coverage canvas does not draw the map (${drawn} map pixels)`);
+    await snap('map');
+  }
 
   // 3. An episode without input is not recorded.
   await page.keyboard.press('Space');

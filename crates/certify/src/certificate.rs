@@ -78,7 +78,10 @@ pub struct Report {
     /// Wall time in seconds.
     pub seconds: f64,
     /// The suggested next initial offset when coverage is incomplete.
-    pub suggestion: Option<[f64; 2]>,
+    /// In `p ≥ 3` dimensions, the centre of the largest unproved cell
+    /// (`playsafe_coverage::suggest_box`, DESIGN.md §2.2 "Suggestions in p dimensions"); none
+    /// for an Init over a heading.
+    pub suggestion: Option<Vec<f64>>,
 }
 
 /// The counts of a certification run that the certificate and report carry.
@@ -105,8 +108,15 @@ pub(crate) fn build(
     started: Instant,
 ) -> Report {
     let chosen_ellipses: Vec<Ellipse> = chosen.iter().map(|t| t.ellipse.clone()).collect();
-    let suggestion = match (domain(scenario), &proof) {
-        (Ok(d), Cover::Plane(p)) => playsafe_coverage::suggest_next(&d, &chosen_ellipses, p),
+    let suggestion = match (domain(scenario), crate::tube::box_domain(scenario), &proof) {
+        (Ok(d), _, Cover::Plane(p)) => {
+            playsafe_coverage::suggest_next(&d, &chosen_ellipses, p).map(|d| d.to_vec())
+        }
+        (_, Ok(Some(d)), Cover::Boxes(p)) => {
+            let es: Vec<playsafe_coverage::Ellipsoid> =
+                chosen.iter().filter_map(|t| t.ellipsoid.clone()).collect();
+            playsafe_coverage::suggest_box(&d, &es, p)
+        }
         _ => None,
     };
     let certificate = Certificate {

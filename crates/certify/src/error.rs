@@ -39,6 +39,14 @@ pub enum CertifyError {
         /// The number of varied coordinates.
         dim: usize,
     },
+    /// Init has no start suggestion where one is needed (DESIGN.md §2.2: the game and
+    /// `--until-covered` steer to the largest gap, which is defined for a 2-D Init and a box
+    /// in `p ≥ 3` dimensions, not for an Init over a heading).
+    #[error("Init varies {vary} over a car's heading; this serves 2-D Inits and box Inits in 3 or more dimensions only, which have a suggestion for the next start (certify, check, compare, validate and the report also take an Init over a heading, DESIGN.md §2.2)")]
+    NoSuggestion {
+        /// The varied coordinates, by name.
+        vary: String,
+    },
     /// The Init offsets do not map linearly to the linear core (`Π`, DESIGN.md §2), an Init
     /// over a heading breaks its rule, or a command serves 2-D Inits only (the reason).
     #[error("{0}")]

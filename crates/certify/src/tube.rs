@@ -67,6 +67,19 @@ pub fn domain(scenario: &Scenario) -> Result<Domain, CertifyError> {
     })
 }
 
+/// Whether the scenario's Init has a suggestion for the next start (DESIGN.md §2.2
+/// "Suggestions in p dimensions"): a 2-D Init and a box Init in `p ≥ 3` dimensions have one
+/// ([`crate::Report::suggestion`]); an Init over a heading does not
+/// ([`CertifyError::NoSuggestion`]), nor does a disk in `p ≥ 3` dimensions.
+pub fn suggestable(scenario: &Scenario) -> Result<(), CertifyError> {
+    if domain(scenario).is_ok() || box_domain(scenario)?.is_some() {
+        return Ok(());
+    }
+    Err(CertifyError::NoSuggestion {
+        vary: scenario.init.vary_names.join(", "),
+    })
+}
+
 /// The certification domain of an Init in `p ≥ 3` dimensions (DESIGN.md §2 "Init in p
 /// dimensions"): its box; `None` for a 2-D Init or an Init over a heading (their own covers),
 /// an error for a disk in `p ≥ 3` dimensions.

@@ -75,8 +75,8 @@ pub fn until_covered(
         out,
         mut replace,
     } = new;
-    // The suggestion is a 2-D one (DESIGN.md §2.2): an Init over a heading is refused.
-    crate::tube::domain(scenario).map_err(|e| {
+    // An Init over a heading has no suggestion (DESIGN.md §2.2): it is refused.
+    crate::tube::suggestable(scenario).map_err(|e| {
         CertifyError::OffsetMap(format!(
             "--until-covered plans from the coverage suggestion: {e}"
         ))
@@ -86,7 +86,7 @@ pub fn until_covered(
     let mut episodes = Vec::new();
     let mut planned = 0;
     while !report.proof.complete() && planned < budget {
-        let Some(d) = report.suggestion else { break };
+        let Some(d) = report.suggestion.clone() else { break };
         planned += 1;
         match plan(scenario, &d, &PlanSettings::default()) {
             Ok(p) => {

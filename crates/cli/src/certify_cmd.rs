@@ -465,21 +465,12 @@ pub fn finish(r: &Report) -> Result<(), Failure> {
     if r.proof.complete() {
         return Ok(());
     }
-    let hint = match (r.suggestion, &r.proof) {
+    // In p ≥ 3 dimensions the suggestion is the centre of the largest unproved cell.
+    let hint = match (&r.suggestion, &r.proof) {
+        (Some(d), playsafe_certify::Cover::Boxes(_)) => {
+            format!("; the largest uncovered cell is centred on offset {d:?}")
+        }
         (Some(d), _) => format!("; the next trajectory should start at offset {d:?}"),
-        // In p ≥ 3 dimensions: the centre of the largest unproved cell.
-        (None, playsafe_certify::Cover::Boxes(proof)) => proof
-            .cells
-            .iter()
-            .filter(|(_, v)| *v == playsafe_coverage::Verdict::Unproved)
-            .max_by(|a, b| a.0.volume().total_cmp(&b.0.volume()))
-            .map(|(c, _)| {
-                format!(
-                    "; the largest uncovered cell is centred on offset {:?}",
-                    c.center()
-                )
-            })
-            .unwrap_or_default(),
         _ => String::new(),
     };
     Err(Failure::Reported(anyhow!(

@@ -82,7 +82,7 @@ fn config(
             num(countdown)
         )));
     }
-    if let Err(e) = playsafe_certify::domain(&scenario) {
+    if let Err(e) = playsafe_certify::suggestable(&scenario) {
         return Err(Failure::Input(anyhow!(
             "{}: not playable: {e}",
             scenario.name
@@ -266,6 +266,10 @@ pub struct BotArgs {
     /// Play without the assist (hard on the rigid object).
     #[arg(long)]
     no_assist: bool,
+    /// Stop once the live cover says Init is covered, and say after how many episodes (of all
+    /// players) it was; --episodes is then the most each player plays.
+    #[arg(long)]
+    until_covered: bool,
     /// The operator model's token of a running `playsafe play` (it prints the whole URL,
     /// token included); added to --url as `?token=`.
     #[arg(long)]
@@ -336,6 +340,7 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                 episodes: args.episodes,
                 seed: args.seed.wrapping_add(p as u64),
                 assist: !args.no_assist,
+                until_covered: args.until_covered,
                 ..BotSettings::default()
             };
             let url = url.clone();
@@ -343,6 +348,8 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
         }
         let mut failed = Vec::new();
         let (mut episodes, mut dropped, mut steps) = (0, 0, 0);
+        let mut covered: Option<playsafe_game::protocol::CoverageMsg> = None;
+        let mut last: Option<playsafe_game::protocol::CoverageMsg> = None;
         let mut outcomes = std::collections::BTreeMap::<String, usize>::new();
         for (p, t) in tasks.into_iter().enumerate() {
             match t.await {
@@ -352,6 +359,16 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                     steps += r.steps_received;
                     for o in r.outcomes {
                         *outcomes.entry(o).or_default() += 1;
+                    }
+                    if let Some(c) = r.covered {
+                        if covered.as_ref().is_none_or(|b| c.episodes < b.episodes) {
+                            covered = Some(c);
+                        }
+                    }
+                    if let Some(c) = r.coverage {
+                        if last.as_ref().is_none_or(|b| c.episodes > b.episodes) {
+                            last = Some(c);
+                        }
                     }
                 }
                 Ok(Err(e)) => failed.push(format!("player {p}: {}", display::error(&e))),
@@ -368,6 +385,24 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        match (&covered, &last) {
+            (Some(c), _) => println!(
+                "Init covered (certified live) after {} episode{} of all players: {} valid, {} in the cover{}",
+                c.episodes,
+                if c.episodes == 1 { "" } else { "s" },
+                c.valid_episodes,
+                c.shares.iter().map(|s| s.trajectories).sum::<usize>(),
+                if c.blends > 0 { format!(" ({} of them blends)", c.blends) } else { String::new() }
+            ),
+            (None, Some(c)) if args.until_covered => println!(
+                "Init not covered after {} episode{} of all players: {:.3}% certified ({} valid)",
+                c.episodes,
+                if c.episodes == 1 { "" } else { "s" },
+                100.0 * c.fraction,
+                c.valid_episodes
+            ),
+            _ => {}
+        }
         if let Some((stop, handle)) = server {
             let _ = stop.send(());
             if let Ok(Ok(files)) = handle.await {

@@ -410,14 +410,46 @@ fn prove_prepared(
 }
 
 /// Proves `D ⊆ ∪ E_i` by the subdivision of DESIGN.md §2.2 "Covers in p dimensions"; the
-/// first ellipsoid (in slice order) containing a cell's vertices is assigned to it.
+/// first ellipsoid (in slice order) containing a cell's vertices is assigned to it. When the
+/// cell cap stops the subdivision, the proof is redone with fewer halvings per axis
+/// ([`prove_best`]).
 pub fn prove_boxes(
     domain: &BoxDomain,
     ellipsoids: &[Ellipsoid],
     settings: &CoverSettings,
 ) -> Result<BoxProof, CoverageError> {
     let es = prepare_all(domain, ellipsoids)?;
-    Ok(prove_prepared(domain, &es, settings, false))
+    Ok(prove_best(domain, &es, settings))
+}
+
+/// The proof at the settings' depth, or, when the cell cap stops it (the subdivision is depth
+/// first, so a truncated proof has explored one corner of `D` to the finest cells and left the
+/// rest whole), the one with the largest covered share among the proofs with 1 to
+/// `depth − 1` halvings per axis: a coarser subdivision spends the cells evenly (DESIGN.md
+/// §2.2 "Covers in p dimensions", the cell budget).
+fn prove_best(domain: &BoxDomain, es: &[Prepared], settings: &CoverSettings) -> BoxProof {
+    let mut best = prove_prepared(domain, es, settings, false);
+    let mut depth = settings.max_depth.min(MAX_AXIS_DEPTH);
+    while best.truncated && depth > 1 {
+        depth -= 1;
+        let coarser = prove_prepared(
+            domain,
+            es,
+            &CoverSettings {
+                max_depth: depth,
+                ..*settings
+            },
+            false,
+        );
+        let done = !coarser.truncated;
+        if coarser.covered_fraction > best.covered_fraction || coarser.complete {
+            best = coarser;
+        }
+        if done {
+            break;
+        }
+    }
+    best
 }
 
 /// The result of [`greedy_boxes`].
@@ -563,7 +595,7 @@ pub fn greedy_boxes(
             break;
         }
         depth = (depth + 1).min(full);
-        proof = prove_prepared(domain, &subset(&chosen), &at(depth), false);
+        proof = prove_best(domain, &subset(&chosen), &at(depth));
     }
     if proof.complete {
         // Prune: drop chosen ellipsoids, latest first, whose removal keeps the proof complete.
@@ -728,10 +760,28 @@ mod tests {
             max_depth: 12,
             max_cells: 300,
         };
+        let prepared = prepare_all(&d, &es).unwrap();
+        let deep = prove_prepared(&d, &prepared, &settings, false);
+        assert!(deep.truncated && !deep.complete);
+        assert!(deep.cells.len() <= 302);
+        // The proof given is the coarser one that spends the cells evenly, and proves more.
         let proof = prove_boxes(&d, &es, &settings).unwrap();
-        assert!(proof.truncated && !proof.complete);
-        assert!(proof.cells.len() <= 302);
-        let vol: f64 = proof.cells.iter().map(|(c, _)| c.volume()).sum();
-        assert!((vol - 1.0).abs() < 1e-12);
+        assert!(!proof.complete && proof.cells.len() <= 302);
+        assert!(
+            proof.covered_fraction > deep.covered_fraction + 0.1,
+            "{} vs {}",
+            proof.covered_fraction,
+            deep.covered_fraction
+        );
+        for p in [&deep, &proof] {
+            let vol: f64 = p.cells.iter().map(|(c, _)| c.volume()).sum();
+            assert!((vol - 1.0).abs() < 1e-12);
+            // Every covered cell is covered.
+            for (c, v) in &p.cells {
+                if let Verdict::Covered(j) = v {
+                    assert!(prepared[*j].covers(c));
+                }
+            }
+        }
     }
 }

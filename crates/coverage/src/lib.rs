@@ -49,6 +49,7 @@
 #![warn(missing_docs)]
 
 pub mod boxes;
+mod gaps;
 mod greedy;
 mod prove;
 mod suggest;
@@ -56,6 +57,7 @@ mod suggest;
 use serde::{Deserialize, Serialize};
 
 pub use boxes::{greedy_boxes, prove_boxes, BoxCell, BoxDomain, BoxProof, BoxSelection, Ellipsoid};
+pub use gaps::{suggest_box, suggest_boxes, CoverMap, MAX_MAP_SIDE};
 pub use greedy::{greedy_cover, Selection};
 pub use prove::prove_cover;
 pub use suggest::suggest_next;

@@ -69,6 +69,10 @@ pub struct BotSettings {
     pub noise: f64,
     /// Ask for the stabilising assist (default true; always on for the quadrotor).
     pub assist: bool,
+    /// Stop before `episodes` once the live cover says Init is covered (`playsafe bot
+    /// --until-covered`): the coverage the server sends after this player's last
+    /// certification, or at the welcome.
+    pub until_covered: bool,
 }
 
 impl Default for BotSettings {
@@ -80,6 +84,7 @@ impl Default for BotSettings {
             reaction: 0.2,
             noise: 0.05,
             assist: true,
+            until_covered: false,
         }
     }
 }
@@ -100,6 +105,12 @@ pub struct BotReport {
     pub dropped_steps: u64,
     /// Wall-clock duration of the session.
     pub seconds: f64,
+    /// The last coverage the server sent this player (at the welcome, and after each of its
+    /// certifications when it came within [`CERTIFIED_WAIT`]).
+    pub coverage: Option<crate::protocol::CoverageMsg>,
+    /// The first coverage it saw that said Init is covered (its `episodes` counts the
+    /// episodes of all players certified by then).
+    pub covered: Option<crate::protocol::CoverageMsg>,
 }
 
 type Socket = WebSocketStream<MaybeTlsStream<TcpStream>>;
@@ -124,7 +135,7 @@ async fn send(ws: &mut Socket, msg: &ClientMsg) -> anyhow::Result<()> {
 
 /// The next protocol message (skipping control frames and unknown message types); an error
 /// after [`RECEIVE_TIMEOUT`] of silence, on close, and on a server `error`.
-async fn receive(ws: &mut Socket) -> anyhow::Result<ServerMsg> {
+async fn receive(ws: &mut Socket, seen: &mut Seen) -> anyhow::Result<ServerMsg> {
     loop {
         let frame = tokio::time::timeout(RECEIVE_TIMEOUT, ws.next())
             .await
@@ -152,7 +163,28 @@ async fn receive(ws: &mut Socket) -> anyhow::Result<ServerMsg> {
         if let ServerMsg::Error { message } = &msg {
             bail!("the game server reported an error: {message}");
         }
+        seen.note(&msg);
         return Ok(msg);
+    }
+}
+
+/// What the bot has seen of the shared cover.
+#[derive(Default)]
+struct Seen {
+    /// The first coverage that said Init is covered (any player's certification).
+    covered: Option<crate::protocol::CoverageMsg>,
+}
+
+impl Seen {
+    fn note(&mut self, msg: &ServerMsg) {
+        let cov = match msg {
+            ServerMsg::Coverage(c) => c,
+            ServerMsg::Welcome { coverage, .. } => coverage,
+            _ => return,
+        };
+        if cov.complete && self.covered.is_none() {
+            self.covered = Some(cov.clone());
+        }
     }
 }
 
@@ -166,13 +198,20 @@ fn episode_seed(seed: u64, episode: usize) -> u64 {
     seed ^ (episode as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
-/// Waits (at most [`CERTIFIED_WAIT`]) for the live certification of episode `id`.
-async fn await_certified(ws: &mut Socket, id: u64) -> anyhow::Result<()> {
+/// Waits (at most [`CERTIFIED_WAIT`]) for the live certification of episode `id` and the
+/// coverage the server sends right after it; returns that coverage (`None` on time-out).
+async fn await_certified(
+    ws: &mut Socket,
+    seen: &mut Seen,
+    id: u64,
+) -> anyhow::Result<Option<crate::protocol::CoverageMsg>> {
     let deadline = tokio::time::Instant::now() + CERTIFIED_WAIT;
+    let mut done = false;
     loop {
-        match tokio::time::timeout_at(deadline, receive(ws)).await {
-            Err(_) => return Ok(()),
-            Ok(Ok(ServerMsg::Certified { id: done, .. })) if done == id => return Ok(()),
+        match tokio::time::timeout_at(deadline, receive(ws, seen)).await {
+            Err(_) => return Ok(None),
+            Ok(Ok(ServerMsg::Certified { id: c, .. })) if c == id => done = true,
+            Ok(Ok(ServerMsg::Coverage(cov))) if done => return Ok(Some(cov)),
             Ok(Ok(_)) => {}
             Ok(Err(e)) => return Err(e),
         }
@@ -220,23 +259,29 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         },
     )
     .await?;
+    let mut report = BotReport::default();
+    let mut cover = Seen::default();
     let scene = loop {
         if let ServerMsg::Welcome {
             scenario,
             h,
             cap,
             assist,
+            coverage,
             ..
-        } = receive(&mut ws).await?
+        } = receive(&mut ws, &mut cover).await?
         {
+            report.coverage = Some(coverage);
             break Scene::from_welcome(&scenario, h, cap, assist)?;
         }
     };
-    let mut report = BotReport::default();
     for episode in 0..settings.episodes {
+        if settings.until_covered && report.coverage.as_ref().is_some_and(|c| c.complete) {
+            break;
+        }
         send(&mut ws, &ClientMsg::Start).await?;
         let (id, x0) = loop {
-            if let ServerMsg::Episode { id, x0, .. } = receive(&mut ws).await? {
+            if let ServerMsg::Episode { id, x0, .. } = receive(&mut ws, &mut cover).await? {
                 break (id, x0);
             }
         };
@@ -257,7 +302,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         loop {
             let msg = match waiting.take() {
                 Some(m) => m,
-                None => receive(&mut ws).await?,
+                None => receive(&mut ws, &mut cover).await?,
             };
             match msg {
                 ServerMsg::State {
@@ -289,7 +334,9 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
                     report.outcomes.push(outcome);
                     report.episodes += 1;
                     if recorded {
-                        await_certified(&mut ws, id).await?;
+                        if let Some(cov) = await_certified(&mut ws, &mut cover, id).await? {
+                            report.coverage = Some(cov);
+                        }
                     }
                     break;
                 }
@@ -298,7 +345,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
             // Like a person, act on what is on the screen now: states that queued up while the
             // model was busy (planning its route as the episode started, a loaded machine) are
             // taken in first, and only the newest decision is sent.
-            match receive(&mut ws).now_or_never() {
+            match receive(&mut ws, &mut cover).now_or_never() {
                 Some(next) => waiting = Some(next?),
                 None => {
                     if let Some(command) = pending.take() {
@@ -309,6 +356,7 @@ pub async fn play(url: &str, settings: &BotSettings) -> anyhow::Result<BotReport
         }
     }
     ws.close(None).await.ok();
+    report.covered = cover.covered;
     report.seconds = started.elapsed().as_secs_f64();
     Ok(report)
 }

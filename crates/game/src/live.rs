@@ -9,12 +9,12 @@ use std::time::Instant;
 use playsafe_certify::blend::{fill, BlendOptions, Parent, BLEND_NAME};
 use playsafe_certify::format::CertSource;
 use playsafe_certify::record;
-use playsafe_certify::{assemble, domain, Certifier, Rejected, Report, Tubed};
+use playsafe_certify::{assemble, suggestable, Certifier, Rejected, Report, Tubed};
 use playsafe_certify::{write_certificate, CertifyOptions};
 use playsafe_dataset::Episode;
 use playsafe_plants::Scenario;
 
-use crate::protocol::{CoverageMsg, EllipseMsg, ServerMsg, ShareMsg};
+use crate::protocol::{CoverMapMsg, CoverageMsg, EllipseMsg, ServerMsg, ShareMsg};
 
 /// Output-tube samples sent to the page: one every this many steps.
 const TUBE_STRIDE: usize = 5;
@@ -31,7 +31,16 @@ pub struct Live {
     blending: Option<LiveBlending>,
     /// The blends of the current cover (their sources cite the blends' dataset).
     blends: Vec<Tubed>,
+    /// The Init offsets of the episodes that were not certified: the suggestions keep away
+    /// from them ([`AVOID_RADIUS`]).
+    failed: Vec<Vec<f64>>,
 }
+
+/// For a `p`-D Init, a start whose episode was not certified keeps the next suggestions
+/// ([`playsafe_coverage::suggest_boxes`]) out of the box of this fraction of Init's
+/// half-widths around it, as if it were covered, so that players are not sent to the same
+/// hard start again and again. Only the suggestions see it; the proof does not.
+pub const AVOID_RADIUS: f64 = 0.5;
 
 /// Live blending (DESIGN.md §2.3, `playsafe play --blend`): while the plays leave Init
 /// uncovered, blends of them fill the gaps. After each certified play the blends are formed
@@ -66,6 +75,7 @@ impl Live {
             cert_out,
             blending: None,
             blends: Vec::new(),
+            failed: Vec::new(),
         }
     }
 
@@ -199,6 +209,9 @@ impl Live {
             Err(r) => {
                 let msg = rejected(id, player, r.reason.clone());
                 self.rejected.push(r);
+                if let Some(d) = &episode.start.init_offset {
+                    self.failed.push(d.clone());
+                }
                 msg
             }
         };
@@ -207,26 +220,74 @@ impl Live {
 
     /// The shared coverage state.
     pub fn coverage(&self) -> CoverageMsg {
+        let boxed = playsafe_certify::box_domain(&self.scenario).ok().flatten();
         let (fraction, complete, ellipses, next) = match &self.report {
             Some(r) => (
                 r.proof.covered_fraction(),
                 r.proof.complete(),
-                r.certificate
-                    .trajectories
-                    .iter()
-                    .map(|t| EllipseMsg {
-                        center: [t.ellipse.center[0], t.ellipse.center[1]],
-                        m: [
-                            [t.ellipse.m[0][0], t.ellipse.m[0][1]],
-                            [t.ellipse.m[1][0], t.ellipse.m[1][1]],
-                        ],
-                    })
-                    .collect(),
-                r.suggestion,
+                // In p ≥ 3 dimensions the map stands for the ellipsoids.
+                match boxed {
+                    Some(_) => Vec::new(),
+                    None => r
+                        .certificate
+                        .trajectories
+                        .iter()
+                        .map(|t| EllipseMsg {
+                            center: [t.ellipse.center[0], t.ellipse.center[1]],
+                            m: [
+                                [t.ellipse.m[0][0], t.ellipse.m[0][1]],
+                                [t.ellipse.m[1][0], t.ellipse.m[1][1]],
+                            ],
+                        })
+                        .collect(),
+                },
+                r.suggestion.clone(),
             ),
-            None => (0.0, false, Vec::new(), Some(self.center())),
+            None => (0.0, false, Vec::new(), Some(self.scenario.init.center())),
         };
+        let proof = match self.report.as_ref().map(|r| &r.proof) {
+            Some(playsafe_certify::Cover::Boxes(p)) => Some(p),
+            _ => None,
+        };
+        let gaps = match (&boxed, proof) {
+            (Some(d), Some(p)) => {
+                // The failed starts as small axis-aligned ellipsoids, for the ranking only.
+                let half: Vec<f64> =
+                    d.lower.iter().zip(&d.upper).map(|(l, u)| 0.5 * (u - l)).collect();
+                let avoid = self.failed.iter().map(|c| playsafe_coverage::Ellipsoid {
+                    center: c.clone(),
+                    m: (0..c.len())
+                        .map(|i| {
+                            (0..c.len())
+                                .map(|j| {
+                                    if i == j {
+                                        (AVOID_RADIUS * half[i]).powi(-2)
+                                    } else {
+                                        0.0
+                                    }
+                                })
+                                .collect()
+                        })
+                        .collect(),
+                });
+                let es: Vec<playsafe_coverage::Ellipsoid> = self
+                    .tubed
+                    .iter()
+                    .chain(&self.blends)
+                    .filter_map(|t| t.ellipsoid.clone())
+                    .chain(avoid)
+                    .collect();
+                playsafe_coverage::suggest_boxes(d, &es, p, GAPS)
+            }
+            _ => next.iter().cloned().collect(),
+        };
+        // The page's suggestion is the one the server hands out first.
+        let next = gaps.first().cloned().or(next);
+        let map = boxed.map(|d| map_msg(&self.scenario, &d, proof));
         CoverageMsg {
+            gaps,
+            dim: self.scenario.init.dim(),
+            map,
             fraction,
             complete,
             valid_episodes: self.tubed.len(),
@@ -262,11 +323,6 @@ impl Live {
             ellipses,
             next,
         }
-    }
-
-    fn center(&self) -> [f64; 2] {
-        let c = self.scenario.init.center();
-        [c[0], c[1]]
     }
 
     /// Binds the live certificate to finished files (DESIGN.md §4.1): a recording gets its
@@ -316,11 +372,45 @@ impl Live {
         self.report.as_ref()
     }
 
-    /// Whether the scenario can be certified live (2-D Init).
+    /// Whether the scenario can be played and certified live: a 2-D Init or a box Init in
+    /// `p ≥ 3` dimensions, which have a suggestion for the next start
+    /// ([`playsafe_certify::suggestable`]); not an Init over a heading.
     pub fn supported(&self) -> Result<(), String> {
-        domain(&self.scenario)
-            .map(|_| ())
-            .map_err(|e| e.to_string())
+        suggestable(&self.scenario).map_err(|e| e.to_string())
+    }
+}
+
+/// Starts suggested at once for a `p`-D Init: the server hands them out in turn to the
+/// players who start before the cover changes.
+pub const GAPS: usize = 8;
+
+/// Pixels per side of the coverage map of a `p`-D Init.
+pub const MAP_SIDE: usize = 24;
+
+/// The coverage map of a box Init in `p ≥ 3` dimensions over its first two offsets (for the
+/// shipped scenarios the start position `X, Y`): each pixel's covered share of the other
+/// offsets (`playsafe_coverage::CoverMap`), to 3 decimals, rounded down; all 0 before any
+/// proof.
+fn map_msg(
+    scenario: &Scenario,
+    d: &playsafe_coverage::BoxDomain,
+    proof: Option<&playsafe_coverage::BoxProof>,
+) -> CoverMapMsg {
+    let axes = [0, 1];
+    let map = proof.and_then(|p| playsafe_coverage::CoverMap::of(d, p, axes, [MAP_SIDE; 2]));
+    CoverMapMsg {
+        axes: axes.map(|a| scenario.init.vary_names.get(a).cloned().unwrap_or_default()),
+        lower: [d.lower[0], d.lower[1]],
+        upper: [d.upper[0], d.upper[1]],
+        n: [MAP_SIDE; 2],
+        covered: match map {
+            Some(m) => m
+                .covered
+                .iter()
+                .map(|v| (v * 1000.0).floor() / 1000.0)
+                .collect(),
+            None => vec![0.0; MAP_SIDE * MAP_SIDE],
+        },
     }
 }
 

@@ -81,9 +81,34 @@ pub struct EllipseMsg {
     pub m: [[f64; 2]; 2],
 }
 
+/// What the page draws of a cover of a box Init in `p ≥ 3` dimensions (DESIGN.md §2.2
+/// "Suggestions in p dimensions"): Init's box over two offsets cut into pixels, and each
+/// pixel's covered share of the other offsets (for the point mass's `X, Y, Ẋ, Ẏ`: of the
+/// start velocities from that start position).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CoverMapMsg {
+    /// The names of the two offsets drawn (Init's `vary`, e.g. `["X", "Y"]`).
+    pub axes: [String; 2],
+    /// Init's lower corner over them (offsets).
+    pub lower: [f64; 2],
+    /// Its upper corner.
+    pub upper: [f64; 2],
+    /// Pixels along each.
+    pub n: [usize; 2],
+    /// The covered share per pixel in `[0, 1]`, row by row: pixel `(i, j)` is
+    /// `covered[j * n[0] + i]`, `i` along the first offset.
+    pub covered: Vec<f64>,
+}
+
 /// The shared coverage state.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CoverageMsg {
+    /// The dimension `p` of Init's offsets (2 unless Init varies velocities too).
+    #[serde(default = "two")]
+    pub dim: usize,
+    /// For `p ≥ 3`, the coverage map (the ellipses are then empty).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub map: Option<CoverMapMsg>,
     /// Certified covered fraction of Init (a lower bound).
     pub fraction: f64,
     /// Init fully covered.
@@ -101,11 +126,21 @@ pub struct CoverageMsg {
     pub episodes: usize,
     /// Largest covered-disk radius of one tube.
     pub largest_radius: f64,
-    /// The ellipses used by the cover.
+    /// The ellipses used by the cover (2-D Init).
     pub ellipses: Vec<EllipseMsg>,
-    /// The next suggested Init offset (absent when complete).
+    /// The next suggested Init offset, `dim` numbers (absent when complete): the centre of
+    /// the largest uncovered region (DESIGN.md §2.2).
     #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub next: Option<[f64; 2]>,
+    pub next: Option<Vec<f64>>,
+    /// The next few suggested starts, best first (`next` is the first; for `p ≥ 3` the
+    /// largest uncovered cells, `playsafe_coverage::suggest_boxes`): the server hands them out
+    /// in turn to the players who start before the cover changes.
+    #[serde(default)]
+    pub gaps: Vec<Vec<f64>>,
+}
+
+fn two() -> usize {
+    2
 }
 
 /// One player's (one source's) share of the live cover.

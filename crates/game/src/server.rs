@@ -212,6 +212,10 @@ pub(crate) struct Peer {
     pub(crate) _slot: Arc<Slot>,
 }
 
+/// How many of the last starts handed out the next one keeps away from (a `p`-D Init:
+/// players starting at once fill different gaps).
+const RECENT_STARTS: usize = 8;
+
 /// The shared state of a running game.
 pub struct Game {
     pub(crate) config: GameConfig,
@@ -224,6 +228,9 @@ pub struct Game {
     pub(crate) next_player: AtomicU64,
     pub(crate) events: broadcast::Sender<Arc<String>>,
     rng: Mutex<rand_chacha::ChaCha8Rng>,
+    /// The last [`RECENT_STARTS`] starts handed out from the suggestions
+    /// ([`Game::next_offset`]).
+    handed: Mutex<std::collections::VecDeque<Vec<f64>>>,
     connections: Arc<Mutex<Counts>>,
     players: Arc<Mutex<Counts>>,
     /// Players connected now (for the shutdown wait).
@@ -313,6 +320,7 @@ impl Game {
             next_player: AtomicU64::new(1),
             events,
             rng: Mutex::new(rand_chacha::ChaCha8Rng::seed_from_u64(0)),
+            handed: Mutex::default(),
             connections: Arc::default(),
             players: Arc::default(),
             active: watch::channel(0).0,
@@ -391,12 +399,40 @@ impl Game {
     }
 
     /// The Init offset of the next episode: the centre of the largest uncovered region (the
-    /// latest coverage's suggestion), or once Init is covered a random point of Init.
+    /// latest coverage's suggestions, [`CoverageMsg::gaps`], handed out in turn until the
+    /// cover changes, so that players starting at once fill different gaps), or once Init is
+    /// covered a random point of Init.
     pub(crate) fn next_offset(&self) -> Vec<f64> {
         let s = &self.config.scenario;
-        if let Some(d) = self.coverage().next {
+        let cov = self.coverage();
+        if !cov.gaps.is_empty() {
+            let mut recent = self.handed.lock().unwrap_or_else(|e| e.into_inner());
+            // The first suggestion away from the starts handed out last (players still
+            // flying them, or whose episodes the cover has just taken in); else in turn.
+            let half: Vec<f64> = s.init.half_widths();
+            let near = |a: &[f64], b: &[f64]| {
+                a.iter()
+                    .zip(b)
+                    .zip(&half)
+                    .all(|((x, y), w)| (x - y).abs() <= crate::live::AVOID_RADIUS * w)
+            };
+            let d = cov
+                .gaps
+                .iter()
+                .find(|g| !recent.iter().any(|r| near(g, r)))
+                .unwrap_or(&cov.gaps[recent.len() % cov.gaps.len()])
+                .clone();
+            if recent.len() >= RECENT_STARTS {
+                recent.pop_front();
+            }
+            recent.push_back(d.clone());
             if s.init.contains(&d) {
-                return d.to_vec();
+                return d;
+            }
+        }
+        if let Some(d) = cov.next {
+            if s.init.contains(&d) {
+                return d;
             }
         }
         let mut rng = self.rng.lock().unwrap_or_else(|e| e.into_inner());

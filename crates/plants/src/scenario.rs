@@ -140,6 +140,16 @@ impl InitSet {
         }
     }
 
+    /// The half-widths of `D` per offset (a disk's radius on every axis).
+    pub fn half_widths(&self) -> Vec<f64> {
+        match &self.domain {
+            InitDomain::Box { lower, upper } => {
+                lower.iter().zip(upper).map(|(a, b)| 0.5 * (b - a)).collect()
+            }
+            InitDomain::Disk { center, radius } => vec![*radius; center.len()],
+        }
+    }
+
     /// The output image `{h(x0(d)) : d ∈ D}` as a convex region, for plants whose output
     /// selects state coordinates `out`.
     pub fn output_image(&self, out: &[usize]) -> Region {

@@ -41,6 +41,19 @@ fn missing() -> Vec<String> {
 
 #[test]
 fn headless_chromium_plays_an_episode() {
+    play_in_browser("rigid-object", "--kill-check");
+}
+
+/// The game on an Init over start velocities as well as positions (issue 23): the page gets a
+/// 4-D start and the map of the 4-D cover and draws it (play.mjs `--map-check`).
+#[test]
+fn headless_chromium_plays_a_four_dimensional_init() {
+    play_in_browser("point-mass-velocity", "--map-check");
+}
+
+/// Runs play.mjs with `check` against `playsafe play --scenario scenario`.
+fn play_in_browser(scenario: &str, check: &str) {
+    let killing = check == "--kill-check";
     let m = missing();
     if !m.is_empty() {
         let msg = format!(
@@ -58,7 +71,7 @@ fn headless_chromium_plays_an_episode() {
         .args([
             "play",
             "--scenario",
-            "rigid-object",
+            scenario,
             "--bind",
             "127.0.0.1:0",
             "--countdown",
@@ -90,7 +103,7 @@ fn headless_chromium_plays_an_episode() {
         .arg(repo().join("tests/browser/play.mjs"))
         .arg(&url)
         .arg(&shot)
-        .arg("--kill-check")
+        .arg(check)
         .current_dir(repo().join("tests/browser"))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -124,10 +137,15 @@ fn headless_chromium_plays_an_episode() {
     assert!(status.success(), "browser test failed: {text}");
     assert!(text.contains("\"ok\":true"), "{text}");
     assert!(
-        killed,
+        killed || !killing,
         "play.mjs never asked for the server to be killed: {text}"
     );
-    for tag in ["", "-start", "-running", "-empty", "-lost"] {
+    let tags: &[&str] = if killing {
+        &["", "-start", "-running", "-empty", "-lost"]
+    } else {
+        &["", "-start", "-running", "-empty", "-map"]
+    };
+    for tag in tags {
         let p = dir.path().join(format!("page{tag}.png"));
         let png = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
         assert!(png > 10_000, "screenshot {} of {png} bytes", p.display());

@@ -881,7 +881,7 @@ fn two_d_only_commands_refuse_a_heading_init_with_the_reason() {
     let cert = dir.path().join("h.cert.json");
     let o = playsafe(&["play", "--scenario", "car-heading"]);
     assert_eq!(code(&o), 2);
-    assert!(text(&o).1.contains("not playable") && text(&o).1.contains("2-D Inits only"));
+    assert!(text(&o).1.contains("not playable") && text(&o).1.contains("over a car's heading"));
     let o = playsafe(&[
         "certify",
         "--scenario",
@@ -897,11 +897,24 @@ fn two_d_only_commands_refuse_a_heading_init_with_the_reason() {
     assert!(!cert.exists());
     let o = playsafe(&["check", "certificates/car-heading.cert.json"]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);
-    // So does an Init in 4 dimensions (DESIGN.md §2 "Init in p dimensions").
-    let o = playsafe(&["play", "--scenario", "point-mass-velocity"]);
-    assert_eq!(code(&o), 2);
+    // An Init in 4 dimensions has a suggestion (DESIGN.md §2.2 "Suggestions in p
+    // dimensions"): the game plays it, and says how far the players got.
+    let o = playsafe(&[
+        "bot",
+        "--serve",
+        "--scenario",
+        "point-mass-velocity",
+        "--dataset",
+        dir.path().join("pmv").to_str().unwrap(),
+        "--speed",
+        "200",
+        "--until-covered",
+    ]);
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
     assert!(
-        text(&o).1.contains("Init varies 4 coordinates") && text(&o).1.contains("2-D Inits only")
+        text(&o).0.contains("Init not covered after 1 episode of all players"),
+        "{}",
+        text(&o).0
     );
     let o = playsafe(&["check", "certificates/point-mass-velocity.cert.json"]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);

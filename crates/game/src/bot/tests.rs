@@ -26,7 +26,7 @@ fn scene(name: &str, assist: bool) -> (Scene, Value) {
 }
 
 /// The initial output and velocity at Init offset `d`.
-fn initial(scene: &Scene, json: &Value, d: [f64; 2]) -> (Point, Point) {
+fn initial(scene: &Scene, json: &Value, d: &[f64]) -> (Point, Point) {
     let mut x: Vec<f64> = json["init"]["base_state"]
         .as_array()
         .unwrap()
@@ -164,45 +164,48 @@ fn simulate(
     (Outcome::Timeout, steps, q[0])
 }
 
-/// Offsets on an `n × n` grid over Init's box (or its disk's bounding box, inside only).
-fn offsets(json: &Value, n: usize) -> Vec<[f64; 2]> {
+/// Offsets on an `n × n` grid over Init's box (or its disk's bounding box, inside only); for
+/// a box in `p` dimensions, `n^p` of them.
+fn offsets(json: &Value, n: usize) -> Vec<Vec<f64>> {
     let dom = &json["init"]["domain"];
-    let f = |v: &Value, i: usize| v[i].as_f64().unwrap();
+    let f = |v: &Value| -> Vec<f64> {
+        v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+    };
     let (lo, hi, disk) = match dom["shape"].as_str().unwrap() {
-        "box" => (
-            [f(&dom["lower"], 0), f(&dom["lower"], 1)],
-            [f(&dom["upper"], 0), f(&dom["upper"], 1)],
-            None,
-        ),
+        "box" => (f(&dom["lower"]), f(&dom["upper"]), None),
         _ => {
-            let (c, r) = (
-                [f(&dom["center"], 0), f(&dom["center"], 1)],
-                dom["radius"].as_f64().unwrap(),
-            );
-            ([c[0] - r, c[1] - r], [c[0] + r, c[1] + r], Some((c, r)))
+            let (c, r) = (f(&dom["center"]), dom["radius"].as_f64().unwrap());
+            (
+                vec![c[0] - r, c[1] - r],
+                vec![c[0] + r, c[1] + r],
+                Some(([c[0], c[1]], r)),
+            )
+        }
+    };
+    let p = lo.len();
+    let s = |k: usize| {
+        if n == 1 {
+            0.5
+        } else {
+            k as f64 / (n - 1) as f64
         }
     };
     let mut out = Vec::new();
-    for i in 0..n {
-        for j in 0..n {
-            let s = |k: usize| {
-                if n == 1 {
-                    0.5
-                } else {
-                    k as f64 / (n - 1) as f64
-                }
-            };
-            let d = [
-                lo[0] + s(i) * (hi[0] - lo[0]),
-                lo[1] + s(j) * (hi[1] - lo[1]),
-            ];
-            if let Some((c, r)) = disk {
-                if dist(d, c) > r + 1e-12 {
-                    continue;
-                }
+    for idx in 0..n.pow(p as u32) {
+        let mut k = idx;
+        let d: Vec<f64> = (0..p)
+            .map(|i| {
+                let t = s(k % n);
+                k /= n;
+                lo[i] + t * (hi[i] - lo[i])
+            })
+            .collect();
+        if let Some((c, r)) = disk {
+            if dist([d[0], d[1]], c) > r + 1e-12 {
+                continue;
             }
-            out.push(d);
         }
+        out.push(d);
     }
     out
 }
@@ -221,7 +224,7 @@ fn rate_with(name: &str, n: usize, assist: bool, play: Play) -> (usize, usize, V
     let mut longest = 0;
     let all = offsets(&json, n);
     for (i, d) in all.iter().enumerate() {
-        let (y0, v0) = initial(&scene, &json, *d);
+        let (y0, v0) = initial(&scene, &json, d);
         let (outcome, steps, end) = simulate(&scene, y0, v0, t_max, 1000 + i as u64, play);
         if outcome == Outcome::Goal {
             goals += 1;
@@ -376,7 +379,7 @@ fn from_the_rigid_object_init_corners_the_model_reaches_the_goal() {
         [0.1, 0.1],
         [0.0, 0.0],
     ] {
-        let (y0, v0) = initial(&scene, &json, d);
+        let (y0, v0) = initial(&scene, &json, &d);
         let (outcome, steps, _) = simulate(&scene, y0, v0, 15.0, 11, DEFAULT_PLAY);
         assert_eq!(outcome, Outcome::Goal, "from {d:?} after {steps} steps");
     }
@@ -408,6 +411,8 @@ fn most_episodes_reach_the_goal_in_every_scenario() {
 #[ignore]
 fn success_rates() {
     for name in [
+        "point-mass-velocity",
+        "rigid-object-velocity",
         "rigid-object",
         "rigid-object-wide",
         "point-mass",
@@ -458,7 +463,7 @@ fn trace() {
     let d: Vec<f64> = std::env::var("BOT_OFFSET")
         .map(|s| s.split(',').map(|v| v.trim().parse().unwrap()).collect())
         .unwrap_or_else(|_| vec![-0.1, -0.1]);
-    let (y0, v0) = initial(&scene, &json, [d[0], d[1]]);
+    let (y0, v0) = initial(&scene, &json, &d);
     eprintln!("route {:.3?}", Route::plan(&scene, y0).points);
     let t_max = json["t_max"].as_f64().unwrap();
     let play = Play {
@@ -468,3 +473,4 @@ fn trace() {
     let end = simulate(&scene, y0, v0, t_max, 1000, play);
     eprintln!("{end:?}");
 }
+

@@ -4,6 +4,7 @@
 mod access;
 mod bot;
 mod common;
+mod four_d;
 mod live_blend;
 mod load;
 mod protocol;
