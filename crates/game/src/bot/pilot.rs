@@ -13,6 +13,9 @@ use super::scene::{Axes, PlantKind, Scene};
 /// The reflex of [`Pilot::evade`] looks this much further than the stopping time (s).
 const EVADE_SLACK: f64 = 0.3;
 
+/// Within this distance of Unsafe (m), [`Pilot::evade`] does not follow a route into it.
+const EVADE_NEAR: f64 = 0.15;
+
 /// The speed away from the obstacle that [`Pilot::evade`] aims for (m/s).
 const EVADE_SPEED: f64 = 0.2;
 
@@ -149,21 +152,20 @@ impl Pilot {
     fn decide(&mut self, obs: Obs, now: i64) -> Point {
         let (p, v) = self.predict(obs, now);
         let lead = self.scene.handling().lead;
-        let evading = self.evade(p, v);
-        if evading.is_none() && self.evading {
-            // Past the obstacle: a new route from here (the old one may lie behind it).
-            self.route = Route::plan(&self.scene, p);
-        }
-        self.evading = evading.is_some();
-        let vd = if let Some(away) = evading {
-            away
-        } else if lead > 0.0 {
+        let route = if lead > 0.0 {
             // Steer from where the slow response will carry it with the command held.
             let (ahead, _) = self.predict_held(obs, now, lead);
             self.route.steer(ahead, &self.scene)
         } else {
             self.route.steer(p, &self.scene)
         };
+        let evading = self.evade(p, v, route);
+        if evading.is_none() && self.evading {
+            // Past the obstacle: a new route from here (the old one may lie behind it).
+            self.route = Route::plan(&self.scene, p);
+        }
+        self.evading = evading.is_some();
+        let vd = evading.unwrap_or(route);
         let c = clip_unit(self.scene.command_for(p, v, vd));
         let n = [self.gaussian() * self.noise, self.gaussian() * self.noise];
         let c = clip_unit([c[0] + n[0], c[1] + n[1]]);
@@ -171,44 +173,54 @@ impl Pilot {
         c
     }
 
-    /// A person's reflex when the body is heading for an obstacle (a start with a velocity,
-    /// DESIGN.md §2 "Init in p dimensions"): if it would enter Unsafe coasting on before it
-    /// could stop (the straight line `p + v t` up to the stopping time at half the commanded
-    /// acceleration, plus [`EVADE_SLACK`]), swerve along the set's tangent on the side the
-    /// velocity leans to, drifting away from it at [`EVADE_SPEED`] (a new route is planned
-    /// once past it); `None` otherwise. The rigid object and the
+    /// A person's reflex near an obstacle (a start with a velocity, DESIGN.md §2 "Init in p
+    /// dimensions"): if the body would enter Unsafe coasting on before it could stop (the
+    /// straight line `p + v t` up to the stopping time at half the commanded acceleration,
+    /// plus [`EVADE_SLACK`]), or, right after such a swerve, it is within [`EVADE_NEAR`] of
+    /// Unsafe and the route's velocity `route` points into it, it swerves: along the set's tangent, on the side the
+    /// velocity (or the route, when slow) leans to, drifting away from it at [`EVADE_SPEED`]
+    /// (a new route is planned once past it). `None` otherwise. The rigid object and the
     /// point mass only (the quadrotor's and the car's velocity commands have their own
     /// response).
-    fn evade(&self, p: Point, v: Point) -> Option<Point> {
+    fn evade(&self, p: Point, v: Point, route: Point) -> Option<Point> {
         if !matches!(self.scene.kind, PlantKind::RigidObject | PlantKind::PointMass) {
             return None;
         }
         let speed = v[0].hypot(v[1]);
-        if speed < 1e-6 {
+        let swerve = |r: &playsafe_plants::geometry::Region, lean: Point, keep: f64| {
+            let q = r.nearest_point(p);
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            let d = dx.hypot(dy).max(1e-9);
+            let n = [dx / d, dy / d];
+            let mut t = [-n[1], n[0]];
+            if t[0] * lean[0] + t[1] * lean[1] < 0.0 {
+                t = [-t[0], -t[1]];
+            }
+            [keep * t[0] + EVADE_SPEED * n[0], keep * t[1] + EVADE_SPEED * n[1]]
+        };
+        let cruise = self.scene.handling().cruise;
+        if speed > 1e-6 {
+            let a = 0.5 * self.scene.cap * self.scene.u_max;
+            let horizon = speed / a + EVADE_SLACK;
+            let steps = (horizon / self.scene.h).ceil().max(1.0) as usize;
+            for i in 1..=steps {
+                let t = horizon * i as f64 / steps as f64;
+                let ahead = [p[0] + v[0] * t, p[1] + v[1] * t];
+                if let Some(r) = self.scene.unsafe_sets.iter().find(|r| r.contains(ahead)) {
+                    return Some(swerve(r, v, speed.min(cruise)));
+                }
+            }
+        }
+        // Only right after a swerve: routes through narrow passages run close to walls.
+        let wanted = route[0].hypot(route[1]);
+        if !self.evading {
             return None;
         }
-        let a = 0.5 * self.scene.cap * self.scene.u_max;
-        let horizon = speed / a + EVADE_SLACK;
-        let n = (horizon / self.scene.h).ceil().max(1.0) as usize;
-        for i in 1..=n {
-            let t = horizon * i as f64 / n as f64;
-            let ahead = [p[0] + v[0] * t, p[1] + v[1] * t];
-            if let Some(r) = self.scene.unsafe_sets.iter().find(|r| r.contains(ahead)) {
-                // Swerve: keep the speed along the obstacle's tangent on the side the
-                // velocity already leans to, and move away from it a little.
-                let q = r.nearest_point(p);
-                let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-                let d = dx.hypot(dy).max(1e-9);
-                let n = [dx / d, dy / d];
-                let mut t = [-n[1], n[0]];
-                if t[0] * v[0] + t[1] * v[1] < 0.0 {
-                    t = [-t[0], -t[1]];
-                }
-                let keep = speed.min(self.scene.handling().cruise);
-                return Some([
-                    keep * t[0] + EVADE_SPEED * n[0],
-                    keep * t[1] + EVADE_SPEED * n[1],
-                ]);
+        for r in &self.scene.unsafe_sets {
+            let q = r.nearest_point(p);
+            let into = (q[0] - p[0]) * route[0] + (q[1] - p[1]) * route[1];
+            if r.distance(p) < EVADE_NEAR && into > 0.0 && wanted > 1e-9 {
+                return Some(swerve(r, route, wanted.min(cruise)));
             }
         }
         None

@@ -387,8 +387,12 @@ fn from_the_rigid_object_init_corners_the_model_reaches_the_goal() {
 
 #[test]
 fn most_episodes_reach_the_goal_in_every_scenario() {
-    // Success rates over a 4 × 4 grid of Init offsets in the simulation of the command laws.
+    // Success rates over a 4 × 4 grid of Init offsets in the simulation of the command laws
+    // (4^4 = 256 offsets for the 4-D Inits over start velocities, some of which head for the
+    // obstacle faster than the model can brake or swerve).
     for (name, least) in [
+        ("point-mass-velocity", 230),
+        ("rigid-object-velocity", 230),
         ("rigid-object", 16),
         ("rigid-object-wide", 14),
         ("point-mass", 16),
@@ -473,4 +477,6 @@ fn trace() {
     let end = simulate(&scene, y0, v0, t_max, 1000, play);
     eprintln!("{end:?}");
 }
+
+
 
