@@ -55,7 +55,9 @@ pub struct NewData<'a> {
 }
 
 /// Plans from the suggested offsets while `report`'s cover of Init is incomplete, up to
-/// `new.budget` attempts, and returns the number of attempts.
+/// `new.budget` attempts (and not again from a suggestion the planner failed from: the cover,
+/// and so the suggestion, would not change), and returns the number of attempts. A 2-D Init
+/// and a box Init in `p ≥ 3` dimensions have suggestions (DESIGN.md §2.2).
 ///
 /// The valid plans (default [`PlanSettings`], settings recorded with `"suggested_by":
 /// "coverage"`) are written to the dataset `new.out` (rewritten after each attempt, episodes
@@ -85,8 +87,13 @@ pub fn until_covered(
     playsafe_output::check_target(out, replace).map_err(RecordError::from)?;
     let mut episodes = Vec::new();
     let mut planned = 0;
+    let mut infeasible: Vec<Vec<f64>> = Vec::new();
     while !report.proof.complete() && planned < budget {
         let Some(d) = report.suggestion.clone() else { break };
+        // A suggestion the planner already failed from would be planned again and again.
+        if infeasible.contains(&d) {
+            break;
+        }
         planned += 1;
         match plan(scenario, &d, &PlanSettings::default()) {
             Ok(p) => {
@@ -107,10 +114,13 @@ pub fn until_covered(
                     trajectories: episodes.len(),
                 });
             }
-            Err(error) => progress(Suggestion::Infeasible {
-                offset: &d,
-                error: &error,
-            }),
+            Err(error) => {
+                progress(Suggestion::Infeasible {
+                    offset: &d,
+                    error: &error,
+                });
+                infeasible.push(d.clone());
+            }
         }
         if episodes.is_empty() {
             continue;

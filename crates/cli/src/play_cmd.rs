@@ -266,6 +266,10 @@ pub struct BotArgs {
     /// Play without the assist (hard on the rigid object).
     #[arg(long)]
     no_assist: bool,
+    /// With --serve: blend live, as `playsafe play --blend` (DESIGN.md §2.3): the blends the
+    /// cover uses are written to the recordings folder's `external/`.
+    #[arg(long)]
+    blend: bool,
     /// Stop once the live cover says Init is covered, and say after how many episodes (of all
     /// players) it was; --episodes is then the most each player plays.
     #[arg(long)]
@@ -297,6 +301,11 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
     let rt = runtime()?;
     rt.block_on(async move {
         let (url, server) = match (&args.url, args.serve) {
+            (Some(_), false) if args.blend => {
+                return Err(Failure::Input(anyhow!(
+                    "--blend blends in the server this bot starts (--serve); for a running `playsafe play`, start that with --blend"
+                )))
+            }
             (Some(u), false) => {
                 let url = match &args.token {
                     Some(t) if t.chars().all(|c| c.is_ascii_hexdigit()) => {
@@ -313,7 +322,8 @@ pub fn bot(args: BotArgs, datasets: &Path) -> Result<(), Failure> {
                     .as_ref()
                     .ok_or_else(|| Failure::Input(anyhow!("--serve needs --scenario")))?;
                 let scenario = Scenario::resolve(name, datasets)?;
-                let cfg = config(scenario, datasets, args.dataset.clone(), None, args.speed, 0.6, 0.0)?;
+                let mut cfg = config(scenario, datasets, args.dataset.clone(), None, args.speed, 0.6, 0.0)?;
+                cfg.blend = args.blend;
                 let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
                     .await
                     .map_err(|e| anyhow!("cannot listen on loopback: {e}"))?;

@@ -5,8 +5,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use playsafe_coverage::{
-    greedy_boxes, greedy_cover, prove_boxes, prove_cover, BoxDomain, CoverSettings, Domain,
-    Ellipse, Ellipsoid,
+    greedy_boxes, greedy_cover, prove_boxes, prove_cover, suggest_boxes, BoxDomain, CoverMap,
+    CoverSettings, Domain, Ellipse, Ellipsoid,
 };
 
 /// A deterministic pseudo-random number in [0, 1) (no RNG dependency for a benchmark).
@@ -62,6 +62,42 @@ fn benches(c: &mut Criterion) {
     }
     group.finish();
     boxes(c, &settings);
+    gaps(c, &settings);
+}
+
+/// What the game computes after each certified play on a 4-D Init (DESIGN.md §2.2
+/// "Suggestions in p dimensions"): 40 balls of radius 0.3 at pseudo-random points of the unit
+/// 4-box, a proof that hits the cell cap (so `prove_boxes` redoes it coarser), then the 8
+/// suggested starts and the 24 × 24 map.
+fn gaps(c: &mut Criterion, settings: &CoverSettings) {
+    let mut group = c.benchmark_group("gaps");
+    group.sample_size(10);
+    let domain = BoxDomain {
+        lower: vec![0.0; 4],
+        upper: vec![1.0; 4],
+    };
+    let es: Vec<Ellipsoid> = (0..40u64)
+        .map(|i| {
+            let c: Vec<f64> = (0..4).map(|j| unit(11 * i + j)).collect();
+            Ellipsoid::ball(&c, 0.3)
+        })
+        .collect();
+    let proof = prove_boxes(&domain, &es, settings).unwrap();
+    eprintln!(
+        "gaps: 40 balls, proof of {} cells, {:.3} covered",
+        proof.cells.len(),
+        proof.covered_fraction
+    );
+    group.bench_function("prove 40 balls in 4-D (cell cap)", |b| {
+        b.iter(|| prove_boxes(&domain, &es, settings).unwrap())
+    });
+    group.bench_function("suggest_boxes k = 8", |b| {
+        b.iter(|| suggest_boxes(&domain, &es, &proof, 8))
+    });
+    group.bench_function("CoverMap 24 x 24", |b| {
+        b.iter(|| CoverMap::of(&domain, &proof, [0, 1], [24, 24]).unwrap())
+    });
+    group.finish();
 }
 
 /// Covers in p dimensions (DESIGN.md §2.2 "Covers in p dimensions"): the unit box `[0, 1]^p`

@@ -20,7 +20,8 @@ pub fn suggest_box(
 }
 
 /// Up to `k` starts for new trajectories, best first, one per unproved cell (DESIGN.md §2.2
-/// "Suggestions in p dimensions"). The proof does not split a cell no ellipsoid meets, so the
+/// "Suggestions in p dimensions") among its largest `max(256, 8 k)` unproved cells. The proof
+/// does not split a cell no ellipsoid meets, so the
 /// largest unproved cells are the regions farthest from every tube: cells whose centre lies
 /// outside every ellipsoid come first, then cells are ranked by volume, then by how far their
 /// centre lies outside every ellipsoid (the largest `min_i (d − c_i)ᵀ M_i (d − c_i)`). In each of the first `k` the start is the point farthest
@@ -44,11 +45,18 @@ pub fn suggest_boxes(
             .map(|e| value(e, d))
             .fold(f64::INFINITY, f64::min)
     };
-    let mut open: Vec<(f64, f64, &BoxCell)> = proof
+    // Only the largest unproved cells are ranked (a proof has up to its cell cap of them).
+    let mut largest: Vec<&BoxCell> = proof
         .cells
         .iter()
         .filter(|(_, v)| *v == Verdict::Unproved)
-        .map(|(c, _)| (c.volume(), depth(&c.center()), c))
+        .map(|(c, _)| c)
+        .collect();
+    largest.sort_by(|a, b| b.volume().total_cmp(&a.volume()));
+    largest.truncate(RANKED.max(8 * k));
+    let mut open: Vec<(f64, f64, &BoxCell)> = largest
+        .into_iter()
+        .map(|c| (c.volume(), depth(&c.center()), c))
         .collect();
     // Cells whose centre no ellipsoid holds first; then largest first; then farthest outside;
     // then in proof order (the sort is stable).
@@ -73,6 +81,9 @@ pub fn suggest_boxes(
         })
         .collect()
 }
+
+/// [`suggest_boxes`] ranks at most this many of the largest unproved cells (or `8 k`).
+const RANKED: usize = 256;
 
 /// The `3^p` interior points `lower + (t + ½)/3 · (upper − lower)`, `t ∈ {0, 1, 2}^p`.
 fn grid(cell: &BoxCell) -> impl Iterator<Item = Vec<f64>> + '_ {

@@ -42,6 +42,9 @@ pub struct Live {
 /// hard start again and again. Only the suggestions see it; the proof does not.
 pub const AVOID_RADIUS: f64 = 0.5;
 
+/// The suggestions keep away from at most this many of the latest failed starts.
+pub const MAX_FAILED: usize = 256;
+
 /// Live blending (DESIGN.md §2.3, `playsafe play --blend`): while the plays leave Init
 /// uncovered, blends of them fill the gaps. After each certified play the blends are formed
 /// afresh from all plays so far ([`playsafe_certify::blend::fill`]); the valid ones the cover
@@ -250,35 +253,7 @@ impl Live {
             _ => None,
         };
         let gaps = match (&boxed, proof) {
-            (Some(d), Some(p)) => {
-                // The failed starts as small axis-aligned ellipsoids, for the ranking only.
-                let half: Vec<f64> =
-                    d.lower.iter().zip(&d.upper).map(|(l, u)| 0.5 * (u - l)).collect();
-                let avoid = self.failed.iter().map(|c| playsafe_coverage::Ellipsoid {
-                    center: c.clone(),
-                    m: (0..c.len())
-                        .map(|i| {
-                            (0..c.len())
-                                .map(|j| {
-                                    if i == j {
-                                        (AVOID_RADIUS * half[i]).powi(-2)
-                                    } else {
-                                        0.0
-                                    }
-                                })
-                                .collect()
-                        })
-                        .collect(),
-                });
-                let es: Vec<playsafe_coverage::Ellipsoid> = self
-                    .tubed
-                    .iter()
-                    .chain(&self.blends)
-                    .filter_map(|t| t.ellipsoid.clone())
-                    .chain(avoid)
-                    .collect();
-                playsafe_coverage::suggest_boxes(d, &es, p, GAPS)
-            }
+            (Some(d), Some(p)) => self.gaps(d, p),
             _ => next.iter().cloned().collect(),
         };
         // The page's suggestion is the one the server hands out first.
@@ -323,6 +298,41 @@ impl Live {
             ellipses,
             next,
         }
+    }
+
+    /// The next [`GAPS`] starts for a `p`-D Init ([`playsafe_coverage::suggest_boxes`]): the
+    /// tubes' ellipsoids, and the latest [`MAX_FAILED`] failed starts as boxes of
+    /// [`AVOID_RADIUS`] half-widths (for the ranking only).
+    fn gaps(
+        &self,
+        d: &playsafe_coverage::BoxDomain,
+        proof: &playsafe_coverage::BoxProof,
+    ) -> Vec<Vec<f64>> {
+        let half: Vec<f64> = d
+            .lower
+            .iter()
+            .zip(&d.upper)
+            .map(|(l, u)| 0.5 * (u - l))
+            .collect();
+        let recent = self.failed.len().saturating_sub(MAX_FAILED);
+        let avoid = self.failed[recent..].iter().map(|c| playsafe_coverage::Ellipsoid {
+            center: c.clone(),
+            m: (0..c.len())
+                .map(|i| {
+                    (0..c.len())
+                        .map(|j| if i == j { (AVOID_RADIUS * half[i]).powi(-2) } else { 0.0 })
+                        .collect()
+                })
+                .collect(),
+        });
+        let es: Vec<playsafe_coverage::Ellipsoid> = self
+            .tubed
+            .iter()
+            .chain(&self.blends)
+            .filter_map(|t| t.ellipsoid.clone())
+            .chain(avoid)
+            .collect();
+        playsafe_coverage::suggest_boxes(d, &es, proof, GAPS)
     }
 
     /// Binds the live certificate to finished files (DESIGN.md §4.1): a recording gets its

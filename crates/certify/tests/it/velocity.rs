@@ -169,7 +169,15 @@ fn too_few_trajectories_leave_an_honest_partial_four_dimensional_cover() {
     let f = r.proof.covered_fraction();
     assert!(!r.proof.complete() && 0.0 < f && f < 1.0, "{f}");
     assert_eq!(r.certificate.coverage.covered_fraction, f);
-    assert!(r.suggestion.is_none());
+    // The suggestion (DESIGN.md §2.2 "Suggestions in p dimensions"): a 4-D start inside
+    // Init, in an unproved cell.
+    let d = r.suggestion.clone().unwrap();
+    assert!(d.len() == 4 && s.init.contains(&d), "{d:?}");
+    let playsafe_certify::Cover::Boxes(proof) = &r.proof else {
+        panic!("not a box proof")
+    };
+    assert!(proof.cells.iter().any(|(c, v)| *v == playsafe_coverage::Verdict::Unproved
+        && c.lower.iter().zip(&c.upper).zip(&d).all(|((l, u), x)| l <= x && x <= u)));
     assert!(r
         .certificate
         .coverage
@@ -219,6 +227,12 @@ fn a_four_dimensional_disk_is_refused_and_two_d_commands_say_so() {
     let s = scenario(NAME);
     let e = playsafe_certify::domain(&s).unwrap_err().to_string();
     assert!(e.contains("2-D Inits only"), "{e}");
+    // It has a start suggestion (the game, --until-covered); an Init over a heading has none.
+    playsafe_certify::suggestable(&s).unwrap();
+    let e = playsafe_certify::suggestable(&scenario("car-heading"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("X, Y, theta over a car's heading"), "{e}");
 }
 
 /// A lower bound on the trajectories any cover from these candidates needs: a set of points

@@ -293,6 +293,8 @@ fn game_and_budget_arguments_are_capped() {
     refused(&o, &["--max-players 100000000000", "limit of 10000"]);
     let o = playsafe(&["bot", "--url", "ws://127.0.0.1:1/ws", "--token", "a\"b"]);
     refused(&o, &["--token", "hex digits"]);
+    let o = playsafe(&["bot", "--url", "ws://127.0.0.1:1/ws", "--blend"]);
+    refused(&o, &["--blend", "--serve"]);
     let o = playsafe(&[
         "certify",
         "--scenario",
