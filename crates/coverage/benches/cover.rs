@@ -83,12 +83,24 @@ fn gaps(c: &mut Criterion, settings: &CoverSettings) {
         })
         .collect();
     let proof = prove_boxes(&domain, &es, settings).unwrap();
+    let deep = prove_boxes(
+        &domain,
+        &es,
+        &CoverSettings {
+            max_cells: 20_000_000,
+            ..*settings
+        },
+    )
+    .unwrap();
     eprintln!(
-        "gaps: 40 balls, proof of {} cells, {:.3} covered",
+        "gaps: 40 balls, proof of {} cells, {:.3} covered (truncated: {}); without the cell cap: {} cells, {:.3}",
         proof.cells.len(),
-        proof.covered_fraction
+        proof.covered_fraction,
+        proof.truncated,
+        deep.cells.len(),
+        deep.covered_fraction
     );
-    group.bench_function("prove 40 balls in 4-D (cell cap)", |b| {
+    group.bench_function("prove 40 balls in 4-D", |b| {
         b.iter(|| prove_boxes(&domain, &es, settings).unwrap())
     });
     group.bench_function("suggest_boxes k = 8", |b| {
