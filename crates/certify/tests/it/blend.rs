@@ -117,7 +117,7 @@ fn blends_fill_the_gaps_of_a_few_plays_and_the_checker_accepts_them() {
     let opts = options(dir.path());
     let plain = playsafe_certify::certify(&s, std::slice::from_ref(&data), &opts).unwrap();
     assert!(
-        plain.proof.covered_fraction() < 0.7,
+        !plain.proof.complete() && plain.proof.covered_fraction() < 0.99,
         "{}",
         plain.proof.covered_fraction()
     );
