@@ -89,7 +89,9 @@ pub fn until_covered(
     let mut planned = 0;
     let mut infeasible: Vec<Vec<f64>> = Vec::new();
     while !report.proof.complete() && planned < budget {
-        let Some(d) = report.suggestion.clone() else { break };
+        let Some(d) = report.suggestion.clone() else {
+            break;
+        };
         // A suggestion the planner already failed from would be planned again and again.
         if infeasible.contains(&d) {
             break;

@@ -16,7 +16,9 @@ pub fn suggest_box(
     ellipsoids: &[Ellipsoid],
     proof: &BoxProof,
 ) -> Option<Vec<f64>> {
-    suggest_boxes(domain, ellipsoids, proof, 1).into_iter().next()
+    suggest_boxes(domain, ellipsoids, proof, 1)
+        .into_iter()
+        .next()
 }
 
 /// Up to `k` starts for new trajectories, best first, one per unproved cell (DESIGN.md §2.2
@@ -103,12 +105,11 @@ fn grid(cell: &BoxCell) -> impl Iterator<Item = Vec<f64>> + '_ {
 /// `(d − c)ᵀ M (d − c)` (f64; infinite for NaN).
 fn value(e: &Ellipsoid, d: &[f64]) -> f64 {
     let z: Vec<f64> = d.iter().zip(&e.center).map(|(a, b)| a - b).collect();
-    let v: f64 = e
-        .m
-        .iter()
-        .zip(&z)
-        .map(|(row, zi)| zi * row.iter().zip(&z).map(|(m, zj)| m * zj).sum::<f64>())
-        .sum();
+    let v: f64 =
+        e.m.iter()
+            .zip(&z)
+            .map(|(row, zi)| zi * row.iter().zip(&z).map(|(m, zj)| m * zj).sum::<f64>())
+            .sum();
     if v.is_nan() {
         f64::INFINITY
     } else {
@@ -144,7 +145,12 @@ impl CoverMap {
     /// The map of `proof` over `axes` with `n` pixels per axis (each clamped to
     /// `1..=MAX_MAP_SIDE`). `None` when an axis is out of range or repeated, or the box is
     /// flat over `axes`.
-    pub fn of(domain: &BoxDomain, proof: &BoxProof, axes: [usize; 2], n: [usize; 2]) -> Option<Self> {
+    pub fn of(
+        domain: &BoxDomain,
+        proof: &BoxProof,
+        axes: [usize; 2],
+        n: [usize; 2],
+    ) -> Option<Self> {
         let p = domain.dim();
         if axes[0] >= p || axes[1] >= p || axes[0] == axes[1] {
             return None;
@@ -230,7 +236,10 @@ mod tests {
         let s = suggest_box(&d, &e, &proof).unwrap();
         assert!(value(&e[0], &s) > 1.0, "{s:?} is covered");
         assert!(s.iter().all(|v| *v > 0.0 && *v < 1.0));
-        assert!(s.iter().sum::<f64>() > 1.5, "{s:?} is not towards the far corner");
+        assert!(
+            s.iter().sum::<f64>() > 1.5,
+            "{s:?} is not towards the far corner"
+        );
         let all = [Ellipsoid::ball(&[0.5; 3], 0.9)];
         let proof = prove_boxes(&d, &all, &CoverSettings::default()).unwrap();
         assert!(proof.complete);
@@ -250,7 +259,10 @@ mod tests {
         let proof = prove_boxes(&d, &es, &settings).unwrap();
         let next = suggest_boxes(&d, &es, &proof, 5);
         assert_eq!(next.len(), 5);
-        assert!(next.iter().all(|s| es.iter().all(|e| value(e, s) > 1.0)), "{next:?}");
+        assert!(
+            next.iter().all(|s| es.iter().all(|e| value(e, s) > 1.0)),
+            "{next:?}"
+        );
         for (i, a) in next.iter().enumerate() {
             for b in &next[i + 1..] {
                 assert_ne!(a, b);

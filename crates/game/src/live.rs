@@ -315,16 +315,24 @@ impl Live {
             .map(|(l, u)| 0.5 * (u - l))
             .collect();
         let recent = self.failed.len().saturating_sub(MAX_FAILED);
-        let avoid = self.failed[recent..].iter().map(|c| playsafe_coverage::Ellipsoid {
-            center: c.clone(),
-            m: (0..c.len())
-                .map(|i| {
-                    (0..c.len())
-                        .map(|j| if i == j { (AVOID_RADIUS * half[i]).powi(-2) } else { 0.0 })
-                        .collect()
-                })
-                .collect(),
-        });
+        let avoid = self.failed[recent..]
+            .iter()
+            .map(|c| playsafe_coverage::Ellipsoid {
+                center: c.clone(),
+                m: (0..c.len())
+                    .map(|i| {
+                        (0..c.len())
+                            .map(|j| {
+                                if i == j {
+                                    (AVOID_RADIUS * half[i]).powi(-2)
+                                } else {
+                                    0.0
+                                }
+                            })
+                            .collect()
+                    })
+                    .collect(),
+            });
         let es: Vec<playsafe_coverage::Ellipsoid> = self
             .tubed
             .iter()

@@ -143,9 +143,11 @@ impl InitSet {
     /// The half-widths of `D` per offset (a disk's radius on every axis).
     pub fn half_widths(&self) -> Vec<f64> {
         match &self.domain {
-            InitDomain::Box { lower, upper } => {
-                lower.iter().zip(upper).map(|(a, b)| 0.5 * (b - a)).collect()
-            }
+            InitDomain::Box { lower, upper } => lower
+                .iter()
+                .zip(upper)
+                .map(|(a, b)| 0.5 * (b - a))
+                .collect(),
             InitDomain::Disk { center, radius } => vec![*radius; center.len()],
         }
     }

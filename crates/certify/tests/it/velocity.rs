@@ -176,8 +176,15 @@ fn too_few_trajectories_leave_an_honest_partial_four_dimensional_cover() {
     let playsafe_certify::Cover::Boxes(proof) = &r.proof else {
         panic!("not a box proof")
     };
-    assert!(proof.cells.iter().any(|(c, v)| *v == playsafe_coverage::Verdict::Unproved
-        && c.lower.iter().zip(&c.upper).zip(&d).all(|((l, u), x)| l <= x && x <= u)));
+    assert!(proof
+        .cells
+        .iter()
+        .any(|(c, v)| *v == playsafe_coverage::Verdict::Unproved
+            && c.lower
+                .iter()
+                .zip(&c.upper)
+                .zip(&d)
+                .all(|((l, u), x)| l <= x && x <= u)));
     assert!(r
         .certificate
         .coverage

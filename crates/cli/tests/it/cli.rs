@@ -912,7 +912,9 @@ fn two_d_only_commands_refuse_a_heading_init_with_the_reason() {
     ]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);
     assert!(
-        text(&o).0.contains("Init not covered after 1 episode of all players"),
+        text(&o)
+            .0
+            .contains("Init not covered after 1 episode of all players"),
         "{}",
         text(&o).0
     );

@@ -183,7 +183,10 @@ impl Pilot {
     /// point mass only (the quadrotor's and the car's velocity commands have their own
     /// response).
     fn evade(&self, p: Point, v: Point, route: Point) -> Option<Point> {
-        if !matches!(self.scene.kind, PlantKind::RigidObject | PlantKind::PointMass) {
+        if !matches!(
+            self.scene.kind,
+            PlantKind::RigidObject | PlantKind::PointMass
+        ) {
             return None;
         }
         let speed = v[0].hypot(v[1]);
@@ -196,7 +199,10 @@ impl Pilot {
             if t[0] * lean[0] + t[1] * lean[1] < 0.0 {
                 t = [-t[0], -t[1]];
             }
-            [keep * t[0] + EVADE_SPEED * n[0], keep * t[1] + EVADE_SPEED * n[1]]
+            [
+                keep * t[0] + EVADE_SPEED * n[0],
+                keep * t[1] + EVADE_SPEED * n[1],
+            ]
         };
         let cruise = self.scene.handling().cruise;
         if speed > 1e-6 {

@@ -169,7 +169,11 @@ fn simulate(
 fn offsets(json: &Value, n: usize) -> Vec<Vec<f64>> {
     let dom = &json["init"]["domain"];
     let f = |v: &Value| -> Vec<f64> {
-        v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
     };
     let (lo, hi, disk) = match dom["shape"].as_str().unwrap() {
         "box" => (f(&dom["lower"]), f(&dom["upper"]), None),
@@ -477,7 +481,3 @@ fn trace() {
     let end = simulate(&scene, y0, v0, t_max, 1000, play);
     eprintln!("{end:?}");
 }
-
-
-
-

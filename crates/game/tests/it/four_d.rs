@@ -70,7 +70,11 @@ async fn operator_models_fill_a_four_dimensional_init_from_the_suggested_gaps() 
     assert!(map.covered.iter().any(|v| *v > 0.0));
     // The map's mean is the covered share (each pixel's share is rounded down to 1e-3).
     let mean = map.covered.iter().sum::<f64>() / map.covered.len() as f64;
-    assert!(mean <= cov.fraction + 1e-9 && cov.fraction - mean < 2e-3, "{mean} vs {}", cov.fraction);
+    assert!(
+        mean <= cov.fraction + 1e-9 && cov.fraction - mean < 2e-3,
+        "{mean} vs {}",
+        cov.fraction
+    );
     assert!(!cov.complete);
     assert!(!cov.gaps.is_empty());
     assert_eq!(cov.next.as_ref(), cov.gaps.first());
