@@ -78,9 +78,9 @@ pub struct Report {
     /// Wall time in seconds.
     pub seconds: f64,
     /// The suggested next initial offset when coverage is incomplete.
-    /// In `p ≥ 3` dimensions, the centre of the largest unproved cell
-    /// (`playsafe_coverage::suggest_box`, DESIGN.md §2.2 "Suggestions in p dimensions"); none
-    /// for an Init over a heading.
+    /// In `p ≥ 3` dimensions, the point of the largest unproved cell farthest outside every
+    /// ellipsoid (`playsafe_coverage::suggest_box`, DESIGN.md §2.2 "Suggestions in p
+    /// dimensions"); none for an Init over a heading.
     pub suggestion: Option<Vec<f64>>,
 }
 

@@ -465,10 +465,12 @@ pub fn finish(r: &Report) -> Result<(), Failure> {
     if r.proof.complete() {
         return Ok(());
     }
-    // In p ≥ 3 dimensions the suggestion is the centre of the largest unproved cell.
+    // In p ≥ 3 dimensions the suggestion is a start in the largest unproved cell.
     let hint = match (&r.suggestion, &r.proof) {
         (Some(d), playsafe_certify::Cover::Boxes(_)) => {
-            format!("; the largest uncovered cell is centred on offset {d:?}")
+            format!(
+                "; the next trajectory should start at offset {d:?}, in the largest uncovered cell"
+            )
         }
         (Some(d), _) => format!("; the next trajectory should start at offset {d:?}"),
         _ => String::new(),

@@ -398,10 +398,11 @@ impl Game {
         })
     }
 
-    /// The Init offset of the next episode: the centre of the largest uncovered region (the
-    /// latest coverage's suggestions, [`CoverageMsg::gaps`], handed out in turn until the
-    /// cover changes, so that players starting at once fill different gaps), or once Init is
-    /// covered a random point of Init.
+    /// The Init offset of the next episode: the first of the latest coverage's suggestions
+    /// ([`CoverageMsg::gaps`]: the largest uncovered regions) that is not within
+    /// [`crate::live::AVOID_RADIUS`] half-widths of one of the last [`RECENT_STARTS`] starts
+    /// handed out (else the suggestions in turn), so that players starting at once fill
+    /// different gaps; once Init is covered, a random point of Init.
     pub(crate) fn next_offset(&self) -> Vec<f64> {
         let s = &self.config.scenario;
         let cov = self.coverage();
