@@ -478,19 +478,24 @@ fn samples(cell: &BoxCell) -> Vec<Vec<f64>> {
     if cell.depth as usize >= 2 * p {
         return out;
     }
-    let n = 3usize.pow(p as u32);
-    for k in 0..n {
+    out.extend(interior_grid(cell));
+    out
+}
+
+/// The `3^p` interior points `lower + (t + ½)/3 · (upper − lower)`, `t ∈ {0, 1, 2}^p`, of
+/// `cell` (the greedy choice's sample points, and the candidates of a suggested start).
+pub(crate) fn interior_grid(cell: &BoxCell) -> impl Iterator<Item = Vec<f64>> + '_ {
+    let p = cell.lower.len();
+    (0..3usize.pow(p as u32)).map(move |k| {
         let mut idx = k;
-        let point = (0..p)
+        (0..p)
             .map(|i| {
                 let t = (idx % 3) as f64;
                 idx /= 3;
                 cell.lower[i] + (t + 0.5) / 3.0 * (cell.upper[i] - cell.lower[i])
             })
-            .collect();
-        out.push(point);
-    }
-    out
+            .collect()
+    })
 }
 
 fn elements(proof: &BoxProof, settings: &CoverSettings) -> Vec<(Elem, f64)> {
@@ -622,14 +627,15 @@ pub fn greedy_boxes(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn ball(c: &[f64], r: f64) -> Ellipsoid {
         Ellipsoid::ball(c, r)
     }
 
-    fn unit(p: usize) -> BoxDomain {
+    /// The unit box `[0, 1]^p`.
+    pub(crate) fn unit(p: usize) -> BoxDomain {
         BoxDomain {
             lower: vec![0.0; p],
             upper: vec![1.0; p],

@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::boxes::interior_grid;
 use crate::{BoxCell, BoxDomain, BoxProof, Ellipsoid, Verdict};
 
 /// The next start for a `p`-D box cover (DESIGN.md §2.2 "Suggestions in p dimensions"): the
@@ -72,7 +73,7 @@ pub fn suggest_boxes(
         .take(k)
         .map(|(_, _, cell)| {
             let mut best = (depth(&cell.center()), cell.center());
-            for d in grid(cell) {
+            for d in interior_grid(cell) {
                 let v = depth(&d);
                 if v > best.0 {
                     best = (v, d);
@@ -86,21 +87,6 @@ pub fn suggest_boxes(
 
 /// [`suggest_boxes`] ranks at most this many of the largest unproved cells (or `8 k`).
 const RANKED: usize = 256;
-
-/// The `3^p` interior points `lower + (t + ½)/3 · (upper − lower)`, `t ∈ {0, 1, 2}^p`.
-fn grid(cell: &BoxCell) -> impl Iterator<Item = Vec<f64>> + '_ {
-    let p = cell.lower.len();
-    (0..3usize.pow(p as u32)).map(move |k| {
-        let mut idx = k;
-        (0..p)
-            .map(|i| {
-                let t = (idx % 3) as f64;
-                idx /= 3;
-                cell.lower[i] + (t + 0.5) / 3.0 * (cell.upper[i] - cell.lower[i])
-            })
-            .collect()
-    })
-}
 
 /// `(d − c)ᵀ M (d − c)` (f64; infinite for NaN).
 fn value(e: &Ellipsoid, d: &[f64]) -> f64 {
@@ -210,15 +196,9 @@ impl CoverMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::boxes::tests::unit;
     use crate::{prove_boxes, CoverSettings};
     use proptest::prelude::*;
-
-    fn unit(p: usize) -> BoxDomain {
-        BoxDomain {
-            lower: vec![0.0; p],
-            upper: vec![1.0; p],
-        }
-    }
 
     #[test]
     fn with_nothing_proved_the_suggestion_is_the_centre() {

@@ -308,12 +308,7 @@ impl Live {
         d: &playsafe_coverage::BoxDomain,
         proof: &playsafe_coverage::BoxProof,
     ) -> Vec<Vec<f64>> {
-        let half: Vec<f64> = d
-            .lower
-            .iter()
-            .zip(&d.upper)
-            .map(|(l, u)| 0.5 * (u - l))
-            .collect();
+        let half = self.scenario.init.half_widths();
         let recent = self.failed.len().saturating_sub(MAX_FAILED);
         let avoid = self.failed[recent..]
             .iter()
