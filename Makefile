@@ -23,7 +23,7 @@ lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --locked -- -D warnings
 
-SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d corridors car-sbend car-wide car-heading point-mass-velocity rigid-object-velocity
+SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d corridors car-sbend car-wide car-heading point-mass-velocity rigid-object-velocity quadrotor-velocity
 
 ## Regenerates the shipped datasets: the planner's (a 3×3 grid over Init per scenario) and
 ## the example recordings from input files (byte-identical output).
@@ -47,7 +47,8 @@ datasets:
 ## OPERATOR_EPISODES episodes of every scenario through the game server at 20× real time.
 ## The player reacts to wall-clock message timing, so the files differ from run to run.
 OPERATOR_EPISODES ?= 8
-# Not car-heading and the *-velocity scenarios: the game serves 2-D Inits only (DESIGN.md §2.2). Not corridors: its 67 s
+# Not car-heading: the game serves box Inits only, not one over a heading (DESIGN.md §2.2); not
+# the *-velocity scenarios: their planner data covers them. Not corridors: its 67 s
 # episodes would double the demo test's time in a debug build (the
 # operator model does reach its goal, in 66.9–67.6 s: datasets/README.md).
 OPERATOR_SCENARIOS := point-mass rigid-object rigid-object-wide rigid-object-maze quadrotor-2d car-sbend car-wide

@@ -83,8 +83,8 @@ pub use shard::{
 pub use split::{Order, Shard};
 pub use survey::{survey, RejectedAt, Survey, SurveyedFile, TubeSummary};
 pub use tube::{
-    box_domain, domain, suggestable, Certifier, CertifyOptions, Rejected, Tubed, ELLIPSE_INFLATION,
-    R0,
+    box_domain, domain, stated_form, suggestable, Certifier, CertifyOptions, Rejected, Tubed,
+    ELLIPSE_INFLATION, MAX_ELLIPSE_INFLATION, R0,
 };
 pub use until_covered::{until_covered, NewData, Suggestion, UntilCoveredError};
 

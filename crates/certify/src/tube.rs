@@ -227,10 +227,8 @@ impl<'a> Certifier<'a> {
             }
             None => (R0, Vec::new()),
         };
-        // The stated ellipse must lie inside the proved one, exactly (DESIGN.md §4.1: the
-        // checker requires `S ⪯ m ⪯ (1 + 1e-9) S`, `S = ΠᵀPΠ / r_0²`): the f64 quotient is
-        // within a few ulps of `S`, so a relative 1e-12 more is on the safe side.
-        let m = pi.transpose() * &tube.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
+        // The stated ellipse must lie inside the proved one, exactly (DESIGN.md §4.1).
+        let m = stated_form(pi, &tube.p, r0).map_err(reject)?;
         // (An Init over a heading: the XY ellipse at the trajectory's own heading.)
         let (ellipse, ellipsoid) = covered_sets(&cand.d, &m);
         Ok(Tubed {
@@ -261,8 +259,48 @@ fn covered_sets(d: &[f64], m: &DMatrix<f64>) -> (Ellipse, Option<Ellipsoid>) {
 }
 
 /// Relative inflation of the stated ellipse matrix `m` over the f64 `ΠᵀPΠ / r_0²`, so that the
-/// stated covered set lies exactly inside the proved one despite rounding.
+/// stated covered set lies exactly inside the proved one despite rounding, for a 0/±1 `Π`:
+/// then the f64 form is `P`'s block divided by `r_0²`, within a few ulps of `S` entrywise.
 pub const ELLIPSE_INFLATION: f64 = 1e-12;
+
+/// The largest inflation [`stated_form`] may need: the checker accepts `m ⪯ (1 + 1e-9) S`.
+pub const MAX_ELLIPSE_INFLATION: f64 = 1e-10;
+
+/// The stated ellipse matrix `m = (1 + δ) ΠᵀPΠ / r_0²` (DESIGN.md §2, §4.1), which the checker
+/// requires to satisfy `S ⪯ m ⪯ (1 + 1e-9) S` exactly, `S` its own `ΠᵀPΠ / r_0²`. For a 0/±1
+/// `Π`, `δ =` [`ELLIPSE_INFLATION`]. A `Π` with other entries (the quadrotor's start
+/// velocities: `−μ`, `μ²`, which f64 holds to half an ulp) makes the f64 product `M̃` differ
+/// from `S` by at most `η = 4 (k + 2) u ‖B‖_F`, `B = |Π|ᵀ|P||Π| / r_0²`, `k` the terms of one
+/// entry, `u = 2⁻⁵³`; then `δ = max(1e-12, 2η / λ_min(M̃))` gives `(1 + δ) M̃ ⪰ S`. An error
+/// when that `δ` exceeds [`MAX_ELLIPSE_INFLATION`] (a form too ill-conditioned to state).
+pub fn stated_form(pi: &DMatrix<f64>, p: &DMatrix<f64>, r0: f64) -> Result<DMatrix<f64>, String> {
+    let r2 = r0 * r0;
+    let mut m = pi.transpose() * p * pi / r2;
+    // The f64 product need not be exactly symmetric; the checker requires it (each entry
+    // is within the bound η below of `S`'s, whichever triangle it comes from).
+    m.fill_lower_triangle_with_upper_triangle();
+    let unit = pi.iter().all(|v| *v == 0.0 || v.abs() == 1.0);
+    if unit {
+        return Ok(m * (1.0 + ELLIPSE_INFLATION));
+    }
+    let b = pi.abs().transpose() * p.abs() * pi.abs() / r2;
+    let terms = pi.iter().filter(|v| **v != 0.0).count().pow(2) as f64;
+    let eta = 4.0 * (terms + 2.0) * f64::EPSILON / 2.0 * b.norm();
+    let lmin = m.clone().symmetric_eigen().eigenvalues.min();
+    if !(lmin > 0.0) {
+        return Err(format!(
+            "the covered ellipse ΠᵀPΠ / r0² is not positive definite (λ_min = {lmin:e})"
+        ));
+    }
+    let delta = (2.0 * eta / lmin).max(ELLIPSE_INFLATION);
+    if delta > MAX_ELLIPSE_INFLATION {
+        return Err(format!(
+            "the covered ellipse ΠᵀPΠ / r0² is too ill-conditioned to state within the checker's window: its rounding needs an inflation of {delta:e} > {MAX_ELLIPSE_INFLATION:e} (λ_min = {lmin:e}, ‖|Π|ᵀ|P||Π|‖ / r0² = {:e})",
+            b.norm()
+        ));
+    }
+    Ok(m * (1.0 + delta))
+}
 
 /// The sampled-data tube of one validated nominal (DESIGN.md §4.2, [`crate::sampled::search`]).
 fn sampled_tube(
@@ -276,7 +314,7 @@ fn sampled_tube(
 ) -> Result<Tubed, String> {
     let fit = crate::sampled::search(scenario, core, zoh, pi, flows, &cand, spec)?;
     let r0 = fit.r0;
-    let m = pi.transpose() * &fit.p * pi / (r0 * r0) * (1.0 + ELLIPSE_INFLATION);
+    let m = stated_form(pi, &fit.p, r0)?;
     let (ellipse, ellipsoid) = covered_sets(&cand.d, &m);
     let tube = Tube {
         alpha: 0.0,

@@ -41,7 +41,10 @@ pub struct Candidate {
 }
 
 /// The map `Π` from Init offsets to linear-core offsets, `e(0) = Π (d − d_i)` (DESIGN.md §2):
-/// derived from the transform and checked to be exactly linear (0/1 for position offsets).
+/// derived from the transform and checked to be exactly linear — a 0/±1 column where the core
+/// copies the varied coordinate (positions; the 4-state plants' velocities), the transform's
+/// own slope where it gives one (`CoreTransform::offset_slope`: the quadrotor's start
+/// velocities, `e_Ẋ − μ e_Ẍ + μ² e_X⃛`).
 ///
 /// For an Init over a heading (DESIGN.md §2 "Init over a heading") `Π` is the map of the two
 /// position offsets only (`q`'s position columns); the heading enters through `ρ`
@@ -64,17 +67,24 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
     let qc = q(&c)?;
     let p = c.len();
     let mut pi = DMatrix::zeros(qc.len(), p);
+    let not_linear = |j: usize| {
+        format!(
+            "Init varies {}, which does not map to the linear core affinely (for the car, a heading enters the core state as (v cos θ, v sin θ); for the quadrotor, θ and θ̇ enter through sin and cos); playsafe certifies Init offsets that map to the core linearly, such as positions and (but for the car) velocities: fix {} in init.fixed",
+            scenario.init.vary_names[j], scenario.init.vary_names[j]
+        )
+    };
     for j in 0..p {
         let mut d = c.clone();
         d[j] += 1.0;
         let col = q(&d)? - &qc;
+        let slope = t.offset_slope(scenario.init.vary[j]);
         for i in 0..qc.len() {
-            let v = col[i].round();
-            if (col[i] - v).abs() > 1e-9 {
-                return Err(format!(
-                    "Init varies {}, which does not map to the linear core by a 0/±1 matrix (for the car, a heading enters the core state as (v cos θ, v sin θ)); playsafe certifies Init offsets that map to the core linearly, such as positions: fix {} in init.fixed",
-                    scenario.init.vary_names[j], scenario.init.vary_names[j]
-                ));
+            let v = match &slope {
+                Some(s) => s[i],
+                None => col[i].round(),
+            };
+            if (col[i] - v).abs() > 1e-9 * (1.0 + v.abs()) {
+                return Err(not_linear(j));
             }
             pi[(i, j)] = v;
         }
@@ -87,7 +97,9 @@ pub fn offset_map(scenario: &Scenario) -> Result<DMatrix<f64>, String> {
             .map(|(j, v)| v + 0.3 * sign[j % 2])
             .collect();
         let dd = DVector::from_iterator(p, d.iter().zip(&c).map(|(a, b)| a - b));
-        if (q(&d)? - &qc - &pi * dd).amax() > 1e-12 {
+        let moved = q(&d)? - &qc;
+        let scale = 1.0 + moved.amax();
+        if (moved - &pi * dd).amax() > 1e-12 * scale {
             return Err("Init offsets do not map linearly to the linear core".into());
         }
     }

@@ -9,6 +9,7 @@ use std::collections::HashMap;
 use crate::cover::{bad_verdict, check_dims, check_header, trajectory};
 use crate::exact::D;
 use crate::format::{Cell, Cert, Domain};
+use crate::offsets::Pi;
 
 type R<T> = Result<T, String>;
 
@@ -67,12 +68,13 @@ fn check_tree(cells: &[Cell], lower: &[f64], upper: &[f64]) -> R<()> {
     }
 }
 
-/// Checks the cover proof of a box Init in `p = vq.len() ≥ 3` dimensions; `vq` are the `q`
-/// indices of the varied coordinates (trajectory `i` covers
-/// `{d : (d − d_i)ᵀ P[vq][vq] (d − d_i) ≤ r_0²}`).
-pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: &[usize]) -> R<()> {
+/// Checks the cover proof of a box Init in `p = Π.len() ≥ 3` dimensions (trajectory `i`
+/// covers `{d : (d − d_i)ᵀ ΠᵀPΠ (d − d_i) ≤ r_0²}`, `Π` the offset map of module `offsets`).
+pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, pi: &Pi) -> R<()> {
     check_header(c)?;
-    let p = vq.len();
+    let p = pi.len();
+    // ΠᵀPΠ once per trajectory a cell names (not once per cell).
+    let mut forms: HashMap<u64, Vec<Vec<D>>> = HashMap::new();
     let cells = &c.coverage.cells;
     check_dims(cells, p, false)?;
     let Domain::Box { lower, upper } = &c.scenario.init.domain else {
@@ -83,10 +85,7 @@ pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: &[usize]) -> R<()
         match (cell.verdict.as_str(), cell.trajectory) {
             ("covered", Some(id)) => {
                 let t = trajectory(c, ids, n, id)?;
-                let m: Vec<Vec<D>> = vq
-                    .iter()
-                    .map(|&a| vq.iter().map(|&b| D::of(t.p[a][b])).collect())
-                    .collect();
+                let m = forms.entry(id).or_insert_with(|| pi.form(&t.p));
                 let r2 = D::of(t.r0).mul(&D::of(t.r0));
                 for v in 0..1usize << p {
                     let e: Vec<D> = (0..p)

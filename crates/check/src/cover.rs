@@ -5,16 +5,18 @@
 
 use crate::exact::{q, D, Q};
 use crate::format::{Cell, Cert, Domain, Traj};
+use crate::offsets::Pi;
 use num_traits::Zero;
 use std::collections::HashMap;
 
 type R<T> = Result<T, String>;
 
-/// Checks the cover proof of a 2-D Init; `vq` are the `q` indices of the two varied
-/// coordinates (the covered ellipse of a trajectory is
-/// `{d : (d − d_i)ᵀ P[vq][vq] (d − d_i) ≤ r0²}`).
-pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: [usize; 2]) -> R<()> {
+/// Checks the cover proof of a 2-D Init (the covered ellipse of a trajectory is
+/// `{d : (d − d_i)ᵀ ΠᵀPΠ (d − d_i) ≤ r0²}`, `Π` the offset map of module `offsets`).
+pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, pi: &Pi) -> R<()> {
     check_header(c)?;
+    // ΠᵀPΠ once per trajectory a cell names.
+    let mut forms: HashMap<u64, Form> = HashMap::new();
     let cells = &c.coverage.cells;
     check_dims(cells, 2, false)?;
     let (blo, bhi, disk) = match &c.scenario.init.domain {
@@ -46,7 +48,9 @@ pub fn check_coverage(c: &Cert, ids: &HashMap<u64, usize>, vq: [usize; 2]) -> R<
         match (cell.verdict.as_str(), cell.trajectory) {
             ("covered", Some(id)) => {
                 let t = trajectory(c, ids, n, id)?;
-                let form = Form::of(&t.p, vq);
+                let form = forms
+                    .entry(id)
+                    .or_insert_with(|| Form::of_block(&pi.form(&t.p)));
                 let r2 = D::of(t.r0).mul(&D::of(t.r0));
                 for v in vertices(lo, hi) {
                     let val = form.at(&D::of(v[0]), &D::of(v[1]), &t.init_offset);
@@ -176,10 +180,15 @@ impl Form {
     /// The block of `p` at the indices `idx`.
     pub fn of(p: &[Vec<f64>], idx: [usize; 2]) -> Form {
         let m = |i: usize, j: usize| D::of(p[idx[i]][idx[j]]);
+        Form::of_block(&[vec![m(0, 0), m(0, 1)], vec![m(1, 0), m(1, 1)]])
+    }
+
+    /// The form of a symmetric 2 × 2 matrix `m`.
+    pub fn of_block(m: &[Vec<D>]) -> Form {
         Form {
-            m00: m(0, 0),
-            m01x2: m(0, 1).mul(&D::of(2.0)),
-            m11: m(1, 1),
+            m00: m[0][0].clone(),
+            m01x2: m[0][1].mul(&D::of(2.0)),
+            m11: m[1][1].clone(),
         }
     }
 

@@ -85,6 +85,7 @@ mod geometry;
 mod heading;
 mod interval;
 mod lmi;
+mod offsets;
 mod plant;
 mod provenance;
 mod sampled;
@@ -97,6 +98,7 @@ use exact::{q, qi};
 use format::{Cert, Domain, Sane, Scenario, Set, Traj};
 use geometry::{check_sets, Budget};
 use interval::{up_add, I};
+use offsets::Pi;
 use plant::Bound;
 use plant::Core;
 pub use plant::{state_names, KINDS as PLANT_KINDS};
@@ -234,18 +236,20 @@ fn check_cert(c: &Cert) -> R<()> {
             init.extension.len()
         ));
     }
-    // An Init over the car's heading (module `heading`): its positions are q[0], q[1]. An
-    // Init in p ≥ 3 dimensions (module `boxes`) maps each varied coordinate to its own q one.
+    // An Init over the car's heading (module `heading`): its positions are q[0], q[1].
+    // Otherwise each varied coordinate has its own column of Π (module `offsets`).
     let heading = heading::is_heading(&core, &init.vary);
     let distinct = |v: &[usize]| v.iter().enumerate().all(|(k, i)| !v[..k].contains(i));
-    let vq: Option<Vec<usize>> = match init.vary[..] {
-        _ if heading => Some(vec![0, 1]),
-        ref v if (2..=boxes::MAX_DIM).contains(&v.len()) && distinct(v) => {
-            v.iter().map(|&i| core.vary_index(i)).collect()
-        }
+    let pi: Option<Pi> = match init.vary[..] {
+        _ if heading => Some(Pi::positions()),
+        ref v if (2..=boxes::MAX_DIM).contains(&v.len()) && distinct(v) => v
+            .iter()
+            .map(|&i| core.vary_column(i).cloned())
+            .collect::<Option<Vec<_>>>()
+            .map(|cols| Pi { cols }),
         _ => None,
     };
-    let vq = vq.ok_or_else(|| {
+    let pi = pi.ok_or_else(|| {
         let only = if init.vary[..] == heading::VARY {
             " (varying [0, 1, 2] as X, Y and the heading theta is the car's only)"
         } else {
@@ -256,7 +260,7 @@ fn check_cert(c: &Cert) -> R<()> {
             init.vary, core.vary_rule
         )
     })?;
-    let p = vq.len();
+    let p = pi.len();
     if let Some(flat) = &core.flat {
         // The flat map's domain (the quadrotor's u1 > 0, the car's speed band, |θ| ≤ 4),
         // reported once for the scenario.
@@ -297,7 +301,7 @@ fn check_cert(c: &Cert) -> R<()> {
         .trajectories
         .par_iter()
         .map(|t| {
-            check_traj(s, &core, &flow, t, &bound, &vq, lp.as_ref(), &budget)
+            check_traj(s, &core, &flow, t, &bound, &pi, lp.as_ref(), &budget)
                 .map_err(|e| format!("trajectory {}: {e}", t.id))
         })
         .collect();
@@ -305,9 +309,9 @@ fn check_cert(c: &Cert) -> R<()> {
     if heading {
         heading::check_coverage(c, &ids)
     } else if p >= 3 {
-        boxes::check_coverage(c, &ids, &vq)
+        boxes::check_coverage(c, &ids, &pi)
     } else {
-        cover::check_coverage(c, &ids, [vq[0], vq[1]])
+        cover::check_coverage(c, &ids, &pi)
     }
 }
 
@@ -318,15 +322,15 @@ fn check_traj(
     flow: &Flow,
     t: &Traj,
     bound: &Bound,
-    vq: &[usize],
+    pi: &Pi,
     lp: Option<&sampled::Loop>,
     budget: &Budget,
 ) -> R<()> {
     check_shape(s, core, t)?;
-    let eps = check_start(s, core, t, vq)?;
+    let eps = check_start(s, core, t, pi)?;
     let tc = sampled::constants(lp, t)?;
     lmi::check_lmis(core, t, tc.is_none())?;
-    lmi::check_ellipse(t, vq)?;
+    lmi::check_ellipse(t, pi)?;
     let r = match eps {
         None => t.r0,
         Some(eps) => {
@@ -418,13 +422,14 @@ fn check_shape(s: &Scenario, core: &Core, t: &Traj) -> R<()> {
 
 /// The initial state (check 2): the offset `d_i` lies in `D`, the ellipse is centred on it,
 /// and `q*_0` is the core state of `x0(d_i)` — exactly for the 4-state plants
-/// (`q = x[0..4]`, returns `None`); for a flat plant exactly in the varied positions, and the
-/// enclosure of `ε = q(x0(d_i)) − q*_0` is returned (the quadrotor's `q = Ξ⁻¹(x, z)`, the
-/// car's `q = T(x)`). Since these maps move `q[vq[j]]` with `x[vary[j]]` one to one and no
-/// other coordinate, every covered `d` starts at `e(0) = Π(d − d_i) + ε`. An Init over the
+/// (`q = x[0..4]`, returns `None`); for a flat plant exactly in the lead coordinates of `Π`'s
+/// columns (which copy the varied ones), and the enclosure of `ε = q(x0(d_i)) − q*_0` is
+/// returned (the quadrotor's `q = Ξ⁻¹(x, z)`, the car's `q = T(x)`). Since these maps are
+/// affine in the varied coordinates with the slopes `Π` (module `offsets`), every covered `d`
+/// starts at `e(0) = Π(d − d_i) + ε`. An Init over the
 /// car's heading has `d_i = (X_i, Y_i, θ_i)` and its ellipse, the XY one at `θ_i`, centred on
 /// `(X_i, Y_i)`; its cover bounds `e(0)` itself (module `heading`).
-fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: &[usize]) -> R<Option<Vec<I>>> {
+fn check_start(s: &Scenario, core: &Core, t: &Traj, pi: &Pi) -> R<Option<Vec<I>>> {
     let d = &t.init_offset;
     let p = s.init.vary.len();
     if d.len() != p {
@@ -435,9 +440,9 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: &[usize]) -> R<Option<Ve
     }
     // The stated ellipse lives in D (in p ≥ 3 dimensions an ellipsoid), except over a heading
     // (the XY ellipse at the trajectory's own heading).
-    let centred_on = if vq.len() == p { &d[..] } else { &d[..2] };
+    let centred_on = if pi.len() == p { &d[..] } else { &d[..2] };
     if t.ellipse.center[..] != centred_on[..] {
-        return Err(if vq.len() == p {
+        return Err(if pi.len() == p {
             format!(
                 "ellipse center {:?} ≠ init_offset {:?}",
                 t.ellipse.center, d
@@ -467,10 +472,10 @@ fn check_start(s: &Scenario, core: &Core, t: &Traj, vq: &[usize]) -> R<Option<Ve
         }
         return Ok(None);
     };
-    for (j, &i) in vq.iter().enumerate() {
+    for (j, i) in pi.leads().into_iter().enumerate() {
         if t.q[0][i] != d[j] {
             return Err(format!(
-                "q_0[{i}] = {} ≠ init_offset[{j}] = {} (a varied position must be exact)",
+                "q_0[{i}] = {} ≠ init_offset[{j}] = {} (a varied coordinate that q copies must be exact)",
                 t.q[0][i], d[j]
             ));
         }

@@ -3,6 +3,7 @@
 
 use crate::exact::{ldl, mul, q, qi, Q};
 use crate::format::Traj;
+use crate::offsets::Pi;
 use crate::plant::Core;
 
 type R<T> = Result<T, String>;
@@ -71,17 +72,18 @@ pub fn check_lmis(core: &Core, t: &Traj, decay: bool) -> R<()> {
 pub const ELLIPSE_WIDTH: f64 = 1e-9;
 
 /// The stated covered ellipse `{d : (d − c)ᵀ m (d − c) ≤ 1}` (DESIGN.md §2, §4.1): derived from
-/// `P` and `r_0` as `S = ΠᵀPΠ / r_0²` (`Π` selects the varied coordinates `vq` of `q`), so
+/// `P` and `r_0` as `S = ΠᵀPΠ / r_0²` (`Π` the offset map, module `offsets`), so
 /// exactly `S ⪯ m ⪯ (1 + ELLIPSE_WIDTH) S` — the stated set lies inside the proved one and is
 /// the same up to rounding. (The centre is checked against `init_offset` with the start.)
-pub fn check_ellipse(t: &Traj, vq: &[usize]) -> R<()> {
+pub fn check_ellipse(t: &Traj, pi: &Pi) -> R<()> {
     let m = &t.ellipse.m;
-    let p = vq.len();
+    let p = pi.len();
     if m.len() != p || m.iter().any(|r| r.len() != p) {
         return Err(format!("ellipse.m must be {p}×{p}"));
     }
     let r2 = q(t.r0) * q(t.r0);
-    let s = |i: usize, j: usize| q(t.p[vq[i]][vq[j]]) / &r2;
+    let form = pi.form(&t.p);
+    let s = |i: usize, j: usize| form[i][j].to_q() / &r2;
     let wide = qi(1) + Q::new(1.into(), 1_000_000_000.into());
     let below: Vec<Vec<Q>> = (0..p)
         .map(|i| (0..p).map(|j| q(m[i][j]) - s(i, j)).collect())
@@ -92,13 +94,21 @@ pub fn check_ellipse(t: &Traj, vq: &[usize]) -> R<()> {
     let derived: Vec<Vec<String>> = (0..p)
         .map(|i| {
             (0..p)
-                .map(|j| format!("{:e}", t.p[vq[i]][vq[j]] / (t.r0 * t.r0)))
+                .map(|j| format!("{:e}", form[i][j].approx() / (t.r0 * t.r0)))
                 .collect()
         })
         .collect();
     let shown = format!("ellipse.m = {m:?}, but ΠᵀPΠ / r0² = {derived:?}");
-    let symmetric = (0..p).all(|i| (0..i).all(|j| m[i][j] == m[j][i]));
-    if !symmetric || ldl(below, false).is_err() {
+    if let Some((i, j)) = (0..p)
+        .flat_map(|i| (0..i).map(move |j| (i, j)))
+        .find(|&(i, j)| m[i][j] != m[j][i])
+    {
+        return Err(format!(
+            "ellipse.m is not exactly symmetric: m[{i}][{j}] = {:e} ≠ m[{j}][{i}] = {:e}",
+            m[i][j], m[j][i]
+        ));
+    }
+    if ldl(below, false).is_err() {
         return Err(format!(
             "{shown}: the stated covered ellipse is not inside the proved one (need m ⪰ ΠᵀPΠ / r0², exactly)"
         ));

@@ -10,6 +10,7 @@ mod quadrotor;
 use crate::dual::Num;
 use crate::format::Input;
 use crate::interval::I;
+use crate::offsets::Column;
 pub use car::Car;
 pub use quadrotor::Quad;
 use serde_json::{Map, Value};
@@ -188,9 +189,9 @@ pub struct Core {
     pub nx: usize,
     /// Dimension of the dynamic-extension state `z` (the controller's own state).
     pub nz: usize,
-    /// The `(plant coordinate, q index)` pairs `init.vary` may name: varying that plant
-    /// coordinate by `δ` moves exactly that coordinate of `q` by `δ` and no other.
-    pub varyable: &'static [(usize, usize)],
+    /// The plant coordinates `init.vary` may name, each with its column of `Π` (module
+    /// `offsets`): varying that coordinate by `δ` moves `q` by `δ` times the column, exactly.
+    pub varyable: Vec<Column>,
     /// What `init.vary` must be, for messages.
     pub vary_rule: &'static str,
     /// A flat plant's maps; `None` for the 4-state plants, whose `q = x[0..4]`.
@@ -292,15 +293,15 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         out: [0, 2],
         nx,
         nz: 0,
-        varyable: &[(0, 0), (1, 1), (2, 2), (3, 3)],
+        varyable: (0..4).map(|i| Column::unit(i, i)).collect(),
         vary_rule: "two distinct q coordinates (0..3), or three or four over a box",
         flat: None,
     })
 }
 
 impl Core {
-    /// The `q` index that the plant coordinate `i` of `init.vary` moves, if it may be varied.
-    pub fn vary_index(&self, i: usize) -> Option<usize> {
-        self.varyable.iter().find(|v| v.0 == i).map(|v| v.1)
+    /// The column of `Π` of the plant coordinate `i` of `init.vary`, if it may be varied.
+    pub fn vary_column(&self, i: usize) -> Option<&Column> {
+        self.varyable.iter().find(|v| v.coord == i)
     }
 }

@@ -100,6 +100,13 @@ pub trait CoreTransform: Send + Sync {
     /// The plant and controller state `(x, z)` with `T(x, z) = q` (for flat plants, `Ξ(q)`).
     fn plant_state(&self, q: &DVector<f64>)
         -> Result<(DVector<f64>, DVector<f64>), TransformError>;
+    /// The slope `∂q/∂x_i` of `T` in plant coordinate `i` where `T` is affine in `x_i` with a
+    /// slope that is not 0/±1 (a column of the offset map `Π`, DESIGN.md §2 "Covered initial
+    /// states"): the quadrotor's start velocities. `None` where `T` copies `x_i` into `q`
+    /// (found numerically) or is not affine in it.
+    fn offset_slope(&self, _coord: usize) -> Option<DVector<f64>> {
+        None
+    }
 }
 
 pub(crate) fn check_len(

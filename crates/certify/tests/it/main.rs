@@ -8,6 +8,7 @@ mod consistency;
 mod heading;
 mod merge_hostile;
 mod quadrotor;
+mod quadrotor_velocity;
 mod sampled;
 mod seam;
 mod velocity;

@@ -17,6 +17,7 @@ use super::{pair, param, Band, Core, Flat, R};
 use crate::dual::Num;
 use crate::exact::D;
 use crate::interval::{sin_cos, I, MAX_ANGLE};
+use crate::offsets::Column;
 use serde_json::{Map, Value};
 use std::f64::consts::FRAC_PI_2;
 
@@ -57,7 +58,7 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         out: [0, 1],
         nx: 4,
         nz: 0,
-        varyable: &[(0, 0), (1, 1)],
+        varyable: vec![Column::unit(0, 0), Column::unit(1, 1)],
         vary_rule: "two distinct plant coordinates among {0, 1} (the positions X, Y), or [0, 1, 2] (X, Y, theta: an Init over a heading, a 3-dimensional box)",
         flat: Some(Flat::Car(Car { wheelbase, speed })),
     })
@@ -243,8 +244,8 @@ mod tests {
         assert_eq!(c.a[0][2] + c.a[1][3], 2.0);
         assert_eq!(c.a.iter().flatten().filter(|x| **x != 0.0).count(), 2);
         assert_eq!(
-            (c.vary_index(0), c.vary_index(1), c.vary_index(2)),
-            (Some(0), Some(1), None)
+            [0, 1, 2].map(|i| c.vary_column(i).map(Column::lead)),
+            [Some(0), Some(1), None]
         );
         for (wheelbase, speed, words) in [
             (json!(0.0), json!([0.5, 2.0]), "wheelbase > 0"),

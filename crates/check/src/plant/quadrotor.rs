@@ -6,7 +6,9 @@
 
 use super::{pair, param, Band, Core, Flat, R};
 use crate::dual::Num;
+use crate::exact::D;
 use crate::interval::{sin_cos, I, MAX_ANGLE};
+use crate::offsets::Column;
 use serde_json::{Map, Value};
 
 /// The planar quadrotor's parameters (`mass > 0`, `gravity > 0`, `drag ≥ 0`).
@@ -54,8 +56,8 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
         out: [0, 1],
         nx: 6,
         nz: 2,
-        varyable: &[(0, 0), (1, 1)],
-        vary_rule: "two distinct plant coordinates among {0, 1} (the positions X, Y)",
+        varyable: columns(drag),
+        vary_rule: "two, three or four distinct plant coordinates among {0, 1, 3, 4} (the positions X, Y and the velocities Xdot, Ydot; more than two over a box)",
         flat: Some(Flat::Quad(Quad {
             mass,
             gravity,
@@ -63,6 +65,29 @@ pub fn core(p: &Map<String, Value>) -> R<Core> {
             wind,
         })),
     })
+}
+
+/// The columns of `Π` (module `offsets`) for `x = (X, Y, θ, Ẋ, Ẏ, θ̇)`: `Ξ⁻¹` (see
+/// [`Quad::core_state`]) copies `X, Y` into `q[0], q[1]` and `Ẋ, Ẏ` into `q[2], q[3]`, and
+/// `Ẋ` enters no other coordinate but `Ẍ = a_x + μ(w_X − Ẋ)` and `X⃛ = a'_x − μẌ`, where
+/// `a, a'` depend on `θ, θ̇, z` only: so `∂q/∂Ẋ = e_2 − μ e_4 + μ² e_6` for every state, and
+/// `q` is affine in `Ẋ` with that slope (likewise `Ẏ` with `e_3 − μ e_5 + μ² e_7`). `θ` and
+/// `θ̇` enter through `sin`/`cos` and products: they have no column.
+fn columns(mu: f64) -> Vec<Column> {
+    let velocity = |coord: usize, axis: usize| Column {
+        coord,
+        entries: vec![
+            (2 + axis, D::of(1.0)),
+            (4 + axis, D::of(-mu)),
+            (6 + axis, D::of(mu).mul(&D::of(mu))),
+        ],
+    };
+    vec![
+        Column::unit(0, 0),
+        Column::unit(1, 1),
+        velocity(3, 0),
+        velocity(4, 1),
+    ]
 }
 
 /// The bands of the input box `lower = [l1, l2]`, `upper = [h1, h2]`: the thrust
@@ -301,6 +326,37 @@ mod tests {
             prop_assert!(p1.hi - p1.lo < 1e-12 && p2.hi - p2.lo < 1e-12);
             prop_assert!(p1.lo - tol(v1) <= v1 && v1 <= p1.hi + tol(v1), "{:?} {}", p1, v1);
             prop_assert!(p2.lo - tol(v2) <= v2 && v2 <= p2.hi + tol(v2), "{:?} {}", p2, v2);
+        }
+
+        /// `Π`'s columns are the slope of `Ξ⁻¹`: moving each varied coordinate by `δ` moves the
+        /// enclosed core state by `δ` times its column, whatever the state and the drag.
+        #[test]
+        fn the_columns_are_the_slope_of_xi_inverse(
+            x in proptest::collection::vec(-2.0..2.0f64, 6),
+            u1 in 0.1..30.0f64,
+            du1 in -10.0..10.0f64,
+            delta in -3.0..3.0f64,
+            mu in 0.0..2.0f64,
+        ) {
+            let quad = Quad { drag: mu, ..quad() };
+            let cols = columns(mu);
+            let z = [u1, du1];
+            let q0 = quad.core_state(&x, &z).unwrap();
+            for col in &cols {
+                let mut xd = x.clone();
+                xd[col.coord] += delta;
+                let q1 = quad.core_state(&xd, &z).unwrap();
+                for i in 0..8 {
+                    let c = col.entries.iter().find(|e| e.0 == i).map_or(0.0, |e| e.1.approx());
+                    let moved = q1[i].sub(q0[i]);
+                    let want = c * delta;
+                    let tol = 1e-11 * (1.0 + q0[i].hi.abs() + want.abs());
+                    prop_assert!(moved.lo - tol <= want && want <= moved.hi + tol,
+                        "coordinate {} row {}: moved {:?}, column says {}", col.coord, i, moved, want);
+                }
+            }
+            prop_assert_eq!(cols.iter().map(|c| c.coord).collect::<Vec<_>>(), vec![0, 1, 3, 4]);
+            prop_assert!(cols.iter().all(|c| c.entries[0].1.approx() == 1.0 && c.lead() == [0, 1, 2, 3][cols.iter().position(|d| d.coord == c.coord).unwrap()]));
         }
 
         #[test]

@@ -355,7 +355,7 @@ fn the_start_and_the_domain_of_a_heading_init_are_checked() {
     // The positions of q*_0 are X_i, Y_i exactly.
     expect_invalid(
         &with(&base, |c| c["trajectories"][0]["q"][0][1] = json!(1e-12)),
-        &["q_0[1] = 0.000000000001 ≠ init_offset[1] = 0 (a varied position must be exact)"],
+        &["q_0[1] = 0.000000000001 ≠ init_offset[1] = 0 (a varied coordinate that q copies must be exact)"],
     );
     // θ_i outside the heading range; the stated ellipse is the XY one (m = P_xy / r0²).
     expect_invalid(

@@ -11,4 +11,5 @@ mod heading;
 mod hostile;
 mod independence;
 mod quadrotor;
+mod quadrotor_velocity;
 mod sampled;

@@ -315,10 +315,16 @@ fn the_initial_state_is_checked() {
     let mut c = base.clone();
     c["scenario"]["init"]["base_state"] = json!([0.0, 0.0, HOVER_THETA, 0.0]);
     expect_invalid(&c, &["base_state has 4 entries (plant has 6)"]);
-    for vary in [json!([0, 2]), json!([0, 0]), json!([1]), json!([3, 4])] {
+    for vary in [
+        json!([0, 2]),
+        json!([0, 0]),
+        json!([1]),
+        json!([3, 5]),
+        json!([0, 1, 3, 4, 3]),
+    ] {
         let mut c = base.clone();
         c["scenario"]["init"]["vary"] = vary;
-        expect_invalid(&c, &["init.vary", "among {0, 1}"]);
+        expect_invalid(&c, &["init.vary", "among {0, 1, 3, 4}"]);
     }
     // vary = [1, 0]: the offsets are (Y, X); the nominal at the origin is still consistent.
     let mut c = base.clone();

@@ -493,6 +493,7 @@ fn shipped_planner_datasets_come_from_the_documented_command() {
         "car-heading",
         "point-mass-velocity",
         "rigid-object-velocity",
+        "quadrotor-velocity",
     ] {
         let out = dir.path().join(format!("{s}.mcap"));
         let o = playsafe(&[

@@ -221,6 +221,21 @@ impl CoreTransform for Quadrotor2d {
             da[1] - mu * ddy,
         ]))
     }
+    /// `Ẋ` enters `Ξ⁻¹` as `q[2] = Ẋ`, `Ẍ = a_x + μ(w_X − Ẋ)` and `X⃛ = a'_x − μẌ` with `a, a'`
+    /// free of `Ẋ`: the slope `e_2 − μ e_4 + μ² e_6` (and `Ẏ`'s `e_3 − μ e_5 + μ² e_7`), the
+    /// same as the checker's own model (`crates/check/src/plant/quadrotor.rs`).
+    fn offset_slope(&self, coord: usize) -> Option<DVector<f64>> {
+        let axis = match coord {
+            3 => 0,
+            4 => 1,
+            _ => return None,
+        };
+        let mut col = DVector::zeros(8);
+        col[2 + axis] = 1.0;
+        col[4 + axis] = -self.drag;
+        col[6 + axis] = self.drag * self.drag;
+        Some(col)
+    }
     fn plant_input(
         &self,
         x: &DVector<f64>,

@@ -55,6 +55,7 @@ fn discover_lists_the_shipped_scenarios() {
             "point-mass",
             "point-mass-velocity",
             "quadrotor-2d",
+            "quadrotor-velocity",
             "rigid-object",
             "rigid-object-maze",
             "rigid-object-velocity",

@@ -24,6 +24,7 @@ fn all_shipped_scenarios_load() {
         "point-mass",
         "point-mass-velocity",
         "quadrotor-2d",
+        "quadrotor-velocity",
         "rigid-object",
         "rigid-object-maze",
         "rigid-object-velocity",
