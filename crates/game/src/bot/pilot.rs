@@ -19,6 +19,16 @@ const EVADE_NEAR: f64 = 0.15;
 /// The speed away from the obstacle that [`Pilot::evade`] aims for (m/s).
 const EVADE_SPEED: f64 = 0.2;
 
+/// How far ahead [`Pilot::escape`] runs the internal model (s).
+const ESCAPE_HORIZON: f64 = 1.5;
+
+/// The clearance (m) over [`ESCAPE_HORIZON`] that lets [`Pilot::evade`]'s swerve, or a
+/// chosen escape, stand.
+const ESCAPE_MARGIN: f64 = 0.2;
+
+/// The stick directions [`Pilot::escape`] weighs.
+const ESCAPE_DIRECTIONS: usize = 16;
+
 /// Scales `c` into the unit disk.
 pub(crate) fn clip_unit(c: Point) -> Point {
     let n = c[0].hypot(c[1]);
@@ -59,6 +69,8 @@ pub(crate) struct Pilot {
     model: Vec<Axes>,
     /// Whether the last decision was [`Pilot::evade`]'s.
     evading: bool,
+    /// The full-stick command of the last decision, if it was [`Pilot::escape`]'s.
+    escaping: Option<Point>,
 }
 
 impl Pilot {
@@ -78,6 +90,7 @@ impl Pilot {
             last_sent: [0.0, 0.0],
             model: vec![start],
             evading: false,
+            escaping: None,
         }
     }
 
@@ -166,7 +179,20 @@ impl Pilot {
         }
         self.evading = evading.is_some();
         let vd = evading.unwrap_or(route);
-        let c = clip_unit(self.scene.command_for(p, v, vd));
+        let swerve = clip_unit(self.scene.command_for(p, v, vd));
+        let was_escaping = self.escaping.is_some();
+        // Faster than it would ever fly itself (a start velocity) or swerving: look ahead.
+        let fast = v[0].hypot(v[1]) > self.scene.handling().cruise;
+        self.escaping = if self.scene.kind.rigid() && (fast || evading.is_some()) {
+            self.escape(self.predict_axes(obs, now), vd, evading.is_some())
+        } else {
+            None
+        };
+        if was_escaping && self.escaping.is_none() {
+            // Out of the way: a new route from here.
+            self.route = Route::plan(&self.scene, p);
+        }
+        let c = self.escaping.unwrap_or(swerve);
         let n = [self.gaussian() * self.noise, self.gaussian() * self.noise];
         let c = clip_unit([c[0] + n[0], c[1] + n[1]]);
         self.last_sent = c;
@@ -230,6 +256,62 @@ impl Pilot {
             }
         }
         None
+    }
+
+    /// A look ahead, for the rigid family when it moves faster than its cruise speed (a start
+    /// velocity) or swerves (`evading`): the internal model runs the velocity target `vd` —
+    /// the route's, or [`Pilot::evade`]'s swerve — for [`ESCAPE_HORIZON`]. If the route would
+    /// end in Unsafe, or the swerve come within [`ESCAPE_MARGIN`] of it (the drift and the
+    /// assist's saturated input carry the body at the obstacle), a person tries harder: the
+    /// full stick in whichever of [`ESCAPE_DIRECTIONS`] directions the model says keeps
+    /// farthest from Unsafe over the horizon, held, and kept at the next corrections while it
+    /// still clears by the margin. `None` when `vd` stands, or no direction does better.
+    fn escape(&self, x0: Axes, vd: Point, evading: bool) -> Option<Point> {
+        let steps = (ESCAPE_HORIZON / self.scene.h).ceil() as usize;
+        let clearance = |x: &Axes| {
+            let p = [x[0][0], x[1][0]];
+            self.scene
+                .unsafe_sets
+                .iter()
+                .map(|r| if r.contains(p) { -1.0 } else { r.distance(p) })
+                .fold(f64::INFINITY, f64::min)
+        };
+        let run = |law: &dyn Fn(&Axes) -> Point| {
+            let mut x = x0;
+            let mut worst = clearance(&x);
+            for _ in 0..steps {
+                x = self.scene.model_step(x, law(&x));
+                worst = worst.min(clearance(&x));
+                if worst < 0.0 {
+                    break;
+                }
+            }
+            worst
+        };
+        let swerve = run(&|x: &Axes| {
+            let (p, v) = ([x[0][0], x[1][0]], [x[0][1], x[1][1]]);
+            clip_unit(self.scene.command_for(p, v, vd))
+        });
+        // The route (routes through passages run close to walls: only into Unsafe), or the
+        // swerve with room to spare, stands.
+        if swerve > if evading { ESCAPE_MARGIN } else { 0.0 } {
+            return None;
+        }
+        // Like a person, keep to the way out chosen while it still clears.
+        if let Some(c) = self.escaping {
+            if run(&|_: &Axes| c) > ESCAPE_MARGIN {
+                return Some(c);
+            }
+        }
+        (0..ESCAPE_DIRECTIONS)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / ESCAPE_DIRECTIONS as f64;
+                let c = [a.cos(), a.sin()];
+                (run(&|_: &Axes| c), c)
+            })
+            .filter(|(worst, _)| *worst > swerve)
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, c)| c)
     }
 
     /// [`Pilot::predict`], then `lead` seconds further with the last command sent held.

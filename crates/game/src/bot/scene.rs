@@ -6,7 +6,7 @@ use anyhow::{anyhow, bail, Context};
 use playsafe_plants::geometry::{ConvexPolygon, Point, Region};
 use serde_json::Value;
 
-use crate::session::{CarAssist, ASSIST_DAMPING, QUAD_GAINS, QUAD_SPEED};
+use crate::session::{CarAssist, ASSIST_DAMPING, NOMINAL_LIMIT, QUAD_GAINS, QUAD_SPEED};
 
 /// The internal model's state of each axis: `[position, velocity, acceleration, jerk]`.
 pub(crate) type Axes = [[f64; 4]; 2];
@@ -28,6 +28,13 @@ pub(crate) enum PlantKind {
     /// `x = (X, Y, θ, v)`; velocity command, tracked as a speed and a heading by the car's
     /// assist ([`CarAssist`]); it never stops.
     Car,
+}
+
+impl PlantKind {
+    /// The rigid family (point mass, rigid object): an acceleration command on a drift.
+    pub fn rigid(self) -> bool {
+        matches!(self, PlantKind::PointMass | PlantKind::RigidObject)
+    }
 }
 
 /// The per-axis force field `bias − stiffness p + damping v` of the rigid family.
@@ -70,6 +77,9 @@ pub(crate) struct Scene {
     pub unsafe_sets: Vec<Region>,
     /// Norm bound of the input (rigid family); 1 for a box bound.
     pub u_max: f64,
+    /// Whether the input bound is a norm bound (the server then clips the command plus the
+    /// assist to [`NOMINAL_LIMIT`] of it, which the model knows).
+    pub norm_bound: bool,
     pub h: f64,
     pub cap: f64,
     pub assist: bool,
@@ -178,6 +188,7 @@ impl Scene {
             goal: region(&scenario["goal"], "goal")?,
             unsafe_sets,
             u_max,
+            norm_bound: input["kind"].as_str() == Some("norm"),
             h,
             cap,
             assist,
@@ -215,8 +226,10 @@ impl Scene {
     }
 
     /// The internal model: one step `h` of both axes' `(position, velocity, acceleration,
-    /// jerk)` under the command `c` by the server's command law (without its clipping). The
-    /// rigid family's acceleration and jerk are not tracked (left 0).
+    /// jerk)` under the command `c` by the server's command law (for the rigid family with its
+    /// clipping to [`NOMINAL_LIMIT`] of a norm bound: near an obstacle at speed the assist's
+    /// damping saturates the input, and the model must know it). The rigid family's
+    /// acceleration and jerk are not tracked (left 0).
     pub fn model_step(&self, x: Axes, c: Point) -> Axes {
         let h = self.h;
         if let Some(car) = &self.car {
@@ -229,6 +242,21 @@ impl Scene {
             });
         }
         let gain = self.cap * self.u_max;
+        // The rigid family's core input, as the server forms it: the command (with the
+        // assist, drift cancelled and damped), clipped to NOMINAL_LIMIT of a norm bound.
+        let mut w = [0.0; 2];
+        for (i, [p, v, _, _]) in x.into_iter().enumerate() {
+            w[i] = if self.assist {
+                gain * c[i] - self.drift.accel(p, v) - ASSIST_DAMPING * v
+            } else {
+                gain * c[i]
+            };
+        }
+        let limit = NOMINAL_LIMIT.max(self.cap) * self.u_max;
+        let n = w[0].hypot(w[1]);
+        if self.norm_bound && n > limit {
+            w = [w[0] * limit / n, w[1] * limit / n];
+        }
         let mut out = x;
         for (i, [p, v, a, j]) in x.into_iter().enumerate() {
             let (acc, jerk) = match self.kind {
@@ -239,8 +267,7 @@ impl Scene {
                     let jerk = j + snap * h;
                     (a + jerk * h, jerk)
                 }
-                _ if self.assist => (gain * c[i] - ASSIST_DAMPING * v, 0.0),
-                _ => (self.drift.accel(p, v) + gain * c[i], 0.0),
+                _ => (self.drift.accel(p, v) + w[i], 0.0),
             };
             let v = v + acc * h;
             let mut next = [p + v * h, v, 0.0, 0.0];

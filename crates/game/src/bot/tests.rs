@@ -389,14 +389,41 @@ fn from_the_rigid_object_init_corners_the_model_reaches_the_goal() {
     }
 }
 
+/// The starts a 4-D Init aims straight at the obstacle, fastest: the route and the swerve
+/// would end in Unsafe (the drift pulls towards the obstacle and the assist's damping
+/// saturates the input), the model's look ahead finds the way out (`Pilot::escape`).
+#[test]
+fn from_the_fastest_starts_at_the_obstacle_the_model_escapes() {
+    for name in ["point-mass-velocity", "rigid-object-velocity"] {
+        let (scene, json) = scene(name, true);
+        let t_max = json["t_max"].as_f64().unwrap();
+        for d in [
+            [0.2, 0.2, 0.75, 1.5],
+            [0.0, 0.0, 0.75, 1.0],
+            [0.2, -0.2, 0.75, 1.5],
+        ] {
+            let (y0, v0) = initial(&scene, &json, &d);
+            for seed in 0..8 {
+                let (outcome, steps, end) = simulate(&scene, y0, v0, t_max, seed, DEFAULT_PLAY);
+                assert_eq!(
+                    outcome,
+                    Outcome::Goal,
+                    "{name} from {d:?}, seed {seed}: after {steps} steps at {end:?}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn most_episodes_reach_the_goal_in_every_scenario() {
     // Success rates over a 4 × 4 grid of Init offsets in the simulation of the command laws
     // (4^4 = 256 offsets for the 4-D Inits over start velocities, some of which head for the
-    // obstacle faster than the model can brake or swerve).
+    // obstacle at up to 1.7 m/s: the model escapes with the full stick, `Pilot::escape`).
     for (name, least) in [
-        ("point-mass-velocity", 230),
-        ("rigid-object-velocity", 230),
+        ("point-mass-velocity", 254),
+        ("rigid-object-velocity", 254),
+        ("quadrotor-velocity", 250),
         ("rigid-object", 16),
         ("rigid-object-wide", 14),
         ("point-mass", 16),
@@ -478,6 +505,7 @@ fn trace() {
         trace: true,
         ..DEFAULT_PLAY
     };
-    let end = simulate(&scene, y0, v0, t_max, 1000, play);
+    let seed = std::env::var("BOT_SEED").map_or(1000, |s| s.parse().unwrap());
+    let end = simulate(&scene, y0, v0, t_max, seed, play);
     eprintln!("{end:?}");
 }
