@@ -270,8 +270,10 @@ pub const MAX_ELLIPSE_INFLATION: f64 = 1e-10;
 /// requires to satisfy `S ⪯ m ⪯ (1 + 1e-9) S` exactly, `S` its own `ΠᵀPΠ / r_0²`. For a 0/±1
 /// `Π`, `δ =` [`ELLIPSE_INFLATION`]. A `Π` with other entries (the quadrotor's start
 /// velocities: `−μ`, `μ²`, which f64 holds to half an ulp) makes the f64 product `M̃` differ
-/// from `S` by at most `η = 4 (k + 2) u ‖B‖_F`, `B = |Π|ᵀ|P||Π| / r_0²`, `k` the terms of one
-/// entry, `u = 2⁻⁵³`; then `δ = max(1e-12, 2η / λ_min(M̃))` gives `(1 + δ) M̃ ⪰ S`. An error
+/// from `S` by at most `η = 4 (k + 2) u ‖B‖_F`, `B = |Π|ᵀ|P||Π| / r_0²`, `u = 2⁻⁵³`,
+/// `k = max(nnz(Π)², 2n + 5)` (at least the products in any entry, and the `2n + 5` relative
+/// roundings of the two products, the division and `Π`'s own entries); then
+/// `δ = max(1e-12, 2η / λ_min(M̃))` gives `(1 + δ) M̃ ⪰ S`. An error
 /// when that `δ` exceeds [`MAX_ELLIPSE_INFLATION`] (a form too ill-conditioned to state).
 pub fn stated_form(pi: &DMatrix<f64>, p: &DMatrix<f64>, r0: f64) -> Result<DMatrix<f64>, String> {
     let r2 = r0 * r0;
@@ -284,7 +286,8 @@ pub fn stated_form(pi: &DMatrix<f64>, p: &DMatrix<f64>, r0: f64) -> Result<DMatr
         return Ok(m * (1.0 + ELLIPSE_INFLATION));
     }
     let b = pi.abs().transpose() * p.abs() * pi.abs() / r2;
-    let terms = pi.iter().filter(|v| **v != 0.0).count().pow(2) as f64;
+    let nonzero = pi.iter().filter(|v| **v != 0.0).count();
+    let terms = nonzero.pow(2).max(2 * pi.nrows() + 5) as f64;
     let eta = 4.0 * (terms + 2.0) * f64::EPSILON / 2.0 * b.norm();
     let lmin = m.clone().symmetric_eigen().eigenvalues.min();
     if !(lmin > 0.0) {
