@@ -37,8 +37,43 @@ pub struct ImportArgs {
     /// plant's outputs; columns named after the outputs may come in any order) and one row
     /// per sample, or an MCAP dataset (the outputs y and times t of its episodes). At most
     /// 1,000,000 CSV rows, and each track spans at most 100,000 steps h (2,000 s at h = 0.02 s).
-    #[arg(long = "flat-output", value_name = "FILE")]
-    flat_output: PathBuf,
+    #[arg(
+        long = "flat-output",
+        value_name = "FILE",
+        required_unless_present = "bag",
+        conflicts_with = "bag"
+    )]
+    flat_output: Option<PathBuf>,
+    /// A robot bag (MCAP, e.g. a ROS 2 bag): the poses of --topic (nav_msgs/msg/Odometry,
+    /// geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped, TransformStamped, or the
+    /// --child-frame transforms of a tf2_msgs/msg/TFMessage topic), timed by their header
+    /// stamps; `playsafe dataset info --bag FILE` lists its topics.
+    #[arg(long, value_name = "FILE.mcap", requires = "topic")]
+    bag: Option<PathBuf>,
+    /// The topic of --bag to import.
+    #[arg(long)]
+    topic: Option<String>,
+    /// With --bag on a tf2_msgs/msg/TFMessage topic: the robot's frame (child_frame_id).
+    #[arg(long, value_name = "FRAME", requires = "bag")]
+    child_frame: Option<String>,
+    /// With --bag: where the scenario's origin lies in the bag's frame and the direction of
+    /// its X axis, `X,Y` or `X,Y,THETA` (m, rad): a pose at p is imported at R(−θ)(p − (X, Y)).
+    #[arg(
+        long,
+        value_name = "X,Y[,THETA]",
+        requires = "bag",
+        allow_hyphen_values = true
+    )]
+    origin: Option<String>,
+    /// With --bag: start a new track (episode) wherever two poses are more than this many
+    /// seconds apart (default: one track).
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        requires = "bag",
+        allow_negative_numbers = true
+    )]
+    split_gap: Option<f64>,
     /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
     #[arg(long)]
     out: PathBuf,
@@ -53,7 +88,7 @@ pub struct ImportArgs {
     #[arg(long, default_value_t = SplineSettings::default().knot_spacing, allow_negative_numbers = true)]
     knot_spacing: f64,
     /// For an MCAP input: import only the episode with this id (default: every episode).
-    #[arg(long, value_name = "ID")]
+    #[arg(long, value_name = "ID", conflicts_with = "bag")]
     episode: Option<u64>,
     /// Source name recorded with each episode (the source kind is always `external`).
     #[arg(long, default_value = "playsafe-import")]
@@ -97,11 +132,34 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
             num(args.knot_spacing)
         )));
     }
-    let tracks = read_tracks(&args.flat_output, &scenario, args.episode)?;
+    if args.topic.is_some() && args.bag.is_none() {
+        return Err(Failure::Input(anyhow!(
+            "--topic names a topic of --bag FILE.mcap (a robot bag); --flat-output is read whole"
+        )));
+    }
+    let (tracks, input) = match (&args.bag, &args.flat_output) {
+        (Some(bag), _) => {
+            let origin = match &args.origin {
+                Some(o) => crate::bag_cmd::Origin::parse(o)?,
+                None => crate::bag_cmd::Origin([0.0; 3]),
+            };
+            let topic = args.topic.as_deref().expect("clap: --bag requires --topic");
+            let tracks = crate::bag_cmd::tracks(
+                bag,
+                topic,
+                args.child_frame.as_deref(),
+                origin,
+                args.split_gap,
+            )?;
+            (tracks, bag)
+        }
+        (None, Some(file)) => (read_tracks(file, &scenario, args.episode)?, file),
+        (None, None) => unreachable!("clap: --flat-output or --bag"),
+    };
     for t in &tracks {
         check_span(t, scenario.h)?;
     }
-    let input_file = args.flat_output.display().to_string();
+    let input_file = input.display().to_string();
     let opts = ImportOptions {
         settings: ImportSettings {
             spline: SplineSettings {

@@ -3,6 +3,7 @@
 //! Exit codes: 0 success, 1 a reported failure (e.g. a run that left the transform's domain),
 //! 2 bad usage or bad input (unreadable or invalid files, wrong arguments).
 
+mod bag_cmd;
 mod certify_cmd;
 mod compare_cmd;
 mod dataset_cmd;
@@ -160,8 +161,13 @@ enum DatasetCommand {
         #[arg(long)]
         episodes: bool,
         /// Read damaged or truncated files up to the damage, keeping complete episodes.
-        #[arg(long)]
+        #[arg(long, conflicts_with = "bag")]
         recover: bool,
+        /// Read the files as robot bags (any MCAP file, e.g. a ROS 2 bag): list each topic
+        /// with its schema, encodings, message count and time span, and whether
+        /// `playsafe import --bag` reads it.
+        #[arg(long, conflicts_with = "episodes")]
+        bag: bool,
     },
 }
 
@@ -342,9 +348,13 @@ fn main() -> ExitCode {
         },
         Command::Dataset { command } => match command {
             DatasetCommand::Info {
+                files, bag: true, ..
+            } => bag_cmd::info(&files),
+            DatasetCommand::Info {
                 files,
                 episodes,
                 recover,
+                bag: false,
             } => dataset_cmd::info(&files, episodes, recover),
         },
         Command::Simulate(args) => dataset_cmd::simulate_cmd(args, &datasets),

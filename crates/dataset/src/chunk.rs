@@ -115,6 +115,11 @@ impl Chunk {
         Ok(())
     }
 
+    /// The byte offset in the file of the chunk being read.
+    pub fn at(&self) -> u64 {
+        self.at
+    }
+
     /// The next record of the open chunk as `(opcode, body)`, `None` once all were handed
     /// out; an `Err` (damage: a record that does not fit in the chunk) ends the chunk.
     pub fn next_record(&mut self) -> Option<Result<(u8, &[u8]), String>> {

@@ -32,6 +32,7 @@ mod records;
 mod schema;
 mod stream;
 mod validate;
+mod walk;
 mod wire;
 mod writer;
 
@@ -48,6 +49,7 @@ pub use schema::{
 };
 pub use stream::{EpisodeStream, StreamSummary};
 pub use validate::T_TOL;
+pub use walk::walk_records;
 pub use writer::{DatasetWriter, EPISODE_GAP_NS};
 
 /// The format identifier stored under the metadata key `format`.

@@ -2,6 +2,7 @@
 //! one link step per crate instead of one per file).
 
 mod arg_fuzz;
+mod bag;
 mod blend;
 mod browser;
 mod certify_sampled;

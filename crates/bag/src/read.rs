@@ -1,0 +1,448 @@
+//! Reading a bag: the topics of an MCAP file (`playsafe dataset info --bag`) and the poses of
+//! one topic (`playsafe import --bag`), through the dataset crate's capped record walk
+//! ([`playsafe_dataset::walk_records`]). Every error names the file, and for a message its
+//! topic, its index on the topic and the field.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use mcap::records::{op, Record};
+use playsafe_dataset::ReadLimits;
+
+use crate::cdr;
+use crate::pose::{is_pose_type, poses, Pose};
+use crate::ros2msg::Definitions;
+use crate::BagError;
+
+/// One topic of a bag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Topic {
+    /// The topic name (`/odom`).
+    pub name: String,
+    /// Its schema's name (`nav_msgs/msg/Odometry`), empty without a schema.
+    pub schema: String,
+    /// The schema encoding (`ros2msg`, `protobuf`, `jsonschema`, …).
+    pub schema_encoding: String,
+    /// The message encoding (`cdr`, `protobuf`, `json`, …).
+    pub message_encoding: String,
+    /// Messages on it.
+    pub messages: u64,
+    /// Log times of its first and last message (ns), if it has messages.
+    pub span: Option<(u64, u64)>,
+    /// Whether `playsafe import --bag` reads it (a ROS 2 pose type in CDR).
+    pub readable: bool,
+}
+
+/// Where the times of [`TopicPoses::samples`] come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StampSource {
+    /// The messages' header stamps.
+    Header,
+    /// The MCAP log times (the type has no header).
+    LogTime,
+}
+
+/// One pose sample of a topic.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Its time (s).
+    pub t: f64,
+    /// The pose.
+    pub pose: Pose,
+    /// The message's index on the topic (from 0), for messages.
+    pub index: u64,
+    /// The message's log time (ns).
+    pub log_time: u64,
+}
+
+/// The poses of one topic, in file order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TopicPoses {
+    /// The topic.
+    pub topic: Topic,
+    /// Its samples.
+    pub samples: Vec<Sample>,
+    /// Where their times come from.
+    pub stamps: StampSource,
+}
+
+#[derive(Default)]
+struct Bag {
+    schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    channels: HashMap<u16, (String, u16, String)>,
+    counts: HashMap<u16, (u64, u64, u64)>,
+}
+
+fn bad(path: &Path, why: String) -> BagError {
+    BagError::Bag {
+        file: path.display().to_string(),
+        why,
+    }
+}
+
+/// Walks the bag, handing each message record `(channel, log time, data)` to `on_message`.
+fn walk(
+    path: &Path,
+    limits: &ReadLimits,
+    mut on_message: impl FnMut(&Bag, u16, u64, &[u8]) -> Result<(), String>,
+) -> Result<Bag, BagError> {
+    let mut bag = Bag::default();
+    playsafe_dataset::walk_records(path, limits, |opcode, body, at| {
+        if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+            return Ok(());
+        }
+        let record = mcap::parse_record(opcode, body)
+            .map_err(|e| format!("the record at byte {at} is malformed: {e}"))?;
+        match record {
+            Record::Schema { header, data } => {
+                bag.schemas
+                    .insert(header.id, (header.name, header.encoding, data.into_owned()));
+            }
+            Record::Channel(c) => {
+                bag.channels
+                    .insert(c.id, (c.topic, c.schema_id, c.message_encoding));
+            }
+            Record::Message { header, data } => {
+                let Some(_) = bag.channels.get(&header.channel_id) else {
+                    return Err(format!(
+                        "the message at byte {at} is on channel {}, which no channel record defines",
+                        header.channel_id
+                    ));
+                };
+                let c = bag.counts.entry(header.channel_id).or_insert((0, u64::MAX, 0));
+                c.0 += 1;
+                c.1 = c.1.min(header.log_time);
+                c.2 = c.2.max(header.log_time);
+                on_message(&bag, header.channel_id, header.log_time, &data)?;
+            }
+            _ => {}
+        }
+        Ok(())
+    })
+    .map_err(|e| bad(path, e.to_string()))?;
+    Ok(bag)
+}
+
+fn topic(bag: &Bag, id: u16) -> Topic {
+    let (name, schema_id, message_encoding) = bag.channels[&id].clone();
+    let (schema, schema_encoding) = bag
+        .schemas
+        .get(&schema_id)
+        .map(|s| (s.0.clone(), s.1.clone()))
+        .unwrap_or_default();
+    let (messages, first, last) = bag.counts.get(&id).copied().unwrap_or((0, 0, 0));
+    Topic {
+        readable: schema_encoding == "ros2msg"
+            && message_encoding == "cdr"
+            && is_pose_type(&schema),
+        name,
+        schema,
+        schema_encoding,
+        message_encoding,
+        messages,
+        span: (messages > 0).then_some((first, last)),
+    }
+}
+
+/// The topics of the bag at `path`, by name.
+pub fn topics(path: &Path, limits: &ReadLimits) -> Result<Vec<Topic>, BagError> {
+    let bag = walk(path, limits, |_, _, _, _| Ok(()))?;
+    let mut out: Vec<Topic> = bag.channels.keys().map(|&id| topic(&bag, id)).collect();
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(out)
+}
+
+/// The poses of `topic_name` (a ROS 2 pose type in CDR; for a `tf2_msgs/msg/TFMessage` those
+/// of `child_frame`), timed by their header stamps, which must not decrease. An error names
+/// the file, the topic, the message index and the field.
+pub fn read_poses(
+    path: &Path,
+    topic_name: &str,
+    child_frame: Option<&str>,
+    limits: &ReadLimits,
+) -> Result<TopicPoses, BagError> {
+    let mut defs: HashMap<u16, Definitions> = HashMap::new();
+    let mut samples: Vec<Sample> = Vec::new();
+    let mut index: u64 = 0;
+    let mut failure: Option<BagError> = None;
+    let mut found = false;
+    let bag = walk(path, limits, |bag, channel, log_time, data| {
+        let (name, schema_id, encoding) = &bag.channels[&channel];
+        if name != topic_name {
+            return Ok(());
+        }
+        found = true;
+        let here = index;
+        index += 1;
+        let located = |error: BagError| BagError::Message {
+            file: path.display().to_string(),
+            topic: topic_name.into(),
+            index: here,
+            error: Box::new(error),
+        };
+        let fail = |failure: &mut Option<BagError>, e: BagError| {
+            *failure = Some(e);
+            "stopped".to_string()
+        };
+        let Some((schema, schema_encoding, text)) = bag.schemas.get(schema_id) else {
+            return Err(fail(
+                &mut failure,
+                located(BagError::Pose {
+                    schema: String::new(),
+                    why: format!("topic {topic_name} has no schema (schema id {schema_id})"),
+                }),
+            ));
+        };
+        if schema_encoding != "ros2msg" || encoding != "cdr" {
+            return Err(fail(&mut failure, located(BagError::Pose {
+                schema: schema.clone(),
+                why: format!(
+                    "schema encoding {schema_encoding:?}, message encoding {encoding:?}: playsafe reads ROS 2 messages (\"ros2msg\", \"cdr\")"
+                ),
+            })));
+        }
+        if !defs.contains_key(schema_id) {
+            let text = String::from_utf8_lossy(text);
+            match Definitions::parse(schema, &text) {
+                Ok(d) => {
+                    defs.insert(*schema_id, d);
+                }
+                Err(e) => return Err(fail(&mut failure, located(e))),
+            }
+        }
+        let value = match cdr::decode(&defs[schema_id], data) {
+            Ok(v) => v,
+            Err(e) => return Err(fail(&mut failure, located(e.into()))),
+        };
+        let ps = match poses(schema, &value, child_frame) {
+            Ok(p) => p,
+            Err(e) => return Err(fail(&mut failure, located(e))),
+        };
+        for pose in ps {
+            let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
+            if let Some(prev) = samples.last() {
+                if t < prev.t {
+                    return Err(fail(&mut failure, located(BagError::Pose {
+                        schema: schema.clone(),
+                        why: format!(
+                            "header.stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
+                            prev.t, prev.index
+                        ),
+                    })));
+                }
+            }
+            samples.push(Sample {
+                t,
+                pose,
+                index: here,
+                log_time,
+            });
+        }
+        Ok(())
+    });
+    let bag = match (bag, failure) {
+        (_, Some(e)) => return Err(e),
+        (b, None) => b?,
+    };
+    if !found {
+        let names: Vec<String> = {
+            let mut n: Vec<String> = bag.channels.values().map(|c| c.0.clone()).collect();
+            n.sort();
+            n.dedup();
+            n
+        };
+        return Err(bad(
+            path,
+            format!(
+                "no messages on topic {topic_name}; its topics: {}",
+                if names.is_empty() {
+                    "none".into()
+                } else {
+                    names.join(", ")
+                }
+            ),
+        ));
+    }
+    let id = bag
+        .channels
+        .iter()
+        .find(|(_, c)| c.0 == topic_name)
+        .map(|(&id, _)| id)
+        .expect("found");
+    Ok(TopicPoses {
+        topic: topic(&bag, id),
+        stamps: if samples.iter().all(|s| s.pose.stamp.is_some()) {
+            StampSource::Header
+        } else {
+            StampSource::LogTime
+        },
+        samples,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cdr::tests::odometry;
+    use std::collections::BTreeMap;
+
+    const STRING_MSG: &str = "string data\n";
+
+    /// A bag with `/odom` (Odometry, one message per 0.1 s along x) and `/chatter` (String).
+    fn bag(stamps: &[(i32, u32)], damage: impl Fn(usize, &mut Vec<u8>)) -> tempfile::NamedTempFile {
+        let file = tempfile::NamedTempFile::new().unwrap();
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .create(std::io::BufWriter::new(file.reopen().unwrap()))
+            .unwrap();
+        let odom_schema = w
+            .add_schema(
+                "nav_msgs/msg/Odometry",
+                "ros2msg",
+                crate::ros2msg::tests::ODOMETRY.as_bytes(),
+            )
+            .unwrap();
+        let odom = w
+            .add_channel(odom_schema, "/odom", "cdr", &BTreeMap::new())
+            .unwrap();
+        let s = w
+            .add_schema("std_msgs/msg/String", "ros2msg", STRING_MSG.as_bytes())
+            .unwrap();
+        let chatter = w
+            .add_channel(s, "/chatter", "cdr", &BTreeMap::new())
+            .unwrap();
+        for (i, &(sec, ns)) in stamps.iter().enumerate() {
+            let mut data = odometry(
+                false,
+                (sec, ns),
+                [0.1 * i as f64, 0.5, 0.0],
+                [0.0, 0.0, 0.0, 1.0],
+            );
+            damage(i, &mut data);
+            let log_time = 1_000_000_000 * (100 + i as u64);
+            let header = |channel_id| mcap::records::MessageHeader {
+                channel_id,
+                sequence: i as u32,
+                log_time,
+                publish_time: log_time,
+            };
+            w.write_to_known_channel(&header(odom), &data).unwrap();
+            let mut text = crate::cdr::tests::Writer::new(false);
+            text.string("hello");
+            w.write_to_known_channel(&header(chatter), &text.buf)
+                .unwrap();
+        }
+        w.finish().unwrap();
+        file
+    }
+
+    fn stamps(n: usize) -> Vec<(i32, u32)> {
+        (0..n)
+            .map(|i| (10 + (i / 10) as i32, (i % 10) as u32 * 100_000_000))
+            .collect()
+    }
+
+    #[test]
+    fn a_bag_lists_its_topics_and_reads_the_poses_of_one() {
+        let f = bag(&stamps(25), |_, _| {});
+        let ts = topics(f.path(), &ReadLimits::DEFAULT).unwrap();
+        assert_eq!(ts.len(), 2);
+        assert_eq!(
+            (
+                ts[0].name.as_str(),
+                ts[0].schema.as_str(),
+                ts[0].messages,
+                ts[0].readable
+            ),
+            ("/chatter", "std_msgs/msg/String", 25, false)
+        );
+        assert_eq!(
+            (
+                ts[1].name.as_str(),
+                ts[1].message_encoding.as_str(),
+                ts[1].readable
+            ),
+            ("/odom", "cdr", true)
+        );
+        assert_eq!(ts[1].span, Some((100_000_000_000, 124_000_000_000)));
+        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT).unwrap();
+        assert_eq!(p.stamps, StampSource::Header);
+        assert_eq!(p.samples.len(), 25);
+        let s = &p.samples[13];
+        assert_eq!((s.index, s.pose.y), (13, 0.5));
+        assert!(
+            (s.t - 11.3).abs() < 1e-9 && (s.pose.x - 1.3).abs() < 1e-12,
+            "{s:?}"
+        );
+    }
+
+    #[test]
+    fn bad_bags_name_the_file_topic_message_and_field() {
+        let f = bag(&stamps(5), |_, _| {});
+        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("no messages on topic /imu") && e.contains("/chatter, /odom"),
+            "{e}"
+        );
+        let e = read_poses(f.path(), "/chatter", None, &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("topic /chatter, message 0") && e.contains("not a pose type"),
+            "{e}"
+        );
+        // Stamps going back at message 3.
+        let mut st = stamps(5);
+        st[3] = (9, 0);
+        let f = bag(&st, |_, _| {});
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("message 3") && e.contains("must not decrease"),
+            "{e}"
+        );
+        // Message 2 cut short: its field and byte.
+        let f = bag(&stamps(5), |i, d| {
+            if i == 2 {
+                d.truncate(40)
+            }
+        });
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("message 2") && e.contains("field pose.pose.position"),
+            "{e}"
+        );
+        // A NaN position.
+        let f = bag(&stamps(5), |i, d| {
+            if i == 1 {
+                let at = d.len() - 8 * (36 + 42 + 7);
+                d[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+            }
+        });
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("message 1") && e.contains("pose.pose.position.x = NaN"),
+            "{e}"
+        );
+        // Not MCAP; cut short.
+        let junk = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(junk.path(), b"not an mcap file at all").unwrap();
+        let e = topics(junk.path(), &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bad magic"), "{e}");
+        let whole = std::fs::read(f.path()).unwrap();
+        std::fs::write(junk.path(), &whole[..whole.len() / 2]).unwrap();
+        let e = topics(junk.path(), &ReadLimits::DEFAULT)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&junk.path().display().to_string()), "{e}");
+    }
+}
