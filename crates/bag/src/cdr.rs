@@ -154,19 +154,10 @@ impl Reader<'_> {
     }
 
     /// The smallest wire size of one element (to cap a count by the bytes left).
-    fn min_size(defs: &Definitions, kind: &Kind, depth: usize) -> usize {
+    fn min_size(defs: &Definitions, kind: &Kind) -> usize {
         match kind {
             Kind::Primitive(p) => p.size(),
-            Kind::Message(m) if depth < MAX_DEPTH => defs.types[m]
-                .iter()
-                .map(|f| match f.count {
-                    Count::One => Self::min_size(defs, &f.kind, depth + 1),
-                    Count::Fixed(n) => n.saturating_mul(Self::min_size(defs, &f.kind, depth + 1)),
-                    Count::Sequence => 4,
-                })
-                .sum::<usize>()
-                .max(1),
-            Kind::Message(_) => 1,
+            Kind::Message(m) => defs.min_size(m),
         }
     }
 
@@ -195,7 +186,7 @@ impl Reader<'_> {
             Count::Fixed(n) => n,
             Count::Sequence => self.uint(4, path)? as usize,
         };
-        let least = Self::min_size(defs, &f.kind, depth).max(1);
+        let least = Self::min_size(defs, &f.kind).max(1);
         let left = self.data.len().saturating_sub(self.pos);
         if n > left / least {
             return Err(self.err(

@@ -66,8 +66,12 @@ pub struct TopicPoses {
     pub stamps: StampSource,
 }
 
+/// The most schema bytes a bag may hold in all (each schema is kept for its channels).
+pub const MAX_SCHEMA_BYTES: usize = 64 << 20;
+
 #[derive(Default)]
 struct Bag {
+    schema_bytes: usize,
     schemas: HashMap<u16, (String, String, Vec<u8>)>,
     channels: HashMap<u16, (String, u16, String)>,
     counts: HashMap<u16, (u64, u64, u64)>,
@@ -95,6 +99,12 @@ fn walk(
             .map_err(|e| format!("the record at byte {at} is malformed: {e}"))?;
         match record {
             Record::Schema { header, data } => {
+                bag.schema_bytes = bag.schema_bytes.saturating_add(data.len());
+                if bag.schema_bytes > MAX_SCHEMA_BYTES {
+                    return Err(format!(
+                        "the schema record at byte {at} brings its schemas past {MAX_SCHEMA_BYTES} bytes in all"
+                    ));
+                }
                 bag.schemas
                     .insert(header.id, (header.name, header.encoding, data.into_owned()));
             }
@@ -153,13 +163,15 @@ pub fn topics(path: &Path, limits: &ReadLimits) -> Result<Vec<Topic>, BagError> 
 }
 
 /// The poses of `topic_name` (a ROS 2 pose type in CDR; for a `tf2_msgs/msg/TFMessage` those
-/// of `child_frame`), timed by their header stamps, which must not decrease. An error names
-/// the file, the topic, the message index and the field.
+/// of `child_frame`), timed by their header stamps, which must not decrease; at most
+/// `max_samples` of them (more is an error, found before they are kept). An error names the
+/// file, the topic, the message index and the field.
 pub fn read_poses(
     path: &Path,
     topic_name: &str,
     child_frame: Option<&str>,
     limits: &ReadLimits,
+    max_samples: usize,
 ) -> Result<TopicPoses, BagError> {
     let mut defs: HashMap<u16, Definitions> = HashMap::new();
     let mut samples: Vec<Sample> = Vec::new();
@@ -230,6 +242,17 @@ pub fn read_poses(
                         ),
                     })));
                 }
+            }
+            if samples.len() >= max_samples {
+                return Err(fail(
+                    &mut failure,
+                    located(BagError::Pose {
+                        schema: schema.clone(),
+                        why: format!(
+                            "more than {max_samples} poses on the topic, the most one read keeps"
+                        ),
+                    }),
+                ));
             }
             samples.push(Sample {
                 t,
@@ -365,7 +388,7 @@ mod tests {
             ("/odom", "cdr", true)
         );
         assert_eq!(ts[1].span, Some((100_000_000_000, 124_000_000_000)));
-        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT).unwrap();
+        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000).unwrap();
         assert_eq!(p.stamps, StampSource::Header);
         assert_eq!(p.samples.len(), 25);
         let s = &p.samples[13];
@@ -379,14 +402,14 @@ mod tests {
     #[test]
     fn bad_bags_name_the_file_topic_message_and_field() {
         let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT)
+        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT, 1000)
             .unwrap_err()
             .to_string();
         assert!(
             e.contains("no messages on topic /imu") && e.contains("/chatter, /odom"),
             "{e}"
         );
-        let e = read_poses(f.path(), "/chatter", None, &ReadLimits::DEFAULT)
+        let e = read_poses(f.path(), "/chatter", None, &ReadLimits::DEFAULT, 1000)
             .unwrap_err()
             .to_string();
         assert!(
@@ -397,7 +420,7 @@ mod tests {
         let mut st = stamps(5);
         st[3] = (9, 0);
         let f = bag(&st, |_, _| {});
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
             .unwrap_err()
             .to_string();
         assert!(
@@ -410,7 +433,7 @@ mod tests {
                 d.truncate(40)
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
             .unwrap_err()
             .to_string();
         assert!(
@@ -424,11 +447,20 @@ mod tests {
                 d[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
             .unwrap_err()
             .to_string();
         assert!(
             e.contains("message 1") && e.contains("pose.pose.position.x = NaN"),
+            "{e}"
+        );
+        // More poses than the caller keeps.
+        let f = bag(&stamps(5), |_, _| {});
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 3)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("message 3") && e.contains("more than 3 poses"),
             "{e}"
         );
         // Not MCAP; cut short.

@@ -110,6 +110,9 @@ pub struct Definitions {
     pub types: HashMap<String, Vec<Field>>,
     /// The schema's own type (the first definition).
     pub root: String,
+    /// Each type's smallest size on the wire (bytes, at least 1), computed once: it caps a
+    /// sequence's count by the bytes left.
+    min_sizes: HashMap<String, usize>,
 }
 
 /// `pkg/Type` and `pkg/msg/Type` both as `pkg/msg/Type`; a bare `Type` in package `pkg`;
@@ -231,9 +234,46 @@ impl Definitions {
                 ]
             });
         }
-        let defs = Definitions { types, root };
+        let mut defs = Definitions {
+            types,
+            root,
+            min_sizes: HashMap::new(),
+        };
         defs.check(name)?;
+        // Memoised (the types form a DAG, checked above): linear in the fields.
+        let names: Vec<String> = defs.types.keys().cloned().collect();
+        for t in names {
+            defs.size_of(&t);
+        }
         Ok(defs)
+    }
+
+    /// The smallest wire size of a message of type `t` (at least 1: an empty message is one
+    /// placeholder byte), saturating.
+    pub fn min_size(&self, t: &str) -> usize {
+        self.min_sizes.get(t).copied().unwrap_or(1)
+    }
+
+    fn size_of(&mut self, t: &str) -> usize {
+        if let Some(&n) = self.min_sizes.get(t) {
+            return n;
+        }
+        let fields = self.types.get(t).cloned().unwrap_or_default();
+        let mut n: usize = 0;
+        for f in &fields {
+            let one = match &f.kind {
+                Kind::Primitive(p) => p.size(),
+                Kind::Message(m) => self.size_of(m),
+            };
+            n = n.saturating_add(match f.count {
+                Count::One => one,
+                Count::Fixed(k) => k.saturating_mul(one),
+                Count::Sequence => 4,
+            });
+        }
+        let n = n.max(1);
+        self.min_sizes.insert(t.to_string(), n);
+        n
     }
 
     /// Every referenced type is defined, and no type contains itself.
@@ -253,21 +293,32 @@ impl Definitions {
                 }
             }
         }
-        // Recursion through fixed fields would never end: a depth-first walk from the root.
-        fn walk<'a>(d: &'a Definitions, t: &'a str, path: &mut Vec<&'a str>) -> Result<(), String> {
+        // A type that contains itself would never end: a depth-first walk with the types
+        // finished marked (linear in the fields, whatever the nesting).
+        fn walk<'a>(
+            d: &'a Definitions,
+            t: &'a str,
+            path: &mut Vec<&'a str>,
+            done: &mut std::collections::HashSet<&'a str>,
+        ) -> Result<(), String> {
+            if done.contains(t) {
+                return Ok(());
+            }
             if path.contains(&t) {
                 return Err(format!("type {t} contains itself"));
             }
             path.push(t);
             for f in &d.types[t] {
                 if let Kind::Message(m) = &f.kind {
-                    walk(d, m, path)?;
+                    walk(d, m, path, done)?;
                 }
             }
             path.pop();
+            done.insert(t);
             Ok(())
         }
-        walk(self, &self.root, &mut Vec::new()).map_err(|why| BagError::Schema {
+        let mut done = std::collections::HashSet::new();
+        walk(self, &self.root, &mut Vec::new(), &mut done).map_err(|why| BagError::Schema {
             schema: name.into(),
             why,
         })
@@ -299,6 +350,53 @@ pub(crate) mod tests {
             d.types["std_msgs/msg/Header"][0].kind,
             Kind::Message("builtin_interfaces/msg/Time".into())
         );
+    }
+
+    /// A schema whose types nest wide and deep (200 fields of the next type, 10 levels: 200^10
+    /// leaves) is parsed and sized in time linear in its fields, and a message of it decodes
+    /// only as far as its bytes go.
+    #[test]
+    fn wide_deep_schemas_cost_what_their_text_costs() {
+        let mut text = String::from("p/T0[] seq\n");
+        for level in 0..10 {
+            text += &format!("===\nMSG: p/T{level}\n");
+            for i in 0..200 {
+                text += &format!("p/T{} f{i}\n", level + 1);
+            }
+        }
+        text += "===\nMSG: p/T10\nfloat64 x\n";
+        let d = Definitions::parse("p/msg/Root", &text).unwrap();
+        assert_eq!(d.min_size("p/msg/T9"), 200 * 8);
+        assert_eq!(d.min_size("p/msg/T0"), usize::MAX, "saturates");
+        // One element claimed, 8 bytes given: refused at once by the size bound.
+        let msg = [0u8, 1, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+        let e = crate::cdr::decode(&d, &msg).unwrap_err().to_string();
+        assert!(
+            e.contains("1 elements") && e.contains("bytes are left"),
+            "{e}"
+        );
+    }
+
+    proptest::proptest! {
+        /// Schemas made of random lines of the grammar's pieces parse or are refused, and
+        /// random messages of those that parse decode or are refused: never a panic or a hang.
+        #[test]
+        fn random_schemas_and_messages_never_panic(
+            lines in proptest::collection::vec(0usize..14, 0..40),
+            data in proptest::collection::vec(0u8..=255, 0..200),
+        ) {
+            const PIECES: [&str; 14] = [
+                "float64 x", "string s", "p/B b", "B[] bs", "B[3] three", "int32[<=4] v",
+                "===", "MSG: p/B", "MSG: p/A", "A a", "uint8 K=3", "bool f", "Header h",
+                "float32[1000000000] big",
+            ];
+            let text: String = lines.iter().map(|&i| format!("{}\n", PIECES[i])).collect();
+            if let Ok(d) = Definitions::parse("p/msg/A", &text) {
+                let mut msg = vec![0u8, 1, 0, 0];
+                msg.extend(&data);
+                let _ = crate::cdr::decode(&d, &msg);
+            }
+        }
     }
 
     #[test]

@@ -106,15 +106,9 @@ pub fn tracks(
         }
     }
     let limits = crate::limits::read_limits()?;
-    let poses = read_poses(path, topic, child_frame, &limits)
+    let poses = read_poses(path, topic, child_frame, &limits, MAX_IMPORT_SAMPLES)
         .map_err(|e| Failure::Input(anyhow!("{e}")))?;
     let file = path.display().to_string();
-    if poses.samples.len() > MAX_IMPORT_SAMPLES {
-        return Err(Failure::Input(anyhow!(
-            "{file}: topic {topic}: {} poses, more than the {MAX_IMPORT_SAMPLES} of one import",
-            poses.samples.len()
-        )));
-    }
     match poses.stamps {
         StampSource::Header => println!(
             "{}: topic {}: times from the header stamps",
