@@ -10,6 +10,8 @@
 //!   motion in: `nav_msgs/msg/Odometry`, `geometry_msgs/msg/PoseStamped`,
 //!   `geometry_msgs/msg/PoseWithCovarianceStamped`, `geometry_msgs/msg/TransformStamped`
 //!   and the transforms of `tf2_msgs/msg/TFMessage` (by child frame);
+//! * [`foxglove`] — Foxglove's `foxglove.PoseInFrame` in protobuf (by its published field
+//!   numbers, with a small capped wire reader) and in JSON;
 //! * [`read`] — a bag's topics and one topic's poses, read through the dataset crate's capped
 //!   MCAP record walk.
 //!
@@ -17,6 +19,7 @@
 //! message type and field), so a caller can add the topic and the message index.
 
 pub mod cdr;
+pub mod foxglove;
 pub mod pose;
 pub mod read;
 pub mod ros2msg;

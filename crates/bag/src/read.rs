@@ -142,15 +142,45 @@ fn topic(bag: &Bag, id: u16) -> Topic {
         .unwrap_or_default();
     let (messages, first, last) = bag.counts.get(&id).copied().unwrap_or((0, 0, 0));
     Topic {
-        readable: schema_encoding == "ros2msg"
-            && message_encoding == "cdr"
-            && is_pose_type(&schema),
+        readable: format_of(&schema, &schema_encoding, &message_encoding).is_ok(),
         name,
         schema,
         schema_encoding,
         message_encoding,
         messages,
         span: (messages > 0).then_some((first, last)),
+    }
+}
+
+/// How the messages of a topic are read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Format {
+    /// ROS 2: `ros2msg` schema, CDR messages.
+    Ros2,
+    /// Foxglove's `foxglove.PoseInFrame` in protobuf.
+    Protobuf,
+    /// Foxglove's `foxglove.PoseInFrame` (or any message of its shape) in JSON.
+    Json,
+}
+
+/// The reader of a topic's messages, or why there is none.
+fn format_of(
+    schema: &str,
+    schema_encoding: &str,
+    message_encoding: &str,
+) -> Result<Format, String> {
+    match (schema_encoding, message_encoding) {
+        ("ros2msg", "cdr") if is_pose_type(schema) => Ok(Format::Ros2),
+        ("protobuf", "protobuf") if schema == crate::foxglove::POSE_IN_FRAME => Ok(Format::Protobuf),
+        (_, "json") if schema == crate::foxglove::POSE_IN_FRAME || schema.is_empty() => Ok(Format::Json),
+        ("ros2msg", "cdr") => Err(format!(
+            "{schema}: not a pose type: playsafe reads {} and tf2_msgs/msg/TFMessage",
+            crate::pose::POSE_TYPES.iter().map(|t| t.0).collect::<Vec<_>>().join(", ")
+        )),
+        _ => Err(format!(
+            "{schema} (schema encoding {schema_encoding:?}, message encoding {message_encoding:?}): playsafe reads ROS 2 pose messages (\"ros2msg\", \"cdr\") and {} in protobuf or JSON",
+            crate::foxglove::POSE_IN_FRAME
+        )),
     }
 }
 
@@ -196,40 +226,52 @@ pub fn read_poses(
             *failure = Some(e);
             "stopped".to_string()
         };
-        let Some((schema, schema_encoding, text)) = bag.schemas.get(schema_id) else {
-            return Err(fail(
-                &mut failure,
-                located(BagError::Pose {
-                    schema: String::new(),
-                    why: format!("topic {topic_name} has no schema (schema id {schema_id})"),
-                }),
-            ));
+        let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
+            Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
+            None => ("", "", &[][..]),
         };
-        if schema_encoding != "ros2msg" || encoding != "cdr" {
-            return Err(fail(&mut failure, located(BagError::Pose {
-                schema: schema.clone(),
-                why: format!(
-                    "schema encoding {schema_encoding:?}, message encoding {encoding:?}: playsafe reads ROS 2 messages (\"ros2msg\", \"cdr\")"
-                ),
-            })));
-        }
-        if !defs.contains_key(schema_id) {
-            let text = String::from_utf8_lossy(text);
-            match Definitions::parse(schema, &text) {
-                Ok(d) => {
-                    defs.insert(*schema_id, d);
-                }
-                Err(e) => return Err(fail(&mut failure, located(e))),
+        let format = match format_of(schema, schema_encoding, encoding) {
+            Ok(f) => f,
+            Err(why) => {
+                let why = if schema.is_empty() {
+                    format!("topic {topic_name} has no schema and is not JSON ({why})")
+                } else {
+                    why
+                };
+                return Err(fail(
+                    &mut failure,
+                    located(BagError::Pose {
+                        schema: schema.to_string(),
+                        why,
+                    }),
+                ));
             }
-        }
-        let value = match cdr::decode(&defs[schema_id], data) {
-            Ok(v) => v,
-            Err(e) => return Err(fail(&mut failure, located(e.into()))),
         };
-        let ps = match poses(schema, &value, child_frame) {
+        let ps = match format {
+            Format::Ros2 => {
+                if !defs.contains_key(schema_id) {
+                    let text = String::from_utf8_lossy(text);
+                    match Definitions::parse(schema, &text) {
+                        Ok(d) => {
+                            defs.insert(*schema_id, d);
+                        }
+                        Err(e) => return Err(fail(&mut failure, located(e))),
+                    }
+                }
+                let value = match cdr::decode(&defs[schema_id], data) {
+                    Ok(v) => v,
+                    Err(e) => return Err(fail(&mut failure, located(e.into()))),
+                };
+                poses(schema, &value, child_frame)
+            }
+            Format::Protobuf => crate::foxglove::pose_protobuf(data).map(|p| vec![p]),
+            Format::Json => crate::foxglove::pose_json(data).map(|p| vec![p]),
+        };
+        let ps = match ps {
             Ok(p) => p,
             Err(e) => return Err(fail(&mut failure, located(e))),
         };
+        let schema = schema.to_string();
         for pose in ps {
             let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
             if let Some(prev) = samples.last() {

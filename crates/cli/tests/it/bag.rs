@@ -1,16 +1,18 @@
-//! ROS 2 bags in (issue 24): the fixture `tests/bags/teleop.mcap`, written by the Python writer
+//! Robot bags in (issue 24): the fixture `tests/bags/teleop.mcap`, written by the Python writer
 //! made for ROS 2 bags (`mcap-ros2-support`, `tests/bags/make_ros2_bags.py`), is listed by
 //! `playsafe dataset info --bag`, imported from its `/odom` and its `/tf` topic into
-//! rigid-object nominals, certified and found valid by the checker; bad bags and bad
-//! arguments are refused with exit 2, naming the file, topic and message, and write nothing.
-//! With `PLAYSAFE_PYTHON` set (CI: a venv with `mcap-ros2-support`), the fixture is also made
-//! afresh by the script and imported.
+//! rigid-object nominals, certified and found valid by the checker; so is
+//! `tests/bags/foxglove.mcap` (Foxglove's `PoseInFrame` in protobuf and in JSON, written by
+//! `mcap-protobuf-support` and `mcap`); bad bags and bad arguments are refused with exit 2,
+//! naming the file, topic and message, and write nothing. With `PLAYSAFE_PYTHON` set (CI: a
+//! venv with those writers), the fixtures are also made afresh by their scripts and imported.
 
 use std::process::Output;
 
 use crate::common::{playsafe, playsafe_in, repo};
 
 const BAG: &str = "tests/bags/teleop.mcap";
+const FOXGLOVE: &str = "tests/bags/foxglove.mcap";
 
 fn text(o: &Output) -> (String, String) {
     (
@@ -45,6 +47,22 @@ fn dataset_info_lists_the_topics_of_a_bag() {
     assert!(line("/tf ").contains("tf2_msgs/msg/TFMessage") && line("/tf ").ends_with("yes"));
     assert!(line("/chatter ").contains("std_msgs/msg/String") && line("/chatter ").ends_with('-'));
     assert!(odom.contains("1700000000.000–1700000022.000"), "{odom}");
+    let o = playsafe(&["dataset", "info", "--bag", FOXGLOVE]);
+    let (out, _) = text(&o);
+    assert_eq!(code(&o), 0);
+    let pose = out
+        .lines()
+        .find(|l| l.starts_with("/pose "))
+        .expect("/pose");
+    assert!(
+        pose.contains("foxglove.PoseInFrame (protobuf)") && pose.ends_with("yes"),
+        "{pose}"
+    );
+    let json = out
+        .lines()
+        .find(|l| l.starts_with("/pose_json "))
+        .expect("/pose_json");
+    assert!(json.contains(" json ") && json.ends_with("yes"), "{json}");
     // A file that is not MCAP: exit 2, the file named.
     let o = playsafe(&["dataset", "info", "--bag", "README.md"]);
     assert_eq!(code(&o), 2);
@@ -89,6 +107,39 @@ fn a_ros2_bag_imports_certifies_and_checks() {
         args.extend(extra);
         playsafe_in(dir.path(), &args)
     };
+    let import_from = |file: &str, topic: &str, out: &str| {
+        let file = repo().join(file);
+        playsafe_in(
+            dir.path(),
+            &[
+                "import",
+                "--datasets",
+                ".",
+                "--scenario",
+                "rigid-object",
+                "--bag",
+                file.to_str().unwrap(),
+                "--topic",
+                topic,
+                "--origin",
+                "3,4,0.5",
+                "--split-gap",
+                "1",
+                "--out",
+                out,
+            ],
+        )
+    };
+    // Foxglove's PoseInFrame, protobuf and JSON: the same two runs.
+    for (topic, out) in [
+        ("/pose", "rigid-object/external/fox.mcap"),
+        ("/pose_json", "rigid-object/external/foxj.mcap"),
+    ] {
+        let o = import_from(FOXGLOVE, topic, out);
+        let (so, se) = text(&o);
+        assert_eq!(code(&o), 0, "{topic}: {so}{se}");
+        assert_eq!(so.matches("outcome goal").count(), 2, "{topic}: {so}");
+    }
     let o = import("/odom", &[], "rigid-object/external/odom.mcap");
     let (out, err) = text(&o);
     assert_eq!(code(&o), 0, "{out}{err}");
@@ -214,6 +265,35 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
         eprintln!("SKIPPED: PLAYSAFE_PYTHON is not set (a python with mcap-ros2-support)");
         return;
     };
+    let dir = tempfile::tempdir().unwrap();
+    let fox = dir.path().join("foxglove.mcap");
+    let o = std::process::Command::new(&python)
+        .arg(repo().join("tests/bags/make_foxglove_bags.py"))
+        .arg(&fox)
+        .output()
+        .expect("run the python writer");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for topic in ["/pose", "/pose_json"] {
+        let out = dir.path().join(format!("o{}.mcap", topic.len()));
+        let o = playsafe(&[
+            "import",
+            "--scenario",
+            "rigid-object",
+            "--bag",
+            fox.to_str().unwrap(),
+            "--topic",
+            topic,
+            "--origin",
+            "3,4,0.5",
+            "--split-gap",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let (so, se) = text(&o);
+        assert_eq!(code(&o), 0, "{so}{se}");
+        assert_eq!(so.matches("outcome goal").count(), 2, "{topic}: {so}");
+    }
     let dir = tempfile::tempdir().unwrap();
     let fresh = dir.path().join("teleop.mcap");
     let o = std::process::Command::new(&python)

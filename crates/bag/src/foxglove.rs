@@ -1,0 +1,332 @@
+//! Foxglove's pose message, `foxglove.PoseInFrame`, in protobuf (MCAP schema encoding
+//! `protobuf`) and in JSON (`jsonschema`/`json`): a timestamp, a frame and one pose.
+//!
+//! The protobuf message is read by the field numbers of Foxglove's published schema
+//! (`PoseInFrame { Timestamp timestamp = 1; string frame_id = 2; Pose pose = 3; }`,
+//! `Pose { Vector3 position = 1; Quaternion orientation = 2; }`, `Vector3 { double x, y, z =
+//! 1..3 }`, `Quaternion { double x, y, z, w = 1..4 }`, `Timestamp { int64 seconds = 1; int32
+//! nanos = 2; }`) with a small wire reader: varints of at most 10 bytes, lengths checked
+//! against the bytes left, unknown fields skipped; an absent orientation is the identity (its
+//! proto3 default). The JSON message is the same structure (`timestamp.sec`/`nsec`, or
+//! `seconds`/`nanos`).
+
+use crate::pose::{yaw, Pose};
+use crate::BagError;
+
+/// The schema name of Foxglove's pose message.
+pub const POSE_IN_FRAME: &str = "foxglove.PoseInFrame";
+
+fn err(why: impl Into<String>) -> BagError {
+    BagError::Pose {
+        schema: POSE_IN_FRAME.into(),
+        why: why.into(),
+    }
+}
+
+/// One protobuf field: its number and value.
+enum Wire<'a> {
+    Varint(u64),
+    Fixed64(u64),
+    Bytes(&'a [u8]),
+    /// A 32-bit field (no field read here has one: skipped).
+    Fixed32,
+}
+
+/// The fields of one protobuf message, in order; `what` names it in errors.
+fn fields<'a>(mut b: &'a [u8], what: &str) -> Result<Vec<(u64, Wire<'a>)>, BagError> {
+    fn varint(b: &mut &[u8], what: &str) -> Result<u64, BagError> {
+        let mut v: u64 = 0;
+        for i in 0..10 {
+            let Some((&byte, rest)) = b.split_first() else {
+                return Err(err(format!("{what}: the message ends inside a varint")));
+            };
+            *b = rest;
+            v |= u64::from(byte & 0x7f) << (7 * i);
+            if byte & 0x80 == 0 {
+                return Ok(v);
+            }
+        }
+        Err(err(format!("{what}: a varint longer than 10 bytes")))
+    }
+    let mut out = Vec::new();
+    while !b.is_empty() {
+        let key = varint(&mut b, what)?;
+        let (number, kind) = (key >> 3, key & 7);
+        let take = |b: &mut &'a [u8], n: usize| -> Result<&'a [u8], BagError> {
+            if b.len() < n {
+                return Err(err(format!(
+                    "{what}: field {number} needs {n} bytes, {} are left",
+                    b.len()
+                )));
+            }
+            let (head, rest) = b.split_at(n);
+            *b = rest;
+            Ok(head)
+        };
+        let value = match kind {
+            0 => Wire::Varint(varint(&mut b, what)?),
+            1 => Wire::Fixed64(u64::from_le_bytes(take(&mut b, 8)?.try_into().expect("8"))),
+            2 => {
+                let n = varint(&mut b, what)?;
+                let n = usize::try_from(n).unwrap_or(usize::MAX);
+                Wire::Bytes(take(&mut b, n)?)
+            }
+            5 => {
+                take(&mut b, 4)?;
+                Wire::Fixed32
+            }
+            k => {
+                return Err(err(format!(
+                    "{what}: field {number} has wire type {k}, which protobuf 3 does not write"
+                )))
+            }
+        };
+        out.push((number, value));
+    }
+    Ok(out)
+}
+
+/// The doubles of fields `1..=n` of a message (absent: 0, the proto3 default).
+fn doubles(b: &[u8], n: u64, what: &str) -> Result<Vec<f64>, BagError> {
+    let mut v = vec![0.0; n as usize];
+    for (number, value) in fields(b, what)? {
+        if (1..=n).contains(&number) {
+            let Wire::Fixed64(bits) = value else {
+                return Err(err(format!("{what}: field {number} is not a double")));
+            };
+            v[number as usize - 1] = f64::from_bits(bits);
+        }
+    }
+    Ok(v)
+}
+
+/// The last occurrence of the length-delimited field `number` (protobuf's merge rule for a
+/// singular message field).
+fn message<'a>(
+    fs: &[(u64, Wire<'a>)],
+    number: u64,
+    what: &str,
+) -> Result<Option<&'a [u8]>, BagError> {
+    let mut found = None;
+    for (n, v) in fs {
+        if *n == number {
+            match v {
+                Wire::Bytes(b) => found = Some(*b),
+                _ => return Err(err(format!("{what}: field {number} is not a message"))),
+            }
+        }
+    }
+    Ok(found)
+}
+
+fn finite(v: f64, what: &str) -> Result<f64, BagError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(err(format!("{what} = {v} is not finite")))
+    }
+}
+
+fn pose_of(
+    position: [f64; 2],
+    q: Option<[f64; 4]>,
+    stamp: f64,
+    frame: String,
+) -> Result<Pose, BagError> {
+    let yaw = match q {
+        None => 0.0,
+        Some(q) => yaw(q).ok_or_else(|| {
+            err(format!(
+                "pose.orientation = {q:?} is not a rotation (zero quaternion)"
+            ))
+        })?,
+    };
+    Ok(Pose {
+        stamp: Some(stamp),
+        frame: Some(frame),
+        x: finite(position[0], "pose.position.x")?,
+        y: finite(position[1], "pose.position.y")?,
+        yaw,
+    })
+}
+
+/// The pose of a protobuf `foxglove.PoseInFrame`.
+pub fn pose_protobuf(data: &[u8]) -> Result<Pose, BagError> {
+    let top = fields(data, "PoseInFrame")?;
+    let stamp = match message(&top, 1, "PoseInFrame")? {
+        None => 0.0,
+        Some(b) => {
+            let (mut s, mut ns) = (0i64, 0i64);
+            for (n, v) in fields(b, "timestamp")? {
+                match (n, v) {
+                    (1, Wire::Varint(x)) => s = x as i64,
+                    (2, Wire::Varint(x)) => ns = x as i64 as i32 as i64,
+                    (1 | 2, _) => {
+                        return Err(err(format!("timestamp: field {n} is not an integer")))
+                    }
+                    _ => {}
+                }
+            }
+            s as f64 + ns as f64 * 1e-9
+        }
+    };
+    let frame = match message(&top, 2, "PoseInFrame")? {
+        Some(b) => String::from_utf8_lossy(b).into_owned(),
+        None => String::new(),
+    };
+    let Some(pose) = message(&top, 3, "PoseInFrame")? else {
+        return Err(err("no pose (field 3)"));
+    };
+    let pf = fields(pose, "pose")?;
+    let position = match message(&pf, 1, "pose")? {
+        Some(b) => doubles(b, 3, "pose.position")?,
+        None => vec![0.0; 3],
+    };
+    let q = message(&pf, 2, "pose")?
+        .map(|b| doubles(b, 4, "pose.orientation"))
+        .transpose()?
+        .map(|q| [q[0], q[1], q[2], q[3]]);
+    pose_of([position[0], position[1]], q, stamp, frame)
+}
+
+/// The pose of a JSON `foxglove.PoseInFrame` (`serde_json`'s recursion limit bounds the
+/// nesting; the message's size is bounded by the record limit).
+pub fn pose_json(data: &[u8]) -> Result<Pose, BagError> {
+    let v: serde_json::Value =
+        serde_json::from_slice(data).map_err(|e| err(format!("not JSON: {e}")))?;
+    let num = |path: &str| -> Option<f64> {
+        path.split('.')
+            .try_fold(&v, |v, k| v.get(k))
+            .and_then(serde_json::Value::as_f64)
+    };
+    let need = |path: &str| num(path).ok_or_else(|| err(format!("no number at {path}")));
+    let stamp = match (num("timestamp.sec"), num("timestamp.seconds")) {
+        (Some(s), _) => s + num("timestamp.nsec").unwrap_or(0.0) * 1e-9,
+        (None, Some(s)) => s + num("timestamp.nanos").unwrap_or(0.0) * 1e-9,
+        (None, None) => return Err(err("no timestamp.sec (or timestamp.seconds)")),
+    };
+    let q = match v.get("pose").and_then(|p| p.get("orientation")) {
+        None => None,
+        Some(_) => Some([
+            need("pose.orientation.x")?,
+            need("pose.orientation.y")?,
+            need("pose.orientation.z")?,
+            need("pose.orientation.w")?,
+        ]),
+    };
+    let frame = v
+        .get("frame_id")
+        .and_then(|f| f.as_str())
+        .unwrap_or("")
+        .to_string();
+    pose_of(
+        [need("pose.position.x")?, need("pose.position.y")?],
+        q,
+        finite(stamp, "timestamp")?,
+        frame,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn key(n: u64, kind: u64) -> u8 {
+        (n << 3 | kind) as u8
+    }
+
+    fn len_field(n: u64, body: &[u8]) -> Vec<u8> {
+        let mut v = vec![key(n, 2), body.len() as u8];
+        v.extend(body);
+        v
+    }
+
+    fn doubles_msg(xs: &[f64]) -> Vec<u8> {
+        let mut v = Vec::new();
+        for (i, x) in xs.iter().enumerate() {
+            v.push(key(i as u64 + 1, 1));
+            v.extend(x.to_le_bytes());
+        }
+        v
+    }
+
+    /// A PoseInFrame as protobuf writes it (by hand).
+    fn pose_in_frame(sec: u8, nanos: u8, p: [f64; 3], q: Option<[f64; 4]>) -> Vec<u8> {
+        let stamp = vec![key(1, 0), sec, key(2, 0), nanos];
+        let mut pose = len_field(1, &doubles_msg(&p));
+        if let Some(q) = q {
+            pose.extend(len_field(2, &doubles_msg(&q)));
+        }
+        let mut m = len_field(1, &stamp);
+        m.extend(len_field(2, b"map"));
+        m.extend(len_field(3, &pose));
+        m
+    }
+
+    #[test]
+    fn protobuf_and_json_poses_decode() {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let p = pose_protobuf(&pose_in_frame(
+            7,
+            50,
+            [1.5, -2.0, 0.0],
+            Some([0.0, 0.0, h, h]),
+        ))
+        .unwrap();
+        assert_eq!((p.x, p.y, p.frame.as_deref()), (1.5, -2.0, Some("map")));
+        assert!((p.stamp.unwrap() - 7.00000005).abs() < 1e-12);
+        assert!((p.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        // No orientation: the identity.
+        assert_eq!(
+            pose_protobuf(&pose_in_frame(1, 0, [0.5, 0.5, 0.0], None))
+                .unwrap()
+                .yaw,
+            0.0
+        );
+        let j = br#"{"timestamp":{"sec":3,"nsec":500000000},"frame_id":"odom","pose":{"position":{"x":1,"y":2,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}}"#;
+        let p = pose_json(j).unwrap();
+        assert_eq!((p.x, p.y, p.stamp, p.yaw), (1.0, 2.0, Some(3.5), 0.0));
+    }
+
+    #[test]
+    fn damaged_protobuf_and_json_are_refused_with_the_field() {
+        let good = pose_in_frame(7, 50, [1.5, -2.0, 0.0], Some([0.0, 0.0, 0.0, 1.0]));
+        for n in 0..good.len() {
+            // Cut anywhere: a clear error or (cut between fields) a pose, never a panic.
+            let _ = pose_protobuf(&good[..n]);
+        }
+        let e = pose_protobuf(&good[..good.len() - 3])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("foxglove.PoseInFrame") && e.contains("bytes"),
+            "{e}"
+        );
+        let e = pose_protobuf(&[0x0f]).unwrap_err().to_string();
+        assert!(e.contains("wire type 7"), "{e}");
+        let e = pose_protobuf(&[0x88; 12]).unwrap_err().to_string();
+        assert!(e.contains("varint"), "{e}");
+        let nan = pose_in_frame(1, 0, [f64::NAN, 0.0, 0.0], None);
+        assert!(pose_protobuf(&nan)
+            .unwrap_err()
+            .to_string()
+            .contains("pose.position.x = NaN"));
+        for (j, words) in [
+            (&b"{"[..], "not JSON"),
+            (br#"{"pose":{"position":{"x":1,"y":2}}}"#, "timestamp"),
+            (br#"{"timestamp":{"sec":1},"pose":{"position":{"x":1}}}"#, "pose.position.y"),
+            (br#"{"timestamp":{"sec":1},"pose":{"position":{"x":1,"y":2},"orientation":{"x":0,"y":0,"z":0,"w":0}}}"#, "zero quaternion"),
+        ] {
+            let e = pose_json(j).unwrap_err().to_string();
+            assert!(e.contains(words), "{e}");
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_bytes_never_panic(data in proptest::collection::vec(0u8..=255, 0..300)) {
+            let _ = pose_protobuf(&data);
+            let _ = pose_json(&data);
+        }
+    }
+}
