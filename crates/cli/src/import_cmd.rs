@@ -44,10 +44,11 @@ pub struct ImportArgs {
         conflicts_with = "bag"
     )]
     flat_output: Option<PathBuf>,
-    /// A robot bag (MCAP, e.g. a ROS 2 bag): the poses of --topic (nav_msgs/msg/Odometry,
-    /// geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped, TransformStamped, or the
-    /// --child-frame transforms of a tf2_msgs/msg/TFMessage topic), timed by their header
-    /// stamps; `playsafe dataset info --bag FILE` lists its topics.
+    /// A robot bag (MCAP, e.g. a ROS 2 bag): the poses of --topic (ROS 2's
+    /// nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped,
+    /// TransformStamped, or the --child-frame transforms of a tf2_msgs/msg/TFMessage topic;
+    /// Foxglove's foxglove.PoseInFrame in protobuf or JSON), timed by their header stamps;
+    /// `playsafe dataset info --bag FILE` lists its topics.
     #[arg(long, value_name = "FILE.mcap", requires = "topic")]
     bag: Option<PathBuf>,
     /// The topic of --bag to import.
