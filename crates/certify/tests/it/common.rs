@@ -84,3 +84,22 @@ pub fn scenario_files(name: &str) -> Vec<std::path::PathBuf> {
 pub fn mat(rows: &[Vec<f64>]) -> nalgebra::DMatrix<f64> {
     nalgebra::DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
 }
+
+/// `‖q(x0(d)) − q*_0‖_P / r_0` of the trajectory serving the Init offset `d` (by the
+/// certified controller's own choice), on the full core state: a start tested directly on the
+/// transform, not through the cover proof.
+#[allow(dead_code)]
+pub fn start_ratio(s: &Scenario, c: &playsafe_certify::Certificate, d: &[f64]) -> f64 {
+    let (_, t) = playsafe_certify::controller::serving(c, d)
+        .unwrap_or_else(|| panic!("{d:?} is served by no trajectory"));
+    let q = s
+        .transform()
+        .core_state(&s.init.state(d), &s.init.extension)
+        .unwrap();
+    let n = t.q[0].len();
+    let e: Vec<f64> = (0..n).map(|i| q[i] - t.q[0][i]).collect();
+    let v: f64 = (0..n)
+        .map(|i| (0..n).map(|j| e[i] * t.p[i][j] * e[j]).sum::<f64>())
+        .sum();
+    v.sqrt() / t.r0
+}

@@ -5,7 +5,6 @@
 
 use std::time::Instant;
 
-use playsafe_certify::controller::serving;
 use playsafe_certify::heading::{HeadingInit, MAX_SLAB_DEPTH};
 use playsafe_certify::validate::offset_map;
 use playsafe_certify::{
@@ -14,7 +13,7 @@ use playsafe_certify::{
 };
 use playsafe_plants::{InitDomain, Scenario};
 
-use crate::common::{closed_loop, planner_file, scenario};
+use crate::common::{closed_loop, planner_file, scenario, start_ratio};
 
 fn repo_path(p: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -45,20 +44,6 @@ fn slabs(c: &Certificate) -> Vec<(f64, f64)> {
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
     v.dedup();
     v
-}
-
-/// `‖q(x0(d)) − q*_0‖_P / r_0` of the trajectory serving `d`.
-fn start_ratio(s: &Scenario, c: &Certificate, d: &[f64]) -> f64 {
-    let (_, t) = serving(c, d).unwrap_or_else(|| panic!("{d:?} is served by no trajectory"));
-    let q = s
-        .transform()
-        .core_state(&s.init.state(d), &s.init.extension)
-        .unwrap();
-    let e: Vec<f64> = (0..4).map(|i| q[i] - t.q[0][i]).collect();
-    let v: f64 = (0..4)
-        .map(|i| (0..4).map(|j| e[i] * t.p[i][j] * e[j]).sum::<f64>())
-        .sum();
-    v.sqrt() / t.r0
 }
 
 #[test]

@@ -6,12 +6,11 @@
 //! Init safely, and the shipped certificate is checker-valid.
 
 use nalgebra::DMatrix;
-use playsafe_certify::controller::serving;
 use playsafe_certify::validate::offset_map;
 use playsafe_certify::{read_certificate, stated_form, Certificate, Controller};
 use playsafe_plants::{InitDomain, Scenario};
 
-use crate::common::{closed_loop, datasets, mat, scenario};
+use crate::common::{closed_loop, datasets, mat, scenario, start_ratio};
 
 const NAME: &str = "quadrotor-velocity";
 
@@ -54,20 +53,6 @@ fn the_offset_map_carries_the_drag_and_the_stated_ellipsoids_use_it() {
             .unwrap();
     let v = playsafe_check::check_str(&text, &playsafe_check::CheckOptions::default());
     assert!(matches!(v, playsafe_check::Verdict::Valid(_)), "{v:?}");
-}
-
-/// `‖Ξ⁻¹(x0(d), z0) − q*_0‖_P / r_0` of the trajectory serving `d`.
-fn start_ratio(s: &Scenario, c: &Certificate, d: &[f64]) -> f64 {
-    let (_, t) = serving(c, d).unwrap_or_else(|| panic!("{d:?} is served by no trajectory"));
-    let q = s
-        .transform()
-        .core_state(&s.init.state(d), &s.init.extension)
-        .unwrap();
-    let e: Vec<f64> = (0..8).map(|i| q[i] - t.q[0][i]).collect();
-    let v: f64 = (0..8)
-        .map(|i| (0..8).map(|j| e[i] * t.p[i][j] * e[j]).sum::<f64>())
-        .sum();
-    v.sqrt() / t.r0
 }
 
 #[test]

@@ -8,14 +8,13 @@
 
 use std::time::Instant;
 
-use playsafe_certify::controller::serving;
 use playsafe_certify::{
     certify, finalize, merge, read_partial, survey, write_partial, Certificate, CertifyOptions,
     Controller, PartialCertificate, Shard,
 };
 use playsafe_plants::{InitDomain, Scenario};
 
-use crate::common::{closed_loop, planner_file, scenario};
+use crate::common::{closed_loop, planner_file, scenario, start_ratio};
 
 const NAME: &str = "point-mass-velocity";
 
@@ -29,20 +28,6 @@ fn shipped() -> (Scenario, Certificate) {
         r.certificate
     });
     (s, c.clone())
-}
-
-/// `‖q(x0(d)) − q*_0‖_P / r_0` of the trajectory serving `d`.
-fn start_ratio(s: &Scenario, c: &Certificate, d: &[f64]) -> f64 {
-    let (_, t) = serving(c, d).unwrap_or_else(|| panic!("{d:?} is served by no trajectory"));
-    let q = s
-        .transform()
-        .core_state(&s.init.state(d), &s.init.extension)
-        .unwrap();
-    let e: Vec<f64> = (0..4).map(|i| q[i] - t.q[0][i]).collect();
-    let v: f64 = (0..4)
-        .map(|i| (0..4).map(|j| e[i] * t.p[i][j] * e[j]).sum::<f64>())
-        .sum();
-    v.sqrt() / t.r0
 }
 
 #[test]

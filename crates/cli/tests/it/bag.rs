@@ -25,6 +25,47 @@ fn code(o: &Output) -> i32 {
     o.status.code().unwrap_or(-1)
 }
 
+/// `playsafe import` of the two runs of a fixture bag's `topic` into rigid-object, in `dir`
+/// with the scenarios of `datasets`: the fixtures' frame (`--origin 3,4,0.5`), one track per
+/// run (`--split-gap 1`).
+fn import_runs(
+    dir: &std::path::Path,
+    datasets: &str,
+    bag: &std::path::Path,
+    topic: &str,
+    extra: &[&str],
+    out: &str,
+) -> Output {
+    let mut args = vec![
+        "import",
+        "--datasets",
+        datasets,
+        "--scenario",
+        "rigid-object",
+        "--bag",
+        bag.to_str().unwrap(),
+        "--topic",
+        topic,
+        "--origin",
+        "3,4,0.5",
+        "--split-gap",
+        "1",
+        "--out",
+        out,
+    ];
+    args.extend(extra);
+    playsafe_in(dir, &args)
+}
+
+/// Asserts an import succeeded with both runs in Goal.
+#[track_caller]
+fn two_goals(o: &Output, what: &str) {
+    let (so, se) = text(o);
+    assert_eq!(code(o), 0, "{what}: {so}{se}");
+    assert_eq!(so.matches("outcome goal").count(), 2, "{what}: {so}");
+    assert!(!so.contains("not a valid trajectory"), "{what}: {so}");
+}
+
 #[test]
 fn dataset_info_lists_the_topics_of_a_bag() {
     let o = playsafe(&["dataset", "info", "--bag", BAG]);
@@ -84,80 +125,41 @@ fn a_ros2_bag_imports_certifies_and_checks() {
         scen.join("scenario.toml"),
     )
     .unwrap();
-    let bag = repo().join(BAG);
-    let bag = bag.to_str().unwrap();
-    let import = |topic: &str, extra: &[&str], out: &str| {
-        let mut args = vec![
-            "import",
-            "--datasets",
-            ".",
-            "--scenario",
-            "rigid-object",
-            "--bag",
-            bag,
-            "--topic",
-            topic,
-            "--origin",
-            "3,4,0.5",
-            "--split-gap",
-            "1",
-            "--out",
-            out,
-        ];
-        args.extend(extra);
-        playsafe_in(dir.path(), &args)
-    };
-    let import_from = |file: &str, topic: &str, out: &str| {
-        let file = repo().join(file);
-        playsafe_in(
-            dir.path(),
-            &[
-                "import",
-                "--datasets",
-                ".",
-                "--scenario",
-                "rigid-object",
-                "--bag",
-                file.to_str().unwrap(),
-                "--topic",
-                topic,
-                "--origin",
-                "3,4,0.5",
-                "--split-gap",
-                "1",
-                "--out",
-                out,
-            ],
-        )
+    let import = |file: &str, topic: &str, extra: &[&str], out: &str| {
+        import_runs(dir.path(), ".", &repo().join(file), topic, extra, out)
     };
     // Foxglove's PoseInFrame, protobuf and JSON: the same two runs.
-    for (topic, out) in [
-        ("/pose", "rigid-object/external/fox.mcap"),
-        ("/pose_json", "rigid-object/external/foxj.mcap"),
-    ] {
-        let o = import_from(FOXGLOVE, topic, out);
-        let (so, se) = text(&o);
-        assert_eq!(code(&o), 0, "{topic}: {so}{se}");
-        assert_eq!(so.matches("outcome goal").count(), 2, "{topic}: {so}");
-    }
-    let o = import("/odom", &[], "rigid-object/external/odom.mcap");
-    let (out, err) = text(&o);
-    assert_eq!(code(&o), 0, "{out}{err}");
+    two_goals(
+        &import(FOXGLOVE, "/pose", &[], "rigid-object/external/fox.mcap"),
+        "/pose",
+    );
+    two_goals(
+        &import(
+            FOXGLOVE,
+            "/pose_json",
+            &[],
+            "rigid-object/external/foxj.mcap",
+        ),
+        "/pose_json",
+    );
+    let o = import(BAG, "/odom", &[], "rigid-object/external/odom.mcap");
+    two_goals(&o, "/odom");
+    let out = text(&o).0;
     assert!(out.contains("times from the header stamps"), "{out}");
     assert!(
         out.contains("messages 0–300") && out.contains("messages 301–601"),
         "{out}"
     );
-    assert_eq!(out.matches("outcome goal").count(), 2, "{out}");
-    assert!(!out.contains("not a valid trajectory"), "{out}");
     // The robot's frame from /tf (the other frame, camera, is 0.1 m off).
-    let o = import(
+    two_goals(
+        &import(
+            BAG,
+            "/tf",
+            &["--child-frame", "base_link"],
+            "rigid-object/external/tf.mcap",
+        ),
         "/tf",
-        &["--child-frame", "base_link"],
-        "rigid-object/external/tf.mcap",
     );
-    assert_eq!(code(&o), 0, "{}{}", text(&o).0, text(&o).1);
-    assert_eq!(text(&o).0.matches("outcome goal").count(), 2);
     let o = playsafe_in(
         dir.path(),
         &[
@@ -266,63 +268,49 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
+    let write = |script: &str, out: &std::path::Path| {
+        let o = std::process::Command::new(&python)
+            .arg(repo().join("tests/bags").join(script))
+            .arg(out)
+            .output()
+            .expect("run the python writer");
+        assert!(
+            o.status.success(),
+            "{script}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    let datasets = repo().join("datasets");
+    let datasets = datasets.to_str().unwrap();
     let fox = dir.path().join("foxglove.mcap");
-    let o = std::process::Command::new(&python)
-        .arg(repo().join("tests/bags/make_foxglove_bags.py"))
-        .arg(&fox)
-        .output()
-        .expect("run the python writer");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    write("make_foxglove_bags.py", &fox);
     for topic in ["/pose", "/pose_json"] {
         let out = dir.path().join(format!("o{}.mcap", topic.len()));
-        let o = playsafe(&[
-            "import",
-            "--scenario",
-            "rigid-object",
-            "--bag",
-            fox.to_str().unwrap(),
-            "--topic",
+        let o = import_runs(
+            dir.path(),
+            datasets,
+            &fox,
             topic,
-            "--origin",
-            "3,4,0.5",
-            "--split-gap",
-            "1",
-            "--out",
+            &[],
             out.to_str().unwrap(),
-        ]);
-        let (so, se) = text(&o);
-        assert_eq!(code(&o), 0, "{so}{se}");
-        assert_eq!(so.matches("outcome goal").count(), 2, "{topic}: {so}");
+        );
+        two_goals(&o, topic);
     }
-    let dir = tempfile::tempdir().unwrap();
     let fresh = dir.path().join("teleop.mcap");
-    let o = std::process::Command::new(&python)
-        .arg(repo().join("tests/bags/make_ros2_bags.py"))
-        .arg(&fresh)
-        .output()
-        .expect("run the python writer");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let f = fresh.to_str().unwrap();
-    let o = playsafe(&["dataset", "info", "--bag", f]);
+    write("make_ros2_bags.py", &fresh);
+    let o = playsafe(&["dataset", "info", "--bag", fresh.to_str().unwrap()]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);
     assert!(text(&o).0.contains("topics     3"));
     let out = dir.path().join("o.mcap");
-    let o = playsafe(&[
-        "import",
-        "--scenario",
-        "rigid-object",
-        "--bag",
-        f,
-        "--topic",
+    two_goals(
+        &import_runs(
+            dir.path(),
+            datasets,
+            &fresh,
+            "/odom",
+            &[],
+            out.to_str().unwrap(),
+        ),
         "/odom",
-        "--origin",
-        "3,4,0.5",
-        "--split-gap",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let (so, se) = text(&o);
-    assert_eq!(code(&o), 0, "{so}{se}");
-    assert_eq!(so.matches("outcome goal").count(), 2, "{so}");
+    );
 }
