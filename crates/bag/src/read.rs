@@ -279,7 +279,7 @@ pub fn read_poses(
                     return Err(fail(&mut failure, located(BagError::Pose {
                         schema: schema.clone(),
                         why: format!(
-                            "header.stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
+                            "its stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
                             prev.t, prev.index
                         ),
                     })));
