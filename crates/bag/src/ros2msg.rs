@@ -317,11 +317,18 @@ impl Definitions {
             done.insert(t);
             Ok(())
         }
+        // From every type, not only the root: a cycle among types the root does not use
+        // would still send the size computation round it.
         let mut done = std::collections::HashSet::new();
-        walk(self, &self.root, &mut Vec::new(), &mut done).map_err(|why| BagError::Schema {
-            schema: name.into(),
-            why,
-        })
+        let mut names: Vec<&String> = self.types.keys().collect();
+        names.sort();
+        for t in names {
+            walk(self, t, &mut Vec::new(), &mut done).map_err(|why| BagError::Schema {
+                schema: name.into(),
+                why,
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -415,6 +422,8 @@ pub(crate) mod tests {
                 "A a\n===\nMSG: p/A\nB b\n===\nMSG: p/B\nA a\n",
                 "contains itself",
             ),
+            // A cycle the root does not reach (found by the proptest below).
+            ("float64 x\n===\nMSG: p/B\nB[] bs\n", "contains itself"),
         ] {
             let e = Definitions::parse("p/msg/T", text).unwrap_err().to_string();
             assert!(e.contains(words) && e.contains("p/msg/T"), "{e}");
