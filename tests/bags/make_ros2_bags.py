@@ -143,7 +143,9 @@ def main(path):
     samples = [(t, x, y, h) for (t, x, y, h) in run((0.0, 0.0))]
     samples += [(t + 16.0, x, y, h) for (t, x, y, h) in run((0.05, -0.05))]
     with open(path, "wb") as f:
-        w = Writer(f)
+        # Chunks of 16 KiB, as a recorder flushing often writes them: a copy cut short keeps
+        # its first chunks (the tests read one with --recover).
+        w = Writer(f, chunk_size=16 << 10)
         odom = w.register_msgdef("nav_msgs/msg/Odometry", ODOMETRY)
         tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF)
         chatter = w.register_msgdef("std_msgs/msg/String", "string data")

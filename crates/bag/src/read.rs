@@ -64,6 +64,8 @@ pub struct TopicPoses {
     pub samples: Vec<Sample>,
     /// Where their times come from.
     pub stamps: StampSource,
+    /// The damage a recovering read stopped at (`None`: the whole bag was read).
+    pub damage: Option<String>,
 }
 
 /// The most schema bytes a bag may hold in all (each schema is kept for its channels).
@@ -84,14 +86,16 @@ fn bad(path: &Path, why: String) -> BagError {
     }
 }
 
-/// Walks the bag, handing each message record `(channel, log time, data)` to `on_message`.
+/// Walks the bag, handing each message record `(channel, log time, data)` to `on_message`;
+/// with `recover`, up to damage or a missing footer, which it returns.
 fn walk(
     path: &Path,
     limits: &ReadLimits,
+    recover: bool,
     mut on_message: impl FnMut(&Bag, u16, u64, &[u8]) -> Result<(), String>,
-) -> Result<Bag, BagError> {
+) -> Result<(Bag, Option<String>), BagError> {
     let mut bag = Bag::default();
-    playsafe_dataset::walk_records(path, limits, |opcode, body, at| {
+    let end = playsafe_dataset::walk_records(path, limits, recover, |opcode, body, at| {
         if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
             return Ok(());
         }
@@ -130,7 +134,7 @@ fn walk(
         Ok(())
     })
     .map_err(|e| bad(path, e.to_string()))?;
-    Ok(bag)
+    Ok((bag, end.damage))
 }
 
 fn topic(bag: &Bag, id: u16) -> Topic {
@@ -184,31 +188,38 @@ fn format_of(
     }
 }
 
-/// The topics of the bag at `path`, by name.
-pub fn topics(path: &Path, limits: &ReadLimits) -> Result<Vec<Topic>, BagError> {
-    let bag = walk(path, limits, |_, _, _, _| Ok(()))?;
+/// The topics of the bag at `path`, by name; with `recover`, of the part before any damage
+/// (returned too).
+pub fn topics(
+    path: &Path,
+    limits: &ReadLimits,
+    recover: bool,
+) -> Result<(Vec<Topic>, Option<String>), BagError> {
+    let (bag, damage) = walk(path, limits, recover, |_, _, _, _| Ok(()))?;
     let mut out: Vec<Topic> = bag.channels.keys().map(|&id| topic(&bag, id)).collect();
     out.sort_by(|a, b| a.name.cmp(&b.name));
-    Ok(out)
+    Ok((out, damage))
 }
 
 /// The poses of `topic_name` (a ROS 2 pose type in CDR; for a `tf2_msgs/msg/TFMessage` those
 /// of `child_frame`), timed by their header stamps, which must not decrease; at most
 /// `max_samples` of them (more is an error, found before they are kept). An error names the
-/// file, the topic, the message index and the field.
+/// file, the topic, the message index and the field. With `recover`, a damaged or unfinished
+/// bag is read up to the damage ([`TopicPoses::damage`]).
 pub fn read_poses(
     path: &Path,
     topic_name: &str,
     child_frame: Option<&str>,
     limits: &ReadLimits,
     max_samples: usize,
+    recover: bool,
 ) -> Result<TopicPoses, BagError> {
     let mut defs: HashMap<u16, Definitions> = HashMap::new();
     let mut samples: Vec<Sample> = Vec::new();
     let mut index: u64 = 0;
     let mut failure: Option<BagError> = None;
     let mut found = false;
-    let bag = walk(path, limits, |bag, channel, log_time, data| {
+    let bag = walk(path, limits, recover, |bag, channel, log_time, data| {
         let (name, schema_id, encoding) = &bag.channels[&channel];
         if name != topic_name {
             return Ok(());
@@ -305,7 +316,7 @@ pub fn read_poses(
         }
         Ok(())
     });
-    let bag = match (bag, failure) {
+    let (bag, damage) = match (bag, failure) {
         (_, Some(e)) => return Err(e),
         (b, None) => b?,
     };
@@ -342,6 +353,7 @@ pub fn read_poses(
             StampSource::LogTime
         },
         samples,
+        damage,
     })
 }
 
@@ -358,6 +370,7 @@ mod tests {
         let file = tempfile::NamedTempFile::new().unwrap();
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(8 << 10))
             .create(std::io::BufWriter::new(file.reopen().unwrap()))
             .unwrap();
         let odom_schema = w
@@ -410,7 +423,7 @@ mod tests {
     #[test]
     fn a_bag_lists_its_topics_and_reads_the_poses_of_one() {
         let f = bag(&stamps(25), |_, _| {});
-        let ts = topics(f.path(), &ReadLimits::DEFAULT).unwrap();
+        let ts = topics(f.path(), &ReadLimits::DEFAULT, false).unwrap().0;
         assert_eq!(ts.len(), 2);
         assert_eq!(
             (
@@ -430,7 +443,7 @@ mod tests {
             ("/odom", "cdr", true)
         );
         assert_eq!(ts[1].span, Some((100_000_000_000, 124_000_000_000)));
-        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000).unwrap();
+        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false).unwrap();
         assert_eq!(p.stamps, StampSource::Header);
         assert_eq!(p.samples.len(), 25);
         let s = &p.samples[13];
@@ -444,16 +457,23 @@ mod tests {
     #[test]
     fn bad_bags_name_the_file_topic_message_and_field() {
         let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT, 1000)
+        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT, 1000, false)
             .unwrap_err()
             .to_string();
         assert!(
             e.contains("no messages on topic /imu") && e.contains("/chatter, /odom"),
             "{e}"
         );
-        let e = read_poses(f.path(), "/chatter", None, &ReadLimits::DEFAULT, 1000)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/chatter",
+            None,
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("topic /chatter, message 0") && e.contains("not a pose type"),
             "{e}"
@@ -462,7 +482,7 @@ mod tests {
         let mut st = stamps(5);
         st[3] = (9, 0);
         let f = bag(&st, |_, _| {});
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
             .unwrap_err()
             .to_string();
         assert!(
@@ -475,7 +495,7 @@ mod tests {
                 d.truncate(40)
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
             .unwrap_err()
             .to_string();
         assert!(
@@ -489,7 +509,7 @@ mod tests {
                 d[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
             .unwrap_err()
             .to_string();
         assert!(
@@ -498,7 +518,7 @@ mod tests {
         );
         // More poses than the caller keeps.
         let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 3)
+        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 3, false)
             .unwrap_err()
             .to_string();
         assert!(
@@ -508,15 +528,47 @@ mod tests {
         // Not MCAP; cut short.
         let junk = tempfile::NamedTempFile::new().unwrap();
         std::fs::write(junk.path(), b"not an mcap file at all").unwrap();
-        let e = topics(junk.path(), &ReadLimits::DEFAULT)
+        let e = topics(junk.path(), &ReadLimits::DEFAULT, true)
             .unwrap_err()
             .to_string();
         assert!(e.contains("bad magic"), "{e}");
         let whole = std::fs::read(f.path()).unwrap();
         std::fs::write(junk.path(), &whole[..whole.len() / 2]).unwrap();
-        let e = topics(junk.path(), &ReadLimits::DEFAULT)
+        let e = topics(junk.path(), &ReadLimits::DEFAULT, false)
             .unwrap_err()
             .to_string();
-        assert!(e.contains(&junk.path().display().to_string()), "{e}");
+        assert!(
+            e.contains(&junk.path().display().to_string()) && e.contains("--recover"),
+            "{e}"
+        );
+    }
+
+    /// A bag whose writer was killed (cut short: no footer, a chunk cut) is read up to the
+    /// damage with `recover`, which is reported; without it, it is refused.
+    #[test]
+    fn a_bag_cut_short_is_read_up_to_the_damage_when_recovering() {
+        let f = bag(&stamps(400), |_, _| {});
+        let whole = std::fs::read(f.path()).unwrap();
+        let cut = tempfile::NamedTempFile::new().unwrap();
+        std::fs::write(cut.path(), &whole[..whole.len() * 3 / 4]).unwrap();
+        assert!(read_poses(cut.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false).is_err());
+        let p = read_poses(cut.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, true).unwrap();
+        assert!(p.damage.is_some());
+        assert!(
+            p.samples.len() > 10 && p.samples.len() < 400,
+            "{}",
+            p.samples.len()
+        );
+        // Every sample read is one of the whole bag's, in order.
+        assert!(p
+            .samples
+            .iter()
+            .enumerate()
+            .all(|(i, s)| s.index == i as u64));
+        let (ts, damage) = topics(cut.path(), &ReadLimits::DEFAULT, true).unwrap();
+        assert!(damage.is_some() && ts.len() == 2);
+        // The whole bag: no damage.
+        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, true).unwrap();
+        assert_eq!((p.damage, p.samples.len()), (None, 400));
     }
 }

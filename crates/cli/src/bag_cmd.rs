@@ -46,15 +46,24 @@ impl Origin {
 }
 
 /// `playsafe dataset info --bag`: each file's topics.
-pub fn info(paths: &[PathBuf]) -> Result<(), Failure> {
+pub fn info(paths: &[PathBuf], recover: bool) -> Result<(), Failure> {
     let limits = crate::limits::read_limits()?;
     let mut bad = 0;
     for (i, path) in paths.iter().enumerate() {
         if i > 0 {
             println!();
         }
-        let ts = match topics(path, &limits) {
-            Ok(t) => t,
+        let ts = match topics(path, &limits, recover) {
+            Ok((t, damage)) => {
+                if let Some(d) = damage {
+                    eprintln!(
+                        "playsafe: warning: {}: read up to damage: {}",
+                        show(path),
+                        safe(&d)
+                    );
+                }
+                t
+            }
             Err(e) => {
                 eprintln!("playsafe: error: {}", safe(&e.to_string()));
                 bad += 1;
@@ -96,6 +105,7 @@ pub fn tracks(
     child_frame: Option<&str>,
     origin: Origin,
     split_gap: Option<f64>,
+    recover: bool,
 ) -> Result<Vec<Track>, Failure> {
     if let Some(g) = split_gap {
         if !(g.is_finite() && g > 0.0) {
@@ -106,9 +116,24 @@ pub fn tracks(
         }
     }
     let limits = crate::limits::read_limits()?;
-    let poses = read_poses(path, topic, child_frame, &limits, MAX_IMPORT_SAMPLES)
-        .map_err(|e| Failure::Input(anyhow!("{e}")))?;
+    let poses = read_poses(
+        path,
+        topic,
+        child_frame,
+        &limits,
+        MAX_IMPORT_SAMPLES,
+        recover,
+    )
+    .map_err(|e| Failure::Input(anyhow!("{e}")))?;
     let file = path.display().to_string();
+    if let Some(d) = &poses.damage {
+        eprintln!(
+            "playsafe: warning: {}: read up to damage, {} poses before it: {}",
+            safe(&file),
+            poses.samples.len(),
+            safe(d)
+        );
+    }
     match poses.stamps {
         StampSource::Header => println!(
             "{}: topic {}: times from the header stamps",

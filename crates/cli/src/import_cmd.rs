@@ -75,6 +75,10 @@ pub struct ImportArgs {
         allow_negative_numbers = true
     )]
     split_gap: Option<f64>,
+    /// With --bag: read a damaged or unfinished bag (its recorder was killed) up to the damage,
+    /// with a warning; without it such a bag is refused.
+    #[arg(long, requires = "bag")]
+    recover: bool,
     /// Output dataset (MCAP). Refuses to overwrite an existing file unless --force.
     #[arg(long)]
     out: PathBuf,
@@ -151,6 +155,7 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
                 args.child_frame.as_deref(),
                 origin,
                 args.split_gap,
+                args.recover,
             )?;
             (tracks, bag)
         }

@@ -160,8 +160,9 @@ enum DatasetCommand {
         /// List every episode, not only the summary.
         #[arg(long)]
         episodes: bool,
-        /// Read damaged or truncated files up to the damage, keeping complete episodes.
-        #[arg(long, conflicts_with = "bag")]
+        /// Read damaged or truncated files up to the damage, keeping complete episodes (with
+        /// --bag: the topics of the part before the damage).
+        #[arg(long)]
         recover: bool,
         /// Read the files as robot bags (any MCAP file, e.g. a ROS 2 bag): list each topic
         /// with its schema, encodings, message count and time span, and whether
@@ -348,8 +349,11 @@ fn main() -> ExitCode {
         },
         Command::Dataset { command } => match command {
             DatasetCommand::Info {
-                files, bag: true, ..
-            } => bag_cmd::info(&files),
+                files,
+                bag: true,
+                recover,
+                ..
+            } => bag_cmd::info(&files, recover),
             DatasetCommand::Info {
                 files,
                 episodes,

@@ -49,7 +49,7 @@ pub use schema::{
 };
 pub use stream::{EpisodeStream, StreamSummary};
 pub use validate::T_TOL;
-pub use walk::walk_records;
+pub use walk::{walk_records, WalkEnd};
 pub use writer::{DatasetWriter, EPISODE_GAP_NS};
 
 /// The format identifier stored under the metadata key `format`.

@@ -17,16 +17,36 @@ use crate::error::{DatasetError, ErrorKind};
 use crate::input::Input;
 use crate::limits::ReadLimits;
 
+/// How a [`walk_records`] ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct WalkEnd {
+    /// Bytes read from the file.
+    pub bytes: u64,
+    /// In recover mode, the damage the walk stopped at (or the missing footer of a file whose
+    /// writer never finished it); every record before it was handed out. `None`: the file
+    /// was whole.
+    pub damage: Option<String>,
+}
+
+/// Damage (the file's fault: recoverable) or a failure (the caller's error, or I/O).
+enum Stop {
+    Damage(String),
+    Fail(DatasetError),
+}
+
 /// Walks the records of the MCAP file at `path`, chunks opened, handing each record other
 /// than a Chunk to `f` as `(opcode, body, byte offset of the record or of its chunk)`. An
 /// `Err(text)` from `f` stops the walk with that text as the error. Damage (a bad CRC, a
-/// record past the end, a chunk over the limits) is an error naming the byte; so is a file
-/// that ends without its footer. Returns the number of bytes read.
+/// record past the end, a chunk over the limits) is an error naming the byte, and so is a
+/// file that ends without its footer; with `recover`, the walk stops there instead and says
+/// so in [`WalkEnd::damage`] (a recording whose writer was killed is read up to its last
+/// whole record or chunk).
 pub fn walk_records(
     path: impl AsRef<Path>,
     limits: &ReadLimits,
+    recover: bool,
     mut f: impl FnMut(u8, &[u8], u64) -> Result<(), String>,
-) -> Result<u64, DatasetError> {
+) -> Result<WalkEnd, DatasetError> {
     let path = path.as_ref();
     let fail = |kind: ErrorKind| DatasetError::new(path, kind);
     let file = playsafe_output::open_regular(path).map_err(|e| fail(ErrorKind::Io(e)))?;
@@ -61,41 +81,55 @@ pub fn walk_records(
     let mut chunk = Chunk::default();
     let mut offset = mcap::MAGIC.len() as u64;
     let mut footer = false;
-    let mut hand = |opcode: u8, body: &[u8], at: u64| -> Result<(), DatasetError> {
-        check_lengths(opcode, body).map_err(|e| corrupt(format!("the record at byte {at} {e}")))?;
+    let mut hand = |opcode: u8, body: &[u8], at: u64| -> Result<(), Stop> {
+        check_lengths(opcode, body)
+            .map_err(|e| Stop::Damage(format!("the record at byte {at} {e}")))?;
         footer |= opcode == op::FOOTER;
-        f(opcode, body, at).map_err(&corrupt)
+        f(opcode, body, at).map_err(|e| Stop::Fail(corrupt(e)))
     };
-    loop {
-        let at = chunk.at();
-        while let Some(record) = chunk.next_record() {
-            let (opcode, body) = record.map_err(corrupt)?;
-            hand(opcode, body, at)?;
-        }
-        let Some(event) = mcap.next_event() else {
-            break;
-        };
-        match event.map_err(|e| corrupt(format!("at byte {offset}: {e}")))? {
-            LinearReadEvent::ReadRequest(need) => input
-                .serve(&mut mcap, need)
-                .map_err(|e| fail(ErrorKind::Io(e)))?,
-            LinearReadEvent::Record { opcode, data } => {
-                let at = offset;
-                offset += 9 + data.len() as u64;
-                if opcode == op::CHUNK {
-                    chunk
-                        .open(data, at, limits.max_record_bytes)
-                        .map_err(corrupt)?;
-                } else {
-                    hand(opcode, data, at)?;
+    let mut walk = || -> Result<(), Stop> {
+        loop {
+            let at = chunk.at();
+            while let Some(record) = chunk.next_record() {
+                let (opcode, body) = record.map_err(Stop::Damage)?;
+                hand(opcode, body, at)?;
+            }
+            let Some(event) = mcap.next_event() else {
+                return Ok(());
+            };
+            match event.map_err(|e| Stop::Damage(format!("at byte {offset}: {e}")))? {
+                LinearReadEvent::ReadRequest(need) => input
+                    .serve(&mut mcap, need)
+                    .map_err(|e| Stop::Fail(fail(ErrorKind::Io(e))))?,
+                LinearReadEvent::Record { opcode, data } => {
+                    let at = offset;
+                    offset += 9 + data.len() as u64;
+                    if opcode == op::CHUNK {
+                        chunk
+                            .open(data, at, limits.max_record_bytes)
+                            .map_err(Stop::Damage)?;
+                    } else {
+                        hand(opcode, data, at)?;
+                    }
                 }
             }
         }
+    };
+    let damage = match walk() {
+        Ok(()) => None,
+        Err(Stop::Fail(e)) => return Err(e),
+        Err(Stop::Damage(d)) => Some(d),
+    };
+    let damage = damage.or_else(|| {
+        (!footer).then(|| {
+            "no footer: the file was not finished (cut short, or its writer was killed)".to_string()
+        })
+    });
+    match damage {
+        Some(d) if !recover => Err(corrupt(format!("{d}; --recover reads it up to there"))),
+        damage => Ok(WalkEnd {
+            bytes: input.bytes(),
+            damage,
+        }),
     }
-    if !footer {
-        return Err(corrupt(
-            "no footer: the file was not finished (cut short, or its writer was killed)".into(),
-        ));
-    }
-    Ok(input.bytes())
 }

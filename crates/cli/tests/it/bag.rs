@@ -233,7 +233,7 @@ fn bad_bags_and_arguments_are_refused_and_write_nothing() {
         ),
         (
             vec!["--bag", cut, "--topic", "/odom", "--origin", "3,4,0.5"],
-            vec!["cut.mcap"],
+            vec!["cut.mcap", "--recover"],
         ),
         (vec!["--bag", BAG], vec!["--topic"]),
         (
@@ -257,6 +257,46 @@ fn bad_bags_and_arguments_are_refused_and_write_nothing() {
         }
         assert!(!std::path::Path::new(out).exists(), "{args:?} wrote {out}");
     }
+}
+
+/// A copy of the fixture cut short (a recorder killed): refused without --recover (above);
+/// with it, read up to the damage with a warning, the first run whole and in Goal, the second
+/// cut and recorded as such for `certify` to judge.
+#[test]
+fn a_bag_cut_short_imports_up_to_the_damage_with_recover() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = std::fs::read(repo().join(BAG)).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() * 2 / 3]).unwrap();
+    let datasets = repo().join("datasets");
+    let o = import_runs(
+        dir.path(),
+        datasets.to_str().unwrap(),
+        &cut,
+        "/odom",
+        &["--recover"],
+        "o.mcap",
+    );
+    let (so, se) = text(&o);
+    assert_eq!(code(&o), 0, "{so}{se}");
+    assert!(
+        se.contains("warning") && se.contains("read up to damage"),
+        "{se}"
+    );
+    assert!(
+        so.contains("messages 0–300") && so.contains("outcome goal"),
+        "{so}"
+    );
+    assert!(dir.path().join("o.mcap").exists());
+    let o = playsafe(&[
+        "dataset",
+        "info",
+        "--bag",
+        "--recover",
+        cut.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
+    assert!(text(&o).1.contains("read up to damage"), "{}", text(&o).1);
 }
 
 /// The fixture made afresh by the Python writer (CI sets PLAYSAFE_PYTHON to a venv's python
