@@ -92,9 +92,11 @@ fn walk(
     path: &Path,
     limits: &ReadLimits,
     recover: bool,
-    mut on_message: impl FnMut(&Bag, u16, u64, &[u8]) -> Result<(), String>,
+    mut on_message: impl FnMut(&Bag, u16, u64, &[u8]) -> Result<(), BagError>,
 ) -> Result<(Bag, Option<String>), BagError> {
     let mut bag = Bag::default();
+    // The first error of `on_message`, which stops the walk.
+    let mut failure: Option<BagError> = None;
     let end = playsafe_dataset::walk_records(path, limits, recover, |opcode, body, at| {
         if !matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
             return Ok(());
@@ -123,17 +125,26 @@ fn walk(
                         header.channel_id
                     ));
                 };
-                let c = bag.counts.entry(header.channel_id).or_insert((0, u64::MAX, 0));
+                let c = bag
+                    .counts
+                    .entry(header.channel_id)
+                    .or_insert((0, u64::MAX, 0));
                 c.0 += 1;
                 c.1 = c.1.min(header.log_time);
                 c.2 = c.2.max(header.log_time);
-                on_message(&bag, header.channel_id, header.log_time, &data)?;
+                if let Err(e) = on_message(&bag, header.channel_id, header.log_time, &data) {
+                    failure = Some(e);
+                    return Err("stopped".into());
+                }
             }
             _ => {}
         }
         Ok(())
-    })
-    .map_err(|e| bad(path, e.to_string()))?;
+    });
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let end = end.map_err(|e| bad(path, e.to_string()))?;
     Ok((bag, end.damage))
 }
 
@@ -217,9 +228,8 @@ pub fn read_poses(
     let mut defs: HashMap<u16, Definitions> = HashMap::new();
     let mut samples: Vec<Sample> = Vec::new();
     let mut index: u64 = 0;
-    let mut failure: Option<BagError> = None;
     let mut found = false;
-    let bag = walk(path, limits, recover, |bag, channel, log_time, data| {
+    let walked = walk(path, limits, recover, |bag, channel, log_time, data| {
         let (name, schema_id, encoding) = &bag.channels[&channel];
         if name != topic_name {
             return Ok(());
@@ -227,99 +237,66 @@ pub fn read_poses(
         found = true;
         let here = index;
         index += 1;
-        let located = |error: BagError| BagError::Message {
-            file: path.display().to_string(),
-            topic: topic_name.into(),
-            index: here,
-            error: Box::new(error),
-        };
-        let fail = |failure: &mut Option<BagError>, e: BagError| {
-            *failure = Some(e);
-            "stopped".to_string()
-        };
         let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
             Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
             None => ("", "", &[][..]),
         };
-        let format = match format_of(schema, schema_encoding, encoding) {
-            Ok(f) => f,
-            Err(why) => {
-                let why = if schema.is_empty() {
+        let pose_error = |why: String| BagError::Pose {
+            schema: schema.to_string(),
+            why,
+        };
+        // The poses of this message, or why not (named by its index below).
+        let mut message = || -> Result<(), BagError> {
+            let format = format_of(schema, schema_encoding, encoding).map_err(|why| {
+                pose_error(if schema.is_empty() {
                     format!("topic {topic_name} has no schema and is not JSON ({why})")
                 } else {
                     why
-                };
-                return Err(fail(
-                    &mut failure,
-                    located(BagError::Pose {
-                        schema: schema.to_string(),
-                        why,
-                    }),
-                ));
-            }
-        };
-        let ps = match format {
-            Format::Ros2 => {
-                if !defs.contains_key(schema_id) {
-                    let text = String::from_utf8_lossy(text);
-                    match Definitions::parse(schema, &text) {
-                        Ok(d) => {
-                            defs.insert(*schema_id, d);
-                        }
-                        Err(e) => return Err(fail(&mut failure, located(e))),
+                })
+            })?;
+            let ps = match format {
+                Format::Ros2 => {
+                    if !defs.contains_key(schema_id) {
+                        let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
+                        defs.insert(*schema_id, d);
                     }
+                    poses(schema, &cdr::decode(&defs[schema_id], data)?, child_frame)?
                 }
-                let value = match cdr::decode(&defs[schema_id], data) {
-                    Ok(v) => v,
-                    Err(e) => return Err(fail(&mut failure, located(e.into()))),
-                };
-                poses(schema, &value, child_frame)
-            }
-            Format::Protobuf => crate::foxglove::pose_protobuf(data).map(|p| vec![p]),
-            Format::Json => crate::foxglove::pose_json(data).map(|p| vec![p]),
-        };
-        let ps = match ps {
-            Ok(p) => p,
-            Err(e) => return Err(fail(&mut failure, located(e))),
-        };
-        let schema = schema.to_string();
-        for pose in ps {
-            let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
-            if let Some(prev) = samples.last() {
-                if t < prev.t {
-                    return Err(fail(&mut failure, located(BagError::Pose {
-                        schema: schema.clone(),
-                        why: format!(
+                Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
+                Format::Json => vec![crate::foxglove::pose_json(data)?],
+            };
+            for pose in ps {
+                let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
+                if let Some(prev) = samples.last() {
+                    if t < prev.t {
+                        return Err(pose_error(format!(
                             "its stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
                             prev.t, prev.index
-                        ),
-                    })));
+                        )));
+                    }
                 }
+                if samples.len() >= max_samples {
+                    return Err(pose_error(format!(
+                        "more than {max_samples} poses on the topic, the most one read keeps"
+                    )));
+                }
+                samples.push(Sample {
+                    t,
+                    pose,
+                    index: here,
+                    log_time,
+                });
             }
-            if samples.len() >= max_samples {
-                return Err(fail(
-                    &mut failure,
-                    located(BagError::Pose {
-                        schema: schema.clone(),
-                        why: format!(
-                            "more than {max_samples} poses on the topic, the most one read keeps"
-                        ),
-                    }),
-                ));
-            }
-            samples.push(Sample {
-                t,
-                pose,
-                index: here,
-                log_time,
-            });
-        }
-        Ok(())
+            Ok(())
+        };
+        message().map_err(|error| BagError::Message {
+            file: path.display().to_string(),
+            topic: topic_name.into(),
+            index: here,
+            error: Box::new(error),
+        })
     });
-    let (bag, damage) = match (bag, failure) {
-        (_, Some(e)) => return Err(e),
-        (b, None) => b?,
-    };
+    let (bag, damage) = walked?;
     if !found {
         let names: Vec<String> = {
             let mut n: Vec<String> = bag.channels.values().map(|c| c.0.clone()).collect();

@@ -163,11 +163,13 @@ impl Pilot {
     /// anticipates, predicting the state at `now` from the seen one and the commands it has
     /// given since.
     fn decide(&mut self, obs: Obs, now: i64) -> Point {
-        let (p, v) = self.predict(obs, now);
+        // The state now, predicted once from the observation.
+        let x = self.predict_axes(obs, now);
+        let (p, v) = ([x[0][0], x[1][0]], [x[0][1], x[1][1]]);
         let lead = self.scene.handling().lead;
         let route = if lead > 0.0 {
             // Steer from where the slow response will carry it with the command held.
-            let (ahead, _) = self.predict_held(obs, now, lead);
+            let ahead = self.held(x, lead);
             self.route.steer(ahead, &self.scene)
         } else {
             self.route.steer(p, &self.scene)
@@ -184,7 +186,7 @@ impl Pilot {
         // Faster than it would ever fly itself (a start velocity) or swerving: look ahead.
         let fast = v[0].hypot(v[1]) > self.scene.handling().cruise;
         self.escaping = if self.scene.kind.rigid() && (fast || evading.is_some()) {
-            self.escape(self.predict_axes(obs, now), vd, evading.is_some())
+            self.escape(x, vd, evading.is_some())
         } else {
             None
         };
@@ -314,23 +316,17 @@ impl Pilot {
             .map(|(_, c)| c)
     }
 
-    /// [`Pilot::predict`], then `lead` seconds further with the last command sent held.
-    fn predict_held(&self, obs: Obs, now: i64, lead: f64) -> (Point, Point) {
-        let mut x = self.predict_axes(obs, now);
+    /// The position `lead` seconds after the state `x`, with the last command sent held.
+    fn held(&self, mut x: Axes, lead: f64) -> Point {
         let c = self.last_sent;
         for _ in 0..(lead / self.scene.h).round() as usize {
             x = self.scene.model_step(x, c);
         }
-        ([x[0][0], x[1][0]], [x[0][1], x[1][1]])
+        [x[0][0], x[1][0]]
     }
 
     /// The state at step `now`, predicted from `obs` by the internal model with the commands
     /// in force in between.
-    fn predict(&self, obs: Obs, now: i64) -> (Point, Point) {
-        let x = self.predict_axes(obs, now);
-        ([x[0][0], x[1][0]], [x[0][1], x[1][1]])
-    }
-
     fn predict_axes(&self, obs: Obs, now: i64) -> Axes {
         let mut x = self
             .model
