@@ -37,6 +37,8 @@
 //!   written from them;
 //! * [`import`]: sampled flat outputs of an external source → spline fit → exact ZOH nominal →
 //!   the nonlinear run → an `external` episode (`playsafe import`);
+//! * [`radii`]: the radii a certificate states for each tube, at the samples and during the
+//!   steps (continuous and sampled), for pictures;
 //! * [`blend`]: while Init is not covered, blends of neighbouring valid nominals, validated
 //!   like any episode (`playsafe certify --blend`, DESIGN.md §2.3);
 //! * [`shares`]: each source's (each player's) share of a certificate's cover;
@@ -59,6 +61,7 @@ pub mod format;
 pub mod heading;
 pub mod import;
 mod pipeline;
+pub mod radii;
 pub mod record;
 pub mod sampled;
 pub mod sampled_loop;

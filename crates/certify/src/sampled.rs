@@ -248,6 +248,31 @@ impl HoldMismatch {
     }
 }
 
+/// The mismatch bound `Δ_k` of one step (DESIGN.md §4.2) for commands of norm at most `wn`
+/// (`‖ω*_k‖ + ρ_k`): `D`, and for the rigid object (`hold`) also the hold angle's share
+/// `ϑ_k wn`, `ϑ_k = E + h |θ̇|_k + h² τ_k / 2`, `τ_k = c (wn + D)`; the enclosure of `θ̇`
+/// (`thetadot`, from `θ̇_0`) grows by `h τ_k` either way.
+pub fn mismatch(
+    hold: Option<HoldMismatch>,
+    thetadot: &mut Option<(f64, f64)>,
+    wn: f64,
+    d: f64,
+    e: f64,
+    h: f64,
+) -> f64 {
+    match (hold, thetadot.as_mut()) {
+        (Some(m), Some((lo, hi))) => {
+            let w = lo.abs().max(hi.abs());
+            let tau = m.c * (wn + d);
+            let angle = e + h * w + h * h * tau / 2.0;
+            *lo -= h * tau;
+            *hi += h * tau;
+            d + angle * wn
+        }
+        _ => d,
+    }
+}
+
 /// The outcome of the recursion of DESIGN.md §4.2 from one `r_0`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Recursion {
@@ -310,20 +335,14 @@ impl TubeData<'_> {
                     c.input_margin[k]
                 ));
             }
-            let wnom = c.nominal.omega[k].norm();
-            let delta = match (self.hold, wabs) {
-                (Some(m), Some(w)) => {
-                    let wn = wnom + rho;
-                    let tau = m.c * (wn + d);
-                    let angle = e + h * w + h * h * tau / 2.0;
-                    if let Some((lo, hi)) = thetadot.as_mut() {
-                        *lo -= h * tau;
-                        *hi += h * tau;
-                    }
-                    d + angle * wn
-                }
-                _ => d,
-            };
+            let delta = mismatch(
+                self.hold,
+                &mut thetadot,
+                c.nominal.omega[k].norm() + rho,
+                d,
+                e,
+                h,
+            );
             let between = s.mu * r + s.beta * e + s.gamma * delta;
             if !(sy * between <= c.step_clearance[k] * keep) {
                 return Err(format!(
