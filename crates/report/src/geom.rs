@@ -283,8 +283,12 @@ pub struct TrajView {
     pub id: usize,
     /// Nominal outputs `C q*_k`, `k = 0..=k_g` (empty if the state size does not fit the plant).
     pub outputs: Vec<Pt>,
-    /// Output-tube radii `r_k σ_y`, `r_k = r_0 e^{−α k h}`, `k = 0..=k_g`.
+    /// Output-tube radii `r_k σ_y` at the samples, `k = 0..=k_g`: `r_k = r_0 e^{−α k h}`, or
+    /// a sampled certificate's recursion (DESIGN.md §4.2; `playsafe_certify::radii`).
     pub radii: Vec<f64>,
+    /// Output-tube radii during each step `k = 0..k_g` (times `σ_y`): `r_k` again, or a sampled
+    /// certificate's `μ r_k + β E + γ Δ_k`.
+    pub during: Vec<f64>,
     /// The step `h`.
     pub h: f64,
     /// The covered ellipse of Init offsets (for an Init over a heading, the XY ellipse at the
@@ -320,6 +324,12 @@ pub fn trajectory_views(cert: &Certificate, scenario: &Scenario) -> Vec<TrajView
         .iter()
         .map(|t| {
             let mut view = view_of(t, &cy, h);
+            if let Some(r) = playsafe_certify::radii::tube_radii(cert, t, scenario) {
+                if r.at_sample.len() == view.radii.len() {
+                    view.radii = r.at_sample.iter().map(|r| r * t.sigma_y).collect();
+                    view.during = r.during.iter().map(|r| r * t.sigma_y).collect();
+                }
+            }
             if let Some(z) = &slice {
                 // Figure 2 of a p ≥ 3 Init draws the ellipsoid's cut by its plane.
                 view.ellipse = crate::figures::coverage::slice::slice_ellipse(&t.ellipse, z)
@@ -369,12 +379,13 @@ fn view_of(t: &CertTrajectory, cy: &nalgebra::DMatrix<f64>, h: f64) -> TrajView 
     } else {
         Vec::new()
     };
-    let radii = (0..steps)
+    let radii: Vec<f64> = (0..steps)
         .map(|k| t.r0 * (-t.alpha * k as f64 * h).exp() * t.sigma_y)
         .collect();
     TrajView {
         id: t.id,
         outputs,
+        during: radii[..steps.saturating_sub(1)].to_vec(),
         radii,
         h,
         ellipse: EllipseShape::of(&t.ellipse),

@@ -29,7 +29,7 @@
 //! Every text is HTML-escaped.
 
 mod figures;
-mod geom;
+pub mod geom;
 mod html;
 
 use std::path::{Path, PathBuf};

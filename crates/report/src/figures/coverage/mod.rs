@@ -471,6 +471,7 @@ mod tests {
             id: 0,
             outputs: Vec::new(),
             radii: Vec::new(),
+            during: Vec::new(),
             h: 0.02,
             ellipse: Some(shape),
             r0: 1.0,
