@@ -17,6 +17,7 @@ mod report_cmd;
 mod sampled_cmd;
 mod scale_cmd;
 mod scenario_cmd;
+mod scene_cmd;
 mod simulate;
 mod validate_cmd;
 
@@ -127,6 +128,12 @@ enum Command {
     /// certificate is refused. `--lang rust` writes a `no_std` crate (no alloc, no unsafe) with
     /// the same tables and law: `Cargo.toml`, `src/lib.rs`, `src/tables.rs`.
     Export(export_cmd::ExportArgs),
+    /// Write a certificate as a Foxglove scene in one MCAP file (opens in Foxglove with no
+    /// code): `/playsafe/scene` (foxglove.SceneUpdate) draws Unsafe, Goal and Init, each
+    /// nominal with its output tube as a swept band and the tube's disk moving over time, and
+    /// the checker's verdict; `/playsafe/nominal_<id>` carries each nominal as a ROS 2
+    /// nav_msgs/msg/Path.
+    ExportScene(scene_cmd::SceneArgs),
     /// The main job: certify every shipped scenario from its shipped datasets and print
     /// one table; certificates go to certificates/.
     Demo {
@@ -377,6 +384,7 @@ fn main() -> ExitCode {
         Command::Bot(args) => play_cmd::bot(args, &datasets),
         Command::Check(args) => certify_cmd::check(args, &datasets, explicit),
         Command::Export(args) => export_cmd::run(args, &datasets),
+        Command::ExportScene(args) => scene_cmd::run(args, &datasets),
         Command::Demo { out, reports } => certify_cmd::demo(&datasets, &out, &reports),
     };
     match result {
