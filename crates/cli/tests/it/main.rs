@@ -16,6 +16,7 @@ mod hostile_args;
 mod import;
 mod read_limits;
 mod safe_output;
+mod scene;
 mod shard;
 mod validate;
 mod validate_sampled;
