@@ -44,22 +44,25 @@ pub fn run(args: SceneArgs, datasets: &Path) -> Result<(), Failure> {
     playsafe_output::write_bytes(&args.out, &mcap, Replace::when(args.force))
         .map_err(|e| Failure::Input(e.into()))?;
     println!(
-        "wrote {} ({} bytes): {} of {}, {} tubes, {} frames every {} s up to {:.2} s",
+        "wrote {} ({} bytes): {} of {}, {} tube{}, {} frames every {} s up to {:.2} s",
         args.out.display(),
         mcap.len(),
         SCENE_TOPIC,
         s.name,
         summary.trajectories,
+        if summary.trajectories == 1 { "" } else { "s" },
         summary.frames,
         summary.frame_step,
         summary.duration
     );
-    if summary.trajectories > 0 {
-        println!(
-            "nominals as nav_msgs/msg/Path on {} … {}",
-            path_topic(cert.trajectories.first().map_or(0, |t| t.id)),
-            path_topic(cert.trajectories.last().map_or(0, |t| t.id))
-        );
+    match cert.trajectories.as_slice() {
+        [] => {}
+        [t] => println!("the nominal as nav_msgs/msg/Path on {}", path_topic(t.id)),
+        [first, .., last] => println!(
+            "the nominals as nav_msgs/msg/Path on {} … {}",
+            path_topic(first.id),
+            path_topic(last.id)
+        ),
     }
     println!("checker: {verdict}");
     println!(

@@ -1,7 +1,7 @@
 //! Robot bags in (issue 24): the fixture `tests/bags/teleop.mcap`, written by the Python writer
 //! made for ROS 2 bags (`mcap-ros2-support`, `tests/bags/make_ros2_bags.py`), is listed by
 //! `playsafe dataset info --bag`, imported from its `/odom` and its `/tf` topic into
-//! rigid-object nominals, certified and found valid by the checker; so is
+//! rigid-object nominals, certified, found valid by the checker and written out as a Foxglove scene; so is
 //! `tests/bags/foxglove.mcap` (Foxglove's `PoseInFrame` in protobuf and in JSON, written by
 //! `mcap-protobuf-support` and `mcap`); bad bags and bad arguments are refused with exit 2,
 //! naming the file, topic and message, and write nothing. With `PLAYSAFE_PYTHON` set (CI: a
@@ -181,6 +181,28 @@ fn a_ros2_bag_imports_certifies_and_checks() {
     );
     assert_eq!(code(&o), 0, "{}{}", text(&o).0, text(&o).1);
     assert!(text(&o).0.contains(": valid"), "{}", text(&o).0);
+    // And back out to the viewer: the certificate as a Foxglove scene, its verdict in it.
+    let o = playsafe_in(
+        dir.path(),
+        &[
+            "export-scene",
+            "--datasets",
+            ".",
+            "--cert",
+            "c.json",
+            "--out",
+            "c.scene.mcap",
+        ],
+    );
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(out.contains("checker: valid"), "{out}");
+    let o = playsafe_in(dir.path(), &["dataset", "info", "--bag", "c.scene.mcap"]);
+    assert!(
+        text(&o).0.contains("foxglove.SceneUpdate"),
+        "{}",
+        text(&o).0
+    );
 }
 
 #[test]

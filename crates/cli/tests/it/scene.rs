@@ -49,13 +49,11 @@ fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
-/// The number after `word` in `s` ("259 frames" → 259).
+/// The number before `word` (singular or plural) in `s` ("259 frames" → 259).
 fn count_before(s: &str, word: &str) -> usize {
+    let stem = |w: &str| w.trim_end_matches(',').trim_end_matches('s').to_string();
     let words: Vec<&str> = s.split_whitespace().collect();
-    let i = words
-        .iter()
-        .position(|w| w.trim_end_matches(',') == word)
-        .unwrap();
+    let i = words.iter().position(|w| stem(w) == stem(word)).unwrap();
     words[i - 1].parse().unwrap()
 }
 
