@@ -11,10 +11,15 @@ recording), on
 * /odom     nav_msgs/msg/Odometry at 50 Hz (header stamps from 1,700,000,000 s);
 * /tf       tf2_msgs/msg/TFMessage at 50 Hz: odom -> base_link (the robot) and
             odom -> camera (another frame);
-* /chatter  std_msgs/msg/String at 1 Hz (not a pose).
+* /chatter  std_msgs/msg/String at 1 Hz (not a pose, nor a marker);
+* /teleop/engaged  std_msgs/msg/Bool, the operator's dead-man switch: true half a second
+            before each run, false half a second after the first, and for the second at 20 s,
+            when the robot has been at rest in the goal for half a second (with a bounce,
+            a second true, just after its start).
 
 The scenario's origin lies at (3, 4) in `odom`, its X axis along `odom`'s heading 0.5 rad:
-`playsafe import --bag ... --topic /odom --origin 3,4,0.5 --split-gap 1` recovers both runs.
+`playsafe import --bag ... --topic /odom --origin 3,4,0.5 --split-gap 1` recovers both runs, and
+so does `--episodes-from /teleop/engaged` (the second cut at 20 s).
 
     python3 -m venv /tmp/v && /tmp/v/bin/pip install mcap mcap-ros2-support
     /tmp/v/bin/python tests/bags/make_ros2_bags.py tests/bags/teleop.mcap
@@ -149,8 +154,20 @@ def main(path):
         odom = w.register_msgdef("nav_msgs/msg/Odometry", ODOMETRY)
         tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF)
         chatter = w.register_msgdef("std_msgs/msg/String", "string data")
+        engaged = w.register_msgdef("std_msgs/msg/Bool", "bool data")
+        marks = [(-0.5, True), (6.5, False), (15.5, True), (15.52, True), (20.0, False)]
         next_chat = 0.0
         for i, (t, x, y, h) in enumerate(samples):
+            while marks and marks[0][0] <= t:
+                at, on = marks.pop(0)
+                _, mns = stamp(at)
+                w.write_message(
+                    topic="/teleop/engaged",
+                    schema=engaged,
+                    message={"data": on},
+                    log_time=mns,
+                    publish_time=mns,
+                )
             st, ns = stamp(t)
             px, py, yaw = to_odom(x, y, h)
             header = {"stamp": st, "frame_id": "odom"}

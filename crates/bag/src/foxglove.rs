@@ -1,8 +1,10 @@
-//! Foxglove's pose message, `foxglove.PoseInFrame`, in protobuf (MCAP schema encoding
-//! `protobuf`) and in JSON (`jsonschema`/`json`): a timestamp, a frame and one pose.
+//! Foxglove's pose messages, `foxglove.PoseInFrame` (a timestamp, a frame and one pose) and
+//! `foxglove.PosesInFrame` (the same with many poses, of which one is picked), in protobuf
+//! (MCAP schema encoding `protobuf`) and in JSON (`jsonschema`/`json`).
 //!
 //! The protobuf message is read by the field numbers of Foxglove's published schema
 //! (`PoseInFrame { Timestamp timestamp = 1; string frame_id = 2; Pose pose = 3; }`,
+//! `PosesInFrame { Timestamp timestamp = 1; string frame_id = 2; repeated Pose poses = 3; }`,
 //! `Pose { Vector3 position = 1; Quaternion orientation = 2; }`, `Vector3 { double x, y, z =
 //! 1..3 }`, `Quaternion { double x, y, z, w = 1..4 }`, `Timestamp { int64 seconds = 1; int32
 //! nanos = 2; }`) with a small wire reader: varints of at most 10 bytes, lengths checked
@@ -16,10 +18,37 @@ use crate::BagError;
 /// The schema name of Foxglove's pose message.
 pub const POSE_IN_FRAME: &str = "foxglove.PoseInFrame";
 
+/// The schema name of Foxglove's message of many poses.
+pub const POSES_IN_FRAME: &str = "foxglove.PosesInFrame";
+
 fn err(why: impl Into<String>) -> BagError {
     BagError::Pose {
         schema: POSE_IN_FRAME.into(),
         why: why.into(),
+    }
+}
+
+fn errs(why: impl Into<String>) -> BagError {
+    BagError::Pose {
+        schema: POSES_IN_FRAME.into(),
+        why: why.into(),
+    }
+}
+
+/// Pose `pick` of `count` poses (`None`: the only one), or why not.
+fn picked(count: usize, pick: Option<usize>) -> Result<usize, BagError> {
+    match (count, pick) {
+        (0, _) => Err(errs("no poses (field 3 is empty)")),
+        (1, None) => Ok(0),
+        (n, None) => Err(errs(format!(
+            "the message holds {n} poses: pick one with --pose-index 0..{}",
+            n - 1
+        ))),
+        (n, Some(i)) if i >= n => Err(errs(format!(
+            "--pose-index {i}, but the message holds {n} pose{}",
+            if n == 1 { "" } else { "s" }
+        ))),
+        (_, Some(i)) => Ok(i),
     }
 }
 
@@ -31,6 +60,10 @@ enum Wire<'a> {
     /// A 32-bit field (no field read here has one: skipped).
     Fixed32,
 }
+
+/// The most fields one protobuf message may have (a `PosesInFrame` of a million poses is far
+/// beyond any recorder; without a cap a 64 MiB record of 2-byte fields would cost a GiB here).
+pub const MAX_FIELDS: usize = 1 << 20;
 
 /// The fields of one protobuf message, in order; `what` names it in errors.
 fn fields<'a>(mut b: &'a [u8], what: &str) -> Result<Vec<(u64, Wire<'a>)>, BagError> {
@@ -50,6 +83,11 @@ fn fields<'a>(mut b: &'a [u8], what: &str) -> Result<Vec<(u64, Wire<'a>)>, BagEr
     }
     let mut out = Vec::new();
     while !b.is_empty() {
+        if out.len() == MAX_FIELDS {
+            return Err(err(format!(
+                "{what}: more than {MAX_FIELDS} fields, the most one message may have"
+            )));
+        }
         let key = varint(&mut b, what)?;
         let (number, kind) = (key >> 3, key & 7);
         let take = |b: &mut &'a [u8], n: usize| -> Result<&'a [u8], BagError> {
@@ -150,10 +188,9 @@ fn pose_of(
     })
 }
 
-/// The pose of a protobuf `foxglove.PoseInFrame`.
-pub fn pose_protobuf(data: &[u8]) -> Result<Pose, BagError> {
-    let top = fields(data, "PoseInFrame")?;
-    let stamp = match message(&top, 1, "PoseInFrame")? {
+/// The timestamp (s) and frame of a protobuf `PoseInFrame` or `PosesInFrame` (fields 1, 2).
+fn stamp_and_frame(top: &[(u64, Wire<'_>)], what: &str) -> Result<(f64, String), BagError> {
+    let stamp = match message(top, 1, what)? {
         None => 0.0,
         Some(b) => {
             let (mut s, mut ns) = (0i64, 0i64);
@@ -170,33 +207,105 @@ pub fn pose_protobuf(data: &[u8]) -> Result<Pose, BagError> {
             s as f64 + ns as f64 * 1e-9
         }
     };
-    let frame = match message(&top, 2, "PoseInFrame")? {
+    let frame = match message(top, 2, what)? {
         Some(b) => String::from_utf8_lossy(b).into_owned(),
         None => String::new(),
     };
+    Ok((stamp, frame))
+}
+
+/// The position and orientation of a protobuf `foxglove.Pose` (`what`: its field path).
+fn pose_body(pose: &[u8], what: &str) -> Result<([f64; 2], Option<[f64; 4]>), BagError> {
+    let pf = fields(pose, what)?;
+    let position = match message(&pf, 1, what)? {
+        Some(b) => doubles(b, 3, &format!("{what}.position"))?,
+        None => vec![0.0; 3],
+    };
+    let q = message(&pf, 2, what)?
+        .map(|b| doubles(b, 4, &format!("{what}.orientation")))
+        .transpose()?
+        .map(|q| [q[0], q[1], q[2], q[3]]);
+    Ok(([position[0], position[1]], q))
+}
+
+/// The pose of a protobuf `foxglove.PoseInFrame`.
+pub fn pose_protobuf(data: &[u8]) -> Result<Pose, BagError> {
+    let top = fields(data, "PoseInFrame")?;
+    let (stamp, frame) = stamp_and_frame(&top, "PoseInFrame")?;
     let Some(pose) = message(&top, 3, "PoseInFrame")? else {
         return Err(err("no pose (field 3)"));
     };
-    let pf = fields(pose, "pose")?;
-    let position = match message(&pf, 1, "pose")? {
-        Some(b) => doubles(b, 3, "pose.position")?,
-        None => vec![0.0; 3],
-    };
-    let q = message(&pf, 2, "pose")?
-        .map(|b| doubles(b, 4, "pose.orientation"))
-        .transpose()?
-        .map(|q| [q[0], q[1], q[2], q[3]]);
-    pose_of([position[0], position[1]], q, stamp, frame)
+    let (position, q) = pose_body(pose, "pose")?;
+    pose_of(position, q, stamp, frame)
+}
+
+/// Pose `pick` (`None`: the only one) of a protobuf `foxglove.PosesInFrame`, with the
+/// message's stamp and frame. Only the picked pose is decoded beyond its length.
+pub fn poses_protobuf(data: &[u8], pick: Option<usize>) -> Result<Pose, BagError> {
+    let top = fields(data, "PosesInFrame").map_err(as_poses)?;
+    let (stamp, frame) = stamp_and_frame(&top, "PosesInFrame").map_err(as_poses)?;
+    let mut poses = Vec::new();
+    for (n, v) in &top {
+        if *n == 3 {
+            match v {
+                Wire::Bytes(b) => poses.push(*b),
+                _ => return Err(errs("PosesInFrame: field 3 is not a message")),
+            }
+        }
+    }
+    let i = picked(poses.len(), pick)?;
+    let what = format!("poses[{i}]");
+    let (position, q) = pose_body(poses[i], &what).map_err(as_poses)?;
+    pose_of(position, q, stamp, frame)
+        .map_err(|e| as_poses(rename(e, "pose.", &format!("{what}."))))
+}
+
+/// An error of the `PoseInFrame` reader, said of a `PosesInFrame`.
+fn as_poses(e: BagError) -> BagError {
+    match e {
+        BagError::Pose { why, .. } => errs(why),
+        e => e,
+    }
+}
+
+/// `e` with the field path `from` said as `to` (`pose.` → `poses[2].`).
+fn rename(e: BagError, from: &str, to: &str) -> BagError {
+    match e {
+        BagError::Pose { schema, why } => BagError::Pose {
+            schema,
+            why: why.replacen(from, to, 1),
+        },
+        e => e,
+    }
 }
 
 /// The pose of a JSON `foxglove.PoseInFrame` (`serde_json`'s recursion limit bounds the
-/// nesting; the message's size is bounded by the record limit).
-pub fn pose_json(data: &[u8]) -> Result<Pose, BagError> {
-    let v: serde_json::Value =
+/// nesting; the message's size is bounded by the record limit); a message with a `poses`
+/// array (`foxglove.PosesInFrame`) gives its pose `pick` (`None`: the only one).
+pub fn pose_json(data: &[u8], pick: Option<usize>) -> Result<Pose, BagError> {
+    let mut v: serde_json::Value =
         serde_json::from_slice(data).map_err(|e| err(format!("not JSON: {e}")))?;
+    if let Some(poses) = v.get_mut("poses") {
+        let Some(list) = poses.as_array_mut() else {
+            return Err(errs("poses is not an array"));
+        };
+        let i = picked(list.len(), pick)?;
+        let one = list.swap_remove(i);
+        v["pose"] = one;
+        return json_pose(&v).map_err(|e| as_poses(rename(e, "pose.", &format!("poses[{i}]."))));
+    }
+    if let Some(i) = pick {
+        return Err(err(format!(
+            "--pose-index {i}, but the message has one pose (no poses array)"
+        )));
+    }
+    json_pose(&v)
+}
+
+fn json_pose(v: &serde_json::Value) -> Result<Pose, BagError> {
     let num = |path: &str| -> Option<f64> {
         path.split('.')
-            .try_fold(&v, |v, k| v.get(k))
+            .try_fold(v, |v, k| v.get(k))
             .and_then(serde_json::Value::as_f64)
     };
     let need = |path: &str| num(path).ok_or_else(|| err(format!("no number at {path}")));
@@ -284,8 +393,82 @@ mod tests {
             0.0
         );
         let j = br#"{"timestamp":{"sec":3,"nsec":500000000},"frame_id":"odom","pose":{"position":{"x":1,"y":2,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}}"#;
-        let p = pose_json(j).unwrap();
+        let p = pose_json(j, None).unwrap();
         assert_eq!((p.x, p.y, p.stamp, p.yaw), (1.0, 2.0, Some(3.5), 0.0));
+    }
+
+    /// A PosesInFrame holding `poses` (positions, no orientation).
+    fn poses_in_frame(poses: &[[f64; 3]]) -> Vec<u8> {
+        let mut m = len_field(1, &[key(1, 0), 9]);
+        m.extend(len_field(2, b"odom"));
+        for p in poses {
+            m.extend(len_field(3, &len_field(1, &doubles_msg(p))));
+        }
+        m
+    }
+
+    #[test]
+    fn one_pose_of_many_is_picked() {
+        let two = poses_in_frame(&[[1.0, 2.0, 0.0], [3.0, 4.0, 0.0]]);
+        let p = poses_protobuf(&two, Some(1)).unwrap();
+        assert_eq!(
+            (p.x, p.y, p.stamp, p.frame.as_deref()),
+            (3.0, 4.0, Some(9.0), Some("odom"))
+        );
+        assert_eq!(poses_protobuf(&two, Some(0)).unwrap().x, 1.0);
+        let e = poses_protobuf(&two, None).unwrap_err().to_string();
+        assert!(
+            e.contains("foxglove.PosesInFrame")
+                && e.contains("2 poses")
+                && e.contains("--pose-index 0..1"),
+            "{e}"
+        );
+        let e = poses_protobuf(&two, Some(2)).unwrap_err().to_string();
+        assert!(
+            e.contains("--pose-index 2") && e.contains("holds 2 poses"),
+            "{e}"
+        );
+        assert_eq!(
+            poses_protobuf(&poses_in_frame(&[[5.0, 6.0, 0.0]]), None)
+                .unwrap()
+                .y,
+            6.0
+        );
+        assert!(poses_protobuf(&poses_in_frame(&[]), None)
+            .unwrap_err()
+            .to_string()
+            .contains("no poses"));
+        let nan = poses_in_frame(&[[0.0, 0.0, 0.0], [f64::NAN, 0.0, 0.0]]);
+        let e = poses_protobuf(&nan, Some(1)).unwrap_err().to_string();
+        assert!(e.contains("poses[1].position.x = NaN"), "{e}");
+
+        let j = br#"{"timestamp":{"sec":2,"nsec":0},"frame_id":"odom","poses":[{"position":{"x":1,"y":2,"z":0}},{"position":{"x":3,"y":4,"z":0},"orientation":{"x":0,"y":0,"z":0,"w":1}}]}"#;
+        let p = pose_json(j, Some(1)).unwrap();
+        assert_eq!((p.x, p.y, p.stamp), (3.0, 4.0, Some(2.0)));
+        assert!(pose_json(j, None)
+            .unwrap_err()
+            .to_string()
+            .contains("2 poses"));
+        let e = pose_json(
+            br#"{"timestamp":{"sec":2},"poses":[{"position":{"x":1}}]}"#,
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("poses[0].position.y"), "{e}");
+        // A single pose cannot be indexed.
+        let one = br#"{"timestamp":{"sec":3},"pose":{"position":{"x":1,"y":2}}}"#;
+        assert!(pose_json(one, Some(0))
+            .unwrap_err()
+            .to_string()
+            .contains("one pose"));
+    }
+
+    #[test]
+    fn a_message_of_too_many_fields_is_refused() {
+        let many = [key(4, 0), 0].repeat(MAX_FIELDS + 1);
+        let e = pose_protobuf(&many).unwrap_err().to_string();
+        assert!(e.contains("more than"), "{e}");
     }
 
     #[test]
@@ -317,7 +500,7 @@ mod tests {
             (br#"{"timestamp":{"sec":1},"pose":{"position":{"x":1}}}"#, "pose.position.y"),
             (br#"{"timestamp":{"sec":1},"pose":{"position":{"x":1,"y":2},"orientation":{"x":0,"y":0,"z":0,"w":0}}}"#, "zero quaternion"),
         ] {
-            let e = pose_json(j).unwrap_err().to_string();
+            let e = pose_json(j, None).unwrap_err().to_string();
             assert!(e.contains(words), "{e}");
         }
     }
@@ -326,7 +509,10 @@ mod tests {
         #[test]
         fn arbitrary_bytes_never_panic(data in proptest::collection::vec(0u8..=255, 0..300)) {
             let _ = pose_protobuf(&data);
-            let _ = pose_json(&data);
+            let _ = pose_json(&data, None);
+            let _ = pose_json(&data, Some(1));
+            let _ = poses_protobuf(&data, None);
+            let _ = poses_protobuf(&data, Some(2));
         }
     }
 }

@@ -10,21 +10,26 @@
 //!   motion in: `nav_msgs/msg/Odometry`, `geometry_msgs/msg/PoseStamped`,
 //!   `geometry_msgs/msg/PoseWithCovarianceStamped`, `geometry_msgs/msg/TransformStamped`
 //!   and the transforms of `tf2_msgs/msg/TFMessage` (by child frame);
-//! * [`foxglove`] — Foxglove's `foxglove.PoseInFrame` in protobuf (by its published field
-//!   numbers, with a small capped wire reader) and in JSON;
+//! * [`foxglove`] — Foxglove's `foxglove.PoseInFrame` and `foxglove.PosesInFrame` (one pose
+//!   picked) in protobuf (by their published field numbers, with a small capped wire reader)
+//!   and in JSON;
 //! * [`read`] — a bag's topics and one topic's poses, read through the dataset crate's capped
-//!   MCAP record walk.
+//!   MCAP record walk;
+//! * [`markers`] — the start and stop markers of a topic (`std_msgs/msg/Bool`,
+//!   `std_msgs/msg/String`, JSON) and the episodes they say.
 //!
 //! Every error names what it is about (the schema and line; the field and byte offset; the
 //! message type and field), so a caller can add the topic and the message index.
 
 pub mod cdr;
 pub mod foxglove;
+pub mod markers;
 pub mod pose;
 pub mod read;
 pub mod ros2msg;
 
-pub use read::{read_poses, topics, Sample, StampSource, Topic, TopicPoses};
+pub use markers::{episodes, read_markers, Episode, Marker};
+pub use read::{read_poses, topics, Pick, Sample, StampSource, Topic, TopicPoses};
 
 /// Why a schema or a message cannot be used.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]

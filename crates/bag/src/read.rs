@@ -72,14 +72,16 @@ pub struct TopicPoses {
 pub const MAX_SCHEMA_BYTES: usize = 64 << 20;
 
 #[derive(Default)]
-struct Bag {
+pub(crate) struct Bag {
     schema_bytes: usize,
-    schemas: HashMap<u16, (String, String, Vec<u8>)>,
-    channels: HashMap<u16, (String, u16, String)>,
+    /// By id: name, encoding, data.
+    pub(crate) schemas: HashMap<u16, (String, String, Vec<u8>)>,
+    /// By id: topic, schema id, message encoding.
+    pub(crate) channels: HashMap<u16, (String, u16, String)>,
     counts: HashMap<u16, (u64, u64, u64)>,
 }
 
-fn bad(path: &Path, why: String) -> BagError {
+pub(crate) fn bad(path: &Path, why: String) -> BagError {
     BagError::Bag {
         file: path.display().to_string(),
         why,
@@ -88,7 +90,7 @@ fn bad(path: &Path, why: String) -> BagError {
 
 /// Walks the bag, handing each message record `(channel, log time, data)` to `on_message`;
 /// with `recover`, up to damage or a missing footer, which it returns.
-fn walk(
+pub(crate) fn walk(
     path: &Path,
     limits: &ReadLimits,
     recover: bool,
@@ -174,8 +176,20 @@ enum Format {
     Ros2,
     /// Foxglove's `foxglove.PoseInFrame` in protobuf.
     Protobuf,
-    /// Foxglove's `foxglove.PoseInFrame` (or any message of its shape) in JSON.
+    /// Foxglove's `foxglove.PosesInFrame` in protobuf.
+    PosesProtobuf,
+    /// Foxglove's `foxglove.PoseInFrame` or `PosesInFrame` (or any message of their shape) in
+    /// JSON.
     Json,
+}
+
+/// Which pose of a message is the robot's.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Pick<'a> {
+    /// In a `tf2_msgs/msg/TFMessage`, the transforms of this child frame.
+    pub child_frame: Option<&'a str>,
+    /// In a `foxglove.PosesInFrame`, the pose at this index (`None`: a message must hold one).
+    pub pose_index: Option<usize>,
 }
 
 /// The reader of a topic's messages, or why there is none.
@@ -187,16 +201,44 @@ fn format_of(
     match (schema_encoding, message_encoding) {
         ("ros2msg", "cdr") if is_pose_type(schema) => Ok(Format::Ros2),
         ("protobuf", "protobuf") if schema == crate::foxglove::POSE_IN_FRAME => Ok(Format::Protobuf),
-        (_, "json") if schema == crate::foxglove::POSE_IN_FRAME || schema.is_empty() => Ok(Format::Json),
+        ("protobuf", "protobuf") if schema == crate::foxglove::POSES_IN_FRAME => {
+            Ok(Format::PosesProtobuf)
+        }
+        (_, "json")
+            if schema == crate::foxglove::POSE_IN_FRAME
+                || schema == crate::foxglove::POSES_IN_FRAME
+                || schema.is_empty() =>
+        {
+            Ok(Format::Json)
+        }
         ("ros2msg", "cdr") => Err(format!(
             "{schema}: not a pose type: playsafe reads {} and tf2_msgs/msg/TFMessage",
             crate::pose::POSE_TYPES.iter().map(|t| t.0).collect::<Vec<_>>().join(", ")
         )),
         _ => Err(format!(
-            "{schema} (schema encoding {schema_encoding:?}, message encoding {message_encoding:?}): playsafe reads ROS 2 pose messages (\"ros2msg\", \"cdr\") and {} in protobuf or JSON",
-            crate::foxglove::POSE_IN_FRAME
+            "{schema} (schema encoding {schema_encoding:?}, message encoding {message_encoding:?}): playsafe reads ROS 2 pose messages (\"ros2msg\", \"cdr\") and {} and {} in protobuf or JSON",
+            crate::foxglove::POSE_IN_FRAME,
+            crate::foxglove::POSES_IN_FRAME
         )),
     }
+}
+
+/// The error of a topic with no messages in the bag, listing the bag's topics.
+pub(crate) fn no_topic(bag: &Bag, path: &Path, topic_name: &str) -> BagError {
+    let mut names: Vec<String> = bag.channels.values().map(|c| c.0.clone()).collect();
+    names.sort();
+    names.dedup();
+    bad(
+        path,
+        format!(
+            "no messages on topic {topic_name}; its topics: {}",
+            if names.is_empty() {
+                "none".into()
+            } else {
+                names.join(", ")
+            }
+        ),
+    )
 }
 
 /// The topics of the bag at `path`, by name; with `recover`, of the part before any damage
@@ -212,15 +254,16 @@ pub fn topics(
     Ok((out, damage))
 }
 
-/// The poses of `topic_name` (a ROS 2 pose type in CDR; for a `tf2_msgs/msg/TFMessage` those
-/// of `child_frame`), timed by their header stamps, which must not decrease; at most
+/// The poses of `topic_name` (a ROS 2 pose type in CDR, a Foxglove pose message in protobuf or
+/// JSON; for a `tf2_msgs/msg/TFMessage` those of `pick.child_frame`, for a
+/// `foxglove.PosesInFrame` the pose at `pick.pose_index`), timed by their header stamps, which must not decrease; at most
 /// `max_samples` of them (more is an error, found before they are kept). An error names the
 /// file, the topic, the message index and the field. With `recover`, a damaged or unfinished
 /// bag is read up to the damage ([`TopicPoses::damage`]).
 pub fn read_poses(
     path: &Path,
     topic_name: &str,
-    child_frame: Option<&str>,
+    pick: &Pick<'_>,
     limits: &ReadLimits,
     max_samples: usize,
     recover: bool,
@@ -254,16 +297,29 @@ pub fn read_poses(
                     why
                 })
             })?;
+            if let (Some(i), Format::Ros2 | Format::Protobuf) = (pick.pose_index, format) {
+                return Err(pose_error(format!(
+                    "--pose-index {i} picks a pose of a {}, but this type has one pose per message",
+                    crate::foxglove::POSES_IN_FRAME
+                )));
+            }
             let ps = match format {
                 Format::Ros2 => {
                     if !defs.contains_key(schema_id) {
                         let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
                         defs.insert(*schema_id, d);
                     }
-                    poses(schema, &cdr::decode(&defs[schema_id], data)?, child_frame)?
+                    poses(
+                        schema,
+                        &cdr::decode(&defs[schema_id], data)?,
+                        pick.child_frame,
+                    )?
                 }
                 Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
-                Format::Json => vec![crate::foxglove::pose_json(data)?],
+                Format::PosesProtobuf => {
+                    vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
+                }
+                Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
             };
             for pose in ps {
                 let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
@@ -298,23 +354,7 @@ pub fn read_poses(
     });
     let (bag, damage) = walked?;
     if !found {
-        let names: Vec<String> = {
-            let mut n: Vec<String> = bag.channels.values().map(|c| c.0.clone()).collect();
-            n.sort();
-            n.dedup();
-            n
-        };
-        return Err(bad(
-            path,
-            format!(
-                "no messages on topic {topic_name}; its topics: {}",
-                if names.is_empty() {
-                    "none".into()
-                } else {
-                    names.join(", ")
-                }
-            ),
-        ));
+        return Err(no_topic(&bag, path, topic_name));
     }
     let id = bag
         .channels
@@ -420,7 +460,15 @@ mod tests {
             ("/odom", "cdr", true)
         );
         assert_eq!(ts[1].span, Some((100_000_000_000, 124_000_000_000)));
-        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false).unwrap();
+        let p = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap();
         assert_eq!(p.stamps, StampSource::Header);
         assert_eq!(p.samples.len(), 25);
         let s = &p.samples[13];
@@ -434,9 +482,16 @@ mod tests {
     #[test]
     fn bad_bags_name_the_file_topic_message_and_field() {
         let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(f.path(), "/imu", None, &ReadLimits::DEFAULT, 1000, false)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/imu",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("no messages on topic /imu") && e.contains("/chatter, /odom"),
             "{e}"
@@ -444,7 +499,7 @@ mod tests {
         let e = read_poses(
             f.path(),
             "/chatter",
-            None,
+            &Pick::default(),
             &ReadLimits::DEFAULT,
             1000,
             false,
@@ -459,9 +514,16 @@ mod tests {
         let mut st = stamps(5);
         st[3] = (9, 0);
         let f = bag(&st, |_, _| {});
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("message 3") && e.contains("must not decrease"),
             "{e}"
@@ -472,9 +534,16 @@ mod tests {
                 d.truncate(40)
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("message 2") && e.contains("field pose.pose.position"),
             "{e}"
@@ -486,18 +555,32 @@ mod tests {
                 d[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
             }
         });
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("message 1") && e.contains("pose.pose.position.x = NaN"),
             "{e}"
         );
         // More poses than the caller keeps.
         let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 3, false)
-            .unwrap_err()
-            .to_string();
+        let e = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            3,
+            false,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("message 3") && e.contains("more than 3 poses"),
             "{e}"
@@ -528,8 +611,24 @@ mod tests {
         let whole = std::fs::read(f.path()).unwrap();
         let cut = tempfile::NamedTempFile::new().unwrap();
         std::fs::write(cut.path(), &whole[..whole.len() * 3 / 4]).unwrap();
-        assert!(read_poses(cut.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, false).is_err());
-        let p = read_poses(cut.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, true).unwrap();
+        assert!(read_poses(
+            cut.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            false
+        )
+        .is_err());
+        let p = read_poses(
+            cut.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            true,
+        )
+        .unwrap();
         assert!(p.damage.is_some());
         assert!(
             p.samples.len() > 10 && p.samples.len() < 400,
@@ -545,7 +644,15 @@ mod tests {
         let (ts, damage) = topics(cut.path(), &ReadLimits::DEFAULT, true).unwrap();
         assert!(damage.is_some() && ts.len() == 2);
         // The whole bag: no damage.
-        let p = read_poses(f.path(), "/odom", None, &ReadLimits::DEFAULT, 1000, true).unwrap();
+        let p = read_poses(
+            f.path(),
+            "/odom",
+            &Pick::default(),
+            &ReadLimits::DEFAULT,
+            1000,
+            true,
+        )
+        .unwrap();
         assert_eq!((p.damage, p.samples.len()), (None, 400));
     }
 }

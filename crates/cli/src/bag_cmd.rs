@@ -5,13 +5,16 @@
 //! A topic's poses are in the robot's frame; `--origin X,Y[,θ]` says where the scenario's
 //! origin lies in that frame and which way its `X` axis points, so a sample at `p` is at
 //! `R(−θ)(p − (X, Y))` in the scenario. `--split-gap S` starts a new track wherever two
-//! samples are more than `S` seconds apart (one long teleoperation bag, many episodes).
+//! samples are more than `S` seconds apart (one long teleoperation bag, many episodes);
+//! `--episodes-from TOPIC` keeps the samples between each start and stop marker of `TOPIC`
+//! (by log time, [`playsafe_bag::markers`]), one track per episode, split further by
+//! `--split-gap` if given.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::anyhow;
 use nalgebra::DVector;
-use playsafe_bag::{read_poses, topics, StampSource};
+use playsafe_bag::{episodes, read_markers, read_poses, topics, Pick, StampSource};
 use playsafe_certify::import::Track;
 
 use crate::display::{num, path as show, safe};
@@ -98,15 +101,35 @@ pub fn info(paths: &[PathBuf], recover: bool) -> Result<(), Failure> {
     Ok(())
 }
 
+/// What `playsafe import --bag` reads: one topic of a bag, and how (module docs).
+pub struct BagTopic<'a> {
+    /// The bag.
+    pub path: &'a Path,
+    /// The pose topic.
+    pub topic: &'a str,
+    /// Which pose of a message (`--child-frame`, `--pose-index`).
+    pub pick: Pick<'a>,
+    /// Where the scenario's origin lies in the bag's frame.
+    pub origin: Origin,
+    /// `--split-gap` (s).
+    pub split_gap: Option<f64>,
+    /// `--episodes-from`: the topic of start and stop markers.
+    pub episodes_from: Option<&'a str>,
+    /// `--recover`.
+    pub recover: bool,
+}
+
 /// The tracks of one topic of a bag, in the scenario's output coordinates (module docs).
-pub fn tracks(
-    path: &Path,
-    topic: &str,
-    child_frame: Option<&str>,
-    origin: Origin,
-    split_gap: Option<f64>,
-    recover: bool,
-) -> Result<Vec<Track>, Failure> {
+pub fn tracks(bag: &BagTopic<'_>) -> Result<Vec<Track>, Failure> {
+    let &BagTopic {
+        path,
+        topic,
+        pick,
+        origin,
+        split_gap,
+        episodes_from,
+        recover,
+    } = bag;
     if let Some(g) = split_gap {
         if !(g.is_finite() && g > 0.0) {
             return Err(Failure::Input(anyhow!(
@@ -116,16 +139,61 @@ pub fn tracks(
         }
     }
     let limits = crate::limits::read_limits()?;
-    let poses = read_poses(
-        path,
-        topic,
-        child_frame,
-        &limits,
-        MAX_IMPORT_SAMPLES,
-        recover,
-    )
-    .map_err(|e| Failure::Input(anyhow!("{e}")))?;
+    let poses = read_poses(path, topic, &pick, &limits, MAX_IMPORT_SAMPLES, recover)
+        .map_err(|e| Failure::Input(anyhow!("{e}")))?;
     let file = path.display().to_string();
+    // With markers: which episode each sample is in (`None`: between episodes, dropped).
+    let episode_of: Option<Vec<Option<usize>>> = match episodes_from {
+        None => None,
+        Some(marker_topic) => {
+            let (markers, damage) = read_markers(path, marker_topic, &limits, recover)
+                .map_err(|e| Failure::Input(anyhow!("{e}")))?;
+            if let Some(d) = damage {
+                eprintln!(
+                    "playsafe: warning: {}: markers read up to damage: {}",
+                    safe(&file),
+                    safe(&d)
+                );
+            }
+            let eps = episodes(&markers);
+            if eps.is_empty() {
+                return Err(Failure::Input(anyhow!(
+                    "{file}: topic {marker_topic}: {} marker(s) and no start: no episode to import",
+                    markers.len()
+                )));
+            }
+            let of: Vec<Option<usize>> = poses
+                .samples
+                .iter()
+                .map(|s| eps.iter().position(|e| e.holds(s.log_time)))
+                .collect();
+            let kept = of.iter().filter(|e| e.is_some()).count();
+            println!(
+                "{}: topic {}: {} episode{} ({}), {} of {} poses inside them",
+                safe(&file),
+                safe(marker_topic),
+                eps.len(),
+                if eps.len() == 1 { "" } else { "s" },
+                eps.iter()
+                    .map(|e| match e.markers {
+                        (a, Some(b)) => format!("markers {a}–{b}"),
+                        (a, None) => format!("marker {a} to the end"),
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                kept,
+                poses.samples.len()
+            );
+            if eps.last().is_some_and(|e| e.to.is_none()) {
+                eprintln!(
+                    "playsafe: warning: {}: topic {}: the last episode has no stop marker; it runs to the end of the bag",
+                    safe(&file),
+                    safe(marker_topic)
+                );
+            }
+            Some(of)
+        }
+    };
     if let Some(d) = &poses.damage {
         eprintln!(
             "playsafe: warning: {}: read up to damage, {} poses before it: {}",
@@ -154,13 +222,22 @@ pub fn tracks(
         ..t
     };
     let mut last_index = 0;
-    for s in &poses.samples {
+    let mut last_episode = None;
+    for (i, s) in poses.samples.iter().enumerate() {
+        let episode = episode_of.as_ref().map(|of| of[i]);
+        if episode == Some(None) {
+            // Between episodes: dropped, and the track in progress ends.
+            if let Some(t) = current.take() {
+                out.push(close(t, first_index, last_index));
+            }
+            continue;
+        }
         let y = origin.apply([s.pose.x, s.pose.y]);
         let at = format!("message {}", s.index);
         if let Some(t) = &mut current {
             let prev = *t.times.last().expect("a track has a sample");
             let gap = s.t - prev;
-            if split_gap.is_some_and(|g| gap > g) {
+            if episode != last_episode || split_gap.is_some_and(|g| gap > g) {
                 out.push(close(
                     current.take().expect("open"),
                     first_index,
@@ -187,12 +264,20 @@ pub fn tracks(
         t.outputs.push(DVector::from_vec(y.to_vec()));
         t.whence.push(at);
         last_index = s.index;
+        last_episode = episode;
     }
     if let Some(t) = current {
         out.push(close(t, first_index, last_index));
     }
     if out.is_empty() {
-        return Err(Failure::Input(anyhow!("{file}: topic {topic}: no poses")));
+        return Err(Failure::Input(anyhow!(
+            "{file}: topic {topic}: no poses{}",
+            if episodes_from.is_some() {
+                " inside the marked episodes"
+            } else {
+                ""
+            }
+        )));
     }
     Ok(out)
 }

@@ -47,7 +47,8 @@ pub struct ImportArgs {
     /// A robot bag (MCAP, e.g. a ROS 2 bag): the poses of --topic (ROS 2's
     /// nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped,
     /// TransformStamped, or the --child-frame transforms of a tf2_msgs/msg/TFMessage topic;
-    /// Foxglove's foxglove.PoseInFrame in protobuf or JSON), timed by their header stamps;
+    /// Foxglove's foxglove.PoseInFrame, or one pose of a foxglove.PosesInFrame, in protobuf or
+    /// JSON), timed by their header stamps;
     /// `playsafe dataset info --bag FILE` lists its topics.
     #[arg(long, value_name = "FILE.mcap", requires = "topic")]
     bag: Option<PathBuf>,
@@ -57,6 +58,15 @@ pub struct ImportArgs {
     /// With --bag on a tf2_msgs/msg/TFMessage topic: the robot's frame (child_frame_id).
     #[arg(long, value_name = "FRAME", requires = "bag")]
     child_frame: Option<String>,
+    /// With --bag on a foxglove.PosesInFrame topic: the index of the robot's pose in each
+    /// message (needed when a message holds more than one).
+    #[arg(long, value_name = "I", requires = "bag", allow_negative_numbers = true)]
+    pose_index: Option<usize>,
+    /// With --bag: the topic of episode markers (std_msgs/msg/Bool: true starts, false stops;
+    /// std_msgs/msg/String or JSON `data`: start/stop, begin/end, on/off, engage/disengage):
+    /// one track per episode, the poses logged between a start and its stop.
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    episodes_from: Option<String>,
     /// With --bag: where the scenario's origin lies in the bag's frame and the direction of
     /// its X axis, `X,Y` or `X,Y,THETA` (m, rad): a pose at p is imported at R(−θ)(p − (X, Y)).
     #[arg(
@@ -149,14 +159,18 @@ pub fn run(args: ImportArgs, datasets: &Path) -> Result<(), Failure> {
                 None => crate::bag_cmd::Origin([0.0; 3]),
             };
             let topic = args.topic.as_deref().expect("clap: --bag requires --topic");
-            let tracks = crate::bag_cmd::tracks(
-                bag,
+            let tracks = crate::bag_cmd::tracks(&crate::bag_cmd::BagTopic {
+                path: bag,
                 topic,
-                args.child_frame.as_deref(),
+                pick: playsafe_bag::Pick {
+                    child_frame: args.child_frame.as_deref(),
+                    pose_index: args.pose_index,
+                },
                 origin,
-                args.split_gap,
-                args.recover,
-            )?;
+                split_gap: args.split_gap,
+                episodes_from: args.episodes_from.as_deref(),
+                recover: args.recover,
+            })?;
             (tracks, bag)
         }
         (None, Some(file)) => (read_tracks(file, &scenario, args.episode)?, file),

@@ -77,7 +77,7 @@ fn dataset_info_lists_the_topics_of_a_bag() {
             .unwrap_or_else(|| panic!("{topic} in {out}"))
             .to_string()
     };
-    assert!(out.contains("topics     3"), "{out}");
+    assert!(out.contains("topics     4"), "{out}");
     let odom = line("/odom ");
     assert!(
         odom.contains("nav_msgs/msg/Odometry (ros2msg)")
@@ -87,6 +87,10 @@ fn dataset_info_lists_the_topics_of_a_bag() {
     );
     assert!(line("/tf ").contains("tf2_msgs/msg/TFMessage") && line("/tf ").ends_with("yes"));
     assert!(line("/chatter ").contains("std_msgs/msg/String") && line("/chatter ").ends_with('-'));
+    assert!(
+        line("/teleop/engaged ").contains("std_msgs/msg/Bool")
+            && line("/teleop/engaged ").contains(" 5 ")
+    );
     assert!(odom.contains("1700000000.000–1700000022.000"), "{odom}");
     let o = playsafe(&["dataset", "info", "--bag", FOXGLOVE]);
     let (out, _) = text(&o);
@@ -104,6 +108,13 @@ fn dataset_info_lists_the_topics_of_a_bag() {
         .find(|l| l.starts_with("/pose_json "))
         .expect("/pose_json");
     assert!(json.contains(" json ") && json.ends_with("yes"), "{json}");
+    for (topic, encoding) in [("/poses ", "(protobuf)"), ("/poses_json ", "(jsonschema)")] {
+        let l = out.lines().find(|l| l.starts_with(topic)).expect(topic);
+        assert!(
+            l.contains(&format!("foxglove.PosesInFrame {encoding}")) && l.ends_with("yes"),
+            "{l}"
+        );
+    }
     // A file that is not MCAP: exit 2, the file named.
     let o = playsafe(&["dataset", "info", "--bag", "README.md"]);
     assert_eq!(code(&o), 2);
@@ -222,7 +233,10 @@ fn bad_bags_and_arguments_are_refused_and_write_nothing() {
     for (args, words) in [
         (
             vec!["--bag", BAG, "--topic", "/imu"],
-            vec!["no messages on topic /imu", "/chatter, /odom, /tf"],
+            vec![
+                "no messages on topic /imu",
+                "/chatter, /odom, /teleop/engaged, /tf",
+            ],
         ),
         (
             vec!["--bag", BAG, "--topic", "/chatter"],
@@ -270,6 +284,71 @@ fn bad_bags_and_arguments_are_refused_and_write_nothing() {
             vec!["--flat-output", "x.csv", "--topic", "/odom"],
             vec!["--bag"],
         ),
+        // Many poses a message: which one is the robot's must be said, and be there.
+        (
+            vec![
+                "--bag", FOXGLOVE, "--topic", "/poses", "--origin", "3,4,0.5",
+            ],
+            vec![
+                "topic /poses, message 0",
+                "holds 2 poses",
+                "--pose-index 0..1",
+            ],
+        ),
+        (
+            vec![
+                "--bag",
+                FOXGLOVE,
+                "--topic",
+                "/poses_json",
+                "--pose-index",
+                "2",
+            ],
+            vec![
+                "topic /poses_json, message 0",
+                "--pose-index 2",
+                "holds 2 poses",
+            ],
+        ),
+        (
+            vec!["--bag", FOXGLOVE, "--topic", "/pose", "--pose-index", "0"],
+            vec!["topic /pose, message 0", "one pose per message"],
+        ),
+        (
+            vec!["--bag", BAG, "--topic", "/odom", "--pose-index", "-1"],
+            vec!["--pose-index"],
+        ),
+        // Markers that are not markers, or not there.
+        (
+            vec![
+                "--bag",
+                BAG,
+                "--topic",
+                "/odom",
+                "--episodes-from",
+                "/chatter",
+            ],
+            vec!["topic /chatter, message 0", "\"t = 0 s\" is not a marker"],
+        ),
+        (
+            vec!["--bag", BAG, "--topic", "/odom", "--episodes-from", "/tf"],
+            vec!["topic /tf, message 0", "not a marker type"],
+        ),
+        (
+            vec![
+                "--bag",
+                BAG,
+                "--topic",
+                "/odom",
+                "--episodes-from",
+                "/start",
+            ],
+            vec!["no messages on topic /start"],
+        ),
+        (
+            vec!["--flat-output", "x.csv", "--episodes-from", "/start"],
+            vec!["--bag"],
+        ),
     ] {
         let o = run(&args);
         let (so, se) = text(&o);
@@ -279,6 +358,73 @@ fn bad_bags_and_arguments_are_refused_and_write_nothing() {
         }
         assert!(!std::path::Path::new(out).exists(), "{args:?} wrote {out}");
     }
+}
+
+/// One pose of many (`foxglove.PosesInFrame`, protobuf and JSON, `--pose-index`), and episodes
+/// from the operator's dead-man switch (`--episodes-from /teleop/engaged`, no `--split-gap`):
+/// the runs come out as with `--split-gap`, the second cut at its stop marker.
+#[test]
+fn one_pose_of_many_and_episode_markers_import() {
+    let dir = tempfile::tempdir().unwrap();
+    let datasets = repo().join("datasets");
+    let datasets = datasets.to_str().unwrap();
+    for topic in ["/poses", "/poses_json"] {
+        let out = dir.path().join(format!("o{}.mcap", topic.len()));
+        let o = import_runs(
+            dir.path(),
+            datasets,
+            &repo().join(FOXGLOVE),
+            topic,
+            &["--pose-index", "1"],
+            out.to_str().unwrap(),
+        );
+        two_goals(&o, topic);
+        // Index 0 is the marker a metre ahead: another path, not the robot's.
+        let o = import_runs(
+            dir.path(),
+            datasets,
+            &repo().join(FOXGLOVE),
+            topic,
+            &["--pose-index", "0"],
+            dir.path().join("ahead.mcap").to_str().unwrap(),
+        );
+        assert_ne!(
+            text(&o).0.matches("outcome goal").count(),
+            2,
+            "{}",
+            text(&o).0
+        );
+    }
+    let o = playsafe_in(
+        dir.path(),
+        &[
+            "import",
+            "--datasets",
+            datasets,
+            "--scenario",
+            "rigid-object",
+            "--bag",
+            repo().join(BAG).to_str().unwrap(),
+            "--topic",
+            "/odom",
+            "--origin",
+            "3,4,0.5",
+            "--episodes-from",
+            "/teleop/engaged",
+            "--out",
+            "m.mcap",
+        ],
+    );
+    two_goals(&o, "--episodes-from");
+    let out = text(&o).0;
+    assert!(
+        out.contains("2 episodes (markers 0–1, markers 2–4), 502 of 602 poses inside them"),
+        "{out}"
+    );
+    assert!(
+        out.contains("messages 0–300") && out.contains("messages 301–501"),
+        "{out}"
+    );
 }
 
 /// A copy of the fixture cut short (a recorder killed): refused without --recover (above);
@@ -346,14 +492,19 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
     let datasets = datasets.to_str().unwrap();
     let fox = dir.path().join("foxglove.mcap");
     write("make_foxglove_bags.py", &fox);
-    for topic in ["/pose", "/pose_json"] {
+    for (topic, extra) in [
+        ("/pose", &[][..]),
+        ("/pose_json", &[]),
+        ("/poses", &["--pose-index", "1"]),
+        ("/poses_json", &["--pose-index", "1"]),
+    ] {
         let out = dir.path().join(format!("o{}.mcap", topic.len()));
         let o = import_runs(
             dir.path(),
             datasets,
             &fox,
             topic,
-            &[],
+            extra,
             out.to_str().unwrap(),
         );
         two_goals(&o, topic);
@@ -362,7 +513,7 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
     write("make_ros2_bags.py", &fresh);
     let o = playsafe(&["dataset", "info", "--bag", fresh.to_str().unwrap()]);
     assert_eq!(code(&o), 0, "{}", text(&o).1);
-    assert!(text(&o).0.contains("topics     3"));
+    assert!(text(&o).0.contains("topics     4"));
     let out = dir.path().join("o.mcap");
     two_goals(
         &import_runs(
