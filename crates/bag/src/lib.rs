@@ -15,6 +15,8 @@
 //!   and in JSON;
 //! * [`read`] — a bag's topics and one topic's poses, read through the dataset crate's capped
 //!   MCAP record walk;
+//! * [`rosbag2`] — a rosbag2 bag directory as its MCAP files in split order (every reader
+//!   here takes a file or such a directory);
 //! * [`markers`] — the start and stop markers of a topic (`std_msgs/msg/Bool`,
 //!   `std_msgs/msg/String`, JSON) and the episodes they say.
 //!
@@ -27,6 +29,7 @@ pub mod markers;
 pub mod pose;
 pub mod read;
 pub mod ros2msg;
+pub mod rosbag2;
 
 pub use markers::{episodes, read_markers, Episode, Marker};
 pub use read::{read_poses, topics, Pick, Sample, StampSource, Topic, TopicPoses};

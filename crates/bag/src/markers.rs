@@ -17,7 +17,7 @@ use std::path::Path;
 use playsafe_dataset::ReadLimits;
 
 use crate::cdr::{self, Value};
-use crate::read::{no_topic, walk};
+use crate::read::{no_topic, walk_bag};
 use crate::ros2msg::Definitions;
 use crate::BagError;
 
@@ -97,34 +97,39 @@ pub fn read_markers(
     limits: &ReadLimits,
     recover: bool,
 ) -> Result<(Vec<Marker>, Option<String>), BagError> {
-    let mut defs: HashMap<u16, Definitions> = HashMap::new();
+    let mut defs: HashMap<(usize, u16), Definitions> = HashMap::new();
     let mut out: Vec<Marker> = Vec::new();
     let mut index = 0u64;
     let mut found = false;
-    let walked = walk(path, limits, recover, |bag, channel, log_time, data| {
-        let (name, schema_id, encoding) = &bag.channels[&channel];
-        if name != topic_name {
-            return Ok(());
-        }
-        found = true;
-        let here = index;
-        index += 1;
-        let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
-            Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
-            None => ("", "", &[][..]),
-        };
-        let marker_error = |why: String| BagError::Pose {
-            schema: schema.to_string(),
-            why,
-        };
-        let mut message = || -> Result<(), BagError> {
-            let value = match (schema_encoding, encoding.as_str()) {
+    let walked = walk_bag(
+        path,
+        limits,
+        recover,
+        |file, f, bag, channel, log_time, data| {
+            let (name, schema_id, encoding) = &bag.channels[&channel];
+            if name != topic_name {
+                return Ok(());
+            }
+            found = true;
+            let here = index;
+            index += 1;
+            let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
+                Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
+                None => ("", "", &[][..]),
+            };
+            let marker_error = |why: String| BagError::Pose {
+                schema: schema.to_string(),
+                why,
+            };
+            let mut message = || -> Result<(), BagError> {
+                let value = match (schema_encoding, encoding.as_str()) {
                 ("ros2msg", "cdr") if schema == "std_msgs/msg/Bool" || schema == "std_msgs/msg/String" => {
-                    if !defs.contains_key(schema_id) {
+                    let key = (f, *schema_id);
+                    if !defs.contains_key(&key) {
                         let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
-                        defs.insert(*schema_id, d);
+                        defs.insert(key, d);
                     }
-                    let v = cdr::decode(&defs[schema_id], data)?;
+                    let v = cdr::decode(&defs[&key], data)?;
                     v.field("data")
                         .cloned()
                         .ok_or_else(|| marker_error("no field data".into()))?
@@ -136,37 +141,38 @@ pub fn read_markers(
                     )))
                 }
             };
-            let start = meaning(&value).map_err(marker_error)?;
-            if let Some(prev) = out.last() {
-                if log_time < prev.log_time {
-                    return Err(marker_error(format!(
+                let start = meaning(&value).map_err(marker_error)?;
+                if let Some(prev) = out.last() {
+                    if log_time < prev.log_time {
+                        return Err(marker_error(format!(
                         "its log time {} ns is before the previous marker's {} ns (message {}): log times must not decrease",
                         log_time, prev.log_time, prev.index
                     )));
+                    }
                 }
-            }
-            if out.len() >= MAX_MARKERS {
-                return Err(marker_error(format!(
-                    "more than {MAX_MARKERS} markers on the topic, the most one read keeps"
-                )));
-            }
-            out.push(Marker {
-                log_time,
+                if out.len() >= MAX_MARKERS {
+                    return Err(marker_error(format!(
+                        "more than {MAX_MARKERS} markers on the topic, the most one read keeps"
+                    )));
+                }
+                out.push(Marker {
+                    log_time,
+                    index: here,
+                    start,
+                });
+                Ok(())
+            };
+            message().map_err(|error| BagError::Message {
+                file: file.display().to_string(),
+                topic: topic_name.into(),
                 index: here,
-                start,
-            });
-            Ok(())
-        };
-        message().map_err(|error| BagError::Message {
-            file: path.display().to_string(),
-            topic: topic_name.into(),
-            index: here,
-            error: Box::new(error),
-        })
-    });
-    let (bag, damage) = walked?;
+                error: Box::new(error),
+            })
+        },
+    );
+    let (walked, damage) = walked?;
     if !found {
-        return Err(no_topic(&bag, path, topic_name));
+        return Err(no_topic(&walked, path, topic_name));
     }
     Ok((out, damage))
 }

@@ -4,7 +4,7 @@
 //! topic, its index on the topic and the field.
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use mcap::records::{op, Record};
 use playsafe_dataset::ReadLimits;
@@ -150,6 +150,64 @@ pub(crate) fn walk(
     Ok((bag, end.damage))
 }
 
+/// The files of a bag read so far, each with what its walk found.
+pub(crate) type Walked = Vec<(PathBuf, Bag)>;
+
+/// Walks every file of the bag at `path` in order ([`crate::rosbag2::files`]: the file, or a
+/// rosbag2 directory's), handing each message to `on_message(file, its index, bag so far,
+/// channel, log time, data)`; with `recover`, stops at the first damage (later files would
+/// leave a hole), which it returns.
+pub(crate) fn walk_bag(
+    path: &Path,
+    limits: &ReadLimits,
+    recover: bool,
+    mut on_message: impl FnMut(&Path, usize, &Bag, u16, u64, &[u8]) -> Result<(), BagError>,
+) -> Result<(Walked, Option<String>), BagError> {
+    let files = crate::rosbag2::files(path)?;
+    let several = files.len() > 1;
+    let mut out = Vec::new();
+    for (i, file) in files.into_iter().enumerate() {
+        let (bag, damage) = walk(&file, limits, recover, |bag, channel, log_time, data| {
+            on_message(&file, i, bag, channel, log_time, data)
+        })?;
+        let damage = damage.map(|d| {
+            if several {
+                format!("{}: {d} (the files after it are not read)", file.display())
+            } else {
+                d
+            }
+        });
+        out.push((file, bag));
+        if damage.is_some() {
+            return Ok((out, damage));
+        }
+    }
+    Ok((out, None))
+}
+
+/// The topics of the files walked, merged by name (counts added, spans joined).
+fn merged_topics(walked: &Walked) -> Vec<Topic> {
+    let mut out: Vec<Topic> = Vec::new();
+    for (_, bag) in walked {
+        for &id in bag.channels.keys() {
+            let t = topic(bag, id);
+            match out.iter_mut().find(|o| o.name == t.name) {
+                None => out.push(t),
+                Some(o) => {
+                    o.messages += t.messages;
+                    o.readable &= t.readable;
+                    o.span = match (o.span, t.span) {
+                        (Some(a), Some(b)) => Some((a.0.min(b.0), a.1.max(b.1))),
+                        (a, b) => a.or(b),
+                    };
+                }
+            }
+        }
+    }
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    out
+}
+
 fn topic(bag: &Bag, id: u16) -> Topic {
     let (name, schema_id, message_encoding) = bag.channels[&id].clone();
     let (schema, schema_encoding) = bag
@@ -224,8 +282,11 @@ fn format_of(
 }
 
 /// The error of a topic with no messages in the bag, listing the bag's topics.
-pub(crate) fn no_topic(bag: &Bag, path: &Path, topic_name: &str) -> BagError {
-    let mut names: Vec<String> = bag.channels.values().map(|c| c.0.clone()).collect();
+pub(crate) fn no_topic(walked: &Walked, path: &Path, topic_name: &str) -> BagError {
+    let mut names: Vec<String> = walked
+        .iter()
+        .flat_map(|(_, bag)| bag.channels.values().map(|c| c.0.clone()))
+        .collect();
     names.sort();
     names.dedup();
     bad(
@@ -248,10 +309,8 @@ pub fn topics(
     limits: &ReadLimits,
     recover: bool,
 ) -> Result<(Vec<Topic>, Option<String>), BagError> {
-    let (bag, damage) = walk(path, limits, recover, |_, _, _, _| Ok(()))?;
-    let mut out: Vec<Topic> = bag.channels.keys().map(|&id| topic(&bag, id)).collect();
-    out.sort_by(|a, b| a.name.cmp(&b.name));
-    Ok((out, damage))
+    let (walked, damage) = walk_bag(path, limits, recover, |_, _, _, _, _, _| Ok(()))?;
+    Ok((merged_topics(&walked), damage))
 }
 
 /// The poses of `topic_name` (a ROS 2 pose type in CDR, a Foxglove pose message in protobuf or
@@ -268,102 +327,102 @@ pub fn read_poses(
     max_samples: usize,
     recover: bool,
 ) -> Result<TopicPoses, BagError> {
-    let mut defs: HashMap<u16, Definitions> = HashMap::new();
+    let mut defs: HashMap<(usize, u16), Definitions> = HashMap::new();
     let mut samples: Vec<Sample> = Vec::new();
     let mut index: u64 = 0;
     let mut found = false;
-    let walked = walk(path, limits, recover, |bag, channel, log_time, data| {
-        let (name, schema_id, encoding) = &bag.channels[&channel];
-        if name != topic_name {
-            return Ok(());
-        }
-        found = true;
-        let here = index;
-        index += 1;
-        let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
-            Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
-            None => ("", "", &[][..]),
-        };
-        let pose_error = |why: String| BagError::Pose {
-            schema: schema.to_string(),
-            why,
-        };
-        // The poses of this message, or why not (named by its index below).
-        let mut message = || -> Result<(), BagError> {
-            let format = format_of(schema, schema_encoding, encoding).map_err(|why| {
-                pose_error(if schema.is_empty() {
-                    format!("topic {topic_name} has no schema and is not JSON ({why})")
-                } else {
-                    why
-                })
-            })?;
-            if let (Some(i), Format::Ros2 | Format::Protobuf) = (pick.pose_index, format) {
-                return Err(pose_error(format!(
+    let walked = walk_bag(
+        path,
+        limits,
+        recover,
+        |file, f, bag, channel, log_time, data| {
+            let (name, schema_id, encoding) = &bag.channels[&channel];
+            if name != topic_name {
+                return Ok(());
+            }
+            found = true;
+            let here = index;
+            index += 1;
+            let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
+                Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
+                None => ("", "", &[][..]),
+            };
+            let pose_error = |why: String| BagError::Pose {
+                schema: schema.to_string(),
+                why,
+            };
+            // The poses of this message, or why not (named by its index below).
+            let mut message = || -> Result<(), BagError> {
+                let format = format_of(schema, schema_encoding, encoding).map_err(|why| {
+                    pose_error(if schema.is_empty() {
+                        format!("topic {topic_name} has no schema and is not JSON ({why})")
+                    } else {
+                        why
+                    })
+                })?;
+                if let (Some(i), Format::Ros2 | Format::Protobuf) = (pick.pose_index, format) {
+                    return Err(pose_error(format!(
                     "--pose-index {i} picks a pose of a {}, but this type has one pose per message",
                     crate::foxglove::POSES_IN_FRAME
                 )));
-            }
-            let ps = match format {
-                Format::Ros2 => {
-                    if !defs.contains_key(schema_id) {
-                        let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
-                        defs.insert(*schema_id, d);
+                }
+                let ps = match format {
+                    Format::Ros2 => {
+                        let key = (f, *schema_id);
+                        if !defs.contains_key(&key) {
+                            let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
+                            defs.insert(key, d);
+                        }
+                        poses(schema, &cdr::decode(&defs[&key], data)?, pick.child_frame)?
                     }
-                    poses(
-                        schema,
-                        &cdr::decode(&defs[schema_id], data)?,
-                        pick.child_frame,
-                    )?
-                }
-                Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
-                Format::PosesProtobuf => {
-                    vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
-                }
-                Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
-            };
-            for pose in ps {
-                let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
-                if let Some(prev) = samples.last() {
-                    if t < prev.t {
-                        return Err(pose_error(format!(
+                    Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
+                    Format::PosesProtobuf => {
+                        vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
+                    }
+                    Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
+                };
+                for pose in ps {
+                    let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
+                    if let Some(prev) = samples.last() {
+                        if t < prev.t {
+                            return Err(pose_error(format!(
                             "its stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
                             prev.t, prev.index
                         )));
+                        }
                     }
+                    if samples.len() >= max_samples {
+                        return Err(pose_error(format!(
+                            "more than {max_samples} poses on the topic, the most one read keeps"
+                        )));
+                    }
+                    samples.push(Sample {
+                        t,
+                        pose,
+                        index: here,
+                        log_time,
+                    });
                 }
-                if samples.len() >= max_samples {
-                    return Err(pose_error(format!(
-                        "more than {max_samples} poses on the topic, the most one read keeps"
-                    )));
-                }
-                samples.push(Sample {
-                    t,
-                    pose,
-                    index: here,
-                    log_time,
-                });
-            }
-            Ok(())
-        };
-        message().map_err(|error| BagError::Message {
-            file: path.display().to_string(),
-            topic: topic_name.into(),
-            index: here,
-            error: Box::new(error),
-        })
-    });
-    let (bag, damage) = walked?;
+                Ok(())
+            };
+            message().map_err(|error| BagError::Message {
+                file: file.display().to_string(),
+                topic: topic_name.into(),
+                index: here,
+                error: Box::new(error),
+            })
+        },
+    );
+    let (walked, damage) = walked?;
     if !found {
-        return Err(no_topic(&bag, path, topic_name));
+        return Err(no_topic(&walked, path, topic_name));
     }
-    let id = bag
-        .channels
-        .iter()
-        .find(|(_, c)| c.0 == topic_name)
-        .map(|(&id, _)| id)
+    let topic = merged_topics(&walked)
+        .into_iter()
+        .find(|t| t.name == topic_name)
         .expect("found");
     Ok(TopicPoses {
-        topic: topic(&bag, id),
+        topic,
         stamps: if samples.iter().all(|s| s.pose.stamp.is_some()) {
             StampSource::Header
         } else {
@@ -375,284 +434,4 @@ pub fn read_poses(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::cdr::tests::odometry;
-    use std::collections::BTreeMap;
-
-    const STRING_MSG: &str = "string data\n";
-
-    /// A bag with `/odom` (Odometry, one message per 0.1 s along x) and `/chatter` (String).
-    fn bag(stamps: &[(i32, u32)], damage: impl Fn(usize, &mut Vec<u8>)) -> tempfile::NamedTempFile {
-        let file = tempfile::NamedTempFile::new().unwrap();
-        let mut w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(8 << 10))
-            .create(std::io::BufWriter::new(file.reopen().unwrap()))
-            .unwrap();
-        let odom_schema = w
-            .add_schema(
-                "nav_msgs/msg/Odometry",
-                "ros2msg",
-                crate::ros2msg::tests::ODOMETRY.as_bytes(),
-            )
-            .unwrap();
-        let odom = w
-            .add_channel(odom_schema, "/odom", "cdr", &BTreeMap::new())
-            .unwrap();
-        let s = w
-            .add_schema("std_msgs/msg/String", "ros2msg", STRING_MSG.as_bytes())
-            .unwrap();
-        let chatter = w
-            .add_channel(s, "/chatter", "cdr", &BTreeMap::new())
-            .unwrap();
-        for (i, &(sec, ns)) in stamps.iter().enumerate() {
-            let mut data = odometry(
-                false,
-                (sec, ns),
-                [0.1 * i as f64, 0.5, 0.0],
-                [0.0, 0.0, 0.0, 1.0],
-            );
-            damage(i, &mut data);
-            let log_time = 1_000_000_000 * (100 + i as u64);
-            let header = |channel_id| mcap::records::MessageHeader {
-                channel_id,
-                sequence: i as u32,
-                log_time,
-                publish_time: log_time,
-            };
-            w.write_to_known_channel(&header(odom), &data).unwrap();
-            let mut text = crate::cdr::tests::Writer::new(false);
-            text.string("hello");
-            w.write_to_known_channel(&header(chatter), &text.buf)
-                .unwrap();
-        }
-        w.finish().unwrap();
-        file
-    }
-
-    fn stamps(n: usize) -> Vec<(i32, u32)> {
-        (0..n)
-            .map(|i| (10 + (i / 10) as i32, (i % 10) as u32 * 100_000_000))
-            .collect()
-    }
-
-    #[test]
-    fn a_bag_lists_its_topics_and_reads_the_poses_of_one() {
-        let f = bag(&stamps(25), |_, _| {});
-        let ts = topics(f.path(), &ReadLimits::DEFAULT, false).unwrap().0;
-        assert_eq!(ts.len(), 2);
-        assert_eq!(
-            (
-                ts[0].name.as_str(),
-                ts[0].schema.as_str(),
-                ts[0].messages,
-                ts[0].readable
-            ),
-            ("/chatter", "std_msgs/msg/String", 25, false)
-        );
-        assert_eq!(
-            (
-                ts[1].name.as_str(),
-                ts[1].message_encoding.as_str(),
-                ts[1].readable
-            ),
-            ("/odom", "cdr", true)
-        );
-        assert_eq!(ts[1].span, Some((100_000_000_000, 124_000_000_000)));
-        let p = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap();
-        assert_eq!(p.stamps, StampSource::Header);
-        assert_eq!(p.samples.len(), 25);
-        let s = &p.samples[13];
-        assert_eq!((s.index, s.pose.y), (13, 0.5));
-        assert!(
-            (s.t - 11.3).abs() < 1e-9 && (s.pose.x - 1.3).abs() < 1e-12,
-            "{s:?}"
-        );
-    }
-
-    #[test]
-    fn bad_bags_name_the_file_topic_message_and_field() {
-        let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(
-            f.path(),
-            "/imu",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("no messages on topic /imu") && e.contains("/chatter, /odom"),
-            "{e}"
-        );
-        let e = read_poses(
-            f.path(),
-            "/chatter",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("topic /chatter, message 0") && e.contains("not a pose type"),
-            "{e}"
-        );
-        // Stamps going back at message 3.
-        let mut st = stamps(5);
-        st[3] = (9, 0);
-        let f = bag(&st, |_, _| {});
-        let e = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("message 3") && e.contains("must not decrease"),
-            "{e}"
-        );
-        // Message 2 cut short: its field and byte.
-        let f = bag(&stamps(5), |i, d| {
-            if i == 2 {
-                d.truncate(40)
-            }
-        });
-        let e = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("message 2") && e.contains("field pose.pose.position"),
-            "{e}"
-        );
-        // A NaN position.
-        let f = bag(&stamps(5), |i, d| {
-            if i == 1 {
-                let at = d.len() - 8 * (36 + 42 + 7);
-                d[at..at + 8].copy_from_slice(&f64::NAN.to_le_bytes());
-            }
-        });
-        let e = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("message 1") && e.contains("pose.pose.position.x = NaN"),
-            "{e}"
-        );
-        // More poses than the caller keeps.
-        let f = bag(&stamps(5), |_, _| {});
-        let e = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            3,
-            false,
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(
-            e.contains("message 3") && e.contains("more than 3 poses"),
-            "{e}"
-        );
-        // Not MCAP; cut short.
-        let junk = tempfile::NamedTempFile::new().unwrap();
-        std::fs::write(junk.path(), b"not an mcap file at all").unwrap();
-        let e = topics(junk.path(), &ReadLimits::DEFAULT, true)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("bad magic"), "{e}");
-        let whole = std::fs::read(f.path()).unwrap();
-        std::fs::write(junk.path(), &whole[..whole.len() / 2]).unwrap();
-        let e = topics(junk.path(), &ReadLimits::DEFAULT, false)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains(&junk.path().display().to_string()) && e.contains("--recover"),
-            "{e}"
-        );
-    }
-
-    /// A bag whose writer was killed (cut short: no footer, a chunk cut) is read up to the
-    /// damage with `recover`, which is reported; without it, it is refused.
-    #[test]
-    fn a_bag_cut_short_is_read_up_to_the_damage_when_recovering() {
-        let f = bag(&stamps(400), |_, _| {});
-        let whole = std::fs::read(f.path()).unwrap();
-        let cut = tempfile::NamedTempFile::new().unwrap();
-        std::fs::write(cut.path(), &whole[..whole.len() * 3 / 4]).unwrap();
-        assert!(read_poses(
-            cut.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            false
-        )
-        .is_err());
-        let p = read_poses(
-            cut.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            true,
-        )
-        .unwrap();
-        assert!(p.damage.is_some());
-        assert!(
-            p.samples.len() > 10 && p.samples.len() < 400,
-            "{}",
-            p.samples.len()
-        );
-        // Every sample read is one of the whole bag's, in order.
-        assert!(p
-            .samples
-            .iter()
-            .enumerate()
-            .all(|(i, s)| s.index == i as u64));
-        let (ts, damage) = topics(cut.path(), &ReadLimits::DEFAULT, true).unwrap();
-        assert!(damage.is_some() && ts.len() == 2);
-        // The whole bag: no damage.
-        let p = read_poses(
-            f.path(),
-            "/odom",
-            &Pick::default(),
-            &ReadLimits::DEFAULT,
-            1000,
-            true,
-        )
-        .unwrap();
-        assert_eq!((p.damage, p.samples.len()), (None, 400));
-    }
-}
+mod tests;

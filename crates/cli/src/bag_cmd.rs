@@ -74,6 +74,10 @@ pub fn info(paths: &[PathBuf], recover: bool) -> Result<(), Failure> {
             }
         };
         println!("file       {}", show(path));
+        if path.is_dir() {
+            let n = playsafe_bag::rosbag2::files(path).map_or(0, |f| f.len());
+            println!("files      {n} (a rosbag2 directory, read in split order)");
+        }
         println!("topics     {}", ts.len());
         println!(
             "{:<28} {:<44} {:<10} {:>8} {:>30}  import",

@@ -60,7 +60,12 @@ pub struct ImportArgs {
     child_frame: Option<String>,
     /// With --bag on a foxglove.PosesInFrame topic: the index of the robot's pose in each
     /// message (needed when a message holds more than one).
-    #[arg(long, value_name = "I", requires = "bag", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "I",
+        requires = "bag",
+        allow_negative_numbers = true
+    )]
     pose_index: Option<usize>,
     /// With --bag: the topic of episode markers (std_msgs/msg/Bool: true starts, false stops;
     /// std_msgs/msg/String or JSON `data`: start/stop, begin/end, on/off, engage/disengage):

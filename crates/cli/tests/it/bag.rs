@@ -427,6 +427,41 @@ fn one_pose_of_many_and_episode_markers_import() {
     );
 }
 
+/// A rosbag2 directory (what `ros2 bag record` writes) is read as its `.mcap` files; one in
+/// SQLite storage is refused with how to convert it.
+#[test]
+fn a_rosbag2_directory_is_read_as_its_mcap_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("teleop");
+    std::fs::create_dir(&bag).unwrap();
+    std::fs::copy(repo().join(BAG), bag.join("teleop_0.mcap")).unwrap();
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information: {}\n",
+    )
+    .unwrap();
+    let datasets = repo().join("datasets");
+    let o = import_runs(
+        dir.path(),
+        datasets.to_str().unwrap(),
+        &bag,
+        "/odom",
+        &[],
+        "o.mcap",
+    );
+    two_goals(&o, "a bag directory");
+    let sqlite = dir.path().join("old");
+    std::fs::create_dir(&sqlite).unwrap();
+    std::fs::write(sqlite.join("old_0.db3"), b"").unwrap();
+    let o = playsafe(&["dataset", "info", "--bag", sqlite.to_str().unwrap()]);
+    assert_eq!(code(&o), 2);
+    assert!(
+        text(&o).1.contains("SQLite") && text(&o).1.contains("ros2 bag convert"),
+        "{}",
+        text(&o).1
+    );
+}
+
 /// A copy of the fixture cut short (a recorder killed): refused without --recover (above);
 /// with it, read up to the damage with a warning, the first run whole and in Goal, the second
 /// cut and recorded as such for `certify` to judge.
@@ -467,8 +502,9 @@ fn a_bag_cut_short_imports_up_to_the_damage_with_recover() {
     assert!(text(&o).1.contains("read up to damage"), "{}", text(&o).1);
 }
 
-/// The fixture made afresh by the Python writer (CI sets PLAYSAFE_PYTHON to a venv's python
-/// with `mcap-ros2-support`): the same topics, and /odom imports into two valid episodes.
+/// The fixtures made afresh by the Python writers (CI sets PLAYSAFE_PYTHON to a venv's python
+/// with `mcap-ros2-support`, `mcap-protobuf-support` and `rosbags`): the same topics, and the
+/// poses import into two valid episodes; so does a rosbag2 directory written by `rosbags`.
 #[test]
 fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
     let Ok(python) = std::env::var("PLAYSAFE_PYTHON") else {
@@ -509,6 +545,45 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
         );
         two_goals(&o, topic);
     }
+    // A rosbag2 directory written by `rosbags` (MCAP storage), split by its markers.
+    let rosbag = dir.path().join("rosbags");
+    write("make_rosbags_bag.py", &rosbag);
+    let o = playsafe(&["dataset", "info", "--bag", rosbag.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{}", text(&o).1);
+    assert!(
+        text(&o).0.contains("files      1 (a rosbag2 directory")
+            && text(&o).0.contains("topics     2"),
+        "{}",
+        text(&o).0
+    );
+    let o = playsafe_in(
+        dir.path(),
+        &[
+            "import",
+            "--datasets",
+            datasets,
+            "--scenario",
+            "rigid-object",
+            "--bag",
+            rosbag.to_str().unwrap(),
+            "--topic",
+            "/odom",
+            "--origin",
+            "3,4,0.5",
+            "--episodes-from",
+            "/teleop/engaged",
+            "--out",
+            "rb.mcap",
+        ],
+    );
+    two_goals(&o, "rosbags");
+    assert!(
+        text(&o)
+            .0
+            .contains("2 episodes (markers 0–1, markers 2–3), 602 of 602 poses"),
+        "{}",
+        text(&o).0
+    );
     let fresh = dir.path().join("teleop.mcap");
     write("make_ros2_bags.py", &fresh);
     let o = playsafe(&["dataset", "info", "--bag", fresh.to_str().unwrap()]);
