@@ -336,6 +336,100 @@ fn json_pose(v: &serde_json::Value) -> Result<Pose, BagError> {
     )
 }
 
+/// The pose of a JSON message without a schema (any recorder's own): the position at
+/// `pose.position`, `position` or the top level (`x`, `y`); the heading from the quaternion
+/// beside it (`orientation`) or a number `yaw` or `theta` (rad), else 0; the time from
+/// `timestamp` (`sec`/`nsec` or `seconds`/`nanos`), `header.stamp` (`sec`/`nanosec`) or a
+/// number `stamp`, `timestamp`, `time` or `t` (s), else `None` (the caller uses the log time);
+/// a message with a `poses` array is read as a `foxglove.PosesInFrame`.
+pub fn pose_json_any(data: &[u8], pick: Option<usize>) -> Result<Pose, BagError> {
+    let v: serde_json::Value =
+        serde_json::from_slice(data).map_err(|e| any_err(format!("not JSON: {e}")))?;
+    if v.get("poses").is_some() {
+        return pose_json(data, pick);
+    }
+    if let Some(i) = pick {
+        return Err(any_err(format!(
+            "--pose-index {i}, but the message has one pose (no poses array)"
+        )));
+    }
+    let get = |path: &str| path.split('.').try_fold(&v, |v, k| v.get(k));
+    let num = |path: &str| get(path).and_then(serde_json::Value::as_f64);
+    let (base, at) = [("pose.", "pose.position"), ("", "position"), ("", "")]
+        .into_iter()
+        .find(|(_, at)| {
+            let p = if at.is_empty() { Some(&v) } else { get(at) };
+            p.is_some_and(|p| p.get("x").is_some() && p.get("y").is_some())
+        })
+        .ok_or_else(|| {
+            any_err("no position: expected pose.position.{x, y}, position.{x, y} or x, y")
+        })?;
+    let field = |name: &str| {
+        if at.is_empty() {
+            name.to_string()
+        } else {
+            format!("{at}.{name}")
+        }
+    };
+    let coordinate = |name: &str| {
+        num(&field(name)).ok_or_else(|| any_err(format!("{} is not a number", field(name))))
+    };
+    let (x, y) = (coordinate("x")?, coordinate("y")?);
+    let orientation = format!("{base}orientation");
+    let yaw_of = if get(&orientation).is_some() {
+        let c = |k: &str| {
+            num(&format!("{orientation}.{k}"))
+                .ok_or_else(|| any_err(format!("{orientation}.{k} is not a number")))
+        };
+        let q = [c("x")?, c("y")?, c("z")?, c("w")?];
+        yaw(q).ok_or_else(|| {
+            any_err(format!(
+                "{orientation} = {q:?} is not a rotation (zero quaternion)"
+            ))
+        })?
+    } else {
+        num("yaw").or_else(|| num("theta")).unwrap_or(0.0)
+    };
+    let stamp = if get("timestamp").is_some_and(serde_json::Value::is_object) {
+        match (num("timestamp.sec"), num("timestamp.seconds")) {
+            (Some(s), _) => Some(s + num("timestamp.nsec").unwrap_or(0.0) * 1e-9),
+            (None, Some(s)) => Some(s + num("timestamp.nanos").unwrap_or(0.0) * 1e-9),
+            (None, None) => return Err(any_err("timestamp has no sec (or seconds)")),
+        }
+    } else if let Some(s) = num("header.stamp.sec") {
+        Some(s + num("header.stamp.nanosec").unwrap_or(0.0) * 1e-9)
+    } else {
+        ["stamp", "timestamp", "time", "t"]
+            .into_iter()
+            .find_map(num)
+    };
+    let frame = get("frame_id")
+        .or_else(|| get("header.frame_id"))
+        .and_then(serde_json::Value::as_str)
+        .map(str::to_string);
+    let check = |v: f64, what: &str| {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(any_err(format!("{what} = {v} is not finite")))
+        }
+    };
+    Ok(Pose {
+        stamp: stamp.map(|s| check(s, "the time")).transpose()?,
+        frame,
+        x: check(x, &field("x"))?,
+        y: check(y, &field("y"))?,
+        yaw: check(yaw_of, "the heading")?,
+    })
+}
+
+fn any_err(why: impl Into<String>) -> BagError {
+    BagError::Pose {
+        schema: "a JSON message without a schema".into(),
+        why: why.into(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -465,6 +559,58 @@ mod tests {
     }
 
     #[test]
+    fn json_without_a_schema_is_read_by_its_position_fields() {
+        let flat = pose_json_any(br#"{"x": 1.5, "y": -2, "yaw": 0.25}"#, None).unwrap();
+        assert_eq!(
+            (flat.x, flat.y, flat.yaw, flat.stamp),
+            (1.5, -2.0, 0.25, None)
+        );
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let nested = format!(
+            r#"{{"header": {{"stamp": {{"sec": 4, "nanosec": 500000000}}, "frame_id": "map"}}, "position": {{"x": 1, "y": 2, "z": 0}}, "orientation": {{"x": 0, "y": 0, "z": {h}, "w": {h}}}}}"#
+        );
+        let p = pose_json_any(nested.as_bytes(), None).unwrap();
+        assert_eq!(
+            (p.x, p.y, p.stamp, p.frame.as_deref()),
+            (1.0, 2.0, Some(4.5), Some("map"))
+        );
+        assert!((p.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let timed = pose_json_any(
+            br#"{"t": 7.25, "pose": {"position": {"x": 3, "y": 4}}}"#,
+            None,
+        )
+        .unwrap();
+        assert_eq!((timed.x, timed.stamp), (3.0, Some(7.25)));
+        for (j, words) in [
+            (&br#"{"a": 1}"#[..], "no position"),
+            (br#"{"x": 1, "y": "two"}"#, "y is not a number"),
+            (br#"{"position": {"x": 1, "y": 1e999}}"#, "not JSON"),
+            (br#"{"x": 1, "y": 2, "t": null, "time": "noon"}"#, ""),
+            (
+                br#"{"position": {"x": 1, "y": 2}, "orientation": {"x": 0}}"#,
+                "orientation.y is not a number",
+            ),
+            (
+                br#"{"x": 1, "y": 2, "timestamp": {"nanos": 3}}"#,
+                "timestamp has no sec",
+            ),
+        ] {
+            match pose_json_any(j, None) {
+                Ok(p) => assert!(words.is_empty(), "{p:?}"),
+                Err(e) => {
+                    let e = e.to_string();
+                    assert!(!words.is_empty() && e.contains(words), "{e}");
+                    assert!(
+                        e.contains("without a schema") || e.contains("PosesInFrame"),
+                        "{e}"
+                    );
+                }
+            }
+        }
+        assert!(pose_json_any(br#"{"x": 1, "y": 2}"#, Some(0)).is_err());
+    }
+
+    #[test]
     fn a_message_of_too_many_fields_is_refused() {
         let many = [key(4, 0), 0].repeat(MAX_FIELDS + 1);
         let e = pose_protobuf(&many).unwrap_err().to_string();
@@ -511,6 +657,7 @@ mod tests {
             let _ = pose_protobuf(&data);
             let _ = pose_json(&data, None);
             let _ = pose_json(&data, Some(1));
+            let _ = pose_json_any(&data, None);
             let _ = poses_protobuf(&data, None);
             let _ = poses_protobuf(&data, Some(2));
         }

@@ -12,7 +12,7 @@
 //!   and the transforms of `tf2_msgs/msg/TFMessage` (by child frame);
 //! * [`foxglove`] — Foxglove's `foxglove.PoseInFrame` and `foxglove.PosesInFrame` (one pose
 //!   picked) in protobuf (by their published field numbers, with a small capped wire reader)
-//!   and in JSON;
+//!   and in JSON, and schemaless JSON by its position fields;
 //! * [`read`] — a bag's topics and one topic's poses, read through the dataset crate's capped
 //!   MCAP record walk;
 //! * [`rosbag2`] — a rosbag2 bag directory as its MCAP files in split order (every reader

@@ -379,6 +379,9 @@ pub fn read_poses(
                     Format::PosesProtobuf => {
                         vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
                     }
+                    Format::Json if schema.is_empty() => {
+                        vec![crate::foxglove::pose_json_any(data, pick.pose_index)?]
+                    }
                     Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
                 };
                 for pose in ps {

@@ -48,7 +48,8 @@ pub struct ImportArgs {
     /// nav_msgs/msg/Odometry, geometry_msgs/msg/PoseStamped, PoseWithCovarianceStamped,
     /// TransformStamped, or the --child-frame transforms of a tf2_msgs/msg/TFMessage topic;
     /// Foxglove's foxglove.PoseInFrame, or one pose of a foxglove.PosesInFrame, in protobuf or
-    /// JSON), timed by their header stamps;
+    /// JSON; JSON without a schema by its position fields), timed by their header stamps; a
+    /// file or a rosbag2 directory;
     /// `playsafe dataset info --bag FILE` lists its topics.
     #[arg(long, value_name = "FILE.mcap", requires = "topic")]
     bag: Option<PathBuf>,

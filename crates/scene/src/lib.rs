@@ -6,8 +6,10 @@
 //! * `/playsafe/scene` — `foxglove.SceneUpdate` (protobuf, the published schema shipped as
 //!   `schemas/foxglove.SceneUpdate.fds`). At time 0: Unsafe (red), Goal (green) and Init's
 //!   output image (grey); per certified trajectory its nominal output path `C q*_k` and its
-//!   output tube as a swept band, the union of the disks `‖y − C q*_k‖ ≤ r_k σ_y`,
-//!   `r_k = r_0 e^{−α k h}` (DESIGN.md §2), with the disk drawn once a second, and, when Init's
+//!   output tube as a swept band, the union of the disks `‖y − C q*_k‖ ≤ r σ_y` with `r` the
+//!   radius the certificate states during each step (`r_k = r_0 e^{−α k h}`, DESIGN.md §2; for
+//!   a sampled certificate the §4.2 bound between samples, `playsafe_certify::radii`), with
+//!   the disk drawn once a second, and, when Init's
 //!   first two parameters are the outputs, the ellipse of Init offsets it covers; the
 //!   checker's verdict as text. Then, at every step `t = k h`, each trajectory's tube disk
 //!   `tube/<id>/now` at its nominal, so that playback shows the tubes shrinking along the
@@ -20,7 +22,8 @@
 //!
 //! The output plane `(y_1, y_2)` is the scene's `z = 0` plane in frame [`FRAME_ID`]; times are
 //! seconds from the nominals' start (the epoch of the scene's clock). The band between samples
-//! and at sharp turns is a picture; the disks at the steps are the certified sets.
+//! and at sharp turns is a picture; the disks `2 σ_y r_k` at the steps are the output images
+//! of the certified sets.
 
 pub mod draw;
 pub mod proto;
