@@ -23,11 +23,15 @@ so does `--episodes-from /teleop/engaged` (the second cut at 20 s).
 
     python3 -m venv /tmp/v && /tmp/v/bin/pip install mcap mcap-ros2-support
     /tmp/v/bin/python tests/bags/make_ros2_bags.py tests/bags/teleop.mcap
+
+A second argument `lz4` or `none` writes the same bag with lz4 (the frame format; needs the
+`lz4` package) or uncompressed chunks instead of zstd, as other recorders do.
 """
 
 import math
 import sys
 
+from mcap.writer import CompressionType
 from mcap_ros2.writer import Writer
 
 HEADER = """
@@ -144,13 +148,13 @@ def quaternion(yaw):
     return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2), "w": math.cos(yaw / 2)}
 
 
-def main(path):
+def main(path, compression="zstd"):
     samples = [(t, x, y, h) for (t, x, y, h) in run((0.0, 0.0))]
     samples += [(t + 16.0, x, y, h) for (t, x, y, h) in run((0.05, -0.05))]
     with open(path, "wb") as f:
         # Chunks of 16 KiB, as a recorder flushing often writes them: a copy cut short keeps
         # its first chunks (the tests read one with --recover).
-        w = Writer(f, chunk_size=16 << 10)
+        w = Writer(f, chunk_size=16 << 10, compression=CompressionType[compression.upper()])
         odom = w.register_msgdef("nav_msgs/msg/Odometry", ODOMETRY)
         tf = w.register_msgdef("tf2_msgs/msg/TFMessage", TF)
         chatter = w.register_msgdef("std_msgs/msg/String", "string data")
@@ -215,4 +219,4 @@ def main(path):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])

@@ -95,10 +95,31 @@ impl Chunk {
                     )));
                 }
             }
+            "lz4" => {
+                // At most one byte more than declared is decompressed: more is damage.
+                self.records.reserve_exact(size);
+                let mut frame = std::io::Read::take(
+                    lz4_flex::frame::FrameDecoder::new(&data[..]),
+                    declared.saturating_add(1),
+                );
+                let got =
+                    std::io::Read::read_to_end(&mut frame, &mut self.records).map_err(|e| {
+                        chunk(format!(
+                            "does not decompress (lz4) to the {declared} bytes it declares: {e}"
+                        ))
+                    })?;
+                if got != size {
+                    self.records.clear();
+                    return Err(chunk(format!(
+                        "decompresses to {}{got} bytes where it declares {declared}",
+                        if got > size { "more than " } else { "" }
+                    )));
+                }
+            }
             other => {
                 return Err(chunk(format!(
-                    "has compression {other:?}; this reader reads \"zstd\" and uncompressed \
-                     (\"\") chunks"
+                    "has compression {other:?}; this reader reads \"zstd\", \"lz4\" and \
+                     uncompressed (\"\") chunks"
                 )))
             }
         }
@@ -303,7 +324,31 @@ mod tests {
         let m = e(10, crc ^ 1, "zstd", &z, 100);
         assert!(m.contains("bad CRC"), "{m}");
         let m = e(10, 0, "lz4", &z, 100);
-        assert!(m.contains("compression \"lz4\""), "{m}");
+        assert!(m.contains("does not decompress (lz4)"), "{m}");
+        let m = e(10, 0, "lz3", &z, 100);
+        assert!(m.contains("compression \"lz3\""), "{m}");
+
+        // lz4 (the frame format): read, and checked like zstd.
+        let mut w = lz4_flex::frame::FrameEncoder::new(Vec::new());
+        std::io::Write::write_all(&mut w, &records).unwrap();
+        let l = w.finish().unwrap();
+        let mut fresh = Chunk::default();
+        fresh.open(&chunk(10, crc, "lz4", &l), 5, 10).unwrap();
+        assert_eq!(handed_out(&mut fresh), vec![Ok((0x80, vec![7]))]);
+        let m = e(9, 0, "lz4", &l, 100);
+        assert!(
+            m.contains("decompresses to more than 10 bytes where it declares 9"),
+            "{m}"
+        );
+        let m = e(11, 0, "lz4", &l, 100);
+        assert!(
+            m.contains("decompresses to 10 bytes where it declares 11"),
+            "{m}"
+        );
+        let m = e(10, 0, "lz4", &l[..l.len() / 2], 100);
+        assert!(m.contains("does not decompress (lz4)"), "{m}");
+        let m = e(10, crc ^ 1, "lz4", &l, 100);
+        assert!(m.contains("bad CRC"), "{m}");
 
         // A fresh buffer has no room: the data does not fit.
         let m = Chunk::default()

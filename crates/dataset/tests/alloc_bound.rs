@@ -419,7 +419,7 @@ fn rec() -> impl Strategy<Value = Rec> {
             prop::option::weighted(0.2, prop_oneof![0u64..1000, 0u64..(1 << 20), Just(4 << 30)]),
             prop::option::weighted(0.2, length()),
             prop::option::weighted(0.2, any::<u32>()),
-            prop_oneof![6 => Just("zstd"), 3 => Just(""), 1 => Just("lz4"), 1 => Just("zstd\0")],
+            prop_oneof![6 => Just("zstd"), 3 => Just(""), 2 => Just("lz4"), 1 => Just("lz3"), 1 => Just("zstd\0")],
         )
             .prop_map(|(inner, zeros, declared, crc, compression)| Rec::Chunk {
                 inner,
@@ -429,6 +429,13 @@ fn rec() -> impl Strategy<Value = Rec> {
                 compression,
             })
     })
+}
+
+/// `data` as an LZ4 frame.
+fn lz4(data: &[u8]) -> Vec<u8> {
+    let mut w = lz4_flex::frame::FrameEncoder::new(Vec::new());
+    std::io::Write::write_all(&mut w, data).unwrap();
+    w.finish().unwrap()
 }
 
 fn assemble(r: &Rec, seq: &mut u32, out: &mut Vec<u8>) {
@@ -491,6 +498,10 @@ fn assemble(r: &Rec, seq: &mut u32, out: &mut Vec<u8>) {
             let data = match (zeros, *compression) {
                 (Some(n), "zstd") => zstd_zeros(*n),
                 (_, "zstd") => zstd::bulk::compress(&records, 1).unwrap(),
+                // An lz4 frame of up to 1 MiB of zeros (a bomb when the chunk declares less),
+                // or of the records.
+                (Some(n), "lz4") if *n <= 1 << 20 => lz4(&vec![0; *n as usize]),
+                (_, "lz4") => lz4(&records),
                 _ => records.clone(),
             };
             let declared = declared.unwrap_or(match zeros {
@@ -574,7 +585,7 @@ proptest! {
     /// Random sequences of records: the standard ones, valid episodes (in chunks or not,
     /// with settings of any size), messages of any shape, any opcode with any stated length,
     /// chunks stating any size, CRC and compression (some of them zstd that really
-    /// decompresses to up to 4 GiB). Most start like a dataset, so that they get far.
+    /// decompresses to up to 4 GiB, some lz4 frames of up to 1 MiB). Most start like a dataset, so that they get far.
     #[test]
     fn random_record_sequences_are_bounded(
         start in prop_oneof![1 => Just(0), 1 => Just(1), 8 => Just(2)],

@@ -584,6 +584,29 @@ fn a_bag_written_afresh_by_the_python_ros2_writer_imports() {
         "{}",
         text(&o).0
     );
+    // The ROS 2 bag with lz4 chunks and with uncompressed ones, as other recorders write it.
+    for compression in ["lz4", "none"] {
+        let bag = dir.path().join(format!("teleop-{compression}.mcap"));
+        let o = std::process::Command::new(&python)
+            .arg(repo().join("tests/bags/make_ros2_bags.py"))
+            .arg(&bag)
+            .arg(compression)
+            .output()
+            .expect("run the python writer");
+        assert!(o.status.success(), "{compression}: {}", text(&o).1);
+        let out = dir.path().join(format!("o-{compression}.mcap"));
+        two_goals(
+            &import_runs(
+                dir.path(),
+                datasets,
+                &bag,
+                "/odom",
+                &[],
+                out.to_str().unwrap(),
+            ),
+            compression,
+        );
+    }
     let fresh = dir.path().join("teleop.mcap");
     write("make_ros2_bags.py", &fresh);
     let o = playsafe(&["dataset", "info", "--bag", fresh.to_str().unwrap()]);

@@ -230,7 +230,7 @@ fn chunk_sizes_must_match_the_data() {
     let records = m.episode_records(0, 2, "{}");
     let z = zstd::bulk::compress(&records, 1).unwrap();
     let n = records.len() as u64;
-    let cases: [(u64, &str, &[u8], &str); 4] = [
+    let cases: [(u64, &str, &[u8], &str); 5] = [
         (n + 1, "zstd", &z, "decompresses to"),
         (n - 1, "zstd", &z, "does not decompress to the"),
         (
@@ -239,7 +239,9 @@ fn chunk_sizes_must_match_the_data() {
             &records[..records.len() - 1],
             "runs past its end",
         ),
-        (n, "lz4", &z, "has compression \"lz4\""),
+        // zstd bytes are not an lz4 frame; "lz3" is no compression at all.
+        (n, "lz4", &z, "does not decompress (lz4)"),
+        (n, "lz3", &z, "has compression \"lz3\""),
     ];
     for (declared, compression, data, want) in cases {
         let mut m = Mcap::standard();
