@@ -14,7 +14,9 @@ use playsafe_bag::{read_poses, topics, Pick};
 use playsafe_dataset::ReadLimits;
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/bags").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/bags")
+        .join(name)
 }
 
 fn bench(c: &mut Criterion) {
@@ -33,7 +35,12 @@ fn bench(c: &mut Criterion) {
                 pose_index: None,
             },
         ),
-        ("pose_in_frame_protobuf", "foxglove.mcap", "/pose", Pick::default()),
+        (
+            "pose_in_frame_protobuf",
+            "foxglove.mcap",
+            "/pose",
+            Pick::default(),
+        ),
         (
             "poses_in_frame_protobuf",
             "foxglove.mcap",
@@ -43,7 +50,12 @@ fn bench(c: &mut Criterion) {
                 pose_index: Some(1),
             },
         ),
-        ("pose_in_frame_json", "foxglove.mcap", "/pose_json", Pick::default()),
+        (
+            "pose_in_frame_json",
+            "foxglove.mcap",
+            "/pose_json",
+            Pick::default(),
+        ),
     ];
     for (name, file, topic, pick) in cases {
         let path = fixture(file);
@@ -56,7 +68,9 @@ fn bench(c: &mut Criterion) {
         });
     }
     let path = fixture("teleop.mcap");
-    g.bench_function("topics", |b| b.iter(|| topics(&path, &limits, false).unwrap()));
+    g.bench_function("topics", |b| {
+        b.iter(|| topics(&path, &limits, false).unwrap())
+    });
     g.finish();
 }
 

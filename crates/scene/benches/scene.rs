@@ -30,7 +30,9 @@ fn bench(c: &mut Criterion) {
             verdict: "valid".into(),
         };
         g.throughput(Throughput::Elements(steps));
-        g.bench_function(name, |b| b.iter(|| scene_mcap(&cert, &s, &provenance).unwrap()));
+        g.bench_function(name, |b| {
+            b.iter(|| scene_mcap(&cert, &s, &provenance).unwrap())
+        });
     }
     g.finish();
 }
