@@ -1,8 +1,10 @@
 //! What a certificate looks like in a 3-D viewer: the output plane `(y_1, y_2)` as the scene's
 //! `z = 0` plane, with the scenario's sets and, per trajectory, its nominal and output tube
-//! (DESIGN.md §2: `‖C e(t)‖ ≤ r(t) σ_y`, `r(t) = r_0 e^{−αt}`, around the nominal output
-//! `C q*(t)`), both as a swept band drawn once and as the tube's disk moving over time.
+//! (DESIGN.md §2: `‖C e(t)‖ ≤ r(t) σ_y` around the nominal output `C q*(t)`, with `r` as the
+//! certificate states it: `r_0 e^{−αt}`, or §4.2's recursion for a sampled certificate), both
+//! as a swept band drawn once and as the tube's disk moving over time.
 
+use playsafe_certify::format::CertTrajectory;
 use playsafe_certify::Certificate;
 use playsafe_plants::{Region, Scenario};
 use playsafe_report::geom::{colour, region_polygon, Pt, Rect, TrajView};
@@ -185,8 +187,7 @@ fn init_in_plane(scenario: &Scenario) -> bool {
     scenario.init.vary.len() >= 2 && scenario.init.vary[..2] == out[..2]
 }
 
-fn tube_statics(v: &TrajView, cert: &Certificate, in_plane: bool, scale: f64) -> Vec<Entity> {
-    let t = &cert.trajectories[v.id];
+fn tube_statics(v: &TrajView, t: &CertTrajectory, in_plane: bool, scale: f64) -> Vec<Entity> {
     let rgb = colour(v.id);
     // The band at sample k is the tube during step k (the goal sample's own at the end).
     let swept: Vec<f64> = v.during.iter().chain(v.radii.last()).copied().collect();
@@ -298,10 +299,14 @@ fn path_poses(v: &TrajView) -> Vec<PathPose> {
 
 /// The scene of `cert` (its scenario `scenario`), with the checker's `verdict` shown as text.
 pub fn scene(cert: &Certificate, scenario: &Scenario, verdict: &str) -> Scene {
-    let views: Vec<TrajView> = playsafe_report::geom::trajectory_views(cert, scenario)
-        .into_iter()
-        .filter(|v| !v.outputs.is_empty())
-        .collect();
+    // Each view with its trajectory (a certificate's ids need not be its indices: the checker
+    // judges that, the picture must not depend on it).
+    let (views, trajectories): (Vec<TrajView>, Vec<&CertTrajectory>) =
+        playsafe_report::geom::trajectory_views(cert, scenario)
+            .into_iter()
+            .zip(&cert.trajectories)
+            .filter(|(v, _)| !v.outputs.is_empty())
+            .unzip();
     let init = scenario
         .init
         .output_image(scenario.plant.plant().output_coords());
@@ -326,8 +331,8 @@ pub fn scene(cert: &Certificate, scenario: &Scenario, verdict: &str) -> Scene {
     statics.push(set("goal".into(), &scenario.goal, GOAL, "Goal"));
     statics.push(set("init".into(), &init, INIT, "Init (output image)"));
     let in_plane = init_in_plane(scenario);
-    for v in &views {
-        statics.extend(tube_statics(v, cert, in_plane, scale));
+    for (v, t) in views.iter().zip(&trajectories) {
+        statics.extend(tube_statics(v, t, in_plane, scale));
     }
     statics.push(Entity {
         id: "verdict".into(),
@@ -378,6 +383,36 @@ pub fn scene(cert: &Certificate, scenario: &Scenario, verdict: &str) -> Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A shipped certificate and its scenario.
+    fn shipped(name: &str) -> (Certificate, Scenario) {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let cert = playsafe_certify::read_certificate(
+            &root.join("certificates").join(format!("{name}.cert.json")),
+        )
+        .unwrap();
+        let s = Scenario::resolve(&cert.scenario.name, &root.join("datasets")).unwrap();
+        (cert, s)
+    }
+
+    /// Hostile certificates are drawn as far as they can be, never panic: ids that are not
+    /// indices, a trajectory whose states have the wrong size (left out), none at all.
+    #[test]
+    fn odd_certificates_draw_what_they_can() {
+        let (mut cert, s) = shipped("point-mass.sampled");
+        let n = cert.trajectories.len();
+        cert.trajectories[0].id = 1_000_000;
+        cert.trajectories[1].q[3] = vec![0.0; 3];
+        let scene = scene(&cert, &s, "invalid: test");
+        let ids: Vec<&str> = scene.statics.iter().map(|e| e.id.as_str()).collect();
+        assert!(ids.contains(&"tube/1000000/band"), "{ids:?}");
+        assert_eq!(scene.paths.len(), n - 1);
+        assert!(!ids.contains(&format!("tube/{}/band", cert.trajectories[1].id).as_str()));
+        cert.trajectories.clear();
+        let empty = super::scene(&cert, &s, "invalid: test");
+        assert!(empty.frames.is_empty() && empty.paths.is_empty());
+        assert!(empty.statics.iter().any(|e| e.id == "goal"));
+    }
 
     #[test]
     fn tangents_follow_the_path_and_survive_stand_stills() {
