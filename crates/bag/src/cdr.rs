@@ -79,6 +79,31 @@ impl std::fmt::Display for CdrError {
 
 impl std::error::Error for CdrError {}
 
+/// Where in the message a value is: rendered as a dotted path (`pose.covariance[3]`) only
+/// when an error needs it (building it for every field cost more than the decoding).
+#[derive(Clone, Copy)]
+enum At<'a> {
+    /// The message's root.
+    Root,
+    /// Field `name` of the message at the parent.
+    Field(&'a At<'a>, &'a str),
+    /// Element `i` of the array at the parent.
+    Index(&'a At<'a>, usize),
+}
+
+impl At<'_> {
+    fn render(&self) -> String {
+        match self {
+            At::Root => String::new(),
+            At::Field(parent, name) => match parent.render() {
+                p if p.is_empty() => name.to_string(),
+                p => format!("{p}.{name}"),
+            },
+            At::Index(parent, i) => format!("{}[{i}]", parent.render()),
+        }
+    }
+}
+
 struct Reader<'a> {
     data: &'a [u8],
     /// Position in `data`, which starts after the 4-byte header.
@@ -87,15 +112,15 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn err(&self, field: &str, why: impl Into<String>) -> CdrError {
+    fn err(&self, field: &At<'_>, why: impl Into<String>) -> CdrError {
         CdrError {
-            field: field.into(),
+            field: field.render(),
             offset: self.pos + 4,
             why: why.into(),
         }
     }
 
-    fn take(&mut self, n: usize, align: usize, field: &str) -> Result<&[u8], CdrError> {
+    fn take(&mut self, n: usize, align: usize, field: &At<'_>) -> Result<&[u8], CdrError> {
         let start = self.pos.div_ceil(align) * align;
         let end = start.checked_add(n).filter(|&e| e <= self.data.len());
         let Some(end) = end else {
@@ -111,7 +136,7 @@ impl Reader<'_> {
         Ok(&self.data[start..end])
     }
 
-    fn uint(&mut self, n: usize, field: &str) -> Result<u64, CdrError> {
+    fn uint(&mut self, n: usize, field: &At<'_>) -> Result<u64, CdrError> {
         let little = self.little;
         let b = self.take(n, n, field)?;
         let mut v = 0u64;
@@ -122,7 +147,7 @@ impl Reader<'_> {
         Ok(v)
     }
 
-    fn primitive(&mut self, p: Primitive, field: &str) -> Result<Value, CdrError> {
+    fn primitive(&mut self, p: Primitive, field: &At<'_>) -> Result<Value, CdrError> {
         let n = p.size();
         Ok(match p {
             Primitive::Bool => {
@@ -165,7 +190,7 @@ impl Reader<'_> {
         &mut self,
         defs: &Definitions,
         kind: &Kind,
-        path: &str,
+        path: &At<'_>,
         depth: usize,
     ) -> Result<Value, CdrError> {
         match kind {
@@ -178,7 +203,7 @@ impl Reader<'_> {
         &mut self,
         defs: &Definitions,
         f: &Field,
-        path: &str,
+        path: &At<'_>,
         depth: usize,
     ) -> Result<Value, CdrError> {
         let n = match f.count {
@@ -196,7 +221,7 @@ impl Reader<'_> {
         }
         let mut out = Vec::with_capacity(n);
         for i in 0..n {
-            out.push(self.element(defs, &f.kind, &format!("{path}[{i}]"), depth)?);
+            out.push(self.element(defs, &f.kind, &At::Index(path, i), depth)?);
         }
         Ok(Value::Array(out))
     }
@@ -205,7 +230,7 @@ impl Reader<'_> {
         &mut self,
         defs: &Definitions,
         name: &str,
-        path: &str,
+        path: &At<'_>,
         depth: usize,
     ) -> Result<Value, CdrError> {
         if depth > MAX_DEPTH {
@@ -219,12 +244,8 @@ impl Reader<'_> {
         }
         let mut out = Vec::with_capacity(fields.len());
         for f in fields {
-            let p = if path.is_empty() {
-                f.name.clone()
-            } else {
-                format!("{path}.{}", f.name)
-            };
-            out.push((f.name.clone(), self.field(defs, f, &p, depth)?));
+            let at = At::Field(path, &f.name);
+            out.push((f.name.clone(), self.field(defs, f, &at, depth)?));
         }
         Ok(Value::Message(out))
     }
@@ -255,7 +276,7 @@ pub fn decode(defs: &Definitions, data: &[u8]) -> Result<Value, CdrError> {
         pos: 0,
         little,
     };
-    r.message(defs, &defs.root, "", 0)
+    r.message(defs, &defs.root, &At::Root, 0)
 }
 
 #[cfg(test)]
