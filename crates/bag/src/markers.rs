@@ -17,7 +17,7 @@ use std::path::Path;
 use playsafe_dataset::ReadLimits;
 
 use crate::cdr::{self, Value};
-use crate::read::{no_topic, walk_bag};
+use crate::read::{definitions, no_topic, walk_bag};
 use crate::ros2msg::Definitions;
 use crate::BagError;
 
@@ -124,12 +124,8 @@ pub fn read_markers(
             let mut message = || -> Result<(), BagError> {
                 let value = match (schema_encoding, encoding.as_str()) {
                 ("ros2msg", "cdr") if schema == "std_msgs/msg/Bool" || schema == "std_msgs/msg/String" => {
-                    let key = (f, *schema_id);
-                    if !defs.contains_key(&key) {
-                        let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
-                        defs.insert(key, d);
-                    }
-                    let v = cdr::decode(&defs[&key], data)?;
+                    let d = definitions(&mut defs, (f, *schema_id), schema, text)?;
+                    let v = cdr::decode(d, data)?;
                     v.field("data")
                         .cloned()
                         .ok_or_else(|| marker_error("no field data".into()))?

@@ -281,6 +281,22 @@ fn format_of(
     }
 }
 
+/// The parsed `ros2msg` definitions of schema `key` (file index, schema id) of a walk, parsed
+/// from `text` at its first message.
+pub(crate) fn definitions<'d>(
+    defs: &'d mut HashMap<(usize, u16), Definitions>,
+    key: (usize, u16),
+    schema: &str,
+    text: &[u8],
+) -> Result<&'d Definitions, BagError> {
+    Ok(match defs.entry(key) {
+        std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+        std::collections::hash_map::Entry::Vacant(e) => {
+            e.insert(Definitions::parse(schema, &String::from_utf8_lossy(text))?)
+        }
+    })
+}
+
 /// The error of a topic with no messages in the bag, listing the bag's topics.
 pub(crate) fn no_topic(walked: &Walked, path: &Path, topic_name: &str) -> BagError {
     let mut names: Vec<String> = walked
@@ -368,12 +384,8 @@ pub fn read_poses(
                 }
                 let ps = match format {
                     Format::Ros2 => {
-                        let key = (f, *schema_id);
-                        if !defs.contains_key(&key) {
-                            let d = Definitions::parse(schema, &String::from_utf8_lossy(text))?;
-                            defs.insert(key, d);
-                        }
-                        poses(schema, &cdr::decode(&defs[&key], data)?, pick.child_frame)?
+                        let d = definitions(&mut defs, (f, *schema_id), schema, text)?;
+                        poses(schema, &cdr::decode(d, data)?, pick.child_frame)?
                     }
                     Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
                     Format::PosesProtobuf => {
