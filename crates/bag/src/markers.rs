@@ -17,7 +17,7 @@ use std::path::Path;
 use playsafe_dataset::ReadLimits;
 
 use crate::cdr::{self, Value};
-use crate::read::{definitions, no_topic, walk_bag};
+use crate::read::{definitions, walk_topic, TopicMessage};
 use crate::ros2msg::Definitions;
 use crate::BagError;
 
@@ -99,32 +99,25 @@ pub fn read_markers(
 ) -> Result<(Vec<Marker>, Option<String>), BagError> {
     let mut defs: HashMap<(usize, u16), Definitions> = HashMap::new();
     let mut out: Vec<Marker> = Vec::new();
-    let mut index = 0u64;
-    let mut found = false;
-    let walked = walk_bag(
-        path,
-        limits,
-        recover,
-        |file, f, bag, channel, log_time, data| {
-            let (name, schema_id, encoding) = &bag.channels[&channel];
-            if name != topic_name {
-                return Ok(());
-            }
-            found = true;
-            let here = index;
-            index += 1;
-            let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
-                Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
-                None => ("", "", &[][..]),
-            };
-            let marker_error = |why: String| BagError::Pose {
-                schema: schema.to_string(),
-                why,
-            };
-            let mut message = || -> Result<(), BagError> {
-                let value = match (schema_encoding, encoding.as_str()) {
+    let walked = walk_topic(path, topic_name, limits, recover, |m| {
+        let TopicMessage {
+            file_index: f,
+            index: here,
+            log_time,
+            data,
+            schema,
+            schema_id,
+            schema_encoding,
+            schema_text: text,
+            encoding,
+        } = *m;
+        let marker_error = |why: String| BagError::Pose {
+            schema: schema.to_string(),
+            why,
+        };
+        let value = match (schema_encoding, encoding) {
                 ("ros2msg", "cdr") if schema == "std_msgs/msg/Bool" || schema == "std_msgs/msg/String" => {
-                    let d = definitions(&mut defs, (f, *schema_id), schema, text)?;
+                    let d = definitions(&mut defs, (f, schema_id), schema, text)?;
                     let v = cdr::decode(d, data)?;
                     v.field("data")
                         .cloned()
@@ -137,39 +130,28 @@ pub fn read_markers(
                     )))
                 }
             };
-                let start = meaning(&value).map_err(marker_error)?;
-                if let Some(prev) = out.last() {
-                    if log_time < prev.log_time {
-                        return Err(marker_error(format!(
+        let start = meaning(&value).map_err(marker_error)?;
+        if let Some(prev) = out.last() {
+            if log_time < prev.log_time {
+                return Err(marker_error(format!(
                         "its log time {} ns is before the previous marker's {} ns (message {}): log times must not decrease",
                         log_time, prev.log_time, prev.index
                     )));
-                    }
-                }
-                if out.len() >= MAX_MARKERS {
-                    return Err(marker_error(format!(
-                        "more than {MAX_MARKERS} markers on the topic, the most one read keeps"
-                    )));
-                }
-                out.push(Marker {
-                    log_time,
-                    index: here,
-                    start,
-                });
-                Ok(())
-            };
-            message().map_err(|error| BagError::Message {
-                file: file.display().to_string(),
-                topic: topic_name.into(),
-                index: here,
-                error: Box::new(error),
-            })
-        },
-    );
-    let (walked, damage) = walked?;
-    if !found {
-        return Err(no_topic(&walked, path, topic_name));
-    }
+            }
+        }
+        if out.len() >= MAX_MARKERS {
+            return Err(marker_error(format!(
+                "more than {MAX_MARKERS} markers on the topic, the most one read keeps"
+            )));
+        }
+        out.push(Marker {
+            log_time,
+            index: here,
+            start,
+        });
+        Ok(())
+    });
+    let (_, damage) = walked?;
     Ok((out, damage))
 }
 

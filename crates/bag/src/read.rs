@@ -297,6 +297,78 @@ pub(crate) fn definitions<'d>(
     })
 }
 
+/// One message of the topic [`walk_topic`] reads, with its channel's schema.
+#[derive(Clone, Copy)]
+pub(crate) struct TopicMessage<'a> {
+    /// The index of its file in the bag (schema ids are per file).
+    pub file_index: usize,
+    /// Its index on the topic (from 0, across the bag's files).
+    pub index: u64,
+    /// Its MCAP log time (ns).
+    pub log_time: u64,
+    /// The message bytes.
+    pub data: &'a [u8],
+    /// The schema's name, id, encoding and text (empty without a schema).
+    pub schema: &'a str,
+    pub schema_id: u16,
+    pub schema_encoding: &'a str,
+    pub schema_text: &'a [u8],
+    /// The channel's message encoding.
+    pub encoding: &'a str,
+}
+
+/// Walks the messages of `topic_name` in the bag at `path` ([`walk_bag`]), handing each to
+/// `on`; an error of `on` is named by the file, the topic and the message's index
+/// ([`BagError::Message`]), and a topic without messages is an error listing the bag's topics.
+pub(crate) fn walk_topic(
+    path: &Path,
+    topic_name: &str,
+    limits: &ReadLimits,
+    recover: bool,
+    mut on: impl FnMut(&TopicMessage<'_>) -> Result<(), BagError>,
+) -> Result<(Walked, Option<String>), BagError> {
+    let mut index: u64 = 0;
+    let walked = walk_bag(
+        path,
+        limits,
+        recover,
+        |file, f, bag, channel, log_time, data| {
+            let (name, schema_id, encoding) = &bag.channels[&channel];
+            if name != topic_name {
+                return Ok(());
+            }
+            let here = index;
+            index += 1;
+            let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
+                Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
+                None => ("", "", &[][..]),
+            };
+            let m = TopicMessage {
+                file_index: f,
+                index: here,
+                log_time,
+                data,
+                schema,
+                schema_id: *schema_id,
+                schema_encoding,
+                schema_text: text,
+                encoding,
+            };
+            on(&m).map_err(|error| BagError::Message {
+                file: file.display().to_string(),
+                topic: topic_name.into(),
+                index: here,
+                error: Box::new(error),
+            })
+        },
+    );
+    let (walked, damage) = walked?;
+    if index == 0 {
+        return Err(no_topic(&walked, path, topic_name));
+    }
+    Ok((walked, damage))
+}
+
 /// The error of a topic with no messages in the bag, listing the bag's topics.
 pub(crate) fn no_topic(walked: &Walked, path: &Path, topic_name: &str) -> BagError {
     let mut names: Vec<String> = walked
@@ -345,93 +417,74 @@ pub fn read_poses(
 ) -> Result<TopicPoses, BagError> {
     let mut defs: HashMap<(usize, u16), Definitions> = HashMap::new();
     let mut samples: Vec<Sample> = Vec::new();
-    let mut index: u64 = 0;
-    let mut found = false;
-    let walked = walk_bag(
-        path,
-        limits,
-        recover,
-        |file, f, bag, channel, log_time, data| {
-            let (name, schema_id, encoding) = &bag.channels[&channel];
-            if name != topic_name {
-                return Ok(());
+    let walked = walk_topic(path, topic_name, limits, recover, |m| {
+        let TopicMessage {
+            file_index: f,
+            index: here,
+            log_time,
+            data,
+            schema,
+            schema_id,
+            schema_encoding,
+            schema_text: text,
+            encoding,
+        } = *m;
+        let pose_error = |why: String| BagError::Pose {
+            schema: schema.to_string(),
+            why,
+        };
+        let format = format_of(schema, schema_encoding, encoding).map_err(|why| {
+            pose_error(if schema.is_empty() {
+                format!("topic {topic_name} has no schema and is not JSON ({why})")
+            } else {
+                why
+            })
+        })?;
+        if let (Some(i), Format::Ros2 | Format::Protobuf) = (pick.pose_index, format) {
+            return Err(pose_error(format!(
+                "--pose-index {i} picks a pose of a {}, but this type has one pose per message",
+                crate::foxglove::POSES_IN_FRAME
+            )));
+        }
+        let ps = match format {
+            Format::Ros2 => {
+                let d = definitions(&mut defs, (f, schema_id), schema, text)?;
+                poses(schema, &cdr::decode(d, data)?, pick.child_frame)?
             }
-            found = true;
-            let here = index;
-            index += 1;
-            let (schema, schema_encoding, text) = match bag.schemas.get(schema_id) {
-                Some((a, b, c)) => (a.as_str(), b.as_str(), c.as_slice()),
-                None => ("", "", &[][..]),
-            };
-            let pose_error = |why: String| BagError::Pose {
-                schema: schema.to_string(),
-                why,
-            };
-            // The poses of this message, or why not (named by its index below).
-            let mut message = || -> Result<(), BagError> {
-                let format = format_of(schema, schema_encoding, encoding).map_err(|why| {
-                    pose_error(if schema.is_empty() {
-                        format!("topic {topic_name} has no schema and is not JSON ({why})")
-                    } else {
-                        why
-                    })
-                })?;
-                if let (Some(i), Format::Ros2 | Format::Protobuf) = (pick.pose_index, format) {
+            Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
+            Format::PosesProtobuf => {
+                vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
+            }
+            Format::Json if schema.is_empty() => {
+                vec![crate::foxglove::pose_json_any(data, pick.pose_index)?]
+            }
+            Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
+        };
+        for pose in ps {
+            let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
+            if let Some(prev) = samples.last() {
+                if t < prev.t {
                     return Err(pose_error(format!(
-                    "--pose-index {i} picks a pose of a {}, but this type has one pose per message",
-                    crate::foxglove::POSES_IN_FRAME
-                )));
-                }
-                let ps = match format {
-                    Format::Ros2 => {
-                        let d = definitions(&mut defs, (f, *schema_id), schema, text)?;
-                        poses(schema, &cdr::decode(d, data)?, pick.child_frame)?
-                    }
-                    Format::Protobuf => vec![crate::foxglove::pose_protobuf(data)?],
-                    Format::PosesProtobuf => {
-                        vec![crate::foxglove::poses_protobuf(data, pick.pose_index)?]
-                    }
-                    Format::Json if schema.is_empty() => {
-                        vec![crate::foxglove::pose_json_any(data, pick.pose_index)?]
-                    }
-                    Format::Json => vec![crate::foxglove::pose_json(data, pick.pose_index)?],
-                };
-                for pose in ps {
-                    let t = pose.stamp.unwrap_or(log_time as f64 * 1e-9);
-                    if let Some(prev) = samples.last() {
-                        if t < prev.t {
-                            return Err(pose_error(format!(
                             "its stamp {t:.9} s is before the previous message's {:.9} s (message {}): stamps must not decrease",
                             prev.t, prev.index
                         )));
-                        }
-                    }
-                    if samples.len() >= max_samples {
-                        return Err(pose_error(format!(
-                            "more than {max_samples} poses on the topic, the most one read keeps"
-                        )));
-                    }
-                    samples.push(Sample {
-                        t,
-                        pose,
-                        index: here,
-                        log_time,
-                    });
                 }
-                Ok(())
-            };
-            message().map_err(|error| BagError::Message {
-                file: file.display().to_string(),
-                topic: topic_name.into(),
+            }
+            if samples.len() >= max_samples {
+                return Err(pose_error(format!(
+                    "more than {max_samples} poses on the topic, the most one read keeps"
+                )));
+            }
+            samples.push(Sample {
+                t,
+                pose,
                 index: here,
-                error: Box::new(error),
-            })
-        },
-    );
+                log_time,
+            });
+        }
+        Ok(())
+    });
     let (walked, damage) = walked?;
-    if !found {
-        return Err(no_topic(&walked, path, topic_name));
-    }
     let topic = merged_topics(&walked)
         .into_iter()
         .find(|t| t.name == topic_name)
